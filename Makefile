@@ -1,0 +1,75 @@
+# piaug_nav: set-up, tests and the demo. `make demo` and `make test` work on a fresh machine.
+SHELL := /bin/bash
+PYTHON ?= python3.11
+VENV := $(CURDIR)/.venv
+PY := $(VENV)/bin/python
+BUILD := $(CURDIR)/build
+MSG_SOURCES := $(wildcard piaug_msgs/msg/*.msg) piaug_msgs/CMakeLists.txt piaug_msgs/package.xml
+
+# DDS stays on loopback in everything this Makefile starts (hard rule of these machines).
+export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
+export FASTRTPS_DEFAULT_PROFILES_FILE := $(CURDIR)/config/fastdds_loopback.xml
+export AMENT_PREFIX_PATH := $(VENV)
+export CMAKE_PREFIX_PATH := $(VENV)
+
+.PHONY: setup test lint demo lock colcon clean help
+
+help:
+	@echo 'make setup  - .venv with pinned wheels, piaug_msgs built, piaug_nav installed'
+	@echo 'make test   - set-up if needed, then lint and the whole test suite'
+	@echo 'make demo   - set-up if needed, then the main job'
+	@echo 'make lock   - re-resolve requirements.txt into requirements.lock'
+
+setup: $(VENV)/.stamp-package
+
+# 1. the venv and every pinned dependency
+$(VENV)/.stamp-deps: requirements.lock
+	@$(PYTHON) -c 'import sys; assert sys.version_info[:2] == (3, 11), "need Python 3.11"' \
+	  || { echo "make setup: Python 3.11 is required (the ROS wheels are cp311)"; exit 2; }
+	@echo '[setup] creating $(VENV) and installing pinned dependencies (about a minute)'
+	test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	mkdir -p $(BUILD)
+	$(PY) -m pip install --disable-pip-version-check -r requirements.lock > $(BUILD)/pip.log 2>&1 \
+	  || { grep -v '^WARNING: Location' $(BUILD)/pip.log | tail -30; exit 1; }
+	$(PY) tools/fix_cmake_exports.py $(VENV)
+	touch $@
+
+# 2. piaug_msgs, built with CMake and installed into the venv prefix
+$(VENV)/.stamp-msgs: $(VENV)/.stamp-deps $(MSG_SOURCES)
+	@echo '[setup] building piaug_msgs'
+	$(PY) tools/fix_cmake_exports.py $(VENV)
+	mkdir -p $(BUILD)
+	PATH=$(VENV)/bin:$$PATH cmake -S piaug_msgs -B $(BUILD)/piaug_msgs -DBUILD_TESTING=OFF \
+	  -DCMAKE_INSTALL_PREFIX=$(VENV) -DPython3_EXECUTABLE=$(PY) > $(BUILD)/piaug_msgs.log 2>&1 \
+	  || { tail -30 $(BUILD)/piaug_msgs.log; exit 1; }
+	PATH=$(VENV)/bin:$$PATH cmake --build $(BUILD)/piaug_msgs -j2 >> $(BUILD)/piaug_msgs.log 2>&1 \
+	  || { tail -30 $(BUILD)/piaug_msgs.log; exit 1; }
+	cmake --install $(BUILD)/piaug_msgs >> $(BUILD)/piaug_msgs.log 2>&1
+	touch $@
+
+# 3. piaug_nav itself, editable, so node executables and `piaug` land in .venv/bin
+$(VENV)/.stamp-package: $(VENV)/.stamp-msgs setup.py setup.cfg
+	@echo '[setup] installing piaug_nav (editable)'
+	$(PY) -m pip install --quiet --disable-pip-version-check --no-deps --no-build-isolation \
+	  -e . 2>&1 | grep -v '^WARNING: Location' || true
+	test -x $(VENV)/bin/piaug
+	$(PY) -c 'import rclpy, piaug_msgs.msg, piaug_nav'
+	touch $@
+
+lint: setup
+	$(PY) -m flake8 piaug_nav test tools launch setup.py
+
+test: setup
+	$(PY) -m flake8 piaug_nav test tools launch setup.py
+	$(PY) -m pytest -ra
+
+demo: setup
+	@$(PY) -m piaug_nav.demo
+
+lock:
+	test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --quiet -r requirements.txt
+	$(PY) tools/lock.py > requirements.lock.tmp && mv requirements.lock.tmp requirements.lock
+
+clean:
+	rm -rf $(BUILD) install log

@@ -1,0 +1,7 @@
+"""``python -m piaug_nav``: the ``piaug`` command line."""
+
+import sys
+
+from piaug_nav.cli import main
+
+sys.exit(main())

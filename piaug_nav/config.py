@@ -1,0 +1,126 @@
+"""Typed configuration: frozen dataclasses are the one place where defaults live.
+
+A config dataclass flattens to ROS parameter names (``group.field``), so a node declares its
+parameters from the dataclass (``piaug_nav.nodes.params.declare_config``) and an offline tool
+reads the same ``params/*.yaml`` file (``node: ros__parameters: {...}``) with
+:func:`load_config`. ROS parameters cannot be None, so configs use sentinels
+(``0.0 = derive``, ``''`` = unset) instead.
+"""
+
+import dataclasses
+import pathlib
+import typing
+from typing import Any, Dict, Mapping, Type, TypeVar
+
+import yaml
+
+from piaug_nav.errors import ConfigError
+
+C = TypeVar('C')
+SCALARS = (bool, int, float, str)
+
+
+def _field_types(cls: type) -> Dict[str, Any]:
+    return typing.get_type_hints(cls)
+
+
+def flatten(config: Any, prefix: str = '') -> Dict[str, Any]:
+    """Return {dotted name: value} for every leaf field; tuples become lists."""
+    out: Dict[str, Any] = {}
+    for field in dataclasses.fields(config):
+        value = getattr(config, field.name)
+        name = prefix + field.name
+        if dataclasses.is_dataclass(value):
+            out.update(flatten(value, name + '.'))
+        else:
+            out[name] = list(value) if isinstance(value, tuple) else value
+    return out
+
+
+def leaf_types(cls: type, prefix: str = '') -> Dict[str, Any]:
+    """Return {dotted name: annotated type} for every leaf field of a config class."""
+    out: Dict[str, Any] = {}
+    for name, tp in _field_types(cls).items():
+        if dataclasses.is_dataclass(tp):
+            out.update(leaf_types(tp, prefix + name + '.'))
+        else:
+            out[prefix + name] = tp
+    return out
+
+
+def _coerce(name: str, tp: Any, value: Any) -> Any:
+    """Convert a YAML/ROS value to the field's annotated type or raise ConfigError."""
+    origin = typing.get_origin(tp)
+    if origin is tuple:
+        if not isinstance(value, (list, tuple)):
+            raise ConfigError(f'parameter {name!r} must be a list, got {value!r}')
+        args = typing.get_args(tp)
+        item = args[0] if args else Any
+        if len(args) == 2 and args[1] is Ellipsis or len(args) == 1:
+            return tuple(_coerce(name, item, v) for v in value)
+        if len(value) != len(args):
+            raise ConfigError(f'parameter {name!r} needs {len(args)} values, got {len(value)}')
+        return tuple(_coerce(name, a, v) for a, v in zip(args, value))
+    if tp is Any:
+        return value
+    if tp is float and isinstance(value, int) and not isinstance(value, bool):
+        return float(value)
+    if tp in SCALARS and isinstance(value, tp) and not (tp is int and isinstance(value, bool)):
+        return value
+    raise ConfigError(f'parameter {name!r} must be {tp.__name__}, got {value!r}')
+
+
+def build(cls: Type[C], values: Mapping[str, Any], prefix: str = '') -> C:
+    """Rebuild a config from flat {dotted name: value}; missing names keep their defaults."""
+    kwargs = {}
+    for name, tp in _field_types(cls).items():
+        full = prefix + name
+        if dataclasses.is_dataclass(tp):
+            kwargs[name] = build(tp, values, full + '.')
+        elif full in values:
+            kwargs[name] = _coerce(full, tp, values[full])
+    try:
+        config = cls(**kwargs)
+    except (TypeError, ValueError) as exc:
+        raise ConfigError(f'invalid {cls.__name__}: {exc}') from None
+    return config
+
+
+def _flatten_mapping(data: Mapping[str, Any], prefix: str = '') -> Dict[str, Any]:
+    out: Dict[str, Any] = {}
+    for key, value in data.items():
+        if isinstance(value, Mapping):
+            out.update(_flatten_mapping(value, f'{prefix}{key}.'))
+        else:
+            out[f'{prefix}{key}'] = value
+    return out
+
+
+def read_params(path: typing.Union[str, pathlib.Path], node: str) -> Dict[str, Any]:
+    """Read the flat parameters of ``node`` from a ROS 2 parameter YAML file."""
+    path = pathlib.Path(path)
+    try:
+        data = yaml.safe_load(path.read_text()) or {}
+    except OSError as exc:
+        raise ConfigError(f'cannot read parameter file {path}: {exc.strerror}') from None
+    except yaml.YAMLError as exc:
+        raise ConfigError(f'parameter file {path} is not valid YAML: {exc}') from None
+    for key in (node, '/' + node, '/**'):
+        section = data.get(key) if isinstance(data, dict) else None
+        if isinstance(section, dict) and isinstance(section.get('ros__parameters'), dict):
+            return _flatten_mapping(section['ros__parameters'])
+    raise ConfigError(f'parameter file {path} has no "{node}: ros__parameters:" section')
+
+
+def _ros_owned(name: str) -> bool:
+    """Parameters that rclpy itself owns and a config dataclass never declares."""
+    return name == 'use_sim_time' or name.startswith('qos_overrides.')
+
+
+def load_config(path: typing.Union[str, pathlib.Path], node: str, cls: Type[C]) -> C:
+    """Load the ``cls`` config of ``node`` from a params file; unknown names are an error."""
+    values = {k: v for k, v in read_params(path, node).items() if not _ros_owned(k)}
+    unknown = sorted(set(values) - set(leaf_types(cls)))
+    if unknown:
+        raise ConfigError(f'{path}: unknown parameter(s) for {node}: {", ".join(unknown)}')
+    return build(cls, values)

@@ -1,0 +1,28 @@
+"""The launch file for real Jazzy systems names only executables that setup.py installs.
+
+launch and launch_ros do not exist on these machines, so the file is parsed, not run.
+"""
+
+import ast
+import pathlib
+
+REPO = pathlib.Path(__file__).resolve().parent.parent
+
+
+def literal(tree: ast.AST, name: str):
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Assign) and any(getattr(t, 'id', None) == name
+                                                for t in node.targets):
+            return ast.literal_eval(node.value)
+    raise AssertionError(f'{name} not found')
+
+
+def test_launch_nodes_are_installed_executables():
+    launch = ast.parse((REPO / 'launch' / 'piaug_nav.launch.py').read_text())
+    setup = ast.parse((REPO / 'setup.py').read_text())
+    nodes = literal(launch, 'NODES')
+    assert nodes and set(nodes) <= set(literal(setup, 'NODES'))
+    for name in nodes:
+        assert (REPO / 'params' / f'{name}.yaml').is_file(), name
+    assert any(isinstance(n, ast.FunctionDef) and n.name == 'generate_launch_description'
+               for n in launch.body)

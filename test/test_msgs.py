@@ -1,0 +1,159 @@
+"""Message <-> numpy conversions on in-memory messages (no DDS)."""
+
+from geometry_msgs.msg import Pose
+from helpers import samples
+from nav_msgs.msg import OccupancyGrid
+import numpy as np
+from piaug_msgs.msg import LocalMaps
+import pytest
+from sensor_msgs.msg import PointCloud2, PointField
+
+from piaug_nav import msgs
+
+
+def test_stamp_round_trip():
+    stamp = msgs.sec_to_stamp(1700000000.123456789)
+    assert stamp.sec == 1700000000 and abs(stamp.nanosec - 123456789) < 300  # float64 ulp
+    assert msgs.stamp_to_sec(msgs.sec_to_stamp(12.5)) == 12.5
+
+
+def test_local_maps_round_trip_and_views_share_memory():
+    data = samples.local_maps(seed=3, height=8, width=5)
+    msg = msgs.numpy_to_local_maps(data)
+    assert (msg.width, msg.height) == (5, 8)
+    back = msgs.local_maps_to_numpy(msg)
+    np.testing.assert_array_equal(back.rgb, data.rgb)
+    np.testing.assert_array_equal(back.heights, data.heights)
+    np.testing.assert_array_equal(back.valid, data.valid)
+    assert back.heights.shape == (4, 8, 5) and back.rgb.shape == (8, 5, 3)
+    assert back.heights[LocalMaps.LAYER_STD, 2, 1] == data.heights[3, 2, 1]
+    assert np.shares_memory(back.heights, np.frombuffer(msg.heights, np.float32))
+    assert back.frame_id == 'vehicle' and back.stamp == pytest.approx(data.stamp)
+
+
+def test_local_maps_size_mismatch_is_a_clear_error():
+    msg = msgs.numpy_to_local_maps(samples.local_maps(seed=0, height=4, width=4))
+    msg.width = 5
+    with pytest.raises(ValueError, match='do not match'):
+        msgs.local_maps_to_numpy(msg)
+
+
+@pytest.mark.parametrize('encoding,channels', [('rgb8', 3), ('bgra8', 4), ('mono8', 1)])
+def test_image_round_trip(encoding, channels):
+    img = np.arange(6 * 4 * channels, dtype=np.uint8).reshape(6, 4, channels)
+    msg = msgs.numpy_to_image(img, encoding)
+    assert msg.step == 4 * channels
+    np.testing.assert_array_equal(msgs.image_to_numpy(msg), img)
+
+
+def test_image_with_row_padding():
+    img = np.arange(3 * 2 * 3, dtype=np.uint8).reshape(3, 2, 3)
+    msg = msgs.numpy_to_image(img, 'rgb8')
+    padded = np.zeros((3, 8), np.uint8)
+    padded[:, :6] = img.reshape(3, 6)
+    msg.step, msg.data = 8, padded.tobytes()
+    np.testing.assert_array_equal(msgs.image_to_numpy(msg), img)
+
+
+def test_image_float_depth_and_errors():
+    depth = np.array([[1.5, 2.0], [np.inf, 0.25]], np.float32)
+    np.testing.assert_array_equal(msgs.image_to_numpy(msgs.numpy_to_image(depth, '32FC1'))[..., 0],
+                                  depth)
+    msg = msgs.numpy_to_image(depth, '32FC1')
+    msg.encoding = 'yuv422'
+    with pytest.raises(ValueError, match='unsupported'):
+        msgs.image_to_numpy(msg)
+    msg = msgs.numpy_to_image(depth, '32FC1')
+    msg.height = 10
+    with pytest.raises(ValueError, match='too small'):
+        msgs.image_to_numpy(msg)
+
+
+def test_pointcloud2_velodyne_layout_round_trip():
+    n = 5
+    cols = {'x': np.arange(n, dtype=np.float32), 'y': -np.arange(n, dtype=np.float32),
+            'z': np.full(n, 0.5, np.float32), 'ring': np.arange(n, dtype=np.uint16),
+            'time': np.linspace(0, 0.1, n).astype(np.float32)}
+    msg = msgs.arrays_to_pointcloud2(cols, msgs.make_header(3.0, 'velodyne'))
+    assert [f.name for f in msg.fields] == ['x', 'y', 'z', 'intensity', 'ring', 'time']
+    assert msg.point_step == 22 and msg.width == n
+    back = msgs.pointcloud2_to_arrays(msg, ('x', 'y', 'z', 'intensity', 'ring', 'time'))
+    for name, values in cols.items():
+        np.testing.assert_array_equal(back[name], values)
+    np.testing.assert_array_equal(back['intensity'], np.zeros(n))
+
+
+def test_pointcloud2_foreign_layout_with_padding():
+    # x y z at 0 4 8, padding, intensity at 16, point_step 32 (the PCL layout)
+    dtype = np.dtype({'names': ['x', 'y', 'z', 'intensity'], 'formats': ['<f4'] * 4,
+                      'offsets': [0, 4, 8, 16], 'itemsize': 32})
+    pts = np.zeros(3, dtype)
+    pts['x'], pts['intensity'] = [1, 2, 3], [7, 8, 9]
+    msg = PointCloud2(height=1, width=3, point_step=32, row_step=96)
+    msg.fields = [PointField(name=n, offset=o, datatype=PointField.FLOAT32, count=1)
+                  for n, o in zip(dtype.names, [0, 4, 8, 16])]
+    msg.data = pts.tobytes()
+    back = msgs.pointcloud2_to_arrays(msg, ('x', 'intensity'))
+    np.testing.assert_array_equal(back['x'], [1, 2, 3])
+    np.testing.assert_array_equal(back['intensity'], [7, 8, 9])
+
+
+def test_pointcloud2_malformed_clouds_are_clear_errors():
+    msg = msgs.arrays_to_pointcloud2({'x': np.zeros(4), 'y': np.zeros(4), 'z': np.zeros(4)})
+    with pytest.raises(ValueError, match="no field 'rgb'"):
+        msgs.pointcloud2_to_arrays(msg, ('x', 'rgb'))
+    short = msgs.arrays_to_pointcloud2({'x': np.zeros(4), 'y': np.zeros(4), 'z': np.zeros(4)})
+    short.point_step = 4  # wrong point step: z at offset 8 does not fit
+    short.row_step = 16
+    with pytest.raises(ValueError, match='does not fit point_step'):
+        msgs.pointcloud2_to_arrays(short)
+    truncated = msgs.arrays_to_pointcloud2({'x': np.zeros(4), 'y': np.zeros(4), 'z': np.zeros(4)})
+    truncated.data = truncated.data[:30]
+    with pytest.raises(ValueError, match='data bytes'):
+        msgs.pointcloud2_to_arrays(truncated)
+    empty = msgs.arrays_to_pointcloud2({'x': np.zeros(0), 'y': np.zeros(0), 'z': np.zeros(0)})
+    assert msgs.pointcloud2_to_arrays(empty)['x'].shape == (0,)
+
+
+def test_odometry_round_trip_and_rejects_nan():
+    data = msgs.OdometryData(stamp=5.5, position=np.array([1.0, 2.0, 3.0]),
+                             quaternion=np.array([0.0, 0.0, np.sin(0.3), np.cos(0.3)]),
+                             linear=np.array([4.0, 0.1, 0.0]), angular=np.array([0, 0, 0.2]),
+                             frame_id='odom', child_frame_id='vehicle')
+    msg = msgs.numpy_to_odometry(data)
+    back = msgs.odometry_to_numpy(msg)
+    for a, b in zip(back[:5], data[:5]):
+        np.testing.assert_allclose(a, b)
+    assert back.child_frame_id == 'vehicle'
+    msg.twist.twist.linear.x = float('nan')
+    with pytest.raises(ValueError, match='non-finite'):
+        msgs.odometry_to_numpy(msg)
+    msg = msgs.numpy_to_odometry(data)
+    msg.pose.pose = Pose()
+    msg.pose.pose.orientation.w = 0.0
+    with pytest.raises(ValueError, match='unit quaternion'):
+        msgs.odometry_to_numpy(msg)
+
+
+def test_occupancy_grid_round_trip():
+    cells = np.array([[-1, 0, 100], [50, 100, -1]], np.int8)
+    grid = msgs.GridData(cells, 0.25, np.array([-10.0, -5.0, 0.0]), np.array([0, 0, 0, 1.0]),
+                         'odom', 2.0)
+    msg = msgs.numpy_to_occupancy_grid(grid)
+    assert (msg.info.width, msg.info.height) == (3, 2)
+    back = msgs.occupancy_grid_to_numpy(msg)
+    np.testing.assert_array_equal(back.cells, cells)
+    assert back.resolution == 0.25 and back.origin_position[0] == -10.0
+    with pytest.raises(ValueError, match='cells'):
+        msgs.occupancy_grid_to_numpy(OccupancyGrid(data=[0, 0, 0]))
+    with pytest.raises(ValueError):
+        msgs.numpy_to_occupancy_grid(grid._replace(cells=np.array([[101]])))
+
+
+def test_path_round_trip():
+    positions = np.array([[0.0, 0.0], [10.0, 5.0]])
+    msg = msgs.numpy_to_path(positions, header=msgs.make_header(0.0, 'odom'))
+    got, quats = msgs.path_to_numpy(msg)
+    np.testing.assert_array_equal(got[:, :2], positions)
+    np.testing.assert_array_equal(quats[:, 3], [1.0, 1.0])
+    assert msg.poses[1].header.frame_id == 'odom'
