@@ -39,3 +39,15 @@ def test_unknown_command_is_a_usage_error():
     result = run('fly')
     assert result.returncode == 2
     assert 'invalid choice' in result.stderr and 'Traceback' not in result.stderr
+
+
+def test_bench_lists_its_benchmarks_and_is_honest_about_missing_ones(capsys):
+    result = run('bench', '--help')
+    assert result.returncode == 0
+    for name in ('rollout', 'sim', 'mapping', 'mppi'):
+        assert name in result.stdout
+    from piaug_nav.commands import bench
+    missing = [name for name, _, _ in bench.BENCHES if not bench._available(name)]
+    for name in missing:
+        assert cli.main(['bench', name]) == 1
+        assert 'not implemented yet' in capsys.readouterr().err

@@ -1,0 +1,1 @@
+"""Benchmarks behind ``piaug bench``; one module per benchmark (see commands/bench.py)."""
