@@ -1,0 +1,108 @@
+"""Controller configuration: one frozen dataclass per component, nested under the root.
+
+Defaults are the lab's PIAug-era 50-step MPPI settings where they exist (TARTANDRIVE.md §3.2:
+2048 samples, horizon 50, throttle/steer sigma 0.5/0.25) and stated choices elsewhere.
+"""
+
+import dataclasses
+from typing import Tuple
+
+
+@dataclasses.dataclass(frozen=True)
+class MPPIConfig:
+    """The sampling optimizer (Williams et al. 2017, information-theoretic MPPI)."""
+
+    num_samples: int = 2048
+    horizon: int = 50
+    dt: float = 0.1
+    iterations: int = 1
+    # lambda of the importance weights exp(-(c - c_min) / lambda); costs are O(metres).
+    temperature: float = 0.3
+    # gamma of the control-cost term gamma * lambda * sum_t u_t^T Sigma^-1 eps_t (Williams).
+    control_cost: float = 0.1
+    noise_sigma: Tuple[float, float] = (0.5, 0.25)  # throttle, steer (lab: 0.5 / 0.25)
+    # Time correlation of the noise: eps_t = a * eps_{t-1} + sqrt(1 - a^2) * sigma * n_t.
+    noise_alpha: float = 0.5
+    throttle_limits: Tuple[float, float] = (0.0, 1.0)
+    steer_limits: Tuple[float, float] = (-1.0, 1.0)
+    # Largest change of each action per step (dt); also bounds the first step vs the last
+    # command sent.
+    max_rate: Tuple[float, float] = (0.25, 0.3)
+    # A bounded number of fresh re-solves when the chosen plan fails validation.
+    retry_limit: int = 1
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        if self.num_samples < 2 or self.horizon < 1 or self.iterations < 1:
+            raise ValueError('num_samples >= 2, horizon >= 1 and iterations >= 1 are required')
+        if self.temperature <= 0 or self.dt <= 0:
+            raise ValueError('temperature and dt must be positive')
+        if not 0 <= self.noise_alpha < 1:
+            raise ValueError('noise_alpha must be in [0, 1)')
+        if min(self.noise_sigma) <= 0 or min(self.max_rate) <= 0:
+            raise ValueError('noise_sigma and max_rate must be positive')
+
+
+@dataclasses.dataclass(frozen=True)
+class WaypointCost:
+    """Multi-waypoint cost-to-go (paper IV, Control): progress through the next waypoints."""
+
+    weight: float = 1.0
+    power: float = 1.0
+    lookahead: int = 4  # waypoints considered along the horizon
+    running_weight: float = 0.1  # per-step distance to the pursued waypoint, mean over T
+
+
+@dataclasses.dataclass(frozen=True)
+class CostmapCost:
+    """Footprint of every predicted pose looked up in the latest costmap."""
+
+    weight: float = 1.0
+    power: float = 1.0
+    lethal_threshold: int = 100  # cells at or above are lethal (a constraint)
+    lethal_penalty: float = 1.0e4
+    unknown_cost: float = 0.0  # per footprint point and step in unobserved cells
+    # Footprint sample points in the vehicle frame (x forward from the rear axle, y left).
+    footprint_x: Tuple[float, ...] = (-0.5, 1.0, 2.5)
+    footprint_y: Tuple[float, ...] = (-0.8, 0.0, 0.8)
+
+
+@dataclasses.dataclass(frozen=True)
+class SpeedCost:
+    """Keep the predicted forward speed near a target and below a hard limit."""
+
+    weight: float = 1.0
+    power: float = 1.0
+    target: float = 5.0
+    target_weight: float = 0.01
+    limit: float = 5.0
+    limit_weight: float = 10.0
+
+
+@dataclasses.dataclass(frozen=True)
+class SmoothnessCost:
+    """Penalise changes of the action between steps (and vs the last command sent)."""
+
+    weight: float = 1.0
+    power: float = 1.0
+    throttle: float = 0.5
+    steer: float = 0.5
+
+
+@dataclasses.dataclass(frozen=True)
+class CostConfig:
+    """Critics chosen and weighted by name (Nav2 style)."""
+
+    critics: Tuple[str, ...] = ('waypoints', 'costmap', 'speed', 'smoothness')
+    waypoints: WaypointCost = WaypointCost()
+    costmap: CostmapCost = CostmapCost()
+    speed: SpeedCost = SpeedCost()
+    smoothness: SmoothnessCost = SmoothnessCost()
+
+
+@dataclasses.dataclass(frozen=True)
+class ValidationConfig:
+    """Checks on the chosen plan before it is used."""
+
+    # Steps of the plan that must not touch lethal cells (the near future we trust).
+    lethal_check_steps: int = 20

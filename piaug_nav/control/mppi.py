@@ -1,0 +1,178 @@
+"""MPPI over a model file (Williams et al. 2017, information-theoretic MPPI; paper IV).
+
+``MPPI.command(obs, scene)`` encodes the shared state and observations once (NN_OPT, paper
+V-C), samples K action sequences around the warm-started nominal, rolls all of them out with
+the model file's ``rollout``, scores them with the critics plus the control-cost term, and
+moves the nominal by the importance-weighted noise. The chosen plan is validated apart from
+producing it. Symbols K, T, nx, nu as in ``piaug_nav.control``.
+"""
+
+import enum
+import math
+import time
+from typing import Dict, NamedTuple, Optional
+
+import torch
+from torch import Tensor
+
+from piaug_nav.control import config as cc
+from piaug_nav.control import critics
+
+
+class Observation(NamedTuple):
+    """Current network state (16,), FPV image (3, H, W) and local maps (C, h, w)."""
+
+    state: Tensor
+    image: Tensor
+    maps: Tensor
+
+
+class Validation(enum.Enum):
+    """Outcome of checking the chosen plan (Nav2's OptimalTrajectoryValidator)."""
+
+    OK = 0
+    NON_FINITE = 1
+    OUT_OF_BOUNDS = 2
+    LETHAL = 3
+
+
+class Plan(NamedTuple):
+    """The result of one control step: the action to send and what explains it."""
+
+    action: Tensor  # (2,) throttle, steer
+    actions: Tensor  # (T, 2) the new nominal sequence
+    states: Tensor  # (T, 16) its predicted states
+    validation: Validation
+    min_cost: float
+    mean_cost: float
+    effective_sample_size: float
+    encode_ms: float
+    solve_ms: float
+    breakdown: Dict[str, float]
+
+
+def importance_weights(costs: Tensor, temperature: float) -> Tensor:
+    """Return w_k = exp(-(c_k - min c) / lambda) / sum (Williams et al. Eq. 9), stable."""
+    return torch.softmax(-(costs - costs.min()) / temperature, dim=0)
+
+
+def _ess(weights: Tensor) -> float:
+    """Effective sample size 1 / sum(w^2); 0 when the weights are not finite."""
+    ess = float(1.0 / (weights ** 2).sum())
+    return ess if math.isfinite(ess) else 0.0
+
+
+class MPPI:
+    """Sampling MPPI controller over a model of the model-file contract (DESIGN.md)."""
+
+    def __init__(self, model, cfg: cc.MPPIConfig, costs: cc.CostConfig,
+                 validation: cc.ValidationConfig = cc.ValidationConfig(),
+                 device: str = 'cpu') -> None:
+        critics.check_names(costs)
+        self.model, self.cfg, self.costs, self.vcfg = model, cfg, costs, validation
+        self.device = torch.device(device)
+        self.sigma = torch.tensor(cfg.noise_sigma, device=self.device)
+        self.low = torch.tensor([cfg.throttle_limits[0], cfg.steer_limits[0]], device=self.device)
+        self.high = torch.tensor([cfg.throttle_limits[1], cfg.steer_limits[1]],
+                                 device=self.device)
+        self.rate = torch.tensor(cfg.max_rate, device=self.device)
+        self.generator = torch.Generator(device=self.device)
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the warm start and the last command (throttle 0, steer 0); reseed."""
+        self.generator.manual_seed(self.cfg.seed)
+        self.nominal = torch.zeros(self.cfg.horizon, 2, device=self.device)
+        self.prev_action = torch.zeros(2, device=self.device)
+
+    def command(self, obs: Observation, scene: critics.Scene) -> Plan:
+        """Solve one control step; return the plan (its ``action`` is for the vehicle)."""
+        t0 = time.perf_counter()
+        with torch.no_grad():
+            state = obs.state.to(self.device, torch.float32)[None]
+            context = self.model.encode(state, obs.image.to(self.device)[None],
+                                        obs.maps.to(self.device)[None])  # NN_OPT: once
+            encode_ms = 1e3 * (time.perf_counter() - t0)
+            for attempt in range(self.cfg.retry_limit + 1):
+                costs, breakdown = self._optimize(context, state, scene)
+                plan_states = self.model.rollout(context, state, self.nominal[None])[0]
+                validation = self.validate(plan_states, self.nominal, scene)
+                if validation is Validation.OK:
+                    break
+                self.nominal.zero_()  # retry from scratch: a fresh solve, not a bent old one
+            weights = importance_weights(costs, self.cfg.temperature)
+        action = self.nominal[0].clone()
+        plan = Plan(action, self.nominal.clone(), plan_states, validation,
+                    float(costs.min()), float(costs.mean()), _ess(weights),
+                    encode_ms, 1e3 * (time.perf_counter() - t0),
+                    {k: float(v.mean()) for k, v in breakdown.items()})
+        self._shift(action)
+        return plan
+
+    def _optimize(self, context: Tensor, state: Tensor, scene: critics.Scene):
+        for _ in range(self.cfg.iterations):
+            actions, eps = self._sample()
+            states = self.model.rollout(context, state, actions)  # (K, T, 16)
+            breakdown: Dict[str, Tensor] = {}
+            costs = critics.evaluate(critics.Rollout(states, actions, self.prev_action), scene,
+                                     self.costs, breakdown)
+            # Williams et al. control cost: gamma * lambda * sum_t u_t^T Sigma^-1 eps_t
+            costs = costs + self.cfg.control_cost * self.cfg.temperature * (
+                self.nominal * eps / self.sigma ** 2).sum(dim=(1, 2))
+            costs = torch.nan_to_num(costs, nan=math.inf)
+            if not torch.isfinite(costs).any():
+                return costs, breakdown
+            weights = importance_weights(costs, self.cfg.temperature)
+            self.nominal = self.nominal + (weights[:, None, None] * eps).sum(0)
+        return costs, breakdown
+
+    def _sample(self):
+        """Return K action sequences (K, T, 2) within bounds and rate limits, and their noise.
+
+        Sample 0 is the nominal itself and sample 1 coasts (throttle 0), so a plan that
+        keeps or stops the current course is always among the candidates.
+        """
+        k, t = self.cfg.num_samples, self.cfg.horizon
+        noise = torch.randn(k, t, 2, generator=self.generator, device=self.device) * self.sigma
+        a = self.cfg.noise_alpha
+        for i in range(1, t):  # time-correlated noise with the same marginal sigma
+            noise[:, i] = a * noise[:, i - 1] + math.sqrt(1 - a * a) * noise[:, i]
+        noise[0] = 0.0
+        raw = self.nominal + noise
+        raw[1, :, 0] = 0.0
+        actions = self.limit(raw)
+        return actions, actions - self.nominal
+
+    def limit(self, raw: Tensor) -> Tensor:
+        """Clamp (K, T, 2) sequences to the bounds and to max_rate per step."""
+        out = torch.empty_like(raw)
+        prev = self.prev_action.expand(raw.shape[0], 2)
+        for i in range(raw.shape[1]):
+            prev = torch.maximum(torch.minimum(raw[:, i], prev + self.rate), prev - self.rate)
+            prev = torch.maximum(torch.minimum(prev, self.high), self.low)
+            out[:, i] = prev
+        return out
+
+    def validate(self, states: Tensor, actions: Tensor, scene: critics.Scene) -> Validation:
+        """Check the chosen plan: finite, in bounds, and clear of lethal cells near-term."""
+        if not (torch.isfinite(states).all() and torch.isfinite(actions).all()):
+            return Validation.NON_FINITE
+        if ((actions < self.low - 1e-6) | (actions > self.high + 1e-6)).any():
+            return Validation.OUT_OF_BOUNDS
+        if scene.costmap is not None and 'costmap' in self.costs.critics:
+            near = states[None, :self.vcfg.lethal_check_steps]
+            cells = critics.footprint_cells(near, scene.costmap, self.costs.costmap)
+            if (cells >= self.costs.costmap.lethal_threshold).any():
+                return Validation.LETHAL
+        return Validation.OK
+
+    def _shift(self, action: Tensor) -> None:
+        """Warm start: drop the executed step, repeat the last one (pytorch_mppi shift)."""
+        self.prev_action = action
+        self.nominal = torch.cat([self.nominal[1:], self.nominal[-1:]], dim=0)
+
+    def stop(self, action: Optional[Tensor] = None) -> None:
+        """Record that the vehicle was sent a stop command (throttle 0, steer kept)."""
+        steer = self.prev_action[1] if action is None else action[1]
+        self.prev_action = torch.stack([torch.zeros_like(steer), steer])
+        self.nominal[:, 0] = 0.0

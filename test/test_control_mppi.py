@@ -1,0 +1,137 @@
+"""MPPI core: weights, bounds, determinism, critics, validation, safety on NaN."""
+
+from helpers.toy_model import state_at, ToyModel
+import numpy as np
+import pytest
+import torch
+
+from piaug_nav.control import config as cc
+from piaug_nav.control import critics
+from piaug_nav.control.mission import Mission
+from piaug_nav.control.mppi import importance_weights, MPPI, Observation, Validation
+from piaug_nav.waypoints import Waypoints
+
+EMPTY = (torch.zeros(3, 8, 8), torch.zeros(7, 8, 8))
+
+
+def make(**overrides) -> MPPI:
+    cfg = cc.MPPIConfig(**{'num_samples': 256, 'horizon': 20, **overrides})
+    return MPPI(ToyModel(), cfg, cc.CostConfig())
+
+
+def scene(*points, radius=2.0, costmap=None) -> critics.Scene:
+    wps = torch.tensor(points, dtype=torch.float32)
+    return critics.Scene(wps, torch.full((len(points),), radius), costmap)
+
+
+def test_weights_sum_to_one_and_concentrate_on_a_far_cheaper_sample():
+    costs = torch.full((1000,), 50.0)
+    costs[123] = 1.0
+    w = importance_weights(costs, temperature=1.0)
+    assert float(w.sum()) == pytest.approx(1.0, abs=1e-6)
+    assert float(w[123]) > 0.999
+    huge = importance_weights(torch.tensor([1e30, 1e30 + 1e24]), 1.0)  # no overflow
+    assert torch.isfinite(huge).all() and float(huge.sum()) == pytest.approx(1.0)
+
+
+def test_sampled_actions_stay_within_bounds_and_rate_limits():
+    mppi = make(noise_sigma=(3.0, 3.0))
+    actions, _ = mppi._sample()
+    assert actions[..., 0].min() >= 0 and actions[..., 0].max() <= 1
+    assert actions[..., 1].min() >= -1 and actions[..., 1].max() <= 1
+    du = torch.diff(torch.cat([torch.zeros(actions.shape[0], 1, 2), actions], 1), dim=1).abs()
+    assert (du <= torch.tensor(mppi.cfg.max_rate) + 1e-6).all()
+
+
+def test_same_seed_same_command():
+    obs = Observation(state_at(0, 0, 0), *EMPTY)
+    a = make(seed=3).command(obs, scene([10.0, 5.0])).action
+    b = make(seed=3).command(obs, scene([10.0, 5.0])).action
+    c = make(seed=4).command(obs, scene([10.0, 5.0])).action
+    assert torch.equal(a, b) and not torch.equal(a, c)
+
+
+def test_turns_towards_a_waypoint_on_the_left():
+    mppi = make(iterations=3)
+    obs = Observation(state_at(0, 0, 0), *EMPTY)
+    for _ in range(3):
+        plan = mppi.command(obs, scene([5.0, 8.0]))
+    assert plan.validation is Validation.OK
+    assert plan.states[-1, 1] > 3.0  # the plan ends well to the left
+    assert float(plan.actions[:5, 1].mean()) < 0  # steer < 0 turns left (steer_gain < 0)
+
+
+def test_nan_model_gives_a_non_finite_verdict():
+    mppi = MPPI(ToyModel(nan=True), cc.MPPIConfig(num_samples=64, horizon=10), cc.CostConfig())
+    plan = mppi.command(Observation(state_at(0, 0, 0), *EMPTY), scene([10.0, 0.0]))
+    assert plan.validation is Validation.NON_FINITE
+    assert plan.effective_sample_size == 0.0
+
+
+def test_waypoint_cost_rewards_progress_through_several_waypoints():
+    s = scene([5.0, 0.0], [10.0, 0.0], [15.0, 0.0], radius=1.0)
+    t = torch.linspace(0.1, 1.0, 10)
+    states = torch.zeros(3, 10, 16)
+    states[..., 3] = states[..., 6] = 1.0
+    states[0, :, 0] = 4.0 * t  # stops short of the first waypoint (at x = 4)
+    states[1, :, 0] = 12.0 * t  # passes the first two, ends at x = 12
+    states[2, :, 0] = 12.0 * t
+    states[2, :, 1] = 3.0  # same x but 3 m off the line: never inside a goal circle
+    cost = critics.waypoint_cost(critics.Rollout(states, torch.zeros(3, 10, 2), torch.zeros(2)),
+                                 s, cc.WaypointCost(running_weight=0.0))
+    assert float(cost[0]) == pytest.approx(1.0 + 10.0)  # 1 m to wp 0, then 10 m of path
+    assert float(cost[1]) == pytest.approx(3.0)  # pursuing wp 2 at x = 15
+    assert float(cost[1]) < float(cost[0]) and float(cost[1]) < float(cost[2])
+
+
+def test_costmap_lethal_is_a_constraint_and_fails_validation():
+    cells = torch.zeros(40, 40)
+    cells[18:22, 30:34] = 100.0  # a lethal block at x in [2.5, 3.5), y in [-0.5, 0.5)
+    grid = critics.CostGrid(cells, torch.tensor([-5.0, -5.0]), 0.25)
+    straight = torch.zeros(1, 20, 16)
+    straight[..., 3] = straight[..., 6] = 1.0
+    straight[0, :, 0] = torch.linspace(0.0, 4.0, 20)
+    cfg = cc.CostmapCost()
+    cost = critics.costmap_cost(critics.Rollout(straight, torch.zeros(1, 20, 2), torch.zeros(2)),
+                                critics.Scene(torch.zeros(1, 2), torch.ones(1), grid), cfg)
+    assert float(cost[0]) >= cfg.lethal_penalty
+    mppi = make()
+    verdict = mppi.validate(straight[0], torch.zeros(20, 2),
+                            critics.Scene(torch.zeros(1, 2), torch.ones(1), grid))
+    assert verdict is Validation.LETHAL
+
+
+def test_footprint_cells_outside_the_grid_are_unknown():
+    grid = critics.CostGrid(torch.full((4, 4), 50.0), torch.tensor([0.0, 0.0]), 1.0)
+    states = torch.zeros(1, 1, 16)
+    states[..., 3] = states[..., 6] = 1.0
+    states[0, 0, 0] = 100.0
+    cells = critics.footprint_cells(states, grid, cc.CostmapCost())
+    assert (cells == -1).all()
+
+
+def test_unknown_critic_name_is_rejected():
+    with pytest.raises(ValueError, match='unknown critic'):
+        MPPI(ToyModel(), cc.MPPIConfig(), cc.CostConfig(critics=('waypoints', 'fly')))
+
+
+def test_mission_switches_inside_the_goal_radius():
+    wps = Waypoints(np.array([[0.0, 0, 0], [10, 0, 0], [20, 0, 0]]), np.zeros(3), np.full(3, 4.0))
+    mission = Mission(wps)
+    assert mission.update(np.array([0.5, 0.0])) == 1
+    assert mission.distance(np.array([0.5, 0.0])) == pytest.approx(9.5)
+    assert mission.update(np.array([14.5, 0.0])) == 1
+    assert mission.update(np.array([12.0, 0.0])) == 2
+    positions, radius = mission.upcoming(4)
+    assert positions.shape == (1, 2) and radius[0] == 4.0
+    mission.update(np.array([20.0, 0.0]))
+    assert mission.done and mission.upcoming(3)[0].shape == (1, 2)
+    assert Mission(wps, goal_radius=1.0).radius.tolist() == [1.0] * 3
+
+
+def test_warm_start_shifts_the_plan_by_one_step():
+    mppi = make()
+    plan = mppi.command(Observation(state_at(0, 0, 0), *EMPTY), scene([10.0, 3.0]))
+    assert torch.equal(mppi.nominal[:-1], plan.actions[1:])
+    assert torch.equal(mppi.nominal[-1], plan.actions[-1])
+    assert torch.equal(mppi.prev_action, plan.action)
