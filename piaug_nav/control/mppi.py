@@ -49,6 +49,7 @@ class Plan(NamedTuple):
     encode_ms: float
     solve_ms: float
     breakdown: Dict[str, float]
+    samples: Optional[Tensor] = None  # (n, T, 16) lowest-cost sampled rollouts, if kept
 
 
 def importance_weights(costs: Tensor, temperature: float) -> Tensor:
@@ -77,6 +78,7 @@ class MPPI:
                                  device=self.device)
         self.rate = torch.tensor(cfg.max_rate, device=self.device)
         self.generator = torch.Generator(device=self.device)
+        self.keep_samples = 0  # lowest-cost sampled rollouts to return (visualisation)
         self.reset()
 
     def reset(self) -> None:
@@ -94,7 +96,7 @@ class MPPI:
                                         obs.maps.to(self.device)[None])  # NN_OPT: once
             encode_ms = 1e3 * (time.perf_counter() - t0)
             for attempt in range(self.cfg.retry_limit + 1):
-                costs, breakdown = self._optimize(context, state, scene)
+                costs, breakdown, samples = self._optimize(context, state, scene)
                 plan_states = self.model.rollout(context, state, self.nominal[None])[0]
                 validation = self.validate(plan_states, self.nominal, scene)
                 if validation is Validation.OK:
@@ -105,7 +107,7 @@ class MPPI:
         plan = Plan(action, self.nominal.clone(), plan_states, validation,
                     float(costs.min()), float(costs.mean()), _ess(weights),
                     encode_ms, 1e3 * (time.perf_counter() - t0),
-                    {k: float(v.mean()) for k, v in breakdown.items()})
+                    {k: float(v.mean()) for k, v in breakdown.items()}, samples)
         self._shift(action)
         return plan
 
@@ -121,10 +123,12 @@ class MPPI:
                 self.nominal * eps / self.sigma ** 2).sum(dim=(1, 2))
             costs = torch.nan_to_num(costs, nan=math.inf)
             if not torch.isfinite(costs).any():
-                return costs, breakdown
+                break
             weights = importance_weights(costs, self.cfg.temperature)
             self.nominal = self.nominal + (weights[:, None, None] * eps).sum(0)
-        return costs, breakdown
+        samples = (states[torch.argsort(costs)[:self.keep_samples]]
+                   if self.keep_samples > 0 else None)
+        return costs, breakdown, samples
 
     def _sample(self):
         """Return K action sequences (K, T, 2) within bounds and rate limits, and their noise.

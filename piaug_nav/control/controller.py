@@ -1,0 +1,172 @@
+"""The controller behind mppi_node, without ROS: inputs in, a safe command out.
+
+It owns the watchdogs and the mission, asks MPPI for a plan only when every required input is
+fresh, and turns every failure into throttle 0 with a status saying why (DESIGN.md
+reliability rules). ``Status`` values equal piaug_msgs/MPPIStatus's constants.
+"""
+
+import dataclasses
+import enum
+import math
+from typing import Optional
+
+import torch
+from torch import Tensor
+
+from piaug_nav.control import config as cc
+from piaug_nav.control.critics import CostGrid, Scene
+from piaug_nav.control.mission import Mission
+from piaug_nav.control.mppi import MPPI, Observation, Plan, Validation
+from piaug_nav.dynamics.contract import IMAGE_SHAPE, MAPS_SHAPE
+
+
+class Status(enum.IntEnum):
+    """Controller status (the constants of piaug_msgs/MPPIStatus)."""
+
+    OK = 0
+    STALE_INPUT = 1
+    NO_PLAN = 2
+    STOPPED = 3
+    DONE = 4
+
+
+@dataclasses.dataclass(frozen=True)
+class ControllerConfig:
+    """Parameters of mppi_node (ROS names: ``group.field``)."""
+
+    # Model file of the DESIGN.md contract; swapping KBM and PIAug is swapping this file.
+    model_path: str = 'models/kbm.pt'
+    device: str = 'auto'  # auto = cuda when available, else cpu
+    control_rate: float = 10.0  # Hz
+    odom_timeout: float = 0.5  # s without odometry -> STALE_INPUT, throttle 0
+    costmap_timeout: float = 1.0
+    observation_timeout: float = 1.0  # image and local maps, when the model uses them
+    steering_timeout: float = 1.0
+    require_costmap: bool = True
+    require_steering: bool = True
+    # Vehicle frame = odometry child frame rotated by this (pi/2 on TartanDrive bags).
+    heading_offset: float = 0.0
+    waypoint_file: str = ''  # '' = take waypoints from the waypoints topic
+    goal_radius: float = 0.0  # > 0 overrides every waypoint's radius
+    default_goal_radius: float = 4.0  # for waypoints from a Path (no radius in the message)
+    publish_rollouts: int = 0  # sampled rollouts to publish on ~/rollouts (0 = none)
+    mppi: cc.MPPIConfig = cc.MPPIConfig()
+    costs: cc.CostConfig = cc.CostConfig()
+    validation: cc.ValidationConfig = cc.ValidationConfig()
+
+    def __post_init__(self) -> None:
+        if self.control_rate <= 0 or min(self.odom_timeout, self.costmap_timeout,
+                                         self.observation_timeout, self.steering_timeout) <= 0:
+            raise ValueError('control_rate and every timeout must be positive')
+
+
+@dataclasses.dataclass
+class Inputs:
+    """Latest inputs with the time (s, node clock) each arrived; None = never."""
+
+    state: Optional[Tensor] = None  # (16,) network state (delta filled from steering)
+    state_time: float = -math.inf
+    steering_time: float = -math.inf
+    image: Optional[Tensor] = None  # (3, 128, 128)
+    image_time: float = -math.inf
+    maps: Optional[Tensor] = None  # (7, 64, 64)
+    maps_time: float = -math.inf
+    costmap: Optional[CostGrid] = None
+    costmap_time: float = -math.inf
+    intervention: bool = False
+
+
+@dataclasses.dataclass(frozen=True)
+class Decision:
+    """What to do this control step: publish (throttle, steer) or nothing, and why."""
+
+    publish: bool
+    throttle: float
+    steer: float
+    status: Status
+    reason: str = ''
+    plan: Optional[Plan] = None
+
+
+class Controller:
+    """Watchdogs + mission + MPPI; ``step`` never raises for bad inputs and never emits NaN."""
+
+    def __init__(self, model, cfg: ControllerConfig, device: str = 'cpu') -> None:
+        self.cfg, self.model = cfg, model
+        self.uses_observations = getattr(model, 'method', 'kbm') != 'kbm'
+        self.mppi = MPPI(model, cfg.mppi, cfg.costs, cfg.validation, device)
+        self.mission: Optional[Mission] = None
+        self.last_steer = 0.0
+
+    def set_mission(self, mission: Mission) -> None:
+        """Start (or restart) a mission from its first waypoint."""
+        self.mission = mission
+        self.mppi.reset()
+
+    def _missing(self, x: Inputs) -> str:
+        names = [('odometry', x.state is None), ('waypoints', self.mission is None),
+                 ('steering feedback', self.cfg.require_steering and x.steering_time == -math.inf),
+                 ('costmap', self.cfg.require_costmap and x.costmap is None),
+                 ('FPV image', self.uses_observations and x.image is None),
+                 ('local maps', self.uses_observations and x.maps is None)]
+        return ', '.join(name for name, missing in names if missing)
+
+    def _stale(self, now: float, x: Inputs) -> str:
+        checks = [('odometry', x.state_time, self.cfg.odom_timeout, True),
+                  ('steering feedback', x.steering_time, self.cfg.steering_timeout,
+                   self.cfg.require_steering),
+                  ('costmap', x.costmap_time, self.cfg.costmap_timeout, self.cfg.require_costmap),
+                  ('FPV image', x.image_time, self.cfg.observation_timeout,
+                   self.uses_observations),
+                  ('local maps', x.maps_time, self.cfg.observation_timeout,
+                   self.uses_observations)]
+        return ', '.join(f'{name} {now - t:.2f} s old' for name, t, limit, needed in checks
+                         if needed and now - t > limit)
+
+    def _stop(self, status: Status, reason: str, plan: Optional[Plan] = None) -> Decision:
+        self.mppi.stop()
+        return Decision(True, 0.0, _finite(self.last_steer), status, reason, plan)
+
+    def step(self, now: float, x: Inputs) -> Decision:
+        """Decide this control step's command at time ``now`` (s, same clock as the inputs)."""
+        missing = self._missing(x)
+        if missing:
+            return Decision(False, 0.0, 0.0, Status.STALE_INPUT, f'waiting for {missing}')
+        if x.intervention:
+            self.mppi.reset()
+            return Decision(False, 0.0, 0.0, Status.STOPPED, 'human intervention: output paused')
+        stale = self._stale(now, x)
+        if stale:
+            return self._stop(Status.STALE_INPUT, f'stale input: {stale}')
+        if not torch.isfinite(x.state).all():
+            return self._stop(Status.STALE_INPUT, 'odometry state is not finite')
+        self.mission.update(x.state[:2].numpy())
+        if self.mission.done:
+            return self._stop(Status.DONE, 'last waypoint reached')
+        return self._solve(x)
+
+    def _solve(self, x: Inputs) -> Decision:
+        wps, radius = self.mission.upcoming(self.cfg.costs.waypoints.lookahead)
+        scene = Scene(torch.as_tensor(wps, dtype=torch.float32),
+                      torch.as_tensor(radius, dtype=torch.float32), x.costmap)
+        obs = Observation(x.state, _or_zeros(x.image, IMAGE_SHAPE), _or_zeros(x.maps, MAPS_SHAPE))
+        try:
+            plan = self.mppi.command(obs, scene)
+        except RuntimeError as exc:  # a model that fails at run time must not kill the node
+            return self._stop(Status.NO_PLAN, f'solve failed: {str(exc).splitlines()[0]}')
+        if plan.validation is not Validation.OK:
+            return self._stop(Status.NO_PLAN, f'plan failed validation: '
+                              f'{plan.validation.name.lower()}', plan)
+        throttle, steer = (float(v) for v in plan.action)
+        if not (math.isfinite(throttle) and math.isfinite(steer)):
+            return self._stop(Status.NO_PLAN, 'non-finite command', plan)
+        self.last_steer = steer
+        return Decision(True, throttle, steer, Status.OK, '', plan)
+
+
+def _or_zeros(t: Optional[Tensor], shape) -> Tensor:
+    return torch.zeros(shape) if t is None else t
+
+
+def _finite(value: float) -> float:
+    return value if math.isfinite(value) else 0.0
