@@ -19,7 +19,7 @@ COMMANDS = (
     ('fit-kbm', '', 'fit the extended KBM constants to a dataset and export models/kbm.pt', 5),
     ('train', '', 'train a Vanilla, PINN or PIAug dynamics network', 5),
     ('evaluate', '', 'compare dynamics models per velocity domain and maneuver group', 5),
-    ('export', '', 'export a dynamics model to a TorchScript model file', 3),
+    ('export', 'export', 'export a dynamics model to a TorchScript model file', 3),
     ('bench', 'bench', 'benchmarks (rollout, sim, mapping, mppi): table + JSON', 3),
     ('figure8', '', 'closed-loop figure-8 experiment through the node graph (Table III)', 8),
     ('replay', '', 'replay a bag through the nodes and report rates, latency, errors', 8),

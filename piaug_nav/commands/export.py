@@ -1,0 +1,124 @@
+"""Export a dynamics model to a TorchScript model file plus a Markdown model card.
+
+The file follows the model-file contract of docs/conventions.md (``encode`` / ``rollout``,
+attributes ``dt``, ``method``, ``model_name``, ``metadata``) and loads with
+``torch.jit.load``. The card (same path, ``.md``) records the exact command. Both are
+written atomically and the file is validated before it replaces an old one. Examples:
+
+  piaug export kbm --params params/kbm.yaml --out models/kbm_lab.pt
+  piaug export network --params params/network.yaml --method piaug --out /tmp/untrained.pt
+"""
+
+import argparse
+import pathlib
+import shlex
+from typing import Any, Dict, Tuple
+
+from piaug_nav.errors import UserError
+from piaug_nav.fileio import write_text_atomic
+
+KINDS = ('kbm', 'network')
+NOTES = {
+    'kbm': 'The extended kinematic bicycle model of paper Eq. 1, integrated with the midpoint '
+           'method (Eq. 2b). It ignores image and maps; pitch, roll and z come from the '
+           "state's pose and are held constant over the rollout; the context is the pitch "
+           '(B, 1), for information only. Eq. 1 symbols: L = wheelbase, Kt = k_throttle, '
+           'Kb = k_brake, Kf = k_friction, Kg = k_gravity, Ks = k_steer, delta_target = '
+           'steer_gain * steer. Not modelled: throttle delay, tyre slip, terrain.',
+    'network': 'The PIAug multimodal network (paper III-B). Weights as given by --checkpoint, '
+               'otherwise an untrained random initialisation (for plumbing and benchmarks '
+               'only: its predictions mean nothing).',
+}
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Add the export options."""
+    parser.add_argument('kind', choices=KINDS, help='which model to export')
+    parser.add_argument('--out', required=True, help='model file to write (e.g. models/x.pt)')
+    parser.add_argument('--params', default='',
+                        help='params YAML (node "kbm" or "network"); default: built-in defaults')
+    parser.add_argument('--name', default='', help='model_name attribute (default: file stem)')
+    parser.add_argument('--method', default='piaug', choices=('vanilla', 'pinn', 'piaug'),
+                        help='training method recorded for a network (default: piaug)')
+    parser.add_argument('--seed', type=int, default=0, help='initialisation seed (network)')
+    parser.add_argument('--data', default='', help='where the constants or weights come from')
+    parser.add_argument('--no-card', action='store_true', help='do not write the .md card')
+
+
+def _command_line(args: argparse.Namespace) -> str:
+    parts = ['piaug', 'export', args.kind]
+    if args.params:
+        parts += ['--params', args.params]
+    parts += ['--out', args.out]
+    if args.name:
+        parts += ['--name', args.name]
+    if args.kind == 'network':
+        parts += ['--method', args.method, '--seed', str(args.seed)]
+    if args.data:
+        parts += ['--data', args.data]
+    return ' '.join(shlex.quote(p) for p in parts)
+
+
+def _build_kbm(args: argparse.Namespace) -> Tuple[Any, float, str, Dict[str, Any]]:
+    from piaug_nav.config import flatten, load_config
+    from piaug_nav.dynamics.kbm import KBMConfig, KBMModelFile
+    config = load_config(args.params, 'kbm', KBMConfig) if args.params else KBMConfig()
+    data = args.data or (f'constants from {args.params}' if args.params else
+                         'KBMConfig defaults (lab fit, TARTANDRIVE.md §3.2 kbm_50)')
+    metadata = {'constants': flatten(config), 'normalisation': 'none', 'data': data,
+                'equations': 'paper Eq. 1, midpoint integration Eq. 2b'}
+    return KBMModelFile(config), config.dt, 'kbm', metadata
+
+
+def _build_network(args: argparse.Namespace) -> Tuple[Any, float, str, Dict[str, Any]]:
+    import torch
+
+    from piaug_nav.config import load_config
+    from piaug_nav.dynamics.network import NetworkConfig, PIAugNet
+    config = load_config(args.params, 'network', NetworkConfig) if args.params else \
+        NetworkConfig()
+    torch.manual_seed(args.seed)
+    net = PIAugNet(config)
+    data = args.data or f'untrained: random initialisation, seed {args.seed}'
+    return net, config.dt, args.method, {**net.describe(), 'data': data}
+
+
+def _card(name: str, path: pathlib.Path, kind: str, command: str, meta: Dict[str, Any]) -> str:
+    scalars = [(k, v) for k, v in sorted(meta.items()) if not isinstance(v, dict)]
+    lines = [f'# Model card: {name}', '', NOTES[kind], '',
+             'Produced by (run in the repository root):', '', '```bash', command, '```', '',
+             '| field | value |', '|---|---|']
+    lines += [f'| {k} | `{v}` |' for k, v in scalars]
+    for key, table in sorted((k, v) for k, v in meta.items() if isinstance(v, dict)):
+        lines += ['', f'## {key}', '', '| name | value |', '|---|---|']
+        lines += [f'| {k} | `{v}` |' for k, v in table.items()]
+    lines += ['', '## Use', '', '```python', 'from piaug_nav.dynamics.modelfile import load_model',
+              f"model = load_model('{path.as_posix()}', 'cpu')  # validated",
+              'context = model.encode(state, image, maps)  # [1,16], [1,3,128,128], [1,7,64,64]',
+              'states = model.rollout(context, state, actions)  # [K,T,2] -> [K,T,16]', '```',
+              '', 'Contract and state layout: `docs/conventions.md`.', '']
+    return '\n'.join(lines)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Build the model, export it, write the card."""
+    from piaug_nav.dynamics.modelfile import export_model
+    out = pathlib.Path(args.out)
+    if out.is_dir():
+        raise UserError(f'--out {out} is a directory; give a file name such as {out}/model.pt')
+    if out.suffix != '.pt':
+        raise UserError(f'--out {out} must end in .pt')
+    name = args.name or out.stem
+    build = _build_kbm if args.kind == 'kbm' else _build_network
+    module, dt, method, metadata = build(args)
+    try:
+        loaded = export_model(module, out, dt=dt, method=method, model_name=name,
+                              metadata=metadata)
+        if not args.no_card:
+            card = _card(name, out, args.kind, _command_line(args), loaded.metadata)
+            write_text_atomic(out.with_suffix('.md'), card)
+    except OSError as exc:
+        raise UserError(f'cannot write {out}: {exc.strerror or exc}') from None
+    print(f'wrote {out} ({method}, dt {dt} s, context {loaded.context_size})'
+          + ('' if args.no_card else f' and {out.with_suffix(".md")}'))
+    return 0

@@ -1,0 +1,173 @@
+"""The extended KBM (Eq. 1) with midpoint integration (Eq. 2b): closed-form cases and contract."""
+
+import dataclasses
+import math
+
+import pytest
+import torch
+
+from piaug_nav.config import load_config
+from piaug_nav.dynamics import kbm as kbm_mod
+from piaug_nav.dynamics.kbm import KBMConfig, KinematicBicycle
+from piaug_nav.errors import ConfigError
+from piaug_nav.paths import params_file
+
+F64 = torch.float64
+PHYSICS_OFF = {'k_throttle': 0.0, 'k_brake': 0.0, 'k_friction': 0.0, 'k_gravity': 0.0}
+
+
+def _make(**overrides):
+    return KinematicBicycle(dataclasses.replace(KBMConfig(), **overrides))
+
+
+def _state(*values):
+    """Return a (5,) state, (2,) action or, for one value, a 0-d pitch."""
+    return torch.tensor(values if len(values) > 1 else values[0], dtype=F64)
+
+
+def _actions(t, throttle=0.0, steer=0.0):
+    return torch.tensor([[throttle, steer]], dtype=F64).expand(t, 2)
+
+
+def test_straight_line_at_constant_speed():
+    model = _make(**PHYSICS_OFF)
+    out = model.rollout(_state(1.0, 2.0, 0.0, 4.0, 0.0), _actions(30), _state(0.0))
+    t = 0.1 * torch.arange(1, 31, dtype=F64)
+    assert torch.allclose(out[:, 0], 1.0 + 4.0 * t, atol=1e-12)
+    assert torch.equal(out[:, 1], torch.full((30,), 2.0, dtype=F64))
+    assert torch.equal(out[:, 3], torch.full((30,), 4.0, dtype=F64))
+
+
+def test_steady_circle_has_radius_l_over_tan_delta():
+    delta, v, wheelbase = 0.3, 5.0, 3.0
+    steer = delta / -0.52  # delta_target = steer_gain * steer: wheels stay at delta
+    model = _make(**PHYSICS_OFF, wheelbase=wheelbase)
+    steps = 400
+    out = model.rollout(_state(0.0, 0.0, 0.0, v, delta), _actions(steps, 0.0, steer), _state(0.0))
+    yaw_rate = v * math.tan(delta) / wheelbase
+    assert torch.allclose(out[:, 2], yaw_rate * 0.1 * torch.arange(1, steps + 1, dtype=F64),
+                          atol=1e-9)
+    radius = wheelbase / math.tan(delta)
+    xy = out[:, :2]
+    # least-squares circle through every position: x^2 + y^2 = a x + b y + c
+    design = torch.cat([xy, torch.ones(steps, 1, dtype=F64)], dim=-1)
+    a, b, c = torch.linalg.lstsq(design, (xy ** 2).sum(-1, keepdim=True)).solution[:, 0]
+    centre = torch.stack([a / 2, b / 2])
+    assert centre.tolist() == pytest.approx([0.0, radius], rel=1e-3, abs=1e-2)  # left turn
+    assert torch.sqrt(c + centre.square().sum()).item() == pytest.approx(radius, rel=1e-3)
+    dist = (xy - centre).norm(dim=-1)
+    assert (dist.max() - dist.min()).item() < 1e-6 * radius
+
+
+def test_positive_steer_turns_right_with_default_gain():
+    out = _make().rollout(_state(0, 0, 0, 5.0, 0.0), _actions(20, 0.3, 1.0), _state(0.0))
+    assert out[-1, 4] < 0 and out[-1, 2] < 0 and out[-1, 1] < 0
+
+
+def test_uphill_deceleration_is_kg_g_sin_pitch():
+    pitch, kg = 0.15, 0.8
+    model = _make(**{**PHYSICS_OFF, 'k_gravity': kg})
+    out = model.rollout(_state(0, 0, 0, 10.0, 0.0), _actions(20, 0.7), _state(pitch))
+    decel = kg * 9.81 * math.sin(pitch)
+    expected = 10.0 - decel * 0.1 * torch.arange(1, 21, dtype=F64)
+    assert torch.allclose(out[:, 3], expected, atol=1e-12)
+    downhill = model.rollout(_state(0, 0, 0, 10.0, 0.0), _actions(5), _state(-pitch))
+    assert downhill[-1, 3] > 10.0
+
+
+def test_first_order_steering_response():
+    ks, target = 2.0, 0.4
+    model = _make(k_steer=ks)
+    out = model.rollout(_state(0, 0, 0, 0.0, 0.0), _actions(40, 0.0, target / -0.52),
+                        _state(0.0))
+    h = 0.1 * ks
+    n = torch.arange(1, 41, dtype=F64)
+    # the midpoint method's amplification factor for d' = -Ks d is exactly 1 - h + h^2 / 2
+    assert torch.allclose(out[:, 4], target * (1 - (1 - h + h * h / 2) ** n), atol=1e-12)
+    continuous = target * (1 - torch.exp(-ks * 0.1 * n))
+    assert (out[:, 4] - continuous).abs().max() < 2e-3
+
+
+def _rk4(state, action, pitch, constants, dt, substeps):
+    h = dt / substeps
+    for _ in range(substeps):
+        k1 = kbm_mod.kbm_derivative(state, action, pitch, constants)
+        k2 = kbm_mod.kbm_derivative(state + 0.5 * h * k1, action, pitch, constants)
+        k3 = kbm_mod.kbm_derivative(state + 0.5 * h * k2, action, pitch, constants)
+        k4 = kbm_mod.kbm_derivative(state + h * k3, action, pitch, constants)
+        state = state + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    return state
+
+
+def test_midpoint_step_against_fine_rk4_reference():
+    x0 = _state(1.0, -2.0, 0.7, 6.0, 0.2)
+    action, pitch = _state(0.6, 0.8), _state(0.1)
+    errors = []
+    for dt in (0.1, 0.05):
+        model = _make(dt=dt)
+        step = model(x0, action, pitch)
+        reference = _rk4(x0, action, pitch, model.constants, dt, 200)
+        errors.append((step - reference).abs().max().item())
+    assert errors[0] < 1e-3
+    # local error O(dt^3): halving dt divides it by about 8 (Euler would give 4)
+    assert 6.0 < errors[0] / errors[1] < 10.0
+
+
+def test_batch_of_k_equals_k_single_calls():
+    torch.manual_seed(0)
+    k = 6
+    states = torch.cat([torch.randn(k, 3), 5 * torch.rand(k, 1), 0.3 * torch.randn(k, 1)], -1)
+    actions = torch.rand(k, 15, 2) * torch.tensor([1.0, 2.0]) - torch.tensor([0.0, 1.0])
+    pitch = 0.1 * torch.randn(k)
+    model = _make()
+    batched = model.rollout(states, actions, pitch)
+    singles = torch.stack([model.rollout(states[i], actions[i], pitch[i]) for i in range(k)])
+    assert batched.shape == (k, 15, 5) and batched.dtype == torch.float32
+    assert torch.allclose(batched, singles, atol=1e-6)
+    # a state batch of 1 broadcasts against K action sequences, and leading dims are free
+    shared = model.rollout(states[:1], actions, pitch[:1])
+    assert torch.allclose(shared[2], model.rollout(states[0], actions[2], pitch[0]), atol=1e-6)
+    nested = model.rollout(states.reshape(2, 3, 5), actions.reshape(2, 3, 15, 2),
+                           pitch.reshape(2, 3))
+    assert torch.allclose(nested.reshape(k, 15, 5), batched, atol=1e-6)
+
+
+def test_limits_and_action_clamping():
+    model = _make()
+    out = model.rollout(_state(0, 0, 0, 19.0, 0.0), _actions(100, 1.0, -1.0), _state(0.0))
+    assert out[:, 3].max() <= 20.0 and out[:, 4].max() <= 0.52 + 1e-12
+    wild = model.rollout(_state(0, 0, 0, 3.0, 0.0), _actions(10, 5.0, -7.0), _state(0.0))
+    sane = model.rollout(_state(0, 0, 0, 3.0, 0.0), _actions(10, 1.0, -1.0), _state(0.0))
+    assert torch.equal(wild, sane)
+
+
+def test_float64_gradients_reach_constants_and_state():
+    constants = torch.tensor(KBMConfig().constants(), dtype=F64, requires_grad=True)
+    x0 = _state(0.0, 0.0, 0.3, 4.0, 0.1).requires_grad_()
+    actions = torch.tensor([[0.5, 0.3], [0.2, -0.4], [0.9, 0.1]], dtype=F64)
+
+    def f(c, x):
+        return kbm_mod.kbm_rollout(x, actions, torch.full((3,), 0.05, dtype=F64), c, 0.1, 9.81,
+                                   0.52, -20.0, 20.0)
+    assert torch.autograd.gradcheck(f, (constants, x0))
+
+
+def test_torchscript_equals_eager():
+    torch.manual_seed(1)
+    model = _make()
+    scripted = torch.jit.script(model)
+    x0 = torch.tensor([[0.0, 0.0, 0.0, 3.0, 0.0]])
+    actions = torch.rand(8, 20, 2)
+    assert torch.allclose(scripted.rollout(x0, actions, torch.zeros(1)),
+                          model.rollout(x0, actions, torch.zeros(1)), atol=1e-6)
+
+
+def test_params_file_matches_the_dataclass_defaults(tmp_path):
+    assert load_config(params_file('kbm.yaml'), 'kbm', KBMConfig) == KBMConfig()
+    bad = tmp_path / 'kbm.yaml'
+    bad.write_text('kbm:\n  ros__parameters:\n    wheelbase: -1.0\n')
+    with pytest.raises(ConfigError, match='wheelbase'):
+        load_config(bad, 'kbm', KBMConfig)
+    # the lab's kbm_50 fit: a_i = exp(p_i)
+    assert KBMConfig().k_throttle == pytest.approx(math.exp(0.5665), rel=1e-4)
+    assert KBMConfig().k_gravity == pytest.approx(math.exp(-0.7938), rel=1e-4)

@@ -1,0 +1,114 @@
+"""Model files: the KBM behind the contract, export, load_model validation, models/kbm_lab.pt."""
+
+import json
+
+import pytest
+import torch
+from torch import nn
+
+from piaug_nav.config import flatten
+from piaug_nav.dynamics import modelfile
+from piaug_nav.dynamics.kbm import KBMConfig, KBMModelFile, KinematicBicycle
+from piaug_nav.dynamics.state import network_to_kbm
+from piaug_nav.errors import UserError
+from piaug_nav.paths import models_dir
+
+
+def _inputs(k=5, t=12, seed=0):
+    g = torch.Generator().manual_seed(seed)
+    p = modelfile.probe_inputs()
+    state = p['state'].clone()
+    state[0, 9] = 4.0
+    actions = torch.rand(k, t, 2, generator=g) * torch.tensor([1.0, 2.0]) - torch.tensor([0, 1.0])
+    return state, p['image'], p['maps'], actions
+
+
+def _export(tmp_path, module=None, **kwargs):
+    args = {'dt': 0.1, 'method': 'kbm', 'model_name': 'test', 'metadata': {}, **kwargs}
+    return modelfile.export_model(module or KBMModelFile(), tmp_path / 'm.pt', **args)
+
+
+def test_kbm_file_rollout_is_the_kbm_and_broadcasts_b1():
+    model = KBMModelFile()
+    state, image, maps, actions = _inputs()
+    context = model.encode(state, image, maps)
+    out = model.rollout(context, state, actions)
+    assert out.shape == (5, 12, 16) and out.dtype == torch.float32
+    x0, pitch, _ = network_to_kbm(state)
+    expected = KinematicBicycle().rollout(x0, actions, pitch)
+    assert torch.allclose(network_to_kbm(out)[0], expected, atol=1e-5)
+    per_sample = model.rollout(context.expand(5, -1), state.expand(5, 16), actions)
+    assert torch.allclose(per_sample, out, atol=1e-6)
+    with pytest.raises(ValueError, match='batch'):
+        model.rollout(context.expand(2, -1), state.expand(2, 16), actions)
+
+
+def test_exported_file_equals_eager_and_carries_metadata(tmp_path):
+    loaded = _export(tmp_path, metadata={'constants': flatten(KBMConfig())})
+    plain = torch.jit.load(str(tmp_path / 'm.pt'))
+    assert (plain.dt, plain.method, plain.model_name) == (0.1, 'kbm', 'test')
+    meta = json.loads(plain.metadata)
+    assert meta['constants']['wheelbase'] == 3.0 and meta['context_size'] == 1
+    state, image, maps, actions = _inputs()
+    eager = KBMModelFile()
+    ctx = loaded.encode(state, image, maps)
+    assert torch.allclose(loaded.rollout(ctx, state, actions),
+                          eager.rollout(eager.encode(state, image, maps), state, actions),
+                          atol=1e-6)
+
+
+def test_shipped_kbm_lab_file():
+    loaded = modelfile.load_model(models_dir() / 'kbm_lab.pt')
+    assert (loaded.method, loaded.model_name, loaded.dt) == ('kbm', 'kbm_lab', 0.1)
+    assert loaded.metadata['constants'] == pytest.approx(flatten(KBMConfig()))
+    assert (models_dir() / 'kbm_lab.md').read_text().count('piaug export kbm') == 1
+
+
+class _NoAttributes(nn.Module):
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return x
+
+    @torch.jit.export
+    def encode(self, state: torch.Tensor, image: torch.Tensor, maps: torch.Tensor):
+        return state
+
+    @torch.jit.export
+    def rollout(self, context: torch.Tensor, state: torch.Tensor, actions: torch.Tensor):
+        return torch.full(actions.shape[:2] + (16,), float('nan'))
+
+
+def _bad_files(tmp_path):
+    good = _export(tmp_path).path.read_bytes()
+    (tmp_path / 'random.pt').write_bytes(bytes(range(256)) * 40)
+    (tmp_path / 'truncated.pt').write_bytes(good[:len(good) // 2])
+    torch.save({'state_dict': torch.zeros(3)}, tmp_path / 'saved_dict.pt')
+
+    class Plain(nn.Module):
+        def forward(self, x: torch.Tensor) -> torch.Tensor:
+            return x
+    torch.jit.script(Plain()).save(str(tmp_path / 'no_methods.pt'))
+    torch.jit.script(_NoAttributes()).save(str(tmp_path / 'no_attributes.pt'))
+    return {'missing.pt': 'does not exist', 'random.pt': 'not a TorchScript model file',
+            'truncated.pt': 'not a TorchScript model file',
+            'saved_dict.pt': 'not a TorchScript model file', 'no_methods.pt': 'no encode()',
+            'no_attributes.pt': 'lacks the attribute'}
+
+
+def test_load_model_rejects_bad_files_with_one_line(tmp_path):
+    cases = _bad_files(tmp_path)
+    for name, reason in cases.items():
+        with pytest.raises(UserError) as info:
+            modelfile.load_model(tmp_path / name)
+        message = str(info.value)
+        assert reason in message and '\n' not in message and len(message) < 300, message
+
+
+def test_export_validates_before_replacing(tmp_path):
+    good = _export(tmp_path)
+    before = good.path.read_bytes()
+    with pytest.raises(UserError, match='non-finite|float32'):
+        _export(tmp_path, module=_NoAttributes())
+    assert good.path.read_bytes() == before
+    with pytest.raises(UserError, match='method'):
+        _export(tmp_path, method='magic')
+    assert sorted(p.name for p in tmp_path.iterdir()) == ['m.pt']  # no temporary files left
