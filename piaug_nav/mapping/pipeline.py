@@ -1,0 +1,129 @@
+"""The two mapping pipelines behind costmap_node and map_node, and their configs.
+
+The configs live here (not in the nodes) so that offline tools read the same
+``params/costmap_node.yaml`` and ``params/map_node.yaml`` with ``config.load_config``.
+"""
+
+import dataclasses
+from typing import NamedTuple, Optional, Tuple, Union
+
+import numpy as np
+
+from piaug_nav.mapping import transforms as tf
+from piaug_nav.mapping.costmap import below_overhang, compute_costmap, CostmapConfig
+from piaug_nav.mapping.gridmap import GridConfig, HeightGrid
+from piaug_nav.mapping.local_maps import LocalMapConfig, LocalMapper, LocalMaps
+from piaug_nav.mapping.odometry import LidarOdometry, OdometryConfig, Registered, Skipped
+from piaug_nav.rig import CameraConfig, LidarConfig
+
+_MOUNT = tuple(float(v) for v in LidarConfig().position())
+
+
+@dataclasses.dataclass(frozen=True)
+class CostmapNodeConfig:
+    """Parameters of costmap_node."""
+
+    odometry: OdometryConfig = OdometryConfig()
+    grid: GridConfig = GridConfig()
+    costmap: CostmapConfig = CostmapConfig()
+    # Lidar origin in the vehicle frame (m), axes aligned with the vehicle (rig.py).
+    lidar_mount: Tuple[float, float, float] = _MOUNT
+    # Vehicle pose x, y, z (m), yaw (rad) in the odom frame at the first sweep.
+    initial_pose: Tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
+    odom_frame: str = 'odom'
+    vehicle_frame: str = 'vehicle'
+    lidar_frame: str = ''  # '' = the frame_id of the incoming clouds
+    publish_tf: bool = True  # odom -> vehicle on /tf, vehicle -> lidar on /tf_static
+    publish_registered_points: bool = False  # kiss/registered_points (odom frame), for map_node
+
+
+@dataclasses.dataclass(frozen=True)
+class MapNodeConfig:
+    """Parameters of map_node."""
+
+    odometry: OdometryConfig = OdometryConfig()
+    local_maps: LocalMapConfig = LocalMapConfig()
+    camera: CameraConfig = CameraConfig()  # intrinsics scaled to the received image width
+    lidar_mount: Tuple[float, float, float] = _MOUNT
+    initial_pose: Tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
+    # true: take costmap_node's kiss/registered_points + kiss/odometry instead of running
+    # KISS-ICP again on the raw lidar.
+    use_registered_points: bool = False
+    max_image_age: float = 0.2  # s; an older (or newer) FPV image does not colour a sweep
+    odom_frame: str = 'odom'
+
+
+def pose_from_xyz_yaw(values: Tuple[float, float, float, float]) -> np.ndarray:
+    """Return the 4x4 pose of (x, y, z, yaw)."""
+    x, y, z, yaw = (float(v) for v in values)
+    return tf.make_pose(tf.rot_z(yaw), (x, y, z))
+
+
+def make_odometry(config: OdometryConfig, mount: Tuple[float, float, float],
+                  initial_pose: Tuple[float, float, float, float]) -> LidarOdometry:
+    """Return lidar odometry for a lidar at ``mount`` starting at ``initial_pose``."""
+    return LidarOdometry(config, tf.make_pose(translation=mount), pose_from_xyz_yaw(initial_pose))
+
+
+class Costmap(NamedTuple):
+    """A costmap in the odom frame: cells (H, W) int8, row = y, column = x."""
+
+    cells: np.ndarray
+    origin: np.ndarray  # (2,) x, y of the corner of cell (0, 0)
+    resolution: float
+    stamp: float
+
+
+class CostmapPipeline:
+    """KISS-ICP odometry -> rolling height grid -> lethal-height costmap, one sweep at a time."""
+
+    def __init__(self, config: CostmapNodeConfig = CostmapNodeConfig()) -> None:
+        self.config = config
+        self.odometry = make_odometry(config.odometry, config.lidar_mount, config.initial_pose)
+        self.grid = HeightGrid(config.grid)
+
+    def update_grid(self, registered: Registered) -> None:
+        """Roll the grid to the vehicle and add the registered points."""
+        pose, cfg = registered.vehicle_pose, self.config.costmap
+        self.grid.recentre(pose[0, 3], pose[1, 3])
+        points = registered.points
+        keep = below_overhang(self.grid, points, cfg.ground_window, cfg.overhang_height)
+        self.grid.update(points[keep])
+
+    def costmap(self, stamp: float) -> Costmap:
+        """Return the costmap of the grid as it is now."""
+        stats = self.grid.stats()
+        return Costmap(compute_costmap(stats, self.config.costmap), stats.origin,
+                       stats.resolution, stamp)
+
+    def process(self, points: np.ndarray, times: Optional[np.ndarray],
+                stamp: float) -> Union[Tuple[Registered, Costmap], Skipped]:
+        """Register a sweep, add it to the grid and return (registration, costmap)."""
+        registered = self.odometry.register(points, times, stamp)
+        if isinstance(registered, Skipped):
+            return registered
+        self.update_grid(registered)
+        return registered, self.costmap(registered.stamp)
+
+
+class MapPipeline:
+    """Registered sweeps (own KISS-ICP or given) + FPV images -> local maps."""
+
+    def __init__(self, config: MapNodeConfig = MapNodeConfig()) -> None:
+        self.config = config
+        self.odometry = make_odometry(config.odometry, config.lidar_mount, config.initial_pose)
+        self.mapper = LocalMapper(config.local_maps, config.camera)
+
+    def add(self, points_odom: np.ndarray, vehicle_pose: np.ndarray, stamp: float,
+            image: Optional[np.ndarray] = None) -> LocalMaps:
+        """Add a registered sweep (coloured by ``image``) and return the local maps."""
+        self.mapper.update(points_odom, vehicle_pose, image)
+        return self.mapper.extract(vehicle_pose, stamp)
+
+    def process(self, points: np.ndarray, times: Optional[np.ndarray], stamp: float,
+                image: Optional[np.ndarray] = None) -> Union[LocalMaps, Skipped]:
+        """Register a raw sweep with the pipeline's own odometry, then :meth:`add` it."""
+        registered = self.odometry.register(points, times, stamp)
+        if isinstance(registered, Skipped):
+            return registered
+        return self.add(registered.points, registered.vehicle_pose, registered.stamp, image)
