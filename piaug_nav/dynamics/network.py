@@ -1,0 +1,156 @@
+"""The PIAug multimodal dynamics network (paper III-B), deterministic, behind the model contract.
+
+Modelled on the TartanDrive world model (TARTANDRIVE.md §4.1): CNN encoders for the FPV image
+(3x128x128) and the local maps (7x64x64: RGB 3 + height min, max, mean, std), a state encoder,
+a fusion MLP that gives the initial hidden state h0 of a GRU driven by an action encoder
+(MLP 2->16->16), and a decoder to normalised 16-d state deltas that are accumulated
+(cumsum) onto the initial state. ``encode`` returns h0 as the context (Z = gru_hidden), so
+``rollout`` with B = 1 is NN_OPT: one encoding shared by all K action sequences.
+
+Two choices beyond TartanDrive, both for generalisation and speed:
+- the network works in the *initial heading frame* (translated to the initial position and
+  rotated by -yaw0 about z): dynamics do not depend on where the vehicle is or which way it
+  faces, so the encoders never see absolute position or yaw; the outputs are mapped back.
+- the GRU runs once over the whole encoded action sequence, time-major (the layout oneDNN and
+  cuDNN handle well; batch-first was ~10x slower on CPU here), and the per-step decoder is a
+  linear readout by default (``decoder_hidden = 0``) so that it stays light next to the GRU.
+Normalisation statistics are buffers (identity by default; set by training with
+:meth:`PIAugNet.set_normalisation`); inputs and outputs are in physical units.
+"""
+
+import dataclasses
+from typing import Any, Dict, Sequence, Tuple
+
+import torch
+from torch import nn, Tensor
+
+from piaug_nav.config import flatten
+from piaug_nav.dynamics.contract import check_rollout, IMAGE_SHAPE, MAPS_SHAPE
+from piaug_nav.dynamics.state import ACTION_DIM, STATE_DIM
+
+NORMALISED = {'state': STATE_DIM, 'action': ACTION_DIM, 'image': IMAGE_SHAPE[0],
+              'maps': MAPS_SHAPE[0], 'delta': STATE_DIM}
+
+
+@dataclasses.dataclass(frozen=True)
+class NetworkConfig:
+    """Sizes of the network (TartanDrive: latent 128, GRU hidden 128, action MLP 2->16->16)."""
+
+    latent: int = 128  # image and map encoder outputs
+    gru_hidden: int = 128  # = context size Z
+    action_hidden: int = 16
+    state_hidden: int = 64
+    conv_channels: Tuple[int, ...] = (4, 8, 16, 32)  # conv3x3 + ReLU + maxpool2 blocks
+    decoder_hidden: int = 0  # 0 = linear readout of the GRU state
+    dt: float = 0.1  # s, the step the network is trained for
+
+    def __post_init__(self) -> None:
+        sizes = (self.latent, self.gru_hidden, self.action_hidden, self.state_hidden)
+        if min(sizes) < 1 or self.decoder_hidden < 0 or not self.conv_channels:
+            raise ValueError('sizes must be positive (decoder_hidden >= 0)')
+        if 2 ** len(self.conv_channels) > MAPS_SHAPE[1] or self.dt <= 0:
+            raise ValueError(f'at most {MAPS_SHAPE[1].bit_length() - 1} conv blocks; dt > 0')
+
+
+def conv_encoder(in_channels: int, size: int, channels: Sequence[int], latent: int) -> nn.Module:
+    """Return TartanDrive's DownsampleBlocks (conv3x3, ReLU, maxpool2) and a Linear to latent."""
+    layers = []
+    for out_channels in channels:
+        layers += [nn.Conv2d(in_channels, out_channels, 3, padding=1), nn.ReLU(),
+                   nn.MaxPool2d(2)]
+        in_channels = out_channels
+    cells = (size // 2 ** len(channels)) ** 2
+    return nn.Sequential(*layers, nn.Flatten(), nn.Linear(in_channels * cells, latent))
+
+
+def mlp(sizes: Sequence[int], activation: Any = nn.Tanh) -> nn.Sequential:
+    """Return Linear layers of ``sizes`` with ``activation`` after each."""
+    layers = []
+    for a, b in zip(sizes[:-1], sizes[1:]):
+        layers += [nn.Linear(a, b), activation()]
+    return nn.Sequential(*layers)
+
+
+def heading_frame(state: Tensor) -> Tuple[Tensor, Tensor, Tensor]:
+    """Return (state in its own initial heading frame, cos yaw0, sin yaw0) of (B, 16) states."""
+    yaw = torch.atan2(state[:, 5], state[:, 3])  # ZYX yaw = atan2(R10, R00)
+    c, s = torch.cos(yaw), torch.sin(yaw)
+    r6 = state[:, 3:9]
+    rows = torch.stack([c * r6[:, 0] + s * r6[:, 2], c * r6[:, 1] + s * r6[:, 3],
+                        c * r6[:, 2] - s * r6[:, 0], c * r6[:, 3] - s * r6[:, 1]], dim=-1)
+    return torch.cat([torch.zeros_like(state[:, :3]), rows, state[:, 7:]], dim=-1), c, s
+
+
+def to_world(x: Tensor, state: Tensor, c: Tensor, s: Tensor) -> Tensor:
+    """Map (..., B or K, 16) heading-frame states back to the world of (B, 16) ``state``."""
+    px, py = x[..., 0], x[..., 1]
+    r00, r01, r10, r11 = x[..., 3], x[..., 4], x[..., 5], x[..., 6]
+    moved = torch.stack([c * px - s * py + state[:, 0], s * px + c * py + state[:, 1],
+                         x[..., 2] + state[:, 2], c * r00 - s * r10, c * r01 - s * r11,
+                         s * r00 + c * r10, s * r01 + c * r11], dim=-1)
+    return torch.cat([moved, x[..., 7:]], dim=-1)
+
+
+class PIAugNet(nn.Module):
+    """The network: ``encode`` -> context h0, ``rollout`` -> (K, T, 16); ``forward`` = both."""
+
+    def __init__(self, config: NetworkConfig = NetworkConfig()) -> None:
+        super().__init__()
+        self.config = config
+        ch = config.conv_channels
+        self.image_encoder = conv_encoder(IMAGE_SHAPE[0], IMAGE_SHAPE[1], ch, config.latent)
+        self.maps_encoder = conv_encoder(MAPS_SHAPE[0], MAPS_SHAPE[1], ch, config.latent)
+        self.state_encoder = mlp([STATE_DIM, config.state_hidden, config.state_hidden])
+        self.fusion = mlp([2 * config.latent + config.state_hidden, config.gru_hidden])
+        self.action_encoder = mlp([ACTION_DIM, config.action_hidden, config.action_hidden])
+        self.gru = nn.GRU(config.action_hidden, config.gru_hidden)  # time-major
+        hidden = [config.decoder_hidden] if config.decoder_hidden else []
+        sizes = [config.gru_hidden] + hidden
+        self.decoder = nn.Sequential(mlp(sizes, nn.ReLU), nn.Linear(sizes[-1], STATE_DIM))
+        for name, size in NORMALISED.items():
+            self.register_buffer(f'{name}_mean', torch.zeros(size))
+            self.register_buffer(f'{name}_std', torch.ones(size))
+
+    def set_normalisation(self, name: str, mean: Tensor, std: Tensor) -> None:
+        """Set the (size,) mean and std of 'state', 'action', 'image', 'maps' or 'delta'."""
+        if name not in NORMALISED:
+            raise ValueError(f'unknown normalisation {name!r}; one of {", ".join(NORMALISED)}')
+        mean, std = torch.as_tensor(mean).float(), torch.as_tensor(std).float()
+        if mean.shape != (NORMALISED[name],) or std.shape != mean.shape or (std <= 0).any():
+            raise ValueError(f'{name} normalisation needs ({NORMALISED[name]},) mean, std > 0')
+        getattr(self, f'{name}_mean').copy_(mean)
+        getattr(self, f'{name}_std').copy_(std)
+
+    def describe(self) -> Dict[str, Any]:
+        """Return the JSON-ready metadata: sizes, normalisation, parameter count."""
+        norm = {name: {'mean': getattr(self, f'{name}_mean').tolist(),
+                       'std': getattr(self, f'{name}_std').tolist()} for name in NORMALISED}
+        return {'network': flatten(self.config), 'normalisation': norm,
+                'parameters': sum(p.numel() for p in self.parameters()),
+                'frame': 'initial heading frame; outputs mapped back to the world'}
+
+    @torch.jit.export
+    def encode(self, state: Tensor, image: Tensor, maps: Tensor) -> Tensor:
+        """Return h0 (B, Z) of state (B, 16), image (B, 3, 128, 128), maps (B, 7, 64, 64)."""
+        local, _, _ = heading_frame(state)
+        image = (image - self.image_mean[:, None, None]) / self.image_std[:, None, None]
+        maps = (maps - self.maps_mean[:, None, None]) / self.maps_std[:, None, None]
+        z = torch.cat([self.image_encoder(image), self.maps_encoder(maps),
+                       self.state_encoder((local - self.state_mean) / self.state_std)], dim=-1)
+        return self.fusion(z)
+
+    @torch.jit.export
+    def rollout(self, context: Tensor, state: Tensor, actions: Tensor) -> Tensor:
+        """Return (K, T, 16) states of context and state (B in {1, K}), actions (K, T, 2)."""
+        k = check_rollout(context, state, actions)
+        local, c, s = heading_frame(state)
+        u = (actions.transpose(0, 1) - self.action_mean) / self.action_std  # (T, K, 2)
+        h0 = context.expand(k, context.shape[1]).unsqueeze(0).contiguous()
+        hidden, _ = self.gru(self.action_encoder(u), h0)  # (T, K, H), one call for all steps
+        delta = self.decoder(hidden) * self.delta_std + self.delta_mean
+        states = to_world(local + torch.cumsum(delta, dim=0), state, c, s)  # (T, K, 16)
+        return states.transpose(0, 1).contiguous()
+
+    def forward(self, state: Tensor, image: Tensor, maps: Tensor, actions: Tensor) -> Tensor:
+        """Return ``rollout(encode(state, image, maps), state, actions)``."""
+        return self.rollout(self.encode(state, image, maps), state, actions)

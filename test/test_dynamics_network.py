@@ -1,0 +1,144 @@
+"""The PIAug network: contract shapes, NN_OPT == NN, TorchScript == eager, physics gradients."""
+
+import math
+
+import pytest
+import torch
+
+from piaug_nav import cli
+from piaug_nav.config import load_config
+from piaug_nav.dynamics import modelfile
+from piaug_nav.dynamics.kbm import KinematicBicycle
+from piaug_nav.dynamics.network import NetworkConfig, PIAugNet
+from piaug_nav.dynamics.rotations import euler_to_matrix, matrix_to_r6
+from piaug_nav.dynamics.state import network_to_kbm
+from piaug_nav.paths import params_file
+
+
+def _states(b, seed=0):
+    g = torch.Generator().manual_seed(seed)
+    r = euler_to_matrix(torch.rand(b, generator=g) * 6 - 3, 0.2 * torch.rand(b, generator=g) - 0.1,
+                        0.2 * torch.rand(b, generator=g) - 0.1)
+    return torch.cat([torch.randn(b, 3, generator=g) * 5, matrix_to_r6(r),
+                      torch.rand(b, 1, generator=g) * 5 + 1, torch.randn(b, 5, generator=g) * 0.1,
+                      torch.randn(b, 1, generator=g) * 0.1], dim=-1)
+
+
+def _obs(b, seed=0):
+    g = torch.Generator().manual_seed(seed)
+    return torch.rand(b, 3, 128, 128, generator=g), torch.rand(b, 7, 64, 64, generator=g)
+
+
+def _actions(k, t, seed=0):
+    g = torch.Generator().manual_seed(seed)
+    return torch.rand(k, t, 2, generator=g) * torch.tensor([1.0, 2.0]) - torch.tensor([0, 1.0])
+
+
+def _net(seed=0, **overrides):
+    torch.manual_seed(seed)
+    return PIAugNet(NetworkConfig(**overrides)).eval()
+
+
+def test_shapes_and_nn_opt_equals_nn():
+    net = _net()
+    state, (image, maps), actions = _states(1), _obs(1), _actions(6, 9)
+    with torch.no_grad():
+        context = net.encode(state, image, maps)
+        assert context.shape == (1, 128)
+        shared = net.rollout(context, state, actions)
+        k = 6
+        repeated = net.encode(state.expand(k, 16), image.expand(k, -1, -1, -1),
+                              maps.expand(k, -1, -1, -1))
+        per_sample = net.rollout(repeated, state.expand(k, 16), actions)
+    assert shared.shape == (6, 9, 16) and shared.is_contiguous()
+    assert torch.allclose(shared, per_sample, atol=1e-5)
+    assert not torch.allclose(shared[0], shared[1])  # different actions, different futures
+
+
+def test_torchscript_file_equals_eager(tmp_path):
+    net = _net(seed=3)
+    net.set_normalisation('delta', torch.full((16,), 0.1), torch.full((16,), 0.05))
+    loaded = modelfile.export_model(net, tmp_path / 'n.pt', dt=0.1, method='piaug',
+                                    model_name='n', metadata=net.describe())
+    assert loaded.context_size == 128
+    assert loaded.metadata['normalisation']['delta']['std'] == pytest.approx([0.05] * 16)
+    state, (image, maps), actions = _states(4, 1), _obs(4, 1), _actions(4, 7, 1)
+    with torch.no_grad():
+        eager = net(state, image, maps, actions)
+        scripted = loaded.rollout(loaded.encode(state, image, maps), state, actions)
+    assert torch.allclose(scripted, eager, atol=1e-6)
+
+
+def test_zero_decoder_keeps_the_state_and_unit_delta_drives_forward():
+    net = _net()
+    last = net.decoder[-1]
+    with torch.no_grad():
+        last.weight.zero_()
+        last.bias.zero_()
+    state, (image, maps), actions = _states(3, 2), _obs(3), _actions(3, 5)
+    with torch.no_grad():
+        out = net(state, image, maps, actions)
+        assert torch.allclose(out, state.unsqueeze(1).expand(3, 5, 16), atol=1e-6)
+        last.bias[0] = 1.0  # +1 m per step along the initial heading
+        out = net(state, image, maps, actions)
+    yaw = torch.atan2(state[:, 5], state[:, 3])
+    steps = torch.arange(1, 6, dtype=torch.float32)
+    assert torch.allclose(out[..., 0], state[:, :1] + steps * torch.cos(yaw)[:, None], atol=1e-5)
+    assert torch.allclose(out[..., 1], state[:, 1:2] + steps * torch.sin(yaw)[:, None], atol=1e-5)
+
+
+def test_prediction_is_invariant_to_position_and_heading():
+    net = _net(seed=1)
+    state, (image, maps), actions = _states(1, 4), _obs(1, 4), _actions(3, 6, 4)
+    turn = 1.1
+    rz = euler_to_matrix(torch.tensor(turn), torch.tensor(0.0), torch.tensor(0.0))
+    moved = state.clone()
+    moved[0, :3] = rz @ state[0, :3] + torch.tensor([10.0, -4.0, 2.0])
+    moved[0, 3:9] = matrix_to_r6(rz @ matrix_to_r6_inverse(state[0, 3:9]))
+    with torch.no_grad():
+        a = net(state, image, maps, actions)
+        b = net(moved, image, maps, actions)
+    expected_xy = (rz[:2, :2] @ a[..., :2].unsqueeze(-1)).squeeze(-1) + torch.tensor([10.0, -4])
+    assert torch.allclose(b[..., :2], expected_xy, atol=1e-4)
+    assert torch.allclose(b[..., 9:], a[..., 9:], atol=1e-5)  # body velocities, delta
+    yaw_a, yaw_b = network_to_kbm(a)[0][..., 2], network_to_kbm(b)[0][..., 2]
+    assert torch.allclose(torch.remainder(yaw_b - yaw_a - turn + math.pi, 2 * math.pi),
+                          torch.full_like(yaw_a, math.pi), atol=1e-4)
+
+
+def matrix_to_r6_inverse(r6):
+    """Return the 3x3 matrix whose first two columns are ``r6`` (exact rotations only)."""
+    cols = r6.reshape(3, 2)
+    return torch.stack([cols[:, 0], cols[:, 1], torch.linalg.cross(cols[:, 0], cols[:, 1])], -1)
+
+
+def test_gradients_reach_every_parameter_through_a_physics_loss():
+    net = _net(seed=2).train()
+    state, (image, maps), actions = _states(4, 5), _obs(4, 5), _actions(4, 8, 5)
+    x0, pitch, _ = network_to_kbm(state)
+    labels = KinematicBicycle().rollout(x0, actions, pitch)  # Eq. (2b): X^KBM
+    predicted, _, _ = network_to_kbm(net(state, image, maps, actions))  # Eq. (2c)
+    loss = (predicted - labels).square().mean()  # Eq. (2d): L_P
+    loss.backward()
+    missing = [name for name, p in net.named_parameters()
+               if p.grad is None or not bool(p.grad.abs().sum() > 0)]
+    assert not missing, missing
+
+
+def test_normalisation_and_config_validation():
+    net = _net()
+    with pytest.raises(ValueError, match='unknown'):
+        net.set_normalisation('speed', torch.zeros(1), torch.ones(1))
+    with pytest.raises(ValueError, match='std > 0'):
+        net.set_normalisation('action', torch.zeros(2), torch.tensor([1.0, 0.0]))
+    with pytest.raises(ValueError):
+        NetworkConfig(conv_channels=(4, 8, 16, 32, 64, 64, 64))
+    assert load_config(params_file('network.yaml'), 'network', NetworkConfig) == NetworkConfig()
+
+
+def test_export_network_command(tmp_path, capsys):
+    out = tmp_path / 'untrained.pt'
+    assert cli.main(['export', 'network', '--method', 'vanilla', '--out', str(out)]) == 0
+    loaded = modelfile.load_model(out)
+    assert loaded.method == 'vanilla' and 'untrained' in loaded.metadata['data']
+    assert 'piaug export network --out' in out.with_suffix('.md').read_text()
