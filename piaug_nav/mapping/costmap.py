@@ -5,7 +5,9 @@ lowest point. Opening keeps planes and gentle slopes exactly (min then max of a 
 function over the same window gives it back) and removes any bump narrower than the window,
 so obstacles up to ``ground_window`` wide disappear from the ground while terrain stays; the
 lowest point (not the mean) keeps the ground under tree canopies. Unobserved cells take no
-part (+inf in the erosion, -inf in the dilation).
+part (+inf in the erosion, -inf in the dilation). Where the terrain rises towards the edge of
+the observed cells, the ground there is cut to the last full window: up to slope x
+ground_window / 2 too low (0.3 m on a 0.3 rad slope with the default 2 m window).
 
 Overhangs: a point more than ``overhang_height`` above the ground (canopies, branches the
 vehicle passes under) is not added to the grid (:func:`below_overhang`, applied per sweep
@@ -33,7 +35,7 @@ class CostmapConfig:
 
     lethal_height: float = 0.5  # m above ground: at or above, the cell is lethal
     traversable_cost: int = 20  # cost of a traversable cell just below lethal_height
-    ground_window: float = 3.0  # m, side of the opening window (wider than any obstacle)
+    ground_window: float = 2.0  # m, side of the opening window (wider than any obstacle)
     overhang_height: float = 2.5  # m above ground; higher points are ignored (0 = keep all)
     min_points: int = 1  # a cell with fewer points is unknown
 

@@ -40,7 +40,7 @@ class LocalMapConfig:
     # Points higher than this above the ground (opening of the lowest points over
     # ``ground_window``) are left out: canopies and branches. 0 = keep all.
     overhang_height: float = 2.5
-    ground_window: float = 3.0
+    ground_window: float = 2.0
 
     def __post_init__(self) -> None:
         if self.x_max <= self.x_min or self.y_max <= self.y_min:
