@@ -8,6 +8,8 @@ package_name = 'piaug_nav'
 
 NODES = [
     'waypoint_publisher',
+    'costmap_node',
+    'map_node',
 ]
 
 setup(

@@ -13,7 +13,7 @@ from launch.actions import DeclareLaunchArgument
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
-NODES = ('waypoint_publisher',)
+NODES = ('waypoint_publisher', 'costmap_node', 'map_node')
 
 
 def generate_launch_description():

@@ -59,16 +59,17 @@ def test_deskew_uses_times_only_when_usable():
     assert not _odometry(deskew=False).register(points, times, stamp=5.0).deskewed
 
 
-@pytest.mark.parametrize('points, reason', [
-    (np.zeros((0, 3)), 'only 0 of 0 points'),
-    (np.full((5000, 3), np.nan), 'only 0 of 5000 points'),
-    (np.tile([5.0, 0.0, 0.0], (50, 1)), 'only 50 of 50 points'),
-    (np.tile([0.5, 0.0, 0.0], (500, 1)), 'only 0 of 500 points'),  # all nearer than min_range
-    (np.zeros((10, 2)), 'points must be (N, 3)'),
+@pytest.mark.parametrize('points, kind, reason', [
+    (np.zeros((0, 3)), 'empty', 'only 0 of 0 points'),
+    (np.full((5000, 3), np.nan), 'non-finite', 'only 0 of 5000 points'),
+    (np.tile([5.0, 0.0, 0.0], (50, 1)), 'too few', 'only 50 of 50 points'),
+    (np.tile([0.5, 0.0, 0.0], (500, 1)), 'too few', 'only 0 of 500 points'),  # < min_range
+    (np.zeros((10, 2)), 'shape', 'points must be (N, 3)'),
 ])
-def test_bad_sweeps_are_skipped_with_a_reason(points, reason):
+def test_bad_sweeps_are_skipped_with_a_reason(points, kind, reason):
     out = _odometry().register(points, None, stamp=3.0)
-    assert isinstance(out, Skipped) and out.stamp == 3.0 and reason in out.reason, out
+    assert isinstance(out, Skipped) and out.stamp == 3.0 and out.kind == kind, out
+    assert reason in out.reason
 
 
 def test_nan_laden_sweep_registers_without_its_nans():

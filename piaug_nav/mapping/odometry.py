@@ -76,6 +76,7 @@ class Skipped(NamedTuple):
 
     stamp: float
     reason: str
+    kind: str = 'error'  # shape | empty | non-finite | too few | diverged | error
 
 
 def lidar_mount(lidar: LidarConfig = LidarConfig()) -> np.ndarray:
@@ -101,13 +102,15 @@ class LidarOdometry:
         """Register one sweep of (N, 3) lidar-frame points; ``times`` (N,) s after ``stamp``."""
         points = np.asarray(points)
         if points.ndim != 2 or points.shape[1] != 3:
-            return Skipped(stamp, f'points must be (N, 3), got {points.shape}')
+            return Skipped(stamp, f'points must be (N, 3), got {points.shape}', 'shape')
         keep = self._usable(points, times)
         n_keep = int(keep.sum())
         if n_keep < self.config.min_points:
+            kind = ('empty' if len(points) == 0 else 'too few' if n_keep
+                    else 'non-finite' if not np.isfinite(points).all(axis=1).any() else 'too few')
             return Skipped(stamp, f'only {n_keep} of {len(points)} points are finite and within '
                                   f'[{self.config.min_range}, {self.config.max_range}] m '
-                                  f'(need {self.config.min_points})')
+                                  f'(need {self.config.min_points})', kind)
         xyz = np.ascontiguousarray(points[keep], dtype=np.float64)
         stamps = self._deskew_times(times, keep)
         frame, _ = self._kiss.register_frame(xyz, stamps)
@@ -116,7 +119,8 @@ class LidarOdometry:
             # Start over from the last good pose rather than from the odom origin.
             self._kiss = KissICP(self.config.kiss())
             self._to_odom = self._last
-            return Skipped(stamp, 'registration diverged (non-finite pose); odometry restarted')
+            return Skipped(stamp, 'registration diverged (non-finite pose); odometry restarted',
+                           'diverged')
         sensor_pose = self._to_odom @ kiss_pose
         self._last = sensor_pose
         t = stamp + float(stamps.max()) if len(stamps) else stamp

@@ -1,0 +1,34 @@
+# costmap_node: KISS-ICP lidar odometry -> rolling height grid -> lethal-height costmap.
+# Defaults live in piaug_nav/mapping/pipeline.py (CostmapNodeConfig); offline tools read this
+# file too (piaug bench mapping, python -m piaug_nav.mapping.evaluate).
+costmap_node:
+  ros__parameters:
+    odometry:
+      max_range: 100.0          # m
+      min_range: 2.5            # m; nearer returns (the vehicle itself) are dropped
+      voxel_size: 0.0           # m; 0 = max_range / 100 (KISS-ICP)
+      max_points_per_voxel: 20
+      deskew: true              # with the cloud's per-point `time` field when usable
+      max_num_iterations: 500
+      convergence_criterion: 0.0001
+      max_num_threads: 0        # 0 = automatic
+      initial_threshold: 2.0    # m
+      min_motion_th: 0.1        # m
+      min_points: 100           # fewer finite points in range: the sweep is skipped
+    grid:
+      size: 60.0                # m, side of the rolling grid around the vehicle
+      resolution: 0.25          # m
+      recentre_distance: 0.0    # m; 0 = size / 10
+    costmap:
+      lethal_height: 0.5        # m above ground: lethal (100)
+      traversable_cost: 20      # cost just below lethal_height (0 on flat ground)
+      ground_window: 2.0        # m, opening window of the ground estimate
+      overhang_height: 2.5      # m above ground; higher points are ignored (0 = keep all)
+      min_points: 1             # fewer points in a cell: unknown (-1)
+    lidar_mount: [1.2, 0.0, 2.0]        # lidar in the vehicle frame (piaug_nav/rig.py)
+    initial_pose: [0.0, 0.0, 0.0, 0.0]  # x, y, z, yaw of the vehicle in odom at the first sweep
+    odom_frame: odom
+    vehicle_frame: vehicle
+    lidar_frame: ''             # '' = the clouds' frame_id
+    publish_tf: true            # needs tf2_msgs (absent from the pip wheels: then a warning)
+    publish_registered_points: false  # kiss/registered_points for map_node

@@ -1,0 +1,160 @@
+"""costmap_node: lidar sweeps -> KISS-ICP odometry, TF and a lethal-height costmap.
+
+Subscribes ``velodyne_1/velodyne_points`` (PointCloud2, sensor-data QoS); publishes
+``kiss/odometry`` (nav_msgs/Odometry, odom -> vehicle), ``local_costmap`` (OccupancyGrid in
+odom) once per registered sweep, TF odom -> vehicle on ``/tf`` and vehicle -> lidar on
+``/tf_static`` (when tf2_msgs is installed), and optionally ``kiss/registered_points``.
+A bad cloud is skipped with one throttled warning; the node keeps running.
+"""
+
+import re
+import sys
+import time
+from typing import Optional
+
+from nav_msgs.msg import OccupancyGrid, Odometry
+import numpy as np
+from rclpy.node import Node
+from rclpy.qos import (DurabilityPolicy, qos_profile_sensor_data, QoSProfile,
+                       ReliabilityPolicy)
+from sensor_msgs.msg import PointCloud2
+
+from piaug_nav import msgs
+from piaug_nav.mapping import transforms as tf
+from piaug_nav.mapping.odometry import Skipped
+from piaug_nav.mapping.pipeline import CostmapNodeConfig, CostmapPipeline
+from piaug_nav.nodes.common import run_node
+from piaug_nav.nodes.params import declare_config
+
+try:  # tf2_msgs is not among the pip-installed Jazzy wheels; a ROS install has it
+    from geometry_msgs.msg import TransformStamped
+    from tf2_msgs.msg import TFMessage
+except ImportError:  # pragma: no cover - depends on the installation
+    TFMessage = None
+
+RELIABLE = QoSProfile(depth=5, reliability=ReliabilityPolicy.RELIABLE)
+LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                     durability=DurabilityPolicy.TRANSIENT_LOCAL)
+WARN_PERIOD = 5.0  # s between two warnings of the same kind
+
+
+class Throttle:
+    """Say yes once per ``period`` seconds for each kind of message (monotonic clock)."""
+
+    def __init__(self, period: float = WARN_PERIOD) -> None:
+        self.period, self.last = period, {}
+
+    def __call__(self, kind: str) -> bool:
+        kind = re.sub(r'\d+', '#', kind)  # the same message with other numbers: one kind
+        now = time.monotonic()
+        if now - self.last.get(kind, -np.inf) < self.period:
+            return False
+        self.last[kind] = now
+        return True
+
+
+def read_cloud(msg: PointCloud2):
+    """Return (points (N, 3), times (N,) or None) of a cloud; raise ValueError if malformed."""
+    has_time = any(f.name == 'time' for f in msg.fields)
+    columns = msgs.pointcloud2_to_arrays(msg, ('x', 'y', 'z', 'time') if has_time
+                                         else ('x', 'y', 'z'))
+    points = np.stack([columns['x'], columns['y'], columns['z']], axis=1)
+    return points, columns.get('time')
+
+
+def transform_msg(pose: np.ndarray, stamp, parent: str, child: str):
+    """Return a geometry_msgs/TransformStamped of a 4x4 pose."""
+    out = TransformStamped()
+    out.header.stamp, out.header.frame_id, out.child_frame_id = stamp, parent, child
+    p, q = tf.pose_to_arrays(pose)
+    t, r = out.transform.translation, out.transform.rotation
+    t.x, t.y, t.z = (float(v) for v in p)
+    r.x, r.y, r.z, r.w = (float(v) for v in q)
+    return out
+
+
+class CostmapNode(Node):
+    """Convert, call :class:`CostmapPipeline`, publish."""
+
+    def __init__(self) -> None:
+        super().__init__('costmap_node')
+        self.config: CostmapNodeConfig = declare_config(self, CostmapNodeConfig())
+        self.pipeline = CostmapPipeline(self.config)
+        self.previous: Optional[tuple] = None  # (stamp, vehicle pose) for the twist
+        self.throttle = Throttle()
+        self.odom_pub = self.create_publisher(Odometry, 'kiss/odometry', RELIABLE)
+        self.costmap_pub = self.create_publisher(OccupancyGrid, 'local_costmap', RELIABLE)
+        self.points_pub = (self.create_publisher(PointCloud2, 'kiss/registered_points',
+                                                 RELIABLE)
+                           if self.config.publish_registered_points else None)
+        self.tf_pub = self.static_pub = None
+        self.static_sent = False
+        if self.config.publish_tf and TFMessage is None:
+            self.get_logger().warning('tf2_msgs is not installed: TF is not published '
+                                      '(kiss/odometry carries the same pose)')
+        elif self.config.publish_tf:
+            self.tf_pub = self.create_publisher(TFMessage, '/tf', 100)
+            self.static_pub = self.create_publisher(TFMessage, '/tf_static', LATCHED)
+        self.create_subscription(PointCloud2, 'velodyne_1/velodyne_points', self.on_cloud,
+                                 qos_profile_sensor_data)
+        self.get_logger().info(f'costmap {self.config.grid.cells}^2 cells of '
+                               f'{self.config.grid.resolution} m, lethal above '
+                               f'{self.config.costmap.lethal_height} m')
+
+    def warn(self, kind: str, text: str) -> None:
+        if self.throttle(kind):
+            self.get_logger().warning(text)
+
+    def on_cloud(self, msg: PointCloud2) -> None:
+        stamp = msgs.stamp_to_sec(msg.header.stamp)
+        try:
+            points, times = read_cloud(msg)
+        except ValueError as exc:
+            self.warn(str(exc), f'skipped a malformed cloud: {exc}')
+            return
+        try:
+            result = self.pipeline.process(points, times, stamp)
+        except Exception as exc:  # noqa: B902 - a bad sweep must not stop the costmap
+            result = Skipped(stamp, f'{type(exc).__name__}: {exc}', 'error')
+        if isinstance(result, Skipped):
+            self.warn(result.kind, f'skipped a cloud at {stamp:.3f}: {result.reason}')
+            return
+        registered, costmap = result
+        self.publish(registered, costmap, msg.header.frame_id)
+
+    def publish(self, registered, costmap, cloud_frame: str) -> None:
+        c, pose = self.config, registered.vehicle_pose
+        header = msgs.make_header(registered.stamp, c.odom_frame)
+        linear = angular = np.zeros(3)
+        if self.previous is not None:
+            linear, angular = tf.body_twist(self.previous[1], pose,
+                                            registered.stamp - self.previous[0])
+        self.previous = (registered.stamp, pose)
+        position, quaternion = tf.pose_to_arrays(pose)
+        self.odom_pub.publish(msgs.numpy_to_odometry(msgs.OdometryData(
+            registered.stamp, position, quaternion, linear, angular, c.odom_frame,
+            c.vehicle_frame)))
+        self.costmap_pub.publish(msgs.numpy_to_occupancy_grid(msgs.GridData(
+            costmap.cells, costmap.resolution, np.array([*costmap.origin, 0.0]),
+            np.array([0.0, 0.0, 0.0, 1.0]), c.odom_frame, costmap.stamp)))
+        if self.points_pub is not None:
+            pts = registered.points.astype(np.float32)
+            self.points_pub.publish(msgs.arrays_to_pointcloud2(
+                {'x': pts[:, 0], 'y': pts[:, 1], 'z': pts[:, 2]}, header,
+                layout=msgs.VELODYNE_FIELDS[:3]))
+        if self.tf_pub is not None:
+            self.publish_tf(header.stamp, pose, c.lidar_frame or cloud_frame)
+
+    def publish_tf(self, stamp, pose: np.ndarray, lidar_frame: str) -> None:
+        c = self.config
+        self.tf_pub.publish(TFMessage(transforms=[
+            transform_msg(pose, stamp, c.odom_frame, c.vehicle_frame)]))
+        if not self.static_sent:  # latched: once is enough
+            self.static_pub.publish(TFMessage(transforms=[transform_msg(
+                self.pipeline.odometry.mount, stamp, c.vehicle_frame, lidar_frame)]))
+            self.static_sent = True
+
+
+def main(args=None) -> None:
+    """Entry point of the costmap_node executable."""
+    sys.exit(run_node(CostmapNode, args))

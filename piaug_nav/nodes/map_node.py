@@ -1,0 +1,145 @@
+"""map_node: registered lidar sweeps + the FPV image -> piaug_msgs/LocalMaps on ``local_maps``.
+
+Input, by ``use_registered_points``: false (default) the raw ``velodyne_1/velodyne_points``,
+registered here with its own KISS-ICP; true ``kiss/registered_points`` (odom frame) plus
+``kiss/odometry`` from costmap_node, matched by stamp (no second ICP). The image
+``multisense/left/image_rect_color`` colours the sweep it is closest to, within
+``max_image_age``. All inputs use sensor-data QoS; a bad message gives one throttled warning.
+"""
+
+import collections
+import sys
+from typing import Optional, Tuple
+
+from nav_msgs.msg import Odometry
+import numpy as np
+from piaug_msgs.msg import LocalMaps
+from rclpy.node import Node
+from rclpy.qos import qos_profile_sensor_data, QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import Image, PointCloud2
+
+from piaug_nav import msgs
+from piaug_nav.mapping import transforms as tf
+from piaug_nav.mapping.odometry import Skipped
+from piaug_nav.mapping.pipeline import MapNodeConfig, MapPipeline
+from piaug_nav.nodes.common import run_node
+from piaug_nav.nodes.costmap_node import read_cloud, Throttle
+from piaug_nav.nodes.params import declare_config
+
+RELIABLE = QoSProfile(depth=5, reliability=ReliabilityPolicy.RELIABLE)
+KEEP = 50  # odometry stamps remembered for matching registered clouds
+
+
+def to_rgb(msg: Image) -> np.ndarray:
+    """Return an Image as (H, W, 3) uint8 RGB; raise ValueError for other encodings."""
+    img = msgs.image_to_numpy(msg)
+    if img.dtype != np.uint8:
+        raise ValueError(f'image encoding {msg.encoding!r} is not 8-bit colour or mono')
+    if msg.encoding in ('bgr8', 'bgra8'):
+        return np.ascontiguousarray(img[:, :, 2::-1])
+    if img.shape[2] == 1:
+        return np.repeat(img, 3, axis=2)
+    return np.ascontiguousarray(img[:, :, :3])
+
+
+def maps_message(maps, frame_id: str) -> LocalMaps:
+    """Return the LocalMaps message of core local maps."""
+    position, quaternion = tf.pose_to_arrays(maps.origin_pose)
+    return msgs.numpy_to_local_maps(msgs.LocalMapsData(
+        maps.rgb, maps.heights, maps.valid, maps.resolution, position, quaternion, frame_id,
+        maps.stamp))
+
+
+class MapNode(Node):
+    """Convert, call :class:`MapPipeline`, publish."""
+
+    def __init__(self) -> None:
+        super().__init__('map_node')
+        self.config: MapNodeConfig = declare_config(self, MapNodeConfig())
+        self.pipeline = MapPipeline(self.config)
+        self.image: Optional[Tuple[float, np.ndarray]] = None
+        self.throttle = Throttle()
+        self.poses = collections.OrderedDict()  # stamp ns -> vehicle pose (registered input)
+        self.pending = collections.OrderedDict()  # stamp ns -> odom points awaiting a pose
+        self.maps_pub = self.create_publisher(LocalMaps, 'local_maps', RELIABLE)
+        sensor = qos_profile_sensor_data
+        self.create_subscription(Image, 'multisense/left/image_rect_color', self.on_image,
+                                 sensor)
+        if self.config.use_registered_points:
+            self.create_subscription(PointCloud2, 'kiss/registered_points', self.on_registered,
+                                     sensor)
+            self.create_subscription(Odometry, 'kiss/odometry', self.on_odometry, RELIABLE)
+        else:
+            self.create_subscription(PointCloud2, 'velodyne_1/velodyne_points', self.on_cloud,
+                                     sensor)
+        c = self.config.local_maps
+        self.get_logger().info(f'local maps {c.width}x{c.height}, x [{c.x_min}, {c.x_max}] '
+                               f'y [{c.y_min}, {c.y_max}] m')
+
+    def warn(self, kind: str, text: str) -> None:
+        if self.throttle(kind):
+            self.get_logger().warning(text)
+
+    def on_image(self, msg: Image) -> None:
+        try:
+            self.image = (msgs.stamp_to_sec(msg.header.stamp), to_rgb(msg))
+        except ValueError as exc:
+            self.warn(str(exc), f'skipped an image: {exc}')
+
+    def image_for(self, stamp: float) -> Optional[np.ndarray]:
+        """Return the latest image if it is within ``max_image_age`` of ``stamp``."""
+        if self.image is None or abs(self.image[0] - stamp) > self.config.max_image_age:
+            self.warn('no image', f'no FPV image within {self.config.max_image_age} s of the '
+                                  f'sweep at {stamp:.3f}: the local map is not coloured')
+            return None
+        return self.image[1]
+
+    def on_cloud(self, msg: PointCloud2) -> None:
+        stamp = msgs.stamp_to_sec(msg.header.stamp)
+        try:
+            points, times = read_cloud(msg)
+            registered = self.pipeline.odometry.register(points, times, stamp)
+        except ValueError as exc:
+            registered = Skipped(stamp, f'malformed cloud: {exc}', str(exc))
+        if isinstance(registered, Skipped):
+            self.warn(registered.kind, f'skipped a cloud at {stamp:.3f}: {registered.reason}')
+            return
+        self.publish(registered.points, registered.vehicle_pose, registered.stamp)
+
+    def on_registered(self, msg: PointCloud2) -> None:
+        try:
+            points, _ = read_cloud(msg)
+        except ValueError as exc:
+            self.warn(str(exc), f'skipped a malformed registered cloud: {exc}')
+            return
+        key = msg.header.stamp.sec * 10 ** 9 + msg.header.stamp.nanosec
+        self.pending[key] = np.asarray(points, dtype=np.float64)
+        while len(self.pending) > 3:
+            self.pending.popitem(last=False)
+        self.match()
+
+    def on_odometry(self, msg: Odometry) -> None:
+        try:
+            odom = msgs.odometry_to_numpy(msg)
+        except ValueError as exc:
+            self.warn(str(exc), f'skipped an odometry message: {exc}')
+            return
+        key = msg.header.stamp.sec * 10 ** 9 + msg.header.stamp.nanosec
+        self.poses[key] = tf.arrays_to_pose(odom.position, odom.quaternion)
+        while len(self.poses) > KEEP:
+            self.poses.popitem(last=False)
+        self.match()
+
+    def match(self) -> None:
+        for key in [k for k in self.pending if k in self.poses]:
+            self.publish(self.pending.pop(key), self.poses[key], key * 1e-9)
+
+    def publish(self, points: np.ndarray, pose: np.ndarray, stamp: float) -> None:
+        finite = np.isfinite(points).all(axis=1)
+        maps = self.pipeline.add(points[finite], pose, stamp, self.image_for(stamp))
+        self.maps_pub.publish(maps_message(maps, self.config.odom_frame))
+
+
+def main(args=None) -> None:
+    """Entry point of the map_node executable."""
+    sys.exit(run_node(MapNode, args))
