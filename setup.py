@@ -10,6 +10,7 @@ NODES = [
     'waypoint_publisher',
     'costmap_node',
     'map_node',
+    'mppi_node',
 ]
 
 setup(

@@ -13,7 +13,9 @@ from launch.actions import DeclareLaunchArgument
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
-NODES = ('waypoint_publisher', 'costmap_node', 'map_node')
+NODES = ('waypoint_publisher', 'costmap_node', 'map_node', 'mppi_node')
+# params file of a node when it is not params/<node>.yaml
+PARAMS = {'mppi_node': 'mppi.yaml'}
 
 
 def generate_launch_description():
@@ -21,7 +23,7 @@ def generate_launch_description():
     use_sim_time = LaunchConfiguration('use_sim_time')
     nodes = [
         Node(package='piaug_nav', executable=name, name=name, output='screen',
-             parameters=[os.path.join(share, 'params', name + '.yaml'),
+             parameters=[os.path.join(share, 'params', PARAMS.get(name, name + '.yaml')),
                          {'use_sim_time': use_sim_time}])
         for name in NODES
     ]

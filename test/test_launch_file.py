@@ -22,7 +22,8 @@ def test_launch_nodes_are_installed_executables():
     setup = ast.parse((REPO / 'setup.py').read_text())
     nodes = literal(launch, 'NODES')
     assert nodes and set(nodes) <= set(literal(setup, 'NODES'))
+    params = literal(launch, 'PARAMS')
     for name in nodes:
-        assert (REPO / 'params' / f'{name}.yaml').is_file(), name
+        assert (REPO / 'params' / params.get(name, f'{name}.yaml')).is_file(), name
     assert any(isinstance(n, ast.FunctionDef) and n.name == 'generate_launch_description'
                for n in launch.body)

@@ -106,3 +106,19 @@ class ValidationConfig:
 
     # Steps of the plan that must not touch lethal cells (the near future we trust).
     lethal_check_steps: int = 20
+
+
+@dataclasses.dataclass(frozen=True)
+class TopicsConfig:
+    """Topic names of mppi_node (relative; TartanDrive names by default; ``-r`` remaps too)."""
+
+    odometry: str = 'odometry/filtered_odom'
+    steering: str = 'ros_talon/current_position'
+    image: str = 'multisense/left/image_rect_color'
+    maps: str = 'local_maps'
+    costmap: str = 'local_costmap'
+    waypoints: str = 'waypoints'
+    intervention: str = 'mux/intervention'
+    cmd: str = 'cmd'
+    status: str = 'mppi/status'
+    plan: str = 'mppi/plan'

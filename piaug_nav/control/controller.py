@@ -50,6 +50,7 @@ class ControllerConfig:
     goal_radius: float = 0.0  # > 0 overrides every waypoint's radius
     default_goal_radius: float = 4.0  # for waypoints from a Path (no radius in the message)
     publish_rollouts: int = 0  # sampled rollouts to publish on ~/rollouts (0 = none)
+    topics: cc.TopicsConfig = cc.TopicsConfig()
     mppi: cc.MPPIConfig = cc.MPPIConfig()
     costs: cc.CostConfig = cc.CostConfig()
     validation: cc.ValidationConfig = cc.ValidationConfig()
