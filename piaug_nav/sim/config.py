@@ -35,7 +35,7 @@ class VehicleParams:
     slip_min_speed: float = 1.0  # m/s: slip-angle denominator floor at low speed [ASSUMED]
     # Driveline: CVT engine as a power limit with a traction-side force cap.
     max_power: float = 20000.0  # W at the wheels: 686 cc single, ~30 kW crank [ASSUMED]
-    max_drive_force: float = 3000.0  # N at low speed [ASSUMED]
+    max_drive_force: float = 5000.0  # N at low speed, ~0.6 g: traction-limited 4WD [ASSUMED]
     front_drive_split: float = 0.5  # 4WD engaged [ASSUMED]
     engine_brake: float = 100.0  # N s/m: engine drag ~ speed; ~ the lab's K_b * mass [LAB]
     max_brake_force: float = 6000.0  # N, the human's brake pedal (no by-wire brake) [ASSUMED]
@@ -201,7 +201,7 @@ class DriverConfig:
     speed_integral: float = 0.05  # throttle per m of integrated speed error
     lookahead_time: float = 0.9  # s; lookahead distance = max(min, speed * time)
     lookahead_min: float = 4.0  # m
-    obstacle_clearance: float = 3.0  # m between the planned path and an obstacle
+    obstacle_clearance: float = 3.0  # m from the path to an obstacle, plus 0.5 s x speed
     figure8_speed: float = 5.0  # m/s, the paper's figure-8 top speed
 
     def __post_init__(self) -> None:

@@ -1,0 +1,145 @@
+"""Paths for the data-collection driver: the figure-8 course and random drives.
+
+A ``Path`` is a dense polyline with a target speed per point. ``figure8_course`` gives the
+paper's figure-8 (Fig. 6) as lab-format waypoints spaced 10 m apart (Start, Goal 1..11,
+Finish); the closed-loop experiment reuses it. Random drives are chains of straight and arc
+primitives that stay inside the world and clear of obstacles.
+"""
+
+import math
+from typing import NamedTuple, Sequence, Tuple
+
+import numpy as np
+
+from piaug_nav.sim.world import World
+from piaug_nav.waypoints import Waypoints
+
+STEP = 0.5  # m between path points
+
+
+class Path(NamedTuple):
+    """points (N, 2), target speed (N,) m/s, stop (N,) seconds to wait at a point (0 = none)."""
+
+    points: np.ndarray
+    speed: np.ndarray
+    stop: np.ndarray
+
+
+def figure8_course(radius: float = 10.0, spacing: float = 10.0,
+                   centre: Sequence[float] = (0.0, 0.0), heading: float = 0.0,
+                   goal_radius: float = 4.0, frame_id: str = 'odom') -> Waypoints:
+    """Return the figure-8 waypoints: two tangent circles crossing at ``centre``.
+
+    The course starts at the crossing heading ``heading``, goes once around the left circle
+    (counter-clockwise), then once around the right one (clockwise), and finishes at the
+    start. Waypoints are ``spacing`` apart (chord length), so radius 10 m and spacing 10 m
+    give Start, Goal 1..11 and Finish (13 points) like the paper's Fig. 6.
+    """
+    if radius <= 0 or not 0 < spacing <= 2 * radius:
+        raise ValueError('figure-8 needs radius > 0 and 0 < spacing <= 2 * radius')
+    per_lobe = max(3, int(round(2 * math.pi / (2 * math.asin(spacing / (2 * radius))))))
+    local = [(0.0, 0.0, 0.0)]
+    for sign in (1.0, -1.0):  # left lobe centre (0, R), then right lobe centre (0, -R)
+        for k in range(1, per_lobe + 1):
+            phi = -sign * math.pi / 2 + sign * 2 * math.pi * k / per_lobe
+            local.append((radius * math.cos(phi), sign * radius + radius * math.sin(phi),
+                          phi + sign * math.pi / 2))
+    c, s = math.cos(heading), math.sin(heading)
+    xy = np.array([[centre[0] + c * x - s * y, centre[1] + s * x + c * y] for x, y, _ in local])
+    yaw = np.array([math.remainder(h + heading, 2 * math.pi) for _, _, h in local])
+    return Waypoints(positions=np.column_stack([xy, np.zeros(len(xy))]), yaw=yaw,
+                     radius=np.full(len(xy), goal_radius), frame_id=frame_id)
+
+
+def figure8_path(radius: float, speed: float, laps: int, lateral_accel: float = 3.0,
+                 centre: Sequence[float] = (0.0, 0.0), heading: float = 0.0) -> Path:
+    """Return the dense figure-8 the driver follows, ``laps`` times (curve-limited speed)."""
+    n = int(math.ceil(2 * math.pi * radius / STEP))
+    phi = 2 * math.pi * np.arange(n) / n
+    left = np.column_stack([radius * np.sin(phi), radius - radius * np.cos(phi)])
+    right = np.column_stack([radius * np.sin(phi), -radius + radius * np.cos(phi)])
+    lap = np.concatenate([left, right])
+    pts = np.concatenate([lap] * laps + [lap[:1]])
+    c, s = math.cos(heading), math.sin(heading)
+    pts = pts @ np.array([[c, s], [-s, c]]) + np.asarray(centre, dtype=float)
+    v = min(speed, math.sqrt(lateral_accel * radius))
+    return Path(pts, np.full(len(pts), v), np.zeros(len(pts)))
+
+
+def _primitive(start: Tuple[float, float, float], length: float,
+               curvature: float) -> np.ndarray:
+    """Return (N, 3) points x, y, heading along a straight (curvature 0) or an arc."""
+    x, y, h = start
+    s = np.arange(1, max(2, int(length / STEP)) + 1) * STEP
+    heading = h + curvature * s
+    if abs(curvature) < 1e-9:
+        px, py = x + s * math.cos(h), y + s * math.sin(h)
+    else:
+        px = x + (np.sin(heading) - math.sin(h)) / curvature
+        py = y - (np.cos(heading) - math.cos(h)) / curvature
+    return np.column_stack([px, py, heading])
+
+
+class RouteGenerator:
+    """Random chains of primitives for the ``low`` and ``balanced`` profiles."""
+
+    def __init__(self, world: World, profile: str, rng: np.random.Generator,
+                 clearance: float) -> None:
+        self.world, self.profile, self.rng, self.clearance = world, profile, rng, clearance
+        ext = world.extent
+        self.bounds = (ext[:2] + 25.0, ext[2:] - 25.0)
+
+    def _speed(self, curvature: float) -> float:
+        rng = self.rng
+        if self.profile == 'low':
+            v, lat = rng.uniform(0.8, 2.8), 1.2
+        else:  # balanced: gentle to aggressive (up to the friction limit) at 0-7 m/s
+            v, lat = rng.uniform(1.0, 7.0), rng.choice([1.5, 3.0, 5.0, 7.0])
+        return float(min(v, math.sqrt(lat / max(abs(curvature), 1e-6))))
+
+    def _candidate(self, start, scale: float) -> Tuple[np.ndarray, float, float]:
+        rng = self.rng
+        if rng.random() < 0.35:
+            length, curvature = scale * rng.uniform(10.0, 40.0), 0.0
+        else:
+            radius = rng.uniform(6.0, 35.0)
+            angle = scale * rng.uniform(0.3, 2.5)
+            length, curvature = radius * angle, rng.choice([-1.0, 1.0]) / radius
+        return _primitive(start, length, curvature), curvature, self._speed(curvature)
+
+    def _fits(self, pts: np.ndarray) -> float:
+        lo, hi = self.bounds
+        if (pts[:, :2] < lo).any() or (pts[:, :2] > hi).any():
+            return -np.inf
+        return float(self.world.obstacle_distance(pts[::4, :2]).min())
+
+    def extend(self, start: Tuple[float, float, float]) -> Tuple[np.ndarray, float, float]:
+        """Return the next primitive from ``start``: points (N, 3), speed, stop seconds.
+
+        A primitive must keep ``clearance + 0.5 s * speed`` from every obstacle (the vehicle
+        may slide off the path in a fast turn). Half of the time the driver seeks slopes: of
+        a few admissible candidates it takes the one with the steepest mean grade (so the
+        data covers flat and sloped driving).
+        """
+        seek = self.rng.random() < 0.5
+        best, best_score, valid = None, -np.inf, []
+        for attempt in range(80):
+            pts, curvature, speed = self._candidate(start, 1.0 if attempt < 40 else 0.3)
+            score = self._fits(pts) - 0.5 * speed
+            if score > best_score:
+                best, best_score = (pts, speed), score
+            if score >= self.clearance:
+                valid.append((pts, speed))
+                if not seek or len(valid) == 6:
+                    break
+        if valid:
+            grades = [np.abs(np.diff(self.world.height_at(p[:, :2]))).mean() for p, _ in valid]
+            best = valid[int(np.argmax(grades))] if seek else valid[0]
+        elif best_score == -np.inf:  # boxed in by the world's edge: turn towards the centre
+            x, y, h = start
+            turn = math.remainder(math.atan2(-y, -x) - h, 2 * math.pi)
+            curvature = math.copysign(1.0 / 8.0, turn)
+            best = (_primitive(start, 8.0 * max(abs(turn), 0.5), curvature), 2.0)
+        pts, speed = best
+        stop = float(self.rng.uniform(2.0, 5.0)) if self.rng.random() < 0.08 else 0.0
+        return pts, speed, stop
