@@ -95,6 +95,26 @@ class World:
         return dataclasses.replace(world, obstacles=Obstacles(*obstacles))
 
     @classmethod
+    def flat(cls, config: WorldConfig = WorldConfig(size=100.0), height: float = 0.0,
+             surface: int = 1, seed: int = 0) -> 'World':
+        """Return a flat world at ``height`` of one surface and no obstacles (experiments)."""
+        n = int(round(config.size / config.resolution)) + 1
+        origin = np.array([-0.5, -0.5]) * (n - 1) * config.resolution
+        heights = np.full((n, n), height, dtype=np.float32)
+        ids = np.full((n, n), surface, dtype=np.uint8)
+        rng = np.random.default_rng(np.random.SeedSequence([seed, 7002]))
+        return cls(config, seed, origin, heights, np.zeros((2, n, n), np.float32), ids,
+                   terrain.colors(rng, config, ids), _empty_obstacles())
+
+    def with_obstacles(self, kind: np.ndarray, xy: np.ndarray, radius: np.ndarray,
+                       height: np.ndarray, canopy: np.ndarray) -> 'World':
+        """Return this world with the given obstacles (ground z from the terrain)."""
+        xy = np.asarray(xy, dtype=float).reshape(-1, 2)
+        arrays = Obstacles(np.asarray(kind, np.int8), xy[:, 0], xy[:, 1], self.height_at(xy),
+                           *(np.asarray(a, float).reshape(-1) for a in (radius, height, canopy)))
+        return dataclasses.replace(self, obstacles=arrays)
+
+    @classmethod
     def from_config(cls, config: SimConfig) -> 'World':
         """Build the world a simulator with ``config`` drives in."""
         return cls.generate(config.world, config.world_seed)

@@ -1,0 +1,122 @@
+"""Record a drive: driver + simulator -> bag, ground-truth sidecar and metadata (atomically).
+
+Files in the output directory, for a stem ``<profile>_seed<seed>``:
+  ``<stem>.bag`` (ROS 1) or ``<stem>/`` (ROS 2 bag directory),
+  ``<stem>_truth.npz`` (every integration tick: ``simulator.TRUTH_FIELDS`` plus
+  ``stamp_ns``, the absolute header-stamp clock),
+  ``<stem>.yaml`` (metadata: all parameters and the seed, see ``metadata``).
+Each is written under a temporary name and renamed when complete; the metadata goes last.
+"""
+
+import os
+import pathlib
+import shutil
+import sys
+from typing import Callable, NamedTuple, Optional
+
+import numpy as np
+
+from piaug_nav import __version__
+from piaug_nav.fileio import atomic_path
+from piaug_nav.sim import bag, metadata
+from piaug_nav.sim.config import SimConfig
+from piaug_nav.sim.course import figure8_course
+from piaug_nav.sim.driver import Driver
+from piaug_nav.sim.simulator import Simulator
+from piaug_nav.sim.world import World
+
+DRIVER_STREAM = 11
+
+
+class RunFiles(NamedTuple):
+    """Paths of a recorded run."""
+
+    bag: pathlib.Path
+    truth: pathlib.Path
+    metadata: pathlib.Path
+
+
+def run_files(out_dir: pathlib.Path, stem: str, fmt: str) -> RunFiles:
+    """Return where a run with ``stem`` goes."""
+    return RunFiles(out_dir / (f'{stem}.bag' if fmt == 'ros1' else stem),
+                    out_dir / f'{stem}_truth.npz', out_dir / f'{stem}.yaml')
+
+
+def _replace(tmp: pathlib.Path, final: pathlib.Path) -> None:
+    """Rename ``tmp`` onto ``final`` (a ROS 2 bag is a directory: swap it in)."""
+    if tmp.is_dir() and final.exists():
+        old = final.with_name(f'.{final.name}.old-{os.getpid()}')
+        os.replace(final, old)
+        os.replace(tmp, final)
+        shutil.rmtree(old) if old.is_dir() else old.unlink()
+    else:
+        os.replace(tmp, final)
+
+
+def record(config: SimConfig, duration: float, out_dir: pathlib.Path, fmt: str = 'ros1',
+           stem: str = '', progress: Optional[Callable[[float], None]] = None,
+           command: str = '') -> RunFiles:
+    """Drive for ``duration`` seconds and write the run; return its files.
+
+    :param progress: called with the simulated seconds done after every control period
+    """
+    out_dir = pathlib.Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    stem = stem or f'{config.driver.profile}_seed{config.seed}'
+    files = run_files(out_dir, stem, fmt)
+    world = World.from_config(config)
+    sim = Simulator(config, world)
+    rng = np.random.default_rng(np.random.SeedSequence([config.seed, DRIVER_STREAM]))
+    driver = Driver(config.driver, world, config.vehicle, rng, 1.0 / config.control_rate_hz)
+    steps = int(round(duration * config.control_rate_hz))
+    tmp_bag = out_dir / f'.{files.bag.name}.partial-{os.getpid()}'
+    if tmp_bag.exists():
+        shutil.rmtree(tmp_bag) if tmp_bag.is_dir() else tmp_bag.unlink()
+    try:
+        with bag.BagWriter(tmp_bag, fmt, config) as writer:
+            for k in range(steps):
+                result = sim.step(*driver.act(sim.snapshot()))
+                for message in result.messages:
+                    writer.write(message)
+                if progress is not None:
+                    progress((k + 1) / config.control_rate_hz)
+        truth = sim.truth()
+        truth['stamp_ns'] = sim.start_ns + np.round(truth['t'] * 1e9).astype(np.int64)
+        with atomic_path(files.truth) as tmp:
+            with open(tmp, 'wb') as f:
+                np.savez_compressed(f, **truth)
+        _replace(tmp_bag, files.bag)
+    finally:
+        if tmp_bag.exists():
+            shutil.rmtree(tmp_bag) if tmp_bag.is_dir() else tmp_bag.unlink()
+    run = _run_info(config, duration, fmt, files, writer.counts, truth, driver, command)
+    metadata.write_metadata(files.metadata, config, run)
+    umask = os.umask(0)
+    os.umask(umask)
+    for path in (files.truth, files.metadata):  # temp files are private; these are not
+        path.chmod(0o666 & ~umask)
+    return files
+
+
+def _run_info(config, duration, fmt, files, counts, truth, driver, command) -> dict:
+    info = {
+        'label': 'SIMULATED DATA (piaug_nav simulator, not a real vehicle)',
+        'created_by': f'piaug_nav {__version__} piaug simulate',
+        'command': command or ' '.join(sys.argv),
+        'profile': config.driver.profile, 'seed': config.seed,
+        'world_seed': config.world_seed, 'duration': float(duration), 'format': fmt,
+        'bag': files.bag.name, 'truth': files.truth.name,
+        'start_time': config.start_time, 'heading_offset': config.odom.heading_offset,
+        'topics': [{'name': tp.name, 'type': tp.msgtype, 'rate_hz': tp.rate_hz,
+                    'count': counts[tp.name]} for tp in bag.topics(config)],
+        'custom_types': dict(bag.CUSTOM_TYPES),
+        'summary': {'mean_speed': float(np.mean(np.abs(truth['vx']))),
+                    'max_speed': float(np.max(np.abs(truth['vx']), initial=0.0)),
+                    'collision_ticks': int(truth['collision'].sum()),
+                    'driver_recoveries': driver.recoveries},
+    }
+    if config.driver.profile == 'figure8':
+        course = figure8_course()
+        info['course'] = [[float(v) for v in p[:2]] + [float(y)]
+                          for p, y in zip(course.positions, course.yaw)]
+    return info
