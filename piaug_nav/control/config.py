@@ -31,6 +31,9 @@ class MPPIConfig:
     # A bounded number of fresh re-solves when the chosen plan fails validation.
     retry_limit: int = 1
     seed: int = 0
+    # NN_OPT (paper V-C): encode the shared state and observations once for all K samples.
+    # False = NN: encode K repeated copies (the unoptimised baseline of Table 2).
+    shared_encoding: bool = True
 
     def __post_init__(self) -> None:
         if self.num_samples < 2 or self.horizon < 1 or self.iterations < 1:

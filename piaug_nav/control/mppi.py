@@ -91,13 +91,11 @@ class MPPI:
         """Solve one control step; return the plan (its ``action`` is for the vehicle)."""
         t0 = time.perf_counter()
         with torch.no_grad():
-            state = obs.state.to(self.device, torch.float32)[None]
-            context = self.model.encode(state, obs.image.to(self.device)[None],
-                                        obs.maps.to(self.device)[None])  # NN_OPT: once
+            state, context = self._encode(obs)
             encode_ms = 1e3 * (time.perf_counter() - t0)
             for attempt in range(self.cfg.retry_limit + 1):
                 costs, breakdown, samples = self._optimize(context, state, scene)
-                plan_states = self.model.rollout(context, state, self.nominal[None])[0]
+                plan_states = self.model.rollout(context[:1], state[:1], self.nominal[None])[0]
                 validation = self.validate(plan_states, self.nominal, scene)
                 if validation is Validation.OK:
                     break
@@ -110,6 +108,14 @@ class MPPI:
                     {k: float(v.mean()) for k, v in breakdown.items()}, samples)
         self._shift(action)
         return plan
+
+    def _encode(self, obs: Observation):
+        """Return (state (B, 16), context (B, Z)): B = 1 with NN_OPT, else B = K copies."""
+        b = 1 if self.cfg.shared_encoding else self.cfg.num_samples
+        state = obs.state.to(self.device, torch.float32)[None].expand(b, -1)
+        image = obs.image.to(self.device, torch.float32)[None].expand(b, -1, -1, -1)
+        maps = obs.maps.to(self.device, torch.float32)[None].expand(b, -1, -1, -1)
+        return state, self.model.encode(state, image.contiguous(), maps.contiguous())
 
     def _optimize(self, context: Tensor, state: Tensor, scene: critics.Scene):
         for _ in range(self.cfg.iterations):

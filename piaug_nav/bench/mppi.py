@@ -1,0 +1,226 @@
+"""MPPI benchmark (paper Table 2 for the whole optimizer step) against pytorch_mppi 0.9.1.
+
+One row per (device, K, case); each time is the median of one ``command`` call per repeat
+after warm-up, the cases called round-robin (``bench.common.median_times``); memory is the
+peak allocated by PyTorch during one call (``bench.common.peak_memory``). T = 50 by default.
+- KBM: our ``MPPI.command`` (1 iteration) over the KBM model file with the lab constants;
+- pytorch_mppi: ``pytorch_mppi.MPPI.command`` over the same compiled KBM step (the KBM file's
+  TorchScript ``KinematicBicycle``, called once per horizon step as pytorch_mppi does) and a
+  comparable running cost per step (distance to the next waypoint, a 3 x 3 footprint looked up
+  in the same costmap, the same speed terms), same K, T, noise, temperature and bounds;
+- PIAug NN_OPT: our ``command`` over the network file, one encoding for all K samples;
+- PIAug NN: the same with K encodings of repeated inputs (skipped above ``--nn-max-k``);
+- PIAug rollout: the network file's ``rollout`` alone (shared context, K x T actions), the
+  floor that NN_OPT's whole step is compared with.
+The network's weights do not change its cost: ``--model`` (default models/piaug.pt when it
+exists) or an untrained PIAugNet with a fixed seed. Targets at K = 2048 (or the largest K run):
+KBM step >= 4 x faster than pytorch_mppi's; PIAug NN_OPT step <= 1.3 x the rollout alone.
+"""
+
+import argparse
+import math
+import sys
+import tempfile
+from typing import Any, Callable, Dict, List
+
+CASES = ('KBM', 'pytorch_mppi', 'PIAug NN_OPT', 'PIAug NN', 'PIAug rollout')
+TARGETS = (  # name, numerator case, denominator case, limit on numerator / denominator
+    ('KBM step / pytorch_mppi step', 'KBM', 'pytorch_mppi', 0.25),
+    ('PIAug NN_OPT step / PIAug rollout', 'PIAug NN_OPT', 'PIAug rollout', 1.3),
+)
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Add the benchmark options."""
+    parser.add_argument('--K', type=int, nargs='+', default=[1024, 2048, 4096],
+                        help='numbers of samples (default 1024 2048 4096)')
+    parser.add_argument('--T', type=int, default=50, help='horizon in steps (default 50)')
+    parser.add_argument('--device', choices=('auto', 'cpu', 'cuda'), default='auto',
+                        help='auto = cpu, and cuda too when available')
+    parser.add_argument('--model', default='', help='network model file (default: '
+                        'models/piaug.pt if present, else an untrained PIAugNet)')
+    parser.add_argument('--nn-max-k', type=int, default=2048,
+                        help='largest K for the unoptimised NN case (K image encodings)')
+    parser.add_argument('--repeats', type=int, default=5, help='timed calls per case')
+    parser.add_argument('--warmup', type=int, default=2, help='untimed calls per case')
+    parser.add_argument('--quick', action='store_true',
+                        help='K 64 128, T 10, 2 repeats, 1 warm-up (for tests)')
+    parser.add_argument('--json', default='', metavar='PATH', help='also write the results')
+
+
+def _models(tmp: str, device: str, model_path: str) -> Dict[str, Any]:
+    import torch
+
+    from piaug_nav import paths
+    from piaug_nav.dynamics.kbm import KBMModelFile
+    from piaug_nav.dynamics.modelfile import export_model, load_model
+    from piaug_nav.dynamics.network import PIAugNet
+    export_model(KBMModelFile(), f'{tmp}/kbm.pt', dt=0.1, method='kbm', model_name='kbm',
+                 metadata={})
+    path = model_path or str(paths.models_dir() / 'piaug.pt')
+    if model_path or paths.resolve(path).is_file():
+        net = load_model(paths.resolve(path), device)
+    else:
+        torch.manual_seed(0)
+        export_model(PIAugNet(), f'{tmp}/nn.pt', dt=0.1, method='piaug', model_name='untrained',
+                     metadata={})
+        net = load_model(f'{tmp}/nn.pt', device)
+    return {'kbm': load_model(f'{tmp}/kbm.pt', device), 'net': net}
+
+
+def _scene(device: str):
+    import torch
+
+    from piaug_nav.control.critics import CostGrid, Scene
+    cells = torch.zeros(200, 200)
+    cells[90:110, 150:160] = 100.0  # a lethal block 25 m ahead, off to the side of the route
+    grid = CostGrid(cells.to(device), torch.tensor([-50.0, -50.0], device=device), 0.5)
+    wps = torch.tensor([[10.0, 0.0], [20.0, 5.0], [30.0, 5.0], [40.0, 0.0]], device=device)
+    return Scene(wps, torch.full((4,), 4.0, device=device), grid)
+
+
+def _observation(device: str):
+    from piaug_nav.control.mppi import Observation
+    from piaug_nav.dynamics.modelfile import probe_inputs
+    p = probe_inputs(device)
+    return Observation(p['state'][0], p['image'][0], p['maps'][0])
+
+
+def _ours(model, k: int, t: int, scene, obs, device: str, shared: bool = True) -> Callable:
+    from piaug_nav.control import config as cc
+    from piaug_nav.control.mppi import MPPI
+    mppi = MPPI(model, cc.MPPIConfig(num_samples=k, horizon=t, shared_encoding=shared),
+                cc.CostConfig(), device=device)
+    return lambda: mppi.command(obs, scene)
+
+
+def _pytorch_mppi(k: int, t: int, scene, obs, device: str) -> Callable:
+    """pytorch_mppi over the compiled KBM step with a comparable per-step running cost."""
+    import torch
+    from pytorch_mppi import MPPI as TorchMPPI
+
+    from piaug_nav.control import config as cc
+    from piaug_nav.control.critics import footprint_cells
+    from piaug_nav.dynamics.kbm import KinematicBicycle
+    from piaug_nav.dynamics.state import network_to_kbm
+    cfg, costs = cc.MPPIConfig(num_samples=k, horizon=t), cc.CostConfig()
+    kbm = torch.jit.script(KinematicBicycle()).to(device)
+    x0, pitch, _ = network_to_kbm(obs.state[None].to(device))
+    pitch_k = pitch.expand(k).contiguous()
+    goal, speed = scene.waypoints[0], costs.speed
+
+    def dynamics(x, u):
+        return kbm(x, u, pitch_k[:x.shape[0]])
+
+    def running_cost(x, u):
+        states = torch.zeros(x.shape[0], 1, 16, device=x.device)  # poses for the footprint
+        states[:, 0, 0], states[:, 0, 1] = x[:, 0], x[:, 1]
+        states[:, 0, 3], states[:, 0, 5] = torch.cos(x[:, 2]), torch.sin(x[:, 2])
+        cells = footprint_cells(states, scene.costmap, costs.costmap)
+        lethal = (cells >= costs.costmap.lethal_threshold).any(dim=(1, 2))
+        v = x[:, 3]
+        return ((x[:, :2] - goal).norm(dim=1) + cells.clamp(min=0).sum(dim=(1, 2)) / 100.0
+                + costs.costmap.lethal_penalty * lethal + speed.target_weight *
+                (v - speed.target) ** 2 + speed.limit_weight * torch.relu(v.abs() - speed.limit)
+                ** 2)
+    sigma = torch.tensor(cfg.noise_sigma, device=device)
+    ctrl = TorchMPPI(dynamics, running_cost, nx=5, noise_sigma=torch.diag(sigma ** 2),
+                     num_samples=k, horizon=t, device=device, lambda_=cfg.temperature,
+                     u_min=torch.tensor([0.0, -1.0], device=device),
+                     u_max=torch.tensor([1.0, 1.0], device=device))
+    state = x0[0]
+    return lambda: ctrl.command(state)
+
+
+def _cases(models, k: int, t: int, nn_max_k: int, device: str) -> Dict[str, Callable]:
+    import torch
+    scene, obs = _scene(device), _observation(device)
+    net = models['net']
+    state = obs.state[None].to(device)
+    context = net.encode(state, obs.image[None].to(device), obs.maps[None].to(device))
+    actions = torch.rand(k, t, 2, generator=torch.Generator().manual_seed(k)).to(device)
+    actions[..., 1] = 2 * actions[..., 1] - 1
+    cases = {'KBM': _ours(models['kbm'], k, t, scene, obs, device),
+             'pytorch_mppi': _pytorch_mppi(k, t, scene, obs, device),
+             'PIAug NN_OPT': _ours(net, k, t, scene, obs, device),
+             'PIAug rollout': lambda: net.rollout(context, state, actions)}
+    if k <= nn_max_k:
+        cases['PIAug NN'] = _ours(net, k, t, scene, obs, device, shared=False)
+    return cases
+
+
+def measure(args: argparse.Namespace) -> List[Dict[str, Any]]:
+    """Return one row per (device, K, case) with time and peak memory."""
+    import torch
+
+    from piaug_nav.bench.common import median_times, peak_memory
+    from piaug_nav.bench.rollout import _devices
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp, torch.inference_mode():
+        for device in _devices(args.device):
+            models = _models(tmp, device, args.model)
+            for k in args.K:
+                cases = _cases(models, k, args.T, args.nn_max_k, device)
+                timings = median_times(cases, repeats=args.repeats, warmup=args.warmup,
+                                       device=device)
+                for name, fn in cases.items():
+                    rows.append({'case': name, 'device': device, 'K': k, 'T': args.T,
+                                 'time_s': timings[name].median_s,
+                                 'time_samples_s': timings[name].samples_s,
+                                 'peak_mem_bytes': peak_memory(fn, device)})
+                    print(f'  {device} K={k} {name}: {timings[name].median_s:.4f} s',
+                          file=sys.stderr)
+    return rows
+
+
+def targets(rows: List[Dict[str, Any]], device: str) -> List[Dict[str, Any]]:
+    """Return the target ratios at K = 2048 (or the largest K) on ``device``."""
+    ks = sorted({r['K'] for r in rows if r['device'] == device})
+    k = 2048 if 2048 in ks else ks[-1]
+    time_s = {r['case']: r['time_s'] for r in rows if r['device'] == device and r['K'] == k}
+    out = []
+    for name, num, den, limit in TARGETS:
+        ratio = time_s[num] / time_s[den] if time_s[den] > 0 else math.inf
+        out.append({'name': name, 'device': device, 'K': k, 'ratio': ratio, 'limit': limit,
+                    'met': ratio <= limit})
+    return out
+
+
+def table(rows: List[Dict[str, Any]]) -> str:
+    """Return a Markdown table: one row per case and device, time and memory per K."""
+    from piaug_nav.bench.common import markdown_table
+    ks = sorted({r['K'] for r in rows})
+    headers = ['case'] + [f'{c} K={k}' for k in ks for c in ('time s', 'mem MB')]
+    body = []
+    for device in dict.fromkeys(r['device'] for r in rows):
+        for case in CASES:
+            cells = {r['K']: r for r in rows if r['device'] == device and r['case'] == case}
+            if cells:
+                body.append([f'{case} ({device})'] + [
+                    ('n/a' if k not in cells else f'{cells[k]["time_s"]:.4f}' if c == 't'
+                     else f'{cells[k]["peak_mem_bytes"] / 2 ** 20:.1f}')
+                    for k in ks for c in ('t', 'm')])
+    return markdown_table(headers, body)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Measure, print the table and the targets, write JSON."""
+    from piaug_nav.bench.common import environment, write_json
+    from piaug_nav.errors import UserError
+    if args.quick:
+        args.K, args.T, args.repeats, args.warmup = [64, 128], 10, 2, 1
+    if min(args.K) < 2 or args.T < 1 or args.repeats < 1 or args.warmup < 0:
+        raise UserError('--K must be >= 2, --T >= 1, --repeats >= 1, --warmup >= 0')
+    rows = measure(args)
+    checks = [t for device in dict.fromkeys(r['device'] for r in rows)
+              for t in targets(rows, device)]
+    print(table(rows))
+    for t in checks:
+        print(f'target {t["name"]} ({t["device"]}, K={t["K"]}): {t["ratio"]:.3f} '
+              f'(limit {t["limit"]}) {"met" if t["met"] else "MISSED"}')
+    if args.json:
+        write_json(args.json, {'benchmark': 'mppi', 'T': args.T, 'K': args.K,
+                               'repeats': args.repeats, 'warmup': args.warmup,
+                               'environment': environment(rows[-1]['device']),
+                               'rows': rows, 'targets': checks})
+    return 0

@@ -1,0 +1,57 @@
+"""MPPI with a network file: NN_OPT equals NN; the quick benchmark writes every row."""
+
+import json
+import subprocess
+import sys
+
+from helpers.toy_model import state_at
+import pytest
+import torch
+
+from piaug_nav.control import config as cc
+from piaug_nav.control.critics import Scene
+from piaug_nav.control.mppi import MPPI, Observation
+from piaug_nav.dynamics.modelfile import export_model
+from piaug_nav.dynamics.network import NetworkConfig, PIAugNet
+
+
+@pytest.fixture(scope='module')
+def net_file(tmp_path_factory):
+    torch.manual_seed(0)
+    path = tmp_path_factory.mktemp('net') / 'net.pt'
+    return export_model(PIAugNet(NetworkConfig()), path, dt=0.1, method='piaug',
+                        model_name='untrained', metadata={})
+
+
+def test_nn_opt_command_equals_nn_command(net_file):
+    g = torch.Generator().manual_seed(1)
+    obs = Observation(state_at(1.0, 2.0, 0.3, v=2.0), torch.rand(3, 128, 128, generator=g),
+                      torch.rand(7, 64, 64, generator=g))
+    scene = Scene(torch.tensor([[10.0, 5.0], [20.0, 5.0]]), torch.full((2,), 3.0), None)
+    plans = [MPPI(net_file, cc.MPPIConfig(num_samples=32, horizon=8, shared_encoding=shared),
+                  cc.CostConfig()).command(obs, scene) for shared in (True, False)]
+    torch.testing.assert_close(plans[0].actions, plans[1].actions, atol=1e-5, rtol=1e-5)
+    torch.testing.assert_close(plans[0].states, plans[1].states, atol=1e-4, rtol=1e-5)
+
+
+def test_quick_benchmark_writes_all_cases_and_targets(tmp_path):
+    out = tmp_path / 'mppi.json'
+    result = subprocess.run([sys.executable, '-m', 'piaug_nav', 'bench', 'mppi', '--quick',
+                             '--device', 'cpu', '--json', str(out)],
+                            capture_output=True, text=True, timeout=300)
+    assert result.returncode == 0, result.stderr[-2000:]
+    data = json.loads(out.read_text())
+    cases = {(r['case'], r['K']) for r in data['rows']}
+    for k in (64, 128):
+        for case in ('KBM', 'pytorch_mppi', 'PIAug NN_OPT', 'PIAug NN', 'PIAug rollout'):
+            assert (case, k) in cases
+    assert all(r['time_s'] > 0 and r['peak_mem_bytes'] >= 0 for r in data['rows'])
+    assert {t['name'] for t in data['targets']} == {'KBM step / pytorch_mppi step',
+                                                    'PIAug NN_OPT step / PIAug rollout'}
+    assert '| KBM (cpu) |' in result.stdout
+
+
+def test_bad_arguments_exit_2():
+    result = subprocess.run([sys.executable, '-m', 'piaug_nav', 'bench', 'mppi', '--K', '1'],
+                            capture_output=True, text=True, timeout=120)
+    assert result.returncode == 2 and 'Traceback' not in result.stderr
