@@ -135,3 +135,12 @@ def test_warm_start_shifts_the_plan_by_one_step():
     assert torch.equal(mppi.nominal[:-1], plan.actions[1:])
     assert torch.equal(mppi.nominal[-1], plan.actions[-1])
     assert torch.equal(mppi.prev_action, plan.action)
+
+
+def test_ar1_filter_equals_the_recursion():
+    from piaug_nav.control.mppi import ar1_filter
+    a, n = 0.7, torch.randn(5, 12, 2, generator=torch.Generator().manual_seed(0))
+    x = n.clone()
+    for i in range(1, 12):
+        x[:, i] = a * x[:, i - 1] + (1 - a * a) ** 0.5 * n[:, i]
+    torch.testing.assert_close(torch.matmul(ar1_filter(12, a), n), x)

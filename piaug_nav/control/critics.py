@@ -42,19 +42,35 @@ def poses(states: Tensor) -> Tuple[Tensor, Tensor]:
     return states[..., 0:2], torch.atan2(states[..., 5], states[..., 3])
 
 
+@torch.jit.script
+def _progress(dist: Tensor, radius: Tensor) -> Tuple[Tensor, Tensor]:
+    """
+    Walk the horizon over distances (K, T, M) to the next M waypoints.
+
+    :return: the waypoint pursued at the end (K,) (M = all reached) and the summed distance
+        to the pursued one (K,)
+    """
+    k, t_len, m = dist.shape
+    rows = torch.arange(k, device=dist.device)
+    pursued = torch.zeros(k, dtype=torch.long, device=dist.device)
+    running = torch.zeros(k, dtype=dist.dtype, device=dist.device)
+    for t in range(t_len):
+        j = pursued.clamp(max=m - 1)
+        d = dist[rows, t, j]
+        active = pursued < m
+        running = running + torch.where(active, d, torch.zeros_like(d))
+        pursued = pursued + ((d < radius[j]) & active).long()
+    return pursued, running
+
+
 def waypoint_cost(r: Rollout, scene: Scene, cfg: cc.WaypointCost) -> Tensor:
     """Cost-to-go through the next waypoints: reaching one inside its radius moves on."""
     xy, _ = poses(r.states)
     wps = scene.waypoints[:cfg.lookahead]
     dist = torch.cdist(xy, wps.unsqueeze(0).expand(xy.shape[0], -1, -1))  # (K, T, M)
+    pursued, running = _progress(dist, scene.radius[:cfg.lookahead])
     k = torch.arange(xy.shape[0], device=xy.device)
-    pursued = torch.zeros(xy.shape[0], dtype=torch.long, device=xy.device)
-    running = torch.zeros(xy.shape[0], dtype=xy.dtype, device=xy.device)
     m = wps.shape[0]
-    for t in range(xy.shape[1]):
-        d = dist[k, t, pursued.clamp(max=m - 1)]
-        running += torch.where(pursued < m, d, torch.zeros_like(d))
-        pursued = pursued + ((d < scene.radius[pursued.clamp(max=m - 1)]) & (pursued < m)).long()
     legs = torch.cat([(wps[1:] - wps[:-1]).norm(dim=-1), wps.new_zeros(1)])
     remaining = legs.flip(0).cumsum(0).flip(0)  # path length from waypoint j to the last
     j = pursued.clamp(max=m - 1)

@@ -57,6 +57,33 @@ def importance_weights(costs: Tensor, temperature: float) -> Tensor:
     return torch.softmax(-(costs - costs.min()) / temperature, dim=0)
 
 
+def ar1_filter(horizon: int, alpha: float) -> Tensor:
+    """
+    Return the (T, T) filter F that turns white noise n into AR(1) noise ``F @ n``.
+
+    ``x_0 = n_0, x_i = alpha x_(i-1) + sqrt(1 - alpha^2) n_i``: the marginal variance is kept.
+    """
+    i = torch.arange(horizon)
+    lag = (i[:, None] - i[None, :]).clamp(min=0).double()
+    scale = torch.full((horizon,), math.sqrt(1.0 - alpha * alpha), dtype=torch.float64)
+    scale[0] = 1.0
+    f = torch.where(i[:, None] >= i[None, :], alpha ** lag * scale[None, :],
+                    torch.zeros((), dtype=torch.float64))
+    return f.float()
+
+
+@torch.jit.script
+def _rate_limit(raw: Tensor, prev: Tensor, rate: Tensor, low: Tensor, high: Tensor) -> Tensor:
+    """Clamp each step of (K, T, 2) to [low, high] and to within ``rate`` of the previous."""
+    out = torch.empty_like(raw)
+    p = prev.expand(raw.shape[0], 2)
+    for i in range(raw.shape[1]):
+        p = torch.maximum(torch.minimum(raw[:, i], p + rate), p - rate)
+        p = torch.maximum(torch.minimum(p, high), low)
+        out[:, i] = p
+    return out
+
+
 def _ess(weights: Tensor) -> float:
     """Effective sample size 1 / sum(w^2); 0 when the weights are not finite."""
     ess = float(1.0 / (weights ** 2).sum())
@@ -77,6 +104,7 @@ class MPPI:
         self.high = torch.tensor([cfg.throttle_limits[1], cfg.steer_limits[1]],
                                  device=self.device)
         self.rate = torch.tensor(cfg.max_rate, device=self.device)
+        self.correlation = ar1_filter(cfg.horizon, cfg.noise_alpha).to(self.device)
         self.generator = torch.Generator(device=self.device)
         self.keep_samples = 0  # lowest-cost sampled rollouts to return (visualisation)
         self.reset()
@@ -143,10 +171,8 @@ class MPPI:
         keeps or stops the current course is always among the candidates.
         """
         k, t = self.cfg.num_samples, self.cfg.horizon
-        noise = torch.randn(k, t, 2, generator=self.generator, device=self.device) * self.sigma
-        a = self.cfg.noise_alpha
-        for i in range(1, t):  # time-correlated noise with the same marginal sigma
-            noise[:, i] = a * noise[:, i - 1] + math.sqrt(1 - a * a) * noise[:, i]
+        white = torch.randn(k, t, 2, generator=self.generator, device=self.device) * self.sigma
+        noise = torch.matmul(self.correlation, white)  # time-correlated, same marginal sigma
         noise[0] = 0.0
         raw = self.nominal + noise
         raw[1, :, 0] = 0.0
@@ -155,13 +181,7 @@ class MPPI:
 
     def limit(self, raw: Tensor) -> Tensor:
         """Clamp (K, T, 2) sequences to the bounds and to max_rate per step."""
-        out = torch.empty_like(raw)
-        prev = self.prev_action.expand(raw.shape[0], 2)
-        for i in range(raw.shape[1]):
-            prev = torch.maximum(torch.minimum(raw[:, i], prev + self.rate), prev - self.rate)
-            prev = torch.maximum(torch.minimum(prev, self.high), self.low)
-            out[:, i] = prev
-        return out
+        return _rate_limit(raw, self.prev_action, self.rate, self.low, self.high)
 
     def validate(self, states: Tensor, actions: Tensor, scene: critics.Scene) -> Validation:
         """Check the chosen plan: finite, in bounds, and clear of lethal cells near-term."""
