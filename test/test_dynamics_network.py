@@ -71,7 +71,7 @@ def test_torchscript_file_equals_eager(tmp_path):
 
 def test_zero_decoder_keeps_the_state_and_unit_delta_drives_forward():
     net = _net()
-    last = net.decoder[-1]
+    last = net.readout
     with torch.no_grad():
         last.weight.zero_()
         last.bias.zero_()

@@ -64,13 +64,16 @@ class KBMConfig:
         return [float(getattr(self, name)) for name in CONSTANT_NAMES]
 
 
-def _rates(psi: Tensor, v: Tensor, delta: Tensor, accel: Tensor, friction: Tensor,
-           target: Tensor, inv_l: Tensor, k_brake: Tensor, k_steer: Tensor
-           ) -> Tuple[Tensor, Tensor, Tensor, Tensor, Tensor]:
-    """Eq. (1a-c); ``accel = Kt*T - Kg*g*sin(theta)``, ``friction = Kf*cos(theta)``."""
+def _rates(v: Tensor, delta: Tensor, accel: Tensor, friction: Tensor, target: Tensor,
+           inv_l: Tensor, k_brake: Tensor, k_steer: Tensor) -> Tuple[Tensor, Tensor, Tensor]:
+    """Eq. (1a-c) for psi, v, delta; accel = Kt*T - Kg*g*sin(theta), friction = Kf*cos(theta)."""
     dv = accel - k_brake * v - friction * torch.sign(v)  # Eq. (1b)
-    return (v * torch.cos(psi), v * torch.sin(psi), v * torch.tan(delta) * inv_l, dv,
-            k_steer * (target - delta))  # Eq. (1c)
+    return v * torch.tan(delta) * inv_l, dv, k_steer * (target - delta)  # Eq. (1a), (1c)
+
+
+def _position_rates(psi: Tensor, v: Tensor) -> Tuple[Tensor, Tensor]:
+    """Eq. (1a) for (x, y)."""
+    return v * torch.cos(psi), v * torch.sin(psi)
 
 
 def kbm_derivative(state: Tensor, action: Tensor, pitch: Tensor, constants: Tensor,
@@ -78,9 +81,10 @@ def kbm_derivative(state: Tensor, action: Tensor, pitch: Tensor, constants: Tens
     """Return dX/dt (..., 5) of Eq. 1 (no limits) for state (..., 5), action (..., 2)."""
     c = constants.to(state.dtype)
     accel = c[1] * action[..., 0] - c[4] * gravity * torch.sin(pitch)
-    rates = _rates(state[..., 2], state[..., 3], state[..., 4], accel,
-                   c[3] * torch.cos(pitch), c[6] * action[..., 1], 1.0 / c[0], c[2], c[5])
-    return torch.stack(rates, dim=-1)
+    dx, dy = _position_rates(state[..., 2], state[..., 3])
+    dpsi, dv, dd = _rates(state[..., 3], state[..., 4], accel, c[3] * torch.cos(pitch),
+                          c[6] * action[..., 1], 1.0 / c[0], c[2], c[5])
+    return torch.stack([dx, dy, dpsi, dv, dd], dim=-1)
 
 
 def kbm_rollout(state: Tensor, actions: Tensor, pitch: Tensor, constants: Tensor, dt: float,
@@ -110,9 +114,10 @@ def kbm_rollout(state: Tensor, actions: Tensor, pitch: Tensor, constants: Tensor
     out: List[Tensor] = []
     for t in range(len(target_t)):
         a, f, g = accel[t], friction[t], target_t[t]
-        _, _, dpsi, dv, dd = _rates(psi, v, delta, a, f, g, inv_l, k_brake, k_steer)
+        dpsi, dv, dd = _rates(v, delta, a, f, g, inv_l, k_brake, k_steer)
         psi_m, v_m, delta_m = psi + half * dpsi, v + half * dv, delta + half * dd
-        dx, dy, dpsi, dv, dd = _rates(psi_m, v_m, delta_m, a, f, g, inv_l, k_brake, k_steer)
+        dx, dy = _position_rates(psi_m, v_m)
+        dpsi, dv, dd = _rates(v_m, delta_m, a, f, g, inv_l, k_brake, k_steer)
         x, y, psi = x + dt * dx, y + dt * dy, psi + dt * dpsi
         v = torch.clamp(v + dt * dv, min_speed, max_speed)
         delta = torch.clamp(delta + dt * dd, -max_steer, max_steer)

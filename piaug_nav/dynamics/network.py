@@ -81,14 +81,19 @@ def heading_frame(state: Tensor) -> Tuple[Tensor, Tensor, Tensor]:
     return torch.cat([torch.zeros_like(state[:, :3]), rows, state[:, 7:]], dim=-1), c, s
 
 
-def to_world(x: Tensor, state: Tensor, c: Tensor, s: Tensor) -> Tensor:
-    """Map (..., B or K, 16) heading-frame states back to the world of (B, 16) ``state``."""
-    px, py = x[..., 0], x[..., 1]
+def rotate_channels(x: Tensor, c: Tensor, s: Tensor) -> Tensor:
+    """
+    Rotate (..., 16) heading-frame vectors back to the world by yaw0 (cos c, sin s).
+
+    Rz(yaw0) acts on the x, y components of p and on the first two rows of R
+    (r6 pairs (r00, r10) and (r01, r11)); everything else is body-frame or scalar. It is
+    linear, so it applies to deltas and to the decoder's weights alike.
+    """
+    a, b = x[..., 0], x[..., 1]
     r00, r01, r10, r11 = x[..., 3], x[..., 4], x[..., 5], x[..., 6]
-    moved = torch.stack([c * px - s * py + state[:, 0], s * px + c * py + state[:, 1],
-                         x[..., 2] + state[:, 2], c * r00 - s * r10, c * r01 - s * r11,
-                         s * r00 + c * r10, s * r01 + c * r11], dim=-1)
-    return torch.cat([moved, x[..., 7:]], dim=-1)
+    rotated = torch.stack([c * a - s * b, s * a + c * b, x[..., 2], c * r00 - s * r10,
+                           c * r01 - s * r11, s * r00 + c * r10, s * r01 + c * r11], dim=-1)
+    return torch.cat([rotated, x[..., 7:]], dim=-1)
 
 
 class PIAugNet(nn.Module):
@@ -104,9 +109,9 @@ class PIAugNet(nn.Module):
         self.fusion = mlp([2 * config.latent + config.state_hidden, config.gru_hidden])
         self.action_encoder = mlp([ACTION_DIM, config.action_hidden, config.action_hidden])
         self.gru = nn.GRU(config.action_hidden, config.gru_hidden)  # time-major
-        hidden = [config.decoder_hidden] if config.decoder_hidden else []
-        sizes = [config.gru_hidden] + hidden
-        self.decoder = nn.Sequential(mlp(sizes, nn.ReLU), nn.Linear(sizes[-1], STATE_DIM))
+        sizes = [config.gru_hidden] + ([config.decoder_hidden] if config.decoder_hidden else [])
+        self.decoder = mlp(sizes, nn.ReLU)  # empty (identity) for a linear readout
+        self.readout = nn.Linear(sizes[-1], STATE_DIM)  # normalised heading-frame deltas
         for name, size in NORMALISED.items():
             self.register_buffer(f'{name}_mean', torch.zeros(size))
             self.register_buffer(f'{name}_std', torch.ones(size))
@@ -143,13 +148,24 @@ class PIAugNet(nn.Module):
     def rollout(self, context: Tensor, state: Tensor, actions: Tensor) -> Tensor:
         """Return (K, T, 16) states of context and state (B in {1, K}), actions (K, T, 2)."""
         k = check_rollout(context, state, actions)
-        local, c, s = heading_frame(state)
+        _, c, s = heading_frame(state)
         u = (actions.transpose(0, 1) - self.action_mean) / self.action_std  # (T, K, 2)
         h0 = context.expand(k, context.shape[1]).unsqueeze(0).contiguous()
         hidden, _ = self.gru(self.action_encoder(u), h0)  # (T, K, H), one call for all steps
-        delta = self.decoder(hidden) * self.delta_std + self.delta_mean
-        states = to_world(local + torch.cumsum(delta, dim=0), state, c, s)  # (T, K, 16)
-        return states.transpose(0, 1).contiguous()
+        features = self.decoder(hidden)  # (T, K, F)
+        # delta_world = Rz(yaw0) (readout(f) * std + mean): fold all of it into the readout
+        b = state.shape[0]
+        w_t = (self.readout.weight * self.delta_std[:, None]).t()  # (F, 16)
+        weight = rotate_channels(w_t.expand(b, w_t.shape[0], 16), c[:, None], s[:, None])
+        bias = rotate_channels((self.readout.bias * self.delta_std + self.delta_mean)
+                               .expand(b, 16), c, s)  # (B, 16)
+        if b == 1:  # NN_OPT: one readout matrix for all K samples
+            t, f = features.shape[0], features.shape[2]
+            delta = torch.addmm(bias[0], features.reshape(t * k, f), weight[0])
+            states = state + torch.cumsum(delta.view(t, k, 16), 0)  # (T, K, 16)
+            return states.transpose(0, 1).contiguous()
+        delta = torch.baddbmm(bias.unsqueeze(1), features.transpose(0, 1), weight)  # (K, T, 16)
+        return state.unsqueeze(1) + torch.cumsum(delta, 1)
 
     def forward(self, state: Tensor, image: Tensor, maps: Tensor, actions: Tensor) -> Tensor:
         """Return ``rollout(encode(state, image, maps), state, actions)``."""

@@ -93,13 +93,18 @@ def kbm_to_network(kbm: Tensor, pitch: Tensor, roll: Tensor, z: Tensor,
     The KBM has no slip and no pitch/roll dynamics: ``R = Rz(psi) Ry(-theta) Rx(roll)``,
     v_body = [v, 0, 0] and the only rotation is the yaw rate ``v tan(delta) / L`` about world
     z (Eq. 1a), so w_body = yaw_rate * (row 2 of R). ``pitch``, ``roll`` and ``z`` broadcast
-    against ``kbm[..., 0]``.
+    against ``kbm[..., 0]``; their trigonometry is done at their own (small) shape.
     """
-    m = rot.euler_to_matrix(kbm[..., 2], -pitch, roll)
-    yaw_rate = kbm[..., 3] * torch.tan(kbm[..., 4]) / wheelbase
+    cp, sp = torch.cos(-pitch), torch.sin(-pitch)
+    cr, sr = torch.cos(roll), torch.sin(roll)
+    cy, sy = torch.cos(kbm[..., 2]), torch.sin(kbm[..., 2])
+    spsr = sp * sr
+    yaw_rate = kbm[..., 3] * torch.tan(kbm[..., 4]) * (1.0 / wheelbase)
     zero = torch.zeros_like(yaw_rate)
-    z = z.expand_as(yaw_rate)
-    return torch.cat([
-        torch.stack([kbm[..., 0], kbm[..., 1], z], dim=-1), rot.matrix_to_r6(m),
-        torch.stack([kbm[..., 3], zero, zero], dim=-1), yaw_rate.unsqueeze(-1) * m[..., 2, :],
-        kbm[..., 4:5]], dim=-1)
+    row2 = [-sp, cp * sr, cp * cr]  # R[2, :] (ZYX)
+    columns = [kbm[..., 0], kbm[..., 1], z, cy * cp, cy * spsr - sy * cr, sy * cp,
+               sy * spsr + cy * cr, row2[0], row2[1], kbm[..., 3], zero, zero,
+               yaw_rate * row2[0], yaw_rate * row2[1], yaw_rate * row2[2], kbm[..., 4]]
+    shape = torch.broadcast_tensors(kbm[..., 0], pitch, roll, z)[0].shape
+    # stacking on a new first dim and moving it last copies faster than stacking on dim -1
+    return torch.stack([column.expand(shape) for column in columns]).movedim(0, -1).contiguous()

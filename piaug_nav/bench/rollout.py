@@ -1,0 +1,179 @@
+"""Rollout benchmark (paper Table 2): KBM, NN and NN_OPT against a bare torch.nn.GRU floor.
+
+One MPPI rollout stage per row, through the model files exactly as the controller loads them
+(exported to a temporary directory, then ``load_model``), under ``torch.inference_mode``:
+- KBM: ``encode`` + ``rollout`` of the KBM file (lab constants);
+- NN: the state, image and maps repeated K times, ``encode`` (B = K) + ``rollout``;
+- NN_OPT: ``encode`` once (B = 1) + ``rollout`` with the context shared by all K samples;
+- GRU: a bare ``torch.nn.GRU`` with the network's input and hidden sizes, batch K, T steps,
+  time-major (the faster layout on CPU), inputs prepared outside the timed call: the floor.
+The network is untrained (random weights, fixed seed): time and memory do not depend on the
+weights. Time is the median of the repeats after warm-up, KBM, NN_OPT and GRU called
+round-robin (``bench.common.median_times``) so that load from other processes hits them
+alike; the slow naive NN (seconds, GBs) gets its own ``--nn-repeats`` calls after them.
+Memory is the peak allocated by PyTorch during one call (``bench.common.peak_memory``).
+Targets are ratios at K = 2048 (or the largest K run) from this one run: NN_OPT <= 1.3 x GRU
+time; NN_OPT <= 1/4 of NN memory; KBM >= 10 x faster than NN_OPT.
+"""
+
+import argparse
+import sys
+import tempfile
+from typing import Any, Callable, Dict, List
+
+MODELS = ('KBM', 'NN', 'NN_OPT', 'GRU')
+TARGETS = (  # name, numerator (model, field), denominator (model, field), limit
+    ('NN_OPT time / GRU time', ('NN_OPT', 'time_s'), ('GRU', 'time_s'), 1.3),
+    ('NN_OPT memory / NN memory', ('NN_OPT', 'peak_mem_bytes'), ('NN', 'peak_mem_bytes'), 0.25),
+    ('KBM time / NN_OPT time', ('KBM', 'time_s'), ('NN_OPT', 'time_s'), 0.1),
+)
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Add the benchmark options."""
+    parser.add_argument('--K', type=int, nargs='+', default=[1024, 2048, 4096],
+                        help='numbers of sampled action sequences (default 1024 2048 4096)')
+    parser.add_argument('--T', type=int, default=50, help='horizon in steps (default 50)')
+    parser.add_argument('--device', choices=('auto', 'cpu', 'cuda'), default='auto',
+                        help='auto = cpu, and cuda too when available')
+    parser.add_argument('--repeats', type=int, default=5, help='timed calls per row')
+    parser.add_argument('--warmup', type=int, default=3,
+                        help='untimed calls per row (TorchScript optimises after the first)')
+    parser.add_argument('--nn-repeats', type=int, default=3,
+                        help='timed calls of the slow naive NN rows (1 warm-up)')
+    parser.add_argument('--quick', action='store_true',
+                        help='K 32 64, T 10, 2 repeats, 1 warm-up (for tests)')
+    parser.add_argument('--json', default='', metavar='PATH', help='also write the results')
+
+
+def _models(tmp: str, device: str) -> Dict[str, Any]:
+    import torch
+
+    from piaug_nav.dynamics.kbm import KBMModelFile
+    from piaug_nav.dynamics.modelfile import export_model, load_model
+    from piaug_nav.dynamics.network import PIAugNet
+    torch.manual_seed(0)
+    net = PIAugNet()
+    export_model(KBMModelFile(), f'{tmp}/kbm.pt', dt=0.1, method='kbm', model_name='kbm',
+                 metadata={})
+    export_model(net, f'{tmp}/nn.pt', dt=0.1, method='piaug', model_name='nn', metadata={})
+    gru = torch.nn.GRU(net.config.action_hidden, net.config.gru_hidden).to(device).eval()
+    return {'kbm': load_model(f'{tmp}/kbm.pt', device), 'nn': load_model(f'{tmp}/nn.pt', device),
+            'gru': gru, 'sizes': (net.config.action_hidden, net.config.gru_hidden)}
+
+
+def _cases(models: Dict[str, Any], k: int, t: int, device: str) -> Dict[str, Callable]:
+    import torch
+    from piaug_nav.dynamics.modelfile import probe_inputs
+    g = torch.Generator().manual_seed(k)
+    p = probe_inputs(device)
+    state, image, maps = p['state'], torch.rand(p['image'].shape, generator=g).to(device), \
+        torch.rand(p['maps'].shape, generator=g).to(device)
+    actions = (torch.rand(k, t, 2, generator=g) * torch.tensor([1.0, 2.0])
+               - torch.tensor([0.0, 1.0])).to(device)
+    kbm, nn, gru = models['kbm'], models['nn'], models['gru']
+    inputs, hidden = models['sizes']
+    x = torch.randn(t, k, inputs, generator=g).to(device)
+    h0 = torch.randn(1, k, hidden, generator=g).to(device)
+
+    def naive() -> Any:
+        states = state.repeat(k, 1)
+        context = nn.encode(states, image.repeat(k, 1, 1, 1), maps.repeat(k, 1, 1, 1))
+        return nn.rollout(context, states, actions)
+    return {'KBM': lambda: kbm.rollout(kbm.encode(state, image, maps), state, actions),
+            'NN': naive,
+            'NN_OPT': lambda: nn.rollout(nn.encode(state, image, maps), state, actions),
+            'GRU': lambda: gru(x, h0)}
+
+
+def _devices(choice: str) -> List[str]:
+    import torch
+    if choice == 'cuda' and not torch.cuda.is_available():
+        from piaug_nav.errors import UserError
+        raise UserError('--device cuda: no CUDA device is available')
+    if choice == 'auto':
+        return ['cpu'] + (['cuda'] if torch.cuda.is_available() else [])
+    return [choice]
+
+
+def measure(args: argparse.Namespace) -> List[Dict[str, Any]]:
+    """Return one row per (device, K, model) with time and peak memory."""
+    import torch
+
+    from piaug_nav.bench.common import median_times, peak_memory
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp, torch.inference_mode():
+        for device in _devices(args.device):
+            models = _models(tmp, device)
+            for k in args.K:
+                cases = _cases(models, k, args.T, device)
+                fast = {name: fn for name, fn in cases.items() if name != 'NN'}
+                timings = median_times(fast, repeats=args.repeats, warmup=args.warmup,
+                                       device=device)
+                # NN takes seconds and GBs: fewer calls, not interleaved (no time target)
+                timings.update(median_times({'NN': cases['NN']}, repeats=args.nn_repeats,
+                                            warmup=1, device=device))
+                for name, fn in cases.items():
+                    timing = timings[name]
+                    rows.append({'model': name, 'device': device, 'K': k, 'T': args.T,
+                                 'time_s': timing.median_s, 'time_samples_s': timing.samples_s,
+                                 'peak_mem_bytes': peak_memory(fn, device)})
+                    print(f'  {device} K={k} {name}: {timing.median_s:.4f} s', file=sys.stderr)
+    return rows
+
+
+def targets(rows: List[Dict[str, Any]], device: str = 'cpu') -> List[Dict[str, Any]]:
+    """Return the target ratios at K = 2048 (or the largest K) on ``device``."""
+    ks = sorted({r['K'] for r in rows if r['device'] == device})
+    if not ks:
+        return []
+    k = 2048 if 2048 in ks else ks[-1]
+    value = {(r['model'], f): r[f] for r in rows if r['device'] == device and r['K'] == k
+             for f in ('time_s', 'peak_mem_bytes')}
+    out = []
+    for name, num, den, limit in TARGETS:
+        ratio = value[num] / value[den] if value[den] > 0 else float('inf')
+        out.append({'name': name, 'device': device, 'K': k, 'ratio': ratio, 'limit': limit,
+                    'met': ratio <= limit})
+    return out
+
+
+def table(rows: List[Dict[str, Any]]) -> str:
+    """Return the Table-2-like Markdown table: one row per model and device, columns per K."""
+    from piaug_nav.bench.common import markdown_table
+    ks = sorted({r['K'] for r in rows})
+    headers = ['model'] + [f'{c} K={k}' for k in ks for c in ('time s', 'mem MB')]
+    body = []
+    for device in dict.fromkeys(r['device'] for r in rows):
+        for model in MODELS:
+            cells = {r['K']: r for r in rows if r['device'] == device and r['model'] == model}
+            label = f'{model}_{device.upper()}' + (' (floor)' if model == 'GRU' else '')
+            body.append([label] + [f'{cells[k][c]:.4f}' if c == 'time_s' else
+                                   f'{cells[k][c] / 2 ** 20:.1f}'
+                                   for k in ks for c in ('time_s', 'peak_mem_bytes')])
+    return markdown_table(headers, body)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Measure, print the table and the targets, write JSON."""
+    from piaug_nav.bench.common import environment, write_json
+    from piaug_nav.errors import UserError
+    if args.quick:
+        args.K, args.T, args.repeats, args.warmup, args.nn_repeats = [32, 64], 10, 2, 1, 1
+    if min(args.K) < 1 or args.T < 1 or min(args.repeats, args.nn_repeats) < 1 \
+            or args.warmup < 0:
+        raise UserError('--K and --T must be positive, --repeats >= 1, --warmup >= 0')
+    rows = measure(args)
+    checks = [t for device in dict.fromkeys(r['device'] for r in rows)
+              for t in targets(rows, device)]
+    print(table(rows))
+    for t in checks:
+        print(f'target {t["name"]} ({t["device"]}, K={t["K"]}): {t["ratio"]:.3f} '
+              f'(limit {t["limit"]}) {"met" if t["met"] else "MISSED"}')
+    if args.json:
+        write_json(args.json, {'benchmark': 'rollout', 'T': args.T, 'K': args.K,
+                               'repeats': args.repeats, 'warmup': args.warmup,
+                               'nn_repeats': args.nn_repeats,
+                               'environment': environment(rows[-1]['device']),
+                               'rows': rows, 'targets': checks})
+    return 0
