@@ -1,0 +1,87 @@
+"""The data-collection driver and the figure-8 course (piaug_nav.sim.driver, course)."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from piaug_nav.sim.config import DriverConfig, SimConfig, WorldConfig
+from piaug_nav.sim.course import figure8_course, figure8_path
+from piaug_nav.sim.driver import Driver, OrnsteinUhlenbeck
+from piaug_nav.sim.simulator import Simulator
+from piaug_nav.sim.world import World
+from piaug_nav.waypoints import load_waypoints, save_waypoints
+
+WORLD = WorldConfig(size=160.0, clear_radius=10.0, flat_radius=20.0)
+
+
+def test_figure8_course_has_13_waypoints_10_m_apart_left_lobe_first(tmp_path):
+    course = figure8_course()
+    xy = course.positions[:, :2]
+    assert len(course) == 13  # Start, Goal 1..11, Finish (paper Fig. 6)
+    assert np.allclose(np.hypot(*np.diff(xy, axis=0).T), 10.0)
+    assert np.allclose(xy[0], 0.0) and np.allclose(xy[6], 0.0) and np.allclose(xy[12], 0.0)
+    assert np.all(xy[1:6, 1] > 0) and np.all(xy[7:12, 1] < 0)
+    assert course.yaw[0] == pytest.approx(0.0) and np.all(course.radius == 4.0)
+    path = tmp_path / 'figure8.yaml'
+    save_waypoints(path, course)
+    again = load_waypoints(path)
+    assert np.allclose(again.positions, course.positions) and np.allclose(again.yaw, course.yaw)
+
+
+def test_figure8_course_can_be_placed_and_rotated():
+    course = figure8_course(centre=(5.0, -2.0), heading=np.pi / 2, goal_radius=1.0)
+    assert np.allclose(course.positions[0, :2], [5.0, -2.0])
+    assert course.positions[1, 0] < 5.0  # heading north, the left lobe lies west
+    assert course.yaw[0] == pytest.approx(np.pi / 2) and np.all(course.radius == 1.0)
+
+
+def test_ou_noise_has_the_stationary_std():
+    ou = OrnsteinUhlenbeck(0.1, 1.0, np.random.default_rng(0))
+    x = np.array([ou.sample(0.05) for _ in range(40000)])
+    assert x.std() == pytest.approx(0.1, rel=0.15)
+    assert np.corrcoef(x[:-1], x[1:])[0, 1] > 0.9  # correlated, not white
+
+
+def _drive(profile, seconds, seed=1):
+    config = dataclasses.replace(SimConfig(world=WORLD, seed=seed),
+                                 driver=DriverConfig(profile=profile))
+    world = World.from_config(config)
+    sim = Simulator(config, world, sensors=False)
+    driver = Driver(config.driver, world, config.vehicle, np.random.default_rng(seed),
+                    1.0 / config.control_rate_hz)
+    for _ in range(int(seconds * config.control_rate_hz)):
+        sim.step(*driver.act(sim.snapshot()))
+    return sim.truth()
+
+
+@pytest.fixture(scope='module')
+def low():
+    return _drive('low', 120.0)
+
+
+@pytest.fixture(scope='module')
+def balanced():
+    return _drive('balanced', 120.0)
+
+
+def test_low_profile_stays_in_the_training_domain(low):
+    speed = np.abs(low['vx'])
+    assert speed.mean() <= 3.0 and np.percentile(speed, 99) < 3.8 and speed.mean() > 0.5
+    assert low['collision'].sum() == 0
+
+
+def test_balanced_profile_covers_high_speed_and_hard_turns(balanced):
+    speed = np.abs(balanced['vx'])
+    assert speed.max() > 5.0 and speed.max() < 8.0
+    assert np.abs(balanced['wz']).max() > 0.3
+    assert balanced['collision'].sum() == 0
+
+
+def test_figure8_driver_follows_the_course_near_5_m_per_s():
+    truth = _drive('figure8', 40.0)
+    course = figure8_path(10.0, 5.0, laps=1).points
+    gap = np.hypot(truth['x'][:, None] - course[:, 0], truth['y'][:, None] - course[:, 1])
+    assert gap.min(axis=1).max() < 3.0
+    cruising = truth['t'] > 10.0
+    assert np.abs(truth['vx'][cruising]).mean() == pytest.approx(5.0, abs=0.6)
