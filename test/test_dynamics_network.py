@@ -39,8 +39,9 @@ def _net(seed=0, **overrides):
     return PIAugNet(NetworkConfig(**overrides)).eval()
 
 
-def test_shapes_and_nn_opt_equals_nn():
-    net = _net()
+@pytest.mark.parametrize('decoder_hidden', [0, 32])
+def test_shapes_and_nn_opt_equals_nn(decoder_hidden):
+    net = _net(decoder_hidden=decoder_hidden)
     state, (image, maps), actions = _states(1), _obs(1), _actions(6, 9)
     with torch.no_grad():
         context = net.encode(state, image, maps)

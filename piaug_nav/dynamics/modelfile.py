@@ -8,6 +8,7 @@ or foreign file with a one-line :class:`UserError`.
 
 import copy
 import dataclasses
+import io
 import json
 import pathlib
 from typing import Any, Dict, Mapping, Union
@@ -88,7 +89,7 @@ def _probe(module: Any, device: Union[str, torch.device]) -> int:
         per_sample = module.rollout(context.expand(k, z), p['state'].expand(k, STATE_DIM),
                                     p['actions'])
         _check_tensor('rollout (B = K)', per_sample, (k, t, STATE_DIM))
-    if not torch.allclose(shared, per_sample, rtol=1e-4, atol=1e-4):
+    if not torch.allclose(shared, per_sample, rtol=1e-3, atol=1e-3):  # loose: GPU kernels
         raise UserError('rollout with B = 1 differs from B = K on the probe (broken NN_OPT)')
     return int(z)
 
@@ -158,7 +159,9 @@ def export_model(module: nn.Module, path: PathLike, *, dt: float, method: str,
     module.metadata = json.dumps(meta, sort_keys=True)
     scripted = torch.jit.script(module)
     path = pathlib.Path(path)
+    buffer = io.BytesIO()  # saved from memory, the archive's inner folder is named 'archive'
+    torch.jit.save(scripted, buffer)
     with atomic_path(path) as tmp:
-        torch.jit.save(scripted, str(tmp))
+        tmp.write_bytes(buffer.getvalue())
         loaded = load_model(tmp)
     return dataclasses.replace(loaded, path=path)
