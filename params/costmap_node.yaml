@@ -8,7 +8,7 @@ costmap_node:
       min_range: 2.5            # m; nearer returns (the vehicle itself) are dropped
       voxel_size: 0.0           # m; 0 = max_range / 100 (KISS-ICP)
       max_points_per_voxel: 20
-      deskew: true              # with the cloud's per-point `time` field when usable
+      deskew: false             # true: with the clouds' `time` field (see mapping_accuracy.md)
       max_num_iterations: 500
       convergence_criterion: 0.0001
       max_num_threads: 0        # 0 = automatic
@@ -19,14 +19,16 @@ costmap_node:
       size: 60.0                # m, side of the rolling grid around the vehicle
       resolution: 0.25          # m
       recentre_distance: 0.0    # m; 0 = size / 10
+      memory: 0.0               # s of history per cell (memory..2 memory); 0 = all
     costmap:
       lethal_height: 0.5        # m above ground: lethal (100)
       traversable_cost: 20      # cost just below lethal_height (0 on flat ground)
       ground_window: 2.0        # m, opening window of the ground estimate
       overhang_height: 2.5      # m above ground; higher points are ignored (0 = keep all)
       min_points: 1             # fewer points in a cell: unknown (-1)
+      max_point_range: 0.0      # m from the lidar; farther points stay out of the grid (0 = all)
     lidar_mount: [1.2, 0.0, 2.0]        # lidar in the vehicle frame (piaug_nav/rig.py)
-    initial_pose: [0.0, 0.0, 0.0, 0.0]  # x, y, z, yaw of the vehicle in odom at the first sweep
+    initial_pose: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]  # x y z roll pitch yaw of the vehicle, 1st sweep
     odom_frame: odom
     vehicle_frame: vehicle
     lidar_frame: ''             # '' = the clouds' frame_id

@@ -7,7 +7,7 @@ map_node:
       min_range: 2.5
       voxel_size: 0.0
       max_points_per_voxel: 20
-      deskew: true
+      deskew: false
       max_num_iterations: 500
       convergence_criterion: 0.0001
       max_num_threads: 0
@@ -25,6 +25,7 @@ map_node:
       fine_size: 32.0           # m, side of the rolling accumulation grid
       overhang_height: 2.5      # m above ground; higher points are left out (0 = keep all)
       ground_window: 2.0        # m
+      memory: 0.0               # s of history per cell; 0 = all
     camera:                     # MultiSense S21 left, full-resolution intrinsics (rig.py)
       width: 1024
       height: 544
@@ -38,7 +39,7 @@ map_node:
       z: 1.773
       pitch_down: 0.15
     lidar_mount: [1.2, 0.0, 2.0]
-    initial_pose: [0.0, 0.0, 0.0, 0.0]
+    initial_pose: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]  # x y z roll pitch yaw at the first sweep
     use_registered_points: false  # true: costmap_node's kiss/registered_points + kiss/odometry
     max_image_age: 0.2          # s between the sweep and the image that colours it
     odom_frame: odom

@@ -51,7 +51,10 @@ def _check_maps(msg: LocalMaps, coloured: bool = True) -> None:
     if coloured:
         ahead = ground & (x > 5.0) & (x < 9.0)
         left, right = ahead & (y > 0.5) & (y < 2.0), ahead & (y < -0.5) & (y > -2.0)
-        assert left.any() and right.any()
+        # A sweep that came before any image is not coloured: its cells may stay black.
+        coloured = maps.rgb.any(axis=-1)
+        left, right = left & coloured, right & coloured
+        assert left.sum() > 10 and right.sum() > 10
         assert (maps.rgb[left] == [200, 0, 0]).all() and (maps.rgb[right] == [0, 0, 100]).all()
 
 

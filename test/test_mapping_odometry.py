@@ -11,8 +11,9 @@ MOUNT = tf.make_pose(translation=(1.2, 0.0, 2.0))
 SCENE = ms.Scene(boxes=ms.ring_of_boxes(30, 8.0, top=3.0) + ms.ring_of_boxes(40, 16.0, seed=2))
 
 
-def _odometry(**kw):
-    return LidarOdometry(OdometryConfig(max_range=60.0, voxel_size=0.5, **kw), MOUNT)
+def _odometry(deskew=True, **kw):
+    return LidarOdometry(OdometryConfig(max_range=60.0, voxel_size=0.5, deskew=deskew, **kw),
+                         MOUNT)
 
 
 def _sweep(vehicle=np.eye(4), azimuths=900):
@@ -51,6 +52,8 @@ def test_deskew_uses_times_only_when_usable():
     assert out.deskewed and out.stamp == pytest.approx(5.0 + times.max())
     out = _odometry().register(points, None, stamp=5.0)
     assert not out.deskewed and out.stamp == 5.0
+    out = _odometry(deskew=False).register(points, times, stamp=5.0)  # the sweep's middle
+    assert not out.deskewed and out.stamp == pytest.approx(5.0 + times.max() / 2)
     out = _odometry().register(points, np.zeros(len(points)), stamp=5.0)  # no spread
     assert not out.deskewed
     bad = times.copy()

@@ -38,6 +38,9 @@ class CostmapConfig:
     ground_window: float = 2.0  # m, side of the opening window (wider than any obstacle)
     overhang_height: float = 2.5  # m above ground; higher points are ignored (0 = keep all)
     min_points: int = 1  # a cell with fewer points is unknown
+    # Only points this close (m) to the lidar enter the grid: farther ones carry the
+    # odometry's attitude error times their range (0 = no limit).
+    max_point_range: float = 0.0
 
     def __post_init__(self) -> None:
         if self.lethal_height <= 0 or self.ground_window <= 0 or self.min_points < 1:

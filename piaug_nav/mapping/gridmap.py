@@ -22,6 +22,10 @@ class GridConfig:
     resolution: float = 0.25  # m
     # Roll the grid when the vehicle is this far (m) from its centre; 0 = size / 10.
     recentre_distance: float = 0.0
+    # s of history a cell keeps: between memory and 2 x memory (two grids, the older one is
+    # read, the newer one replaces it every ``memory`` s), so slow odometry drift does not
+    # pile up in the cells; 0 = keep everything while the cell is in the grid.
+    memory: float = 0.0
 
     def __post_init__(self) -> None:
         if not 0 < self.resolution < self.size:
@@ -140,6 +144,59 @@ class HeightGrid:
     def raw(self) -> dict:
         """Return the raw flat accumulators (count, sum, sumsq, min, max[, rgb, rgb_count])."""
         return self._layers
+
+
+class WindowedGrid:
+    """Two :class:`HeightGrid` in turn: statistics over the last memory..2 memory seconds.
+
+    Same interface as HeightGrid (``recentre``, ``update``, ``stats``, ``floor_with``,
+    ``cell_index``, ``raw``); every point goes into both, reads come from the older one.
+    """
+
+    def __init__(self, config: GridConfig, colour: bool = False) -> None:
+        self.config, self._colour = config, colour
+        self.resolution, self.shape = config.resolution, (config.cells, config.cells)
+        self.older, self.newer = HeightGrid(config, colour), HeightGrid(config, colour)
+        self._since: Optional[float] = None
+
+    @property
+    def origin(self) -> np.ndarray:
+        return self.older.origin
+
+    def tick(self, stamp: float) -> None:
+        """Start a fresh newer grid when it has ``memory`` s of history."""
+        if self._since is None:
+            self._since = stamp
+        elif stamp - self._since >= self.config.memory:
+            fresh = HeightGrid(self.config, self._colour)
+            fresh.corner, fresh._placed = self.newer.corner.copy(), True
+            self.older, self.newer, self._since = self.newer, fresh, stamp
+
+    def recentre(self, x: float, y: float) -> bool:
+        moved = self.older.recentre(x, y)
+        self.newer.recentre(x, y)
+        return moved
+
+    def update(self, points: np.ndarray, colours: Optional[np.ndarray] = None) -> int:
+        self.newer.update(points, colours)
+        return self.older.update(points, colours)
+
+    def stats(self) -> GridStats:
+        return self.older.stats()
+
+    def floor_with(self, points: np.ndarray) -> np.ndarray:
+        return self.older.floor_with(points)
+
+    def cell_index(self, xy: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
+        return self.older.cell_index(xy)
+
+    def raw(self) -> dict:
+        return self.older.raw()
+
+
+def make_grid(config: GridConfig, colour: bool = False):
+    """Return a :class:`WindowedGrid` when ``config.memory`` > 0, else a :class:`HeightGrid`."""
+    return WindowedGrid(config, colour) if config.memory > 0 else HeightGrid(config, colour)
 
 
 def _shifted(layer: np.ndarray, shape: Tuple[int, int], shift: np.ndarray,

@@ -21,7 +21,7 @@ import numpy as np
 
 from piaug_nav.mapping import transforms as tf
 from piaug_nav.mapping.costmap import below_overhang
-from piaug_nav.mapping.gridmap import GridConfig, HeightGrid
+from piaug_nav.mapping.gridmap import GridConfig, make_grid
 from piaug_nav.rig import CameraConfig
 
 
@@ -41,6 +41,7 @@ class LocalMapConfig:
     # ``ground_window``) are left out: canopies and branches. 0 = keep all.
     overhang_height: float = 2.5
     ground_window: float = 2.0
+    memory: float = 0.0  # s of history per cell (gridmap.GridConfig.memory); 0 = all
 
     def __post_init__(self) -> None:
         if self.x_max <= self.x_min or self.y_max <= self.y_min:
@@ -104,14 +105,17 @@ class LocalMapper:
         self.config = config
         self.camera = camera
         margin = config.fine_size / 2 - config.reach  # roll before the window leaves the grid
-        self.grid = HeightGrid(GridConfig(size=config.fine_size,
-                                          resolution=config.fine_resolution,
-                                          recentre_distance=margin / 2), colour=True)
+        self.grid = make_grid(GridConfig(size=config.fine_size,
+                                         resolution=config.fine_resolution,
+                                         recentre_distance=margin / 2, memory=config.memory),
+                              colour=True)
         self._window = self._window_cells()
 
     def update(self, points_odom: np.ndarray, vehicle_pose: np.ndarray,
-               image: Optional[np.ndarray] = None) -> None:
+               image: Optional[np.ndarray] = None, stamp: float = 0.0) -> None:
         """Add one registered sweep (odom frame), coloured with ``image`` when given."""
+        if self.config.memory > 0:
+            self.grid.tick(stamp)
         self.grid.recentre(vehicle_pose[0, 3], vehicle_pose[1, 3])
         colours = None
         if image is not None:

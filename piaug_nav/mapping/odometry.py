@@ -8,8 +8,10 @@ T_odom_vehicle = initial @ M @ T_kiss @ M^-1 with M = mount.
 
 Deskewing: KISS-ICP 1.3 maps every point to the time of the *latest* point of the sweep
 (measured; its per-point times are normalised by their min and max), so the pose of a
-deskewed sweep is stamped ``stamp + max(times)``; without usable times (absent, non-finite or
-all equal) the sweep is registered as is and stamped ``stamp``.
+deskewed sweep is stamped ``stamp + max(times)``. With deskewing off but usable times, the
+sweep is registered as is and stamped at its middle, ``stamp + (min + max) / 2`` (a rigid fit
+of a skewed sweep lands there); without usable times (absent, non-finite or all equal) it is
+stamped ``stamp``.
 """
 
 import dataclasses
@@ -31,7 +33,10 @@ class OdometryConfig:
     min_range: float = 2.5  # m; nearer returns (the vehicle itself) are dropped
     voxel_size: float = 0.0  # m; 0 = max_range / 100 (KISS-ICP's rule)
     max_points_per_voxel: int = 20
-    deskew: bool = True  # use the cloud's per-point time field when it has a usable one
+    # Deskew with the cloud's per-point time field when it has a usable one. Off by default:
+    # on the simulator KISS-ICP's constant-velocity deskewing made the odometry run away
+    # (docs/results/mapping_accuracy.md), while registering the raw sweep drifted 0.3 %.
+    deskew: bool = False
     max_num_iterations: int = 500
     convergence_criterion: float = 1.0e-4
     max_num_threads: int = 0  # 0 = automatic
@@ -112,7 +117,8 @@ class LidarOdometry:
                                   f'[{self.config.min_range}, {self.config.max_range}] m '
                                   f'(need {self.config.min_points})', kind)
         xyz = np.ascontiguousarray(points[keep], dtype=np.float64)
-        stamps = self._deskew_times(times, keep)
+        usable = usable_times(times, keep)
+        stamps = usable if self.config.deskew else np.zeros(0)
         frame, _ = self._kiss.register_frame(xyz, stamps)
         kiss_pose = self._kiss.last_pose
         if not np.isfinite(kiss_pose).all():
@@ -123,7 +129,7 @@ class LidarOdometry:
                            'diverged')
         sensor_pose = self._to_odom @ kiss_pose
         self._last = sensor_pose
-        t = stamp + float(stamps.max()) if len(stamps) else stamp
+        t = stamp + reference_offset(usable, self.config.deskew)
         return Registered(t, sensor_pose, sensor_pose @ tf.invert(self.mount),
                           tf.transform_points(sensor_pose, frame), len(points) - n_keep,
                           bool(len(stamps)))
@@ -136,11 +142,19 @@ class LidarOdometry:
             keep &= (r2 >= self.config.min_range ** 2) & (r2 <= self.config.max_range ** 2)
         return keep
 
-    def _deskew_times(self, times: Optional[np.ndarray], keep: np.ndarray) -> np.ndarray:
-        """Return the per-point times KISS-ICP deskews with, or an empty array for none."""
-        if not self.config.deskew or times is None or len(times) != len(keep):
-            return np.zeros(0)
-        t = np.asarray(times, dtype=np.float64)[keep]
-        if not np.isfinite(t).all() or t.max() - t.min() <= 0:
-            return np.zeros(0)
-        return t
+
+def usable_times(times: Optional[np.ndarray], keep: np.ndarray) -> np.ndarray:
+    """Return the per-point times of the kept points, or an empty array if not usable."""
+    if times is None or len(times) != len(keep):
+        return np.zeros(0)
+    t = np.asarray(times, dtype=np.float64)[keep]
+    if not np.isfinite(t).all() or t.max() - t.min() <= 0:
+        return np.zeros(0)
+    return t
+
+
+def reference_offset(times: np.ndarray, deskew: bool) -> float:
+    """Return the time (s after the stamp) a registered sweep refers to (module docstring)."""
+    if len(times) == 0:
+        return 0.0
+    return float(times.max()) if deskew else 0.5 * float(times.min() + times.max())

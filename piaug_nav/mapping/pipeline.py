@@ -11,7 +11,7 @@ import numpy as np
 
 from piaug_nav.mapping import transforms as tf
 from piaug_nav.mapping.costmap import below_overhang, compute_costmap, CostmapConfig
-from piaug_nav.mapping.gridmap import GridConfig, HeightGrid
+from piaug_nav.mapping.gridmap import GridConfig, make_grid
 from piaug_nav.mapping.local_maps import LocalMapConfig, LocalMapper, LocalMaps
 from piaug_nav.mapping.odometry import LidarOdometry, OdometryConfig, Registered, Skipped
 from piaug_nav.rig import CameraConfig, LidarConfig
@@ -28,8 +28,9 @@ class CostmapNodeConfig:
     costmap: CostmapConfig = CostmapConfig()
     # Lidar origin in the vehicle frame (m), axes aligned with the vehicle (rig.py).
     lidar_mount: Tuple[float, float, float] = _MOUNT
-    # Vehicle pose x, y, z (m), yaw (rad) in the odom frame at the first sweep.
-    initial_pose: Tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
+    # Vehicle pose x, y, z (m), roll, pitch, yaw (rad, REP 103) in odom at the first sweep;
+    # roll and pitch from the INS/IMU make the odom frame gravity-aligned.
+    initial_pose: Tuple[float, float, float, float, float, float] = (0.0,) * 6
     odom_frame: str = 'odom'
     vehicle_frame: str = 'vehicle'
     lidar_frame: str = ''  # '' = the frame_id of the incoming clouds
@@ -45,7 +46,7 @@ class MapNodeConfig:
     local_maps: LocalMapConfig = LocalMapConfig()
     camera: CameraConfig = CameraConfig()  # intrinsics scaled to the received image width
     lidar_mount: Tuple[float, float, float] = _MOUNT
-    initial_pose: Tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
+    initial_pose: Tuple[float, float, float, float, float, float] = (0.0,) * 6
     # true: take costmap_node's kiss/registered_points + kiss/odometry instead of running
     # KISS-ICP again on the raw lidar.
     use_registered_points: bool = False
@@ -53,16 +54,27 @@ class MapNodeConfig:
     odom_frame: str = 'odom'
 
 
-def pose_from_xyz_yaw(values: Tuple[float, float, float, float]) -> np.ndarray:
-    """Return the 4x4 pose of (x, y, z, yaw)."""
-    x, y, z, yaw = (float(v) for v in values)
-    return tf.make_pose(tf.rot_z(yaw), (x, y, z))
+def pose_from_values(values: Tuple[float, ...]) -> np.ndarray:
+    """Return the 4x4 pose of (x, y, z, roll, pitch, yaw), R = Rz(yaw) Ry(pitch) Rx(roll)."""
+    x, y, z, roll, pitch, yaw = (float(v) for v in values)
+    cp, sp, cr, sr = np.cos(pitch), np.sin(pitch), np.cos(roll), np.sin(roll)
+    ry = np.array([[cp, 0.0, sp], [0.0, 1.0, 0.0], [-sp, 0.0, cp]])
+    rx = np.array([[1.0, 0.0, 0.0], [0.0, cr, -sr], [0.0, sr, cr]])
+    return tf.make_pose(tf.rot_z(yaw) @ ry @ rx, (x, y, z))
 
 
 def make_odometry(config: OdometryConfig, mount: Tuple[float, float, float],
-                  initial_pose: Tuple[float, float, float, float]) -> LidarOdometry:
+                  initial_pose: Tuple[float, ...]) -> LidarOdometry:
     """Return lidar odometry for a lidar at ``mount`` starting at ``initial_pose``."""
-    return LidarOdometry(config, tf.make_pose(translation=mount), pose_from_xyz_yaw(initial_pose))
+    return LidarOdometry(config, tf.make_pose(translation=mount), pose_from_values(initial_pose))
+
+
+def near_points(registered: Registered, max_range: float) -> np.ndarray:
+    """Return the registered points within ``max_range`` m of the lidar (0 = all)."""
+    if max_range <= 0:
+        return registered.points
+    offset = registered.points - registered.sensor_pose[:3, 3]
+    return registered.points[np.einsum('ij,ij->i', offset, offset) <= max_range ** 2]
 
 
 class Costmap(NamedTuple):
@@ -80,13 +92,15 @@ class CostmapPipeline:
     def __init__(self, config: CostmapNodeConfig = CostmapNodeConfig()) -> None:
         self.config = config
         self.odometry = make_odometry(config.odometry, config.lidar_mount, config.initial_pose)
-        self.grid = HeightGrid(config.grid)
+        self.grid = make_grid(config.grid)
 
     def update_grid(self, registered: Registered) -> None:
         """Roll the grid to the vehicle and add the registered points."""
         pose, cfg = registered.vehicle_pose, self.config.costmap
+        if self.config.grid.memory > 0:
+            self.grid.tick(registered.stamp)
         self.grid.recentre(pose[0, 3], pose[1, 3])
-        points = registered.points
+        points = near_points(registered, cfg.max_point_range)
         keep = below_overhang(self.grid, points, cfg.ground_window, cfg.overhang_height)
         self.grid.update(points[keep])
 
@@ -117,7 +131,7 @@ class MapPipeline:
     def add(self, points_odom: np.ndarray, vehicle_pose: np.ndarray, stamp: float,
             image: Optional[np.ndarray] = None) -> LocalMaps:
         """Add a registered sweep (coloured by ``image``) and return the local maps."""
-        self.mapper.update(points_odom, vehicle_pose, image)
+        self.mapper.update(points_odom, vehicle_pose, image, stamp)
         return self.mapper.extract(vehicle_pose, stamp)
 
     def process(self, points: np.ndarray, times: Optional[np.ndarray], stamp: float,
