@@ -17,6 +17,7 @@ time; NN_OPT <= 1/4 of NN memory; KBM >= 10 x faster than NN_OPT.
 """
 
 import argparse
+import os
 import sys
 import tempfile
 from typing import Any, Callable, Dict, List
@@ -122,6 +123,11 @@ def measure(args: argparse.Namespace) -> List[Dict[str, Any]]:
     return rows
 
 
+def _threads() -> int:
+    import torch
+    return torch.get_num_threads()
+
+
 def targets(rows: List[Dict[str, Any]], device: str = 'cpu') -> List[Dict[str, Any]]:
     """Return the target ratios at K = 2048 (or the largest K) on ``device``."""
     ks = sorted({r['K'] for r in rows if r['device'] == device})
@@ -163,10 +169,13 @@ def run(args: argparse.Namespace) -> int:
     if min(args.K) < 1 or args.T < 1 or min(args.repeats, args.nn_repeats) < 1 \
             or args.warmup < 0:
         raise UserError('--K and --T must be positive, --repeats >= 1, --warmup >= 0')
+    load_before = round(os.getloadavg()[0], 2)
     rows = measure(args)
     checks = [t for device in dict.fromkeys(r['device'] for r in rows)
               for t in targets(rows, device)]
     print(table(rows))
+    print(f'load average (1 min) before / after: {load_before} / {os.getloadavg()[0]:.2f} '
+          f'on {os.cpu_count()} CPUs; torch threads {_threads()}')
     for t in checks:
         print(f'target {t["name"]} ({t["device"]}, K={t["K"]}): {t["ratio"]:.3f} '
               f'(limit {t["limit"]}) {"met" if t["met"] else "MISSED"}')
@@ -174,6 +183,7 @@ def run(args: argparse.Namespace) -> int:
         write_json(args.json, {'benchmark': 'rollout', 'T': args.T, 'K': args.K,
                                'repeats': args.repeats, 'warmup': args.warmup,
                                'nn_repeats': args.nn_repeats,
+                               'load_average_before': load_before,
                                'environment': environment(rows[-1]['device']),
                                'rows': rows, 'targets': checks})
     return 0

@@ -126,7 +126,7 @@ def kbm_rollout(state: Tensor, actions: Tensor, pitch: Tensor, constants: Tensor
 
 
 class KinematicBicycle(nn.Module):
-    """The extended KBM as a module: ``step`` (Dynamics contract) and ``rollout``."""
+    """The extended KBM as a module: ``forward`` = one step (state, action -> next); rollout."""
 
     def __init__(self, config: KBMConfig = KBMConfig()) -> None:
         super().__init__()
