@@ -19,6 +19,7 @@ clipped to [0, traversable_cost]; unobserved cells are -1 (unknown).
 """
 
 import dataclasses
+from typing import Optional, Tuple
 
 import numpy as np
 from scipy import ndimage
@@ -70,8 +71,8 @@ def window_cells(window: float, resolution: float) -> int:
     return max(1, int(round(window / resolution))) | 1
 
 
-def below_overhang(grid: HeightGrid, points: np.ndarray, window: float,
-                   overhang: float) -> np.ndarray:
+def below_overhang(grid: HeightGrid, points: np.ndarray, window: float, overhang: float,
+                   index: Optional[Tuple[np.ndarray, np.ndarray]] = None) -> np.ndarray:
     """Return the (N,) mask of points at most ``overhang`` above the ground (0 = all).
 
     The ground is the opening of the grid's lowest points with these points added; points
@@ -79,11 +80,21 @@ def below_overhang(grid: HeightGrid, points: np.ndarray, window: float,
     """
     if overhang <= 0:
         return np.ones(len(points), dtype=bool)
-    ground = estimate_ground(grid.floor_with(points), window_cells(window, grid.resolution))
-    flat, inside = grid.cell_index(points[:, :2])
+    flat, inside = grid.cell_index(points[:, :2]) if index is None else index
+    ground = estimate_ground(grid.floor_with(points, (flat, inside)),
+                             window_cells(window, grid.resolution))
     height = np.full(len(points), -np.inf)
     height[inside] = points[inside, 2] - ground.ravel()[flat[inside]]
     return ~(height > overhang)
+
+
+def insert(grid: HeightGrid, points: np.ndarray, colours: Optional[np.ndarray],
+           window: float, overhang: float) -> int:
+    """Add the points (and colours) that are not overhangs to the grid; return how many."""
+    flat, inside = grid.cell_index(points[:, :2])
+    keep = below_overhang(grid, points, window, overhang, (flat, inside))
+    return grid.update(points[keep], None if colours is None else colours[keep],
+                       (flat[keep], inside[keep]))
 
 
 def height_above_ground(stats: GridStats, config: CostmapConfig) -> np.ndarray:

@@ -93,16 +93,19 @@ class HeightGrid:
 
     def cell_index(self, xy: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
         """Return (flat cell index, inside mask) of (N, 2) odom-frame positions."""
-        ij = np.floor(xy / self.resolution).astype(np.int64) - self.corner
-        inside = (ij >= 0).all(axis=1) & (ij[:, 0] < self.shape[1]) & (ij[:, 1] < self.shape[0])
-        return ij[:, 1] * self.shape[1] + ij[:, 0], inside
+        ix = np.floor(xy[:, 0] / self.resolution).astype(np.int64) - self.corner[0]
+        iy = np.floor(xy[:, 1] / self.resolution).astype(np.int64) - self.corner[1]
+        inside = (ix >= 0) & (iy >= 0) & (ix < self.shape[1]) & (iy < self.shape[0])
+        return iy * self.shape[1] + ix, inside
 
-    def update(self, points: np.ndarray, colours: Optional[np.ndarray] = None) -> int:
+    def update(self, points: np.ndarray, colours: Optional[np.ndarray] = None,
+               index: Optional[Tuple[np.ndarray, np.ndarray]] = None) -> int:
         """Add (N, 3) odom-frame points and optional (N, 3) colours (NaN = none).
 
+        :param index: the points' ``cell_index`` when the caller has it already
         :return: the number of points that fell inside the grid
         """
-        flat, inside = self.cell_index(points[:, :2])
+        flat, inside = self.cell_index(points[:, :2]) if index is None else index
         flat, z = flat[inside], np.asarray(points[inside, 2], dtype=np.float64)
         n, layers = self.shape[0] * self.shape[1], self._layers
         layers['count'] += np.bincount(flat, minlength=n)
@@ -118,9 +121,10 @@ class HeightGrid:
                 layers['rgb'][:, k] += np.bincount(flat[ok], weights=c[ok, k], minlength=n)
         return len(flat)
 
-    def floor_with(self, points: np.ndarray) -> np.ndarray:
+    def floor_with(self, points: np.ndarray,
+                   index: Optional[Tuple[np.ndarray, np.ndarray]] = None) -> np.ndarray:
         """Return the (H, W) min z the grid would hold with ``points`` added (NaN = empty)."""
-        flat, inside = self.cell_index(points[:, :2])
+        flat, inside = self.cell_index(points[:, :2]) if index is None else index
         low = self._layers['min'].copy()
         np.minimum.at(low, flat[inside], np.asarray(points[inside, 2], dtype=np.float64))
         low[~np.isfinite(low)] = np.nan
@@ -177,15 +181,17 @@ class WindowedGrid:
         self.newer.recentre(x, y)
         return moved
 
-    def update(self, points: np.ndarray, colours: Optional[np.ndarray] = None) -> int:
-        self.newer.update(points, colours)
-        return self.older.update(points, colours)
+    def update(self, points: np.ndarray, colours: Optional[np.ndarray] = None,
+               index: Optional[Tuple[np.ndarray, np.ndarray]] = None) -> int:
+        self.newer.update(points, colours, index)
+        return self.older.update(points, colours, index)
 
     def stats(self) -> GridStats:
         return self.older.stats()
 
-    def floor_with(self, points: np.ndarray) -> np.ndarray:
-        return self.older.floor_with(points)
+    def floor_with(self, points: np.ndarray,
+                   index: Optional[Tuple[np.ndarray, np.ndarray]] = None) -> np.ndarray:
+        return self.older.floor_with(points, index)
 
     def cell_index(self, xy: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
         return self.older.cell_index(xy)

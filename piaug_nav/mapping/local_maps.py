@@ -20,7 +20,7 @@ from typing import NamedTuple, Optional
 import numpy as np
 
 from piaug_nav.mapping import transforms as tf
-from piaug_nav.mapping.costmap import below_overhang
+from piaug_nav.mapping.costmap import insert
 from piaug_nav.mapping.gridmap import GridConfig, make_grid
 from piaug_nav.rig import CameraConfig
 
@@ -121,9 +121,8 @@ class LocalMapper:
         if image is not None:
             colours = colour_points(tf.transform_points(tf.invert(vehicle_pose), points_odom),
                                     image, self.camera)
-        keep = below_overhang(self.grid, points_odom, self.config.ground_window,
-                              self.config.overhang_height)
-        self.grid.update(points_odom[keep], None if colours is None else colours[keep])
+        insert(self.grid, points_odom, colours, self.config.ground_window,
+               self.config.overhang_height)
 
     def _window_cells(self):
         """Return fine-cell centre offsets (K, 2) covering a circle around the window."""

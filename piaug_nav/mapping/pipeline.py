@@ -10,7 +10,7 @@ from typing import NamedTuple, Optional, Tuple, Union
 import numpy as np
 
 from piaug_nav.mapping import transforms as tf
-from piaug_nav.mapping.costmap import below_overhang, compute_costmap, CostmapConfig
+from piaug_nav.mapping.costmap import compute_costmap, CostmapConfig, insert
 from piaug_nav.mapping.gridmap import GridConfig, make_grid
 from piaug_nav.mapping.local_maps import LocalMapConfig, LocalMapper, LocalMaps
 from piaug_nav.mapping.odometry import LidarOdometry, OdometryConfig, Registered, Skipped
@@ -100,9 +100,8 @@ class CostmapPipeline:
         if self.config.grid.memory > 0:
             self.grid.tick(registered.stamp)
         self.grid.recentre(pose[0, 3], pose[1, 3])
-        points = near_points(registered, cfg.max_point_range)
-        keep = below_overhang(self.grid, points, cfg.ground_window, cfg.overhang_height)
-        self.grid.update(points[keep])
+        insert(self.grid, near_points(registered, cfg.max_point_range), None, cfg.ground_window,
+               cfg.overhang_height)
 
     def costmap(self, stamp: float) -> Costmap:
         """Return the costmap of the grid as it is now."""
