@@ -6,9 +6,9 @@ from helpers import mapping_scenes as ms
 import numpy as np
 import pytest
 
+from piaug_nav.dynamics.observations import maps_to_tensor
 from piaug_nav.mapping import transforms as tf
-from piaug_nav.mapping.local_maps import (colour_points, LocalMapConfig, LocalMapper,
-                                          to_network_maps)
+from piaug_nav.mapping.local_maps import colour_points, LocalMapConfig, LocalMapper
 from piaug_nav.rig import CameraConfig
 
 CAMERA = CameraConfig()  # 1024 x 544 intrinsics, used at scale 0.25 -> 256 x 136
@@ -102,7 +102,7 @@ def test_colours_come_from_the_image_and_network_tensor_layout():
     assert (maps.rgb[left] == [200, 0, 0]).all() and (maps.rgb[right] == [0, 0, 100]).all()
     row_left, col = np.argwhere(left)[0]
     assert np.abs(maps.heights[2][maps.valid == 1]).max() < 1e-9  # flat ground at the origin
-    net = to_network_maps(maps)
+    net = maps_to_tensor(maps.rgb, maps.heights, maps.valid).numpy()  # the dynamics' converter
     assert net.shape == (7, 64, 64) and net.dtype == np.float32
     np.testing.assert_allclose(net[0, row_left, col], 200 / 255)
     np.testing.assert_array_equal(net[3:], maps.heights)

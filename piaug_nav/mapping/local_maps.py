@@ -11,7 +11,9 @@ their points (count-weighted), up to the fine resolution at the window's cell bo
 
 Heights are z relative to the vehicle origin's z. Fill policy: a cell with no point is 0 in
 every channel (rgb, min, max, mean, std) and ``valid`` = 0; a cell with points but no coloured
-point has rgb 0 and valid = 1; one point gives std 0.
+point has rgb 0 and valid = 1; one point gives std 0. The network tensor [7, 64, 64] is
+``piaug_nav.dynamics.observations.maps_to_tensor(rgb, heights, valid)`` (heights are already
+relative to the vehicle, so z_offset = 0).
 """
 
 import dataclasses
@@ -175,12 +177,3 @@ class LocalMapper:
                          heights.astype(np.float32).reshape(4, c.height, c.width),
                          valid.astype(np.uint8).reshape(c.height, c.width),
                          c.resolution, corner, stamp)
-
-
-def to_network_maps(maps: LocalMaps) -> np.ndarray:
-    """Return the network's maps input, float32 [7, H, W]: rgb in [0, 1], then the heights.
-
-    Empty cells are 0 in every channel (docs/conventions.md); the layout is the message's.
-    """
-    rgb = np.moveaxis(maps.rgb, -1, 0).astype(np.float32) / 255.0
-    return np.concatenate([rgb, maps.heights.astype(np.float32)], axis=0)
