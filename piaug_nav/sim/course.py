@@ -15,6 +15,9 @@ from piaug_nav.sim.world import World
 from piaug_nav.waypoints import Waypoints
 
 STEP = 0.5  # m between path points
+PACES = ((1.0, 3.0), (3.0, 5.0), (5.0, 7.0))  # balanced: low, medium, high speed bands
+PACE_SHARE = (0.15, 0.3, 0.55)  # faster bands pass quicker: this evens the time in each
+MAX_GRADE = 0.3  # steepest grade (rise over run) a slope-seeking driver picks on purpose
 
 
 class Path(NamedTuple):
@@ -88,30 +91,47 @@ class RouteGenerator:
         self.world, self.profile, self.rng, self.clearance = world, profile, rng, clearance
         ext = world.extent
         self.bounds = (ext[:2] + 25.0, ext[2:] - 25.0)
+        self.pace = None
 
-    def _speed(self, curvature: float) -> float:
+    def _pace(self) -> Tuple[float, float]:
+        """Return (speed, lateral acceleration) the driver wants for the next primitive."""
         rng = self.rng
         if self.profile == 'low':
-            v, lat = rng.uniform(0.8, 2.8), 1.2
-        else:  # balanced: gentle to aggressive (up to the friction limit) at 0-7 m/s
-            v, lat = rng.uniform(1.0, 7.0), rng.choice([1.5, 3.0, 5.0, 7.0])
-        return float(min(v, math.sqrt(lat / max(abs(curvature), 1e-6))))
+            return rng.uniform(0.8, 2.8), 1.2
+        if self.pace is None or rng.random() < 0.3:  # balanced: keep a pace band a while
+            self.pace = PACES[int(rng.choice(len(PACES), p=PACE_SHARE))]
+        return rng.uniform(*self.pace), rng.choice([3.0, 4.5, 6.0, 7.0])  # gentle to limit
 
-    def _candidate(self, start, scale: float) -> Tuple[np.ndarray, float, float]:
+    def _candidate(self, start, pace, tight: bool) -> Tuple[np.ndarray, float]:
+        """A random straight or arc; ``tight``: short, sharp and slow (manoeuvring)."""
         rng = self.rng
+        scale = 0.3 if tight else 1.0
         if rng.random() < 0.35:
             length, curvature = scale * rng.uniform(10.0, 40.0), 0.0
         else:
-            radius = rng.uniform(6.0, 35.0)
+            radius = rng.uniform(4.0, 10.0) if tight else rng.uniform(6.0, 35.0)
             angle = scale * rng.uniform(0.3, 2.5)
             length, curvature = radius * angle, rng.choice([-1.0, 1.0]) / radius
-        return _primitive(start, length, curvature), curvature, self._speed(curvature)
+        speed = min(pace[0], 1.5 if tight else np.inf,
+                    math.sqrt(pace[1] / max(abs(curvature), 1e-6)))
+        return _primitive(start, length, curvature), float(speed)
 
     def _fits(self, pts: np.ndarray) -> float:
+        """Clearance of a primitive and of 12 m straight on from its end (no dead ends)."""
         lo, hi = self.bounds
-        if (pts[:, :2] < lo).any() or (pts[:, :2] > hi).any():
+        end = pts[-1]
+        ahead = end[:2] + np.outer(np.arange(1, 7) * 2.0, [math.cos(end[2]), math.sin(end[2])])
+        xy = np.concatenate([pts[::4, :2], ahead])
+        if (xy < lo).any() or (xy > hi).any():
             return -np.inf
-        return float(self.world.obstacle_distance(pts[::4, :2]).min())
+        return float(self.world.obstacle_distance(xy).min())
+
+    def _grade(self, pts: np.ndarray) -> float:
+        """Mean |grade| along a primitive; 0 if it is steeper than a driver would try."""
+        grade = np.abs(np.diff(self.world.height_at(pts[::4, :2]))) / (4 * STEP)
+        if len(grade) == 0 or grade.max() >= MAX_GRADE:
+            return 0.0
+        return float(grade.mean())
 
     def extend(self, start: Tuple[float, float, float]) -> Tuple[np.ndarray, float, float]:
         """Return the next primitive from ``start``: points (N, 3), speed, stop seconds.
@@ -122,18 +142,20 @@ class RouteGenerator:
         data covers flat and sloped driving).
         """
         seek = self.rng.random() < 0.5
+        pace = self._pace()
         best, best_score, valid = None, -np.inf, []
         for attempt in range(80):
-            pts, curvature, speed = self._candidate(start, 1.0 if attempt < 40 else 0.3)
+            tight = attempt >= 40  # nothing fits: manoeuvre slowly, closer to obstacles
+            pts, speed = self._candidate(start, pace, tight)
             score = self._fits(pts) - 0.5 * speed
             if score > best_score:
                 best, best_score = (pts, speed), score
-            if score >= self.clearance:
+            if score >= (0.5 if tight else 1.0) * self.clearance:
                 valid.append((pts, speed))
                 if not seek or len(valid) == 6:
                     break
         if valid:
-            grades = [np.abs(np.diff(self.world.height_at(p[:, :2]))).mean() for p, _ in valid]
+            grades = [self._grade(p) for p, _ in valid]
             best = valid[int(np.argmax(grades))] if seek else valid[0]
         elif best_score == -np.inf:  # boxed in by the world's edge: turn towards the centre
             x, y, h = start

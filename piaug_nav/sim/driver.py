@@ -19,9 +19,11 @@ from piaug_nav.sim.course import figure8_path, RouteGenerator, STEP
 from piaug_nav.sim.kinematics import Snapshot
 from piaug_nav.sim.world import World
 
-DECEL = 1.0  # m/s^2 a driver plans to slow down with
+DECEL = 0.6  # m/s^2 a driver plans to slow down with (about the coast-down)
 PREVIEW = 60  # path points (30 m) searched for the speed limit ahead
 LOST = 4.0  # m off the path at which the driver gives up the old line
+OVERSPEED = 1.2  # m/s above the target before the driver brakes
+STUCK = 5.0  # s without moving (while wanting to) before the driver tries another line
 
 
 class OrnsteinUhlenbeck:
@@ -47,6 +49,7 @@ class Driver:
         self.throttle_noise = OrnsteinUhlenbeck(config.throttle_noise, config.noise_time, rng)
         self.steer_noise = OrnsteinUhlenbeck(config.steer_noise, config.noise_time, rng)
         self.integral, self.index, self.waiting, self.recoveries = 0.0, 0, 0.0, 0
+        self.stuck = 0.0  # seconds without progress although the driver wants to move
         if config.profile == 'figure8':
             path = figure8_path(10.0, config.figure8_speed, laps=200)
             self.points, self.speed, self.stop = (np.array(a) for a in path)
@@ -70,8 +73,9 @@ class Driver:
                 self.speed[0] = self.speed[1]
 
     def _recover(self, x: float, y: float, yaw: float) -> None:
-        """Off the path (slid wide, stuck on a muddy slope): a human picks a new line."""
+        """Off the path (slid wide) or stuck (a muddy slope): a human picks a new line."""
         self.recoveries += 1
+        self.stuck = 0.0
         if self.routes is None:  # the course is fixed: find the nearest point of it again
             lap = self.points[self.index:self.index + 400]
             self.index += int(np.argmin(np.hypot(lap[:, 0] - x, lap[:, 1] - y)))
@@ -88,10 +92,11 @@ class Driver:
         window = self.points[self.index:self.index + 80]
         gap = np.hypot(window[:, 0] - x, window[:, 1] - y)
         self.index += int(np.argmin(gap))
-        if gap.min() > LOST:
+        if gap.min() > LOST or self.stuck > STUCK:
             self._recover(x, y, yaw)
         steer = self._steer(x, y, yaw, v) + self.steer_noise.sample(self.dt)
         target = self._target_speed(v)
+        self.stuck = self.stuck + self.dt if target > 0.5 and abs(v) < 0.2 else 0.0
         throttle, brake = self._pedals(target, v)
         throttle += self.throttle_noise.sample(self.dt)
         return min(max(throttle, 0.0), 1.0), min(max(steer, -1.0), 1.0), brake
@@ -130,5 +135,5 @@ class Driver:
             return 0.0, 0.6
         feed_forward = 0.12 + 0.05 * target if target > 0.05 else 0.0
         throttle = feed_forward + c.speed_gain * error + c.speed_integral * self.integral
-        brake = min(max(0.25 * (-error - 0.5), 0.0), 1.0)
+        brake = min(max(0.2 * (-error - OVERSPEED), 0.0), 1.0)  # coast first, then brake
         return (0.0 if brake > 0 else throttle), brake
