@@ -25,9 +25,9 @@ NOTES = {
            '(B, 1), for information only. Eq. 1 symbols: L = wheelbase, Kt = k_throttle, '
            'Kb = k_brake, Kf = k_friction, Kg = k_gravity, Ks = k_steer, delta_target = '
            'steer_gain * steer. Not modelled: throttle delay, tyre slip, terrain.',
-    'network': 'The PIAug multimodal network (paper III-B). Weights as given by --checkpoint, '
-               'otherwise an untrained random initialisation (for plumbing and benchmarks '
-               'only: its predictions mean nothing).',
+    'network': 'The PIAug multimodal network (paper III-B) with an untrained random '
+               'initialisation (--seed): for plumbing and benchmarks only, its predictions '
+               'mean nothing. Trained networks are exported by the training pipeline.',
 }
 
 
