@@ -4,7 +4,7 @@ A human (or the ``low``/``balanced`` driver) holds its speed on a slope with the
 closed-loop data hide how the vehicle answers the throttle on a slope. MPPI's sampled action
 sequences do not compensate the slope, so the model must predict that too. Each run: on a
 plane inclined by ``slope`` rad along x, drive up or down it, reach ``speed`` with a speed
-controller (3 s), then apply 5 s of Ornstein-Uhlenbeck throttle (around the throttle that
+controller (8 s), then apply 5 s of Ornstein-Uhlenbeck throttle (around the throttle that
 held the speed) and steer; the 5 s are one window for the KBM.
 """
 
@@ -13,7 +13,7 @@ from typing import Dict, List
 
 import numpy as np
 
-LEAD_IN = 3.0  # s of speed control before the open-loop window
+LEAD_IN = 8.0  # s of speed control before the open-loop window (settles the speed)
 
 
 def plane(slope: float, size: float = 300.0):
