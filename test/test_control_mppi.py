@@ -144,3 +144,20 @@ def test_ar1_filter_equals_the_recursion():
     for i in range(1, 12):
         x[:, i] = a * x[:, i - 1] + (1 - a * a) ** 0.5 * n[:, i]
     torch.testing.assert_close(torch.matmul(ar1_filter(12, a), n), x)
+
+
+def test_vectorised_progress_equals_the_step_by_step_walk():
+    g = torch.Generator().manual_seed(0)
+    dist = torch.rand(300, 25, 4, generator=g) * 4.0
+    radius = torch.tensor([1.0, 0.5, 1.5, 0.8])
+    rows = torch.arange(300)
+    pursued, running = torch.zeros(300, dtype=torch.long), torch.zeros(300)
+    for t in range(25):  # the reference: one step at a time
+        j = pursued.clamp(max=3)
+        d = dist[rows, t, j]
+        active = pursued < 4
+        running += torch.where(active, d, torch.zeros_like(d))
+        pursued += ((d < radius[j]) & active).long()
+    got_pursued, got_running = critics._progress(dist, radius)
+    assert torch.equal(got_pursued, pursued) and set(pursued.tolist()) >= {1, 2, 3, 4}
+    torch.testing.assert_close(got_running, running)

@@ -6,8 +6,9 @@ peak allocated by PyTorch during one call (``bench.common.peak_memory``). T = 50
 - KBM: our ``MPPI.command`` (1 iteration) over the KBM model file with the lab constants;
 - pytorch_mppi: ``pytorch_mppi.MPPI.command`` over the same compiled KBM step (the KBM file's
   TorchScript ``KinematicBicycle``, called once per horizon step as pytorch_mppi does) and a
-  comparable running cost per step (distance to the next waypoint, a 3 x 3 footprint looked up
-  in the same costmap, the same speed terms), same K, T, noise, temperature and bounds;
+  comparable running cost per step (distance to the next waypoint, the same footprint circles
+  looked up in the same costmap grid, built once per command as ours is, the same speed
+  terms), same K, T, noise, temperature and bounds;
 - PIAug NN_OPT: our ``command`` over the network file, one encoding for all K samples;
 - PIAug NN: the same with K encodings of repeated inputs (skipped above ``--nn-max-k``);
 - PIAug rollout: the network file's ``rollout`` alone (shared context, K x T actions), the
@@ -100,14 +101,19 @@ def _pytorch_mppi(k: int, t: int, scene, obs, device: str) -> Callable:
     from pytorch_mppi import MPPI as TorchMPPI
 
     from piaug_nav.control import config as cc
-    from piaug_nav.control.critics import footprint_cells
+    from piaug_nav.control import critics
     from piaug_nav.dynamics.kbm import KinematicBicycle
     from piaug_nav.dynamics.state import network_to_kbm
     cfg, costs = cc.MPPIConfig(num_samples=k, horizon=t), cc.CostConfig()
     kbm = torch.jit.script(KinematicBicycle()).to(device)
     x0, pitch, _ = network_to_kbm(obs.state[None].to(device))
     pitch_k = pitch.expand(k).contiguous()
-    goal, speed = scene.waypoints[0], costs.speed
+    goal, speed, cm = scene.waypoints[0], costs.speed, costs.costmap
+    # the footprint cost grid is built once per command, as our critic does
+    c = scene.costmap.cells
+    per_cell = torch.where(c >= cm.lethal_threshold, torch.full_like(c, cm.lethal_penalty),
+                           torch.where(c >= 0, c / 100.0, torch.full_like(c, cm.unknown_cost)))
+    lookup = critics._footprint_grid(per_cell, scene.costmap.resolution, cm, cm.unknown_cost)
 
     def dynamics(x, u):
         return kbm(x, u, pitch_k[:x.shape[0]])
@@ -116,11 +122,9 @@ def _pytorch_mppi(k: int, t: int, scene, obs, device: str) -> Callable:
         states = torch.zeros(x.shape[0], 1, 16, device=x.device)  # poses for the footprint
         states[:, 0, 0], states[:, 0, 1] = x[:, 0], x[:, 1]
         states[:, 0, 3], states[:, 0, 5] = torch.cos(x[:, 2]), torch.sin(x[:, 2])
-        cells = footprint_cells(states, scene.costmap, costs.costmap)
-        lethal = (cells >= costs.costmap.lethal_threshold).any(dim=(1, 2))
+        footprint = lookup.take(critics._cell_index(states, scene.costmap, cm)).sum(dim=(1, 2))
         v = x[:, 3]
-        return ((x[:, :2] - goal).norm(dim=1) + cells.clamp(min=0).sum(dim=(1, 2)) / 100.0
-                + costs.costmap.lethal_penalty * lethal + speed.target_weight *
+        return ((x[:, :2] - goal).norm(dim=1) + footprint + speed.target_weight *
                 (v - speed.target) ** 2 + speed.limit_weight * torch.relu(v.abs() - speed.limit)
                 ** 2)
     sigma = torch.tensor(cfg.noise_sigma, device=device)

@@ -65,9 +65,10 @@ class CostmapCost:
     lethal_threshold: int = 100  # cells at or above are lethal (a constraint)
     lethal_penalty: float = 1.0e4
     unknown_cost: float = 0.0  # per footprint point and step in unobserved cells
-    # Footprint sample points in the vehicle frame (x forward from the rear axle, y left).
-    footprint_x: Tuple[float, ...] = (-0.5, 1.0, 2.5)
-    footprint_y: Tuple[float, ...] = (-0.8, 0.0, 0.8)
+    # Footprint: circles of this radius centred on the body axis at these x (m forward of the
+    # rear axle), Nav2-style; together they cover the Viking's ~3.2 x 1.6 m body.
+    footprint_x: Tuple[float, ...] = (-0.4, 1.05, 2.5)
+    footprint_radius: float = 0.9
 
 
 @dataclasses.dataclass(frozen=True)

@@ -37,75 +37,104 @@ class Scene(NamedTuple):
     costmap: Optional[CostGrid]
 
 
-def poses(states: Tensor) -> Tuple[Tensor, Tensor]:
-    """Return positions (..., 2) and yaw (...) of network states (..., 16)."""
-    return states[..., 0:2], torch.atan2(states[..., 5], states[..., 3])
+def heading(states: Tensor) -> Tuple[Tensor, Tensor]:
+    """Return cos and sin (...) of the yaw of network states (..., 16), without atan2.
+
+    (r00, r10) is the body x axis in the world: (cos yaw, sin yaw) * cos pitch.
+    """
+    c, s = states[..., 3], states[..., 5]
+    norm = torch.hypot(c, s).clamp_min(1e-9)
+    return c / norm, s / norm
 
 
-@torch.jit.script
 def _progress(dist: Tensor, radius: Tensor) -> Tuple[Tensor, Tensor]:
     """
     Walk the horizon over distances (K, T, M) to the next M waypoints.
 
+    Waypoint m is pursued from the step after m - 1 was reached through the first step
+    inside its radius; the loop runs over the M waypoints, not the T steps.
     :return: the waypoint pursued at the end (K,) (M = all reached) and the summed distance
         to the pursued one (K,)
     """
-    k, t_len, m = dist.shape
-    rows = torch.arange(k, device=dist.device)
+    k, t_len, m_len = dist.shape
+    steps = torch.arange(t_len, device=dist.device)
+    start = torch.zeros(k, dtype=torch.long, device=dist.device)
     pursued = torch.zeros(k, dtype=torch.long, device=dist.device)
-    running = torch.zeros(k, dtype=dist.dtype, device=dist.device)
-    for t in range(t_len):
-        j = pursued.clamp(max=m - 1)
-        d = dist[rows, t, j]
-        active = pursued < m
-        running = running + torch.where(active, d, torch.zeros_like(d))
-        pursued = pursued + ((d < radius[j]) & active).long()
+    running = dist.new_zeros(k)
+    for m in range(m_len):
+        d = dist[:, :, m]
+        after = steps >= start[:, None]  # (K, T): steps while m is (or would be) pursued
+        inside = (d < radius[m]) & after
+        reached = inside.any(dim=1)
+        first = torch.where(reached, inside.long().argmax(dim=1), torch.full_like(start, t_len))
+        during = after & (steps <= first[:, None])
+        running = running + (d * during).sum(dim=1)
+        pursued = pursued + reached.long()
+        start = torch.where(reached, first + 1, torch.full_like(start, t_len))
     return pursued, running
 
 
 def waypoint_cost(r: Rollout, scene: Scene, cfg: cc.WaypointCost) -> Tensor:
     """Cost-to-go through the next waypoints: reaching one inside its radius moves on."""
-    xy, _ = poses(r.states)
     wps = scene.waypoints[:cfg.lookahead]
-    dist = torch.cdist(xy, wps.unsqueeze(0).expand(xy.shape[0], -1, -1))  # (K, T, M)
+    dist = torch.hypot(r.states[..., 0, None] - wps[:, 0],
+                       r.states[..., 1, None] - wps[:, 1])  # (K, T, M)
     pursued, running = _progress(dist, scene.radius[:cfg.lookahead])
-    k = torch.arange(xy.shape[0], device=xy.device)
+    k = torch.arange(dist.shape[0], device=dist.device)
     m = wps.shape[0]
     legs = torch.cat([(wps[1:] - wps[:-1]).norm(dim=-1), wps.new_zeros(1)])
     remaining = legs.flip(0).cumsum(0).flip(0)  # path length from waypoint j to the last
     j = pursued.clamp(max=m - 1)
     to_go = torch.where(pursued < m, dist[k, -1, j] + remaining[j],
                         torch.zeros_like(running))
-    return to_go + cfg.running_weight * running / xy.shape[1]
+    return to_go + cfg.running_weight * running / dist.shape[1]
 
 
 def costmap_cost(r: Rollout, scene: Scene, cfg: cc.CostmapCost) -> Tensor:
-    """Sum of footprint cell costs over the horizon; lethal cells add a constraint penalty."""
+    """Sum over the horizon of the footprint's cell costs; a lethal cell costs the penalty.
+
+    Lethal is a constraint: one lethal footprint point outweighs any sum of ordinary cells.
+    """
     grid = scene.costmap
     if grid is None:
         return r.states.new_zeros(r.states.shape[0])
-    cells = footprint_cells(r.states, grid, cfg)  # (K, T, F) cell values, -1 outside
-    lethal = (cells >= cfg.lethal_threshold).any(dim=(1, 2))
-    known = torch.where(cells >= 0, cells / 100.0, torch.full_like(cells, cfg.unknown_cost))
-    return known.clamp(max=1.0).sum(dim=(1, 2)) + cfg.lethal_penalty * lethal
+    c = grid.cells
+    per_cell = torch.where(c >= cfg.lethal_threshold, torch.full_like(c, cfg.lethal_penalty),
+                           torch.where(c >= 0, c / 100.0, torch.full_like(c, cfg.unknown_cost)))
+    lookup = _footprint_grid(per_cell, grid.resolution, cfg, cfg.unknown_cost)
+    return lookup.take(_cell_index(r.states, grid, cfg)).sum(dim=(1, 2))
 
 
 def footprint_cells(states: Tensor, grid: CostGrid, cfg: cc.CostmapCost) -> Tensor:
-    """Return the costmap value (-1 outside or unknown) under each footprint point."""
-    xy, yaw = poses(states)
-    fx = torch.tensor(cfg.footprint_x, dtype=xy.dtype, device=xy.device)
-    fy = torch.tensor(cfg.footprint_y, dtype=xy.dtype, device=xy.device)
-    bx, by = torch.meshgrid(fx, fy, indexing='ij')
-    bx, by = bx.reshape(-1), by.reshape(-1)  # (F,)
-    c, s = torch.cos(yaw)[..., None], torch.sin(yaw)[..., None]
-    wx = xy[..., 0:1] + c * bx - s * by
-    wy = xy[..., 1:2] + s * bx + c * by
-    col = torch.floor((wx - grid.origin[0]) / grid.resolution).long()
-    row = torch.floor((wy - grid.origin[1]) / grid.resolution).long()
+    """Return the highest costmap value (-1 unknown) under each footprint circle (K, T, F)."""
+    return _footprint_grid(grid.cells, grid.resolution, cfg, -1.0).take(
+        _cell_index(states, grid, cfg))
+
+
+def _footprint_grid(cells: Tensor, resolution: float, cfg: cc.CostmapCost,
+                    fill: float) -> Tensor:
+    """Return the cells max-filtered over a footprint circle, with a border of ``fill``.
+
+    The filter is the square of side 2 r + 1 cells around each cell (r = the circle radius in
+    cells), so it is conservative; the border (outside the grid) reads ``fill``.
+    """
+    r = int(round(cfg.footprint_radius / resolution))
+    if r > 0:
+        cells = torch.nn.functional.max_pool2d(cells[None, None], 2 * r + 1, 1, r)[0, 0]
+    return torch.nn.functional.pad(cells, (1, 1, 1, 1), value=fill)
+
+
+def _cell_index(states: Tensor, grid: CostGrid, cfg: cc.CostmapCost) -> Tensor:
+    """Return flat indices (K, T, F) into the padded grid of each footprint circle's centre."""
+    c, s = heading(states)
+    bx = torch.tensor(cfg.footprint_x, dtype=states.dtype, device=states.device)  # (F,)
     h, w = grid.cells.shape
-    inside = (row >= 0) & (row < h) & (col >= 0) & (col < w)
-    values = grid.cells[row.clamp(0, h - 1), col.clamp(0, w - 1)]
-    return torch.where(inside, values, torch.full_like(values, -1.0))
+    inv = 1.0 / grid.resolution
+    x = ((states[..., 0] - grid.origin[0]) * inv).unsqueeze(-1)
+    y = ((states[..., 1] - grid.origin[1]) * inv).unsqueeze(-1)
+    col = torch.addcmul(x, c.unsqueeze(-1), bx * inv).floor_().clamp_(-1, w) + 1
+    row = torch.addcmul(y, s.unsqueeze(-1), bx * inv).floor_().clamp_(-1, h) + 1
+    return (row * (w + 2) + col).long()
 
 
 def speed_cost(r: Rollout, scene: Scene, cfg: cc.SpeedCost) -> Tensor:

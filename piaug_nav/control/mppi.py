@@ -153,13 +153,15 @@ class MPPI:
             costs = critics.evaluate(critics.Rollout(states, actions, self.prev_action), scene,
                                      self.costs, breakdown)
             # Williams et al. control cost: gamma * lambda * sum_t u_t^T Sigma^-1 eps_t
-            costs = costs + self.cfg.control_cost * self.cfg.temperature * (
-                self.nominal * eps / self.sigma ** 2).sum(dim=(1, 2))
+            k = eps.shape[0]
+            costs = costs + self.cfg.control_cost * self.cfg.temperature * torch.mv(
+                eps.reshape(k, -1), (self.nominal / self.sigma ** 2).reshape(-1))
             costs = torch.nan_to_num(costs, nan=math.inf)
             if not torch.isfinite(costs).any():
                 break
             weights = importance_weights(costs, self.cfg.temperature)
-            self.nominal = self.nominal + (weights[:, None, None] * eps).sum(0)
+            self.nominal = self.nominal + torch.mv(eps.reshape(k, -1).t(), weights).reshape(
+                self.nominal.shape)
         samples = (states[torch.argsort(costs)[:self.keep_samples]]
                    if self.keep_samples > 0 else None)
         return costs, breakdown, samples
@@ -171,8 +173,9 @@ class MPPI:
         keeps or stops the current course is always among the candidates.
         """
         k, t = self.cfg.num_samples, self.cfg.horizon
-        white = torch.randn(k, t, 2, generator=self.generator, device=self.device) * self.sigma
-        noise = torch.matmul(self.correlation, white)  # time-correlated, same marginal sigma
+        white = torch.randn(t, k, 2, generator=self.generator, device=self.device) * self.sigma
+        # time-correlated, same marginal sigma: one (T, T) x (T, 2K) product
+        noise = torch.mm(self.correlation, white.reshape(t, -1)).reshape(t, k, 2).transpose(0, 1)
         noise[0] = 0.0
         raw = self.nominal + noise
         raw[1, :, 0] = 0.0
