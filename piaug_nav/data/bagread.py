@@ -1,0 +1,194 @@
+"""Open ROS 1 and ROS 2 bags with rosbags and decode the messages extraction needs to numpy.
+
+``AnyReader`` registers every type from the definitions a bag stores (ROS 1 bags always
+embed them, custom racepak and grid_map types included; ROS 2 bags since format 8); for a
+bag without definitions the stock store for its format (``Stores.ROS1_NOETIC`` or
+``Stores.ROS2_JAZZY``, passed explicitly) is used. Topics whose type cannot be decoded are
+skipped (one warning lists them). A message's time is its header stamp when it has one above
+1000 s (the lab converter's test), else the bag's receive time.
+"""
+
+import pathlib
+from typing import Dict, Iterator, List, NamedTuple, Optional, Tuple
+
+import numpy as np
+
+from piaug_nav.errors import UserError
+
+_POINT_DTYPES = {1: 'i1', 2: 'u1', 3: 'i2', 4: 'u2', 5: 'i4', 6: 'u4', 7: 'f4', 8: 'f8'}
+_IMAGE_CHANNELS = {'rgb8': (0, 1, 2), 'bgr8': (2, 1, 0), 'rgba8': (0, 1, 2),
+                   'bgra8': (2, 1, 0), 'mono8': (0, 0, 0), '8UC3': (0, 1, 2),
+                   '8UC1': (0, 0, 0)}
+_IMAGE_DEPTH = {'rgb8': 3, 'bgr8': 3, 'rgba8': 4, 'bgra8': 4, 'mono8': 1, '8UC3': 3, '8UC1': 1}
+MIN_STAMP_NS = 1000 * 10 ** 9
+
+
+class BagError(UserError):
+    """A bag that cannot be read (missing, not a bag, truncated, corrupt)."""
+
+
+def bag_format(path: pathlib.Path) -> str:
+    """Return 'ros1' (a .bag file) or 'ros2' (a bag directory); raise BagError otherwise."""
+    if path.is_dir() and (path / 'metadata.yaml').is_file():
+        return 'ros2'
+    if path.is_file() and path.suffix == '.bag':
+        return 'ros1'
+    if not path.exists():
+        raise BagError(f'{path} does not exist')
+    raise BagError(f'{path} is neither a ROS 1 .bag file nor a ROS 2 bag directory')
+
+
+def open_bag(path: pathlib.Path):
+    """Return an opened ``AnyReader`` for a bag; raise BagError with a one-line reason."""
+    from rosbags.highlevel import AnyReader
+    from rosbags.typesys import get_typestore, Stores
+    fmt = bag_format(path)
+    store = get_typestore(Stores.ROS1_NOETIC if fmt == 'ros1' else Stores.ROS2_JAZZY)
+    reader = AnyReader([path], default_typestore=store)
+    try:
+        reader.open()
+    except Exception as exc:  # rosbags raises its own errors, struct and OS errors
+        raise BagError(f'cannot read {path}: {one_line(exc)}') from None
+    return reader
+
+
+def one_line(exc: BaseException) -> str:
+    """Return the first line of an exception message (its type name if it has none)."""
+    text = str(exc).strip().splitlines()
+    return text[0] if text and text[0] else type(exc).__name__
+
+
+class Selection(NamedTuple):
+    """The connections of the wanted topics and what was left out."""
+
+    connections: Dict[str, list]  # wanted topic -> its connections
+    missing: List[str]  # wanted topics the bag does not have
+    undecodable: List[str]  # 'topic (type)' without a type definition
+    ignored: List[str]  # topics in the bag nobody asked for
+
+
+def select(reader, topics: List[str]) -> Selection:
+    """Split a bag's connections into wanted (decodable), undecodable and ignored topics."""
+    known = set(reader.typestore.fielddefs)
+    wanted: Dict[str, list] = {}
+    undecodable, ignored = [], []
+    for con in reader.connections:
+        if con.topic not in topics:
+            ignored.append(con.topic)
+        elif con.msgtype not in known:
+            undecodable.append(f'{con.topic} ({con.msgtype})')
+        else:
+            wanted.setdefault(con.topic, []).append(con)
+    missing = [t for t in topics if t not in wanted]
+    return Selection(wanted, missing, sorted(set(undecodable)), sorted(set(ignored)))
+
+
+def messages(reader, connections: list) -> Iterator[Tuple[str, int, object]]:
+    """Yield (topic, bag time ns, message) in bag order; raise BagError on a corrupt record."""
+    try:
+        for con, t, raw in reader.messages(connections=connections):
+            yield con.topic, int(t), reader.deserialize(raw, con.msgtype)
+    except BagError:
+        raise
+    except Exception as exc:
+        raise BagError(f'corrupt or truncated data: {one_line(exc)}') from None
+
+
+def stamp_ns(msg: object, bag_time: int) -> int:
+    """Return the header stamp in ns if the message has a plausible one, else the bag time."""
+    header = getattr(msg, 'header', None)
+    if header is None and hasattr(msg, 'info'):  # grid_map_msgs/GridMap keeps it in info
+        header = getattr(msg.info, 'header', None)
+    if header is not None:
+        ns = int(header.stamp.sec) * 10 ** 9 + int(header.stamp.nanosec)
+        if ns > MIN_STAMP_NS:
+            return ns
+    return bag_time
+
+
+def _vector(v) -> List[float]:
+    return [float(v.x), float(v.y), float(v.z)]
+
+
+def odometry(msg) -> np.ndarray:
+    """Return (13,) position (3), quaternion x, y, z, w (4), linear (3), angular (3)."""
+    p, q = msg.pose.pose.position, msg.pose.pose.orientation
+    t = msg.twist.twist
+    return np.array(_vector(p) + [float(q.x), float(q.y), float(q.z), float(q.w)]
+                    + _vector(t.linear) + _vector(t.angular))
+
+
+def command(msg) -> np.ndarray:
+    """Return (2,) [throttle, steer] = [linear.x, angular.z] of a TwistStamped (or Twist)."""
+    twist = getattr(msg, 'twist', msg)
+    return np.array([float(twist.linear.x), float(twist.angular.z)])
+
+
+def scalar(msg) -> float:
+    """Return the ``data`` of a std_msgs/Float32 (or Float64)."""
+    return float(msg.data)
+
+
+def image(msg) -> np.ndarray:
+    """Return an (H, W, 3) uint8 RGB copy of an 8-bit sensor_msgs/Image; ValueError if not."""
+    if msg.encoding not in _IMAGE_CHANNELS:
+        raise ValueError(f'image encoding {msg.encoding!r} is not 8-bit colour or mono')
+    depth = _IMAGE_DEPTH[msg.encoding]
+    h, w, step = int(msg.height), int(msg.width), int(msg.step)
+    data = np.asarray(msg.data, dtype=np.uint8)
+    if step < w * depth or len(data) < step * h:
+        raise ValueError(f'image {w}x{h} {msg.encoding}: {len(data)} bytes are too few')
+    rows = data[:step * h].reshape(h, step)[:, :w * depth].reshape(h, w, depth)
+    return np.ascontiguousarray(rows[:, :, list(_IMAGE_CHANNELS[msg.encoding])])
+
+
+def cloud(msg) -> Tuple[np.ndarray, Optional[np.ndarray]]:
+    """Return (points (N, 3) float64, per-point time (N,) s or None) of a PointCloud2."""
+    fields = {f.name: f for f in msg.fields}
+    n, step = int(msg.width) * int(msg.height), int(msg.point_step)
+    data = np.asarray(msg.data, dtype=np.uint8)
+    if any(name not in fields for name in 'xyz'):
+        raise ValueError('PointCloud2 without x, y, z fields')
+    if len(data) < n * step:
+        raise ValueError(f'PointCloud2 of {n} points x {step} B has only {len(data)} bytes')
+    names = [name for name in ('x', 'y', 'z', 'time') if name in fields]
+    order = '>' if msg.is_bigendian else '<'
+    try:
+        dtype = np.dtype({'names': names, 'offsets': [int(fields[k].offset) for k in names],
+                          'formats': [order + _POINT_DTYPES[int(fields[k].datatype)]
+                                      for k in names], 'itemsize': step})
+    except (KeyError, ValueError) as exc:
+        raise ValueError(f'PointCloud2 field layout not understood: {one_line(exc)}') from None
+    points = np.frombuffer(data[:n * step].tobytes(), dtype=dtype, count=n)
+    xyz = np.stack([points['x'], points['y'], points['z']], axis=1).astype(np.float64)
+    times = points['time'].astype(np.float64) if 'time' in names else None
+    return xyz, times
+
+
+def gridmap(msg, layer_names: Tuple[str, ...], fallback: str,
+            empty_value: float) -> Tuple[np.ndarray, np.ndarray]:
+    """
+    Return (heights (4, H, W) min, max, mean, std, valid (H, W)) of a grid_map_msgs/GridMap.
+
+    Layers named min/max/mean/std are used when present; otherwise ``fallback`` gives min,
+    max and mean and std is 0. Each layer is reshaped to (dim[0].size, dim[1].size) as the
+    lab's parser does; cells with |value| >= ``empty_value`` or non-finite are empty.
+    """
+    layers = list(msg.layers)
+
+    def layer(name: str) -> np.ndarray:
+        array = msg.data[layers.index(name)]
+        dims = array.layout.dim
+        shape = (int(dims[0].size), int(dims[1].size))
+        return np.asarray(array.data, dtype=np.float64).reshape(shape)
+
+    if all(name in layers for name in layer_names):
+        stack = np.stack([layer(name) for name in layer_names])
+    elif fallback in layers:
+        base = layer(fallback)
+        stack = np.stack([base, base, base, np.zeros_like(base)])
+    else:
+        raise ValueError(f'GridMap has neither {"/".join(layer_names)} nor {fallback!r} '
+                         f'layers (has {layers})')
+    valid = np.isfinite(stack).all(axis=0) & (np.abs(stack[:3]) < empty_value).all(axis=0)
+    return np.where(valid, stack, 0.0), valid

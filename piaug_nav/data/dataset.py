@@ -1,0 +1,182 @@
+"""A dataset written by ``piaug extract``, opened memory-mapped, cut into sequences.
+
+A sequence (paper III-C) starting at grid step k of a bag is
+``{X_k, U_k = [U_k .. U_k+T-1], Y_k = [X_k+1 .. X_k+T], O_k}``; it exists when the grid
+steps k .. k + T are all valid. Splits are by time within every bag: a sequence is ``train``
+if it ends before the bag's last ``val_fraction`` of steps begin, ``val`` if it starts after,
+otherwise it is in neither (no overlap between the two). ``all`` is every sequence.
+
+``Dataset.batch`` returns float32 tensors in physical units (docs/conventions.md), positions
+relative to X_k's (the dynamics are translation invariant; it keeps float32 exact far from
+the origin): state (B, 16), actions (B, T, 2), targets (B, T, 16), image (B, 3, 128, 128) in
+[0, 1], maps (B, 7, 64, 64) = RGB [0, 1] + height min, max, mean, std.
+"""
+
+import json
+import pathlib
+from typing import Dict, List, NamedTuple, Sequence, Union
+
+import numpy as np
+
+from piaug_nav.data.groups import window_groups, window_stats
+from piaug_nav.errors import UserError
+
+FORMAT = 'piaug_nav dataset'
+VERSION = 1
+SPLITS = ('train', 'val', 'all')
+TRAIN, VAL, NEITHER = 0, 1, -1
+SEQUENCE_DTYPE = np.dtype([('start', 'i4'), ('split', 'i1'), ('speed', 'f4'),
+                           ('pitch', 'f4'), ('yaw_rate', 'f4'), ('V', 'i1'), ('Theta', 'i1'),
+                           ('Psi', 'i1')])
+ARRAYS = ('states', 'actions', 'valid', 'image', 'maps_rgb', 'maps_height')
+
+
+def window_starts(valid: np.ndarray, horizon: int, stride: int = 1) -> np.ndarray:
+    """Return the steps k (multiples of ``stride``) with valid[k : k + horizon + 1] all true."""
+    n = len(valid) - horizon
+    if n <= 0:
+        return np.zeros(0, dtype=np.int64)
+    bad = np.concatenate([[0], np.cumsum(~np.asarray(valid, bool))])
+    k = np.arange(0, n, stride)
+    return k[bad[k + horizon + 1] - bad[k] == 0]
+
+
+def split_codes(starts: np.ndarray, horizon: int, frames: int,
+                val_fraction: float) -> np.ndarray:
+    """Return TRAIN, VAL or NEITHER for sequences of ``horizon`` starting at ``starts``."""
+    cut = int(round((1.0 - val_fraction) * frames))
+    codes = np.full(len(starts), NEITHER, dtype=np.int8)
+    codes[starts + horizon < cut] = TRAIN
+    codes[starts >= cut] = VAL
+    return codes
+
+
+def sequence_table(states: np.ndarray, valid: np.ndarray, horizon: int, stride: int,
+                   val_fraction: float, dt: float) -> np.ndarray:
+    """Return the SEQUENCE_DTYPE table (start, split, Table I stats and levels) of one bag."""
+    starts = window_starts(valid, horizon, stride)
+    table = np.zeros(len(starts), dtype=SEQUENCE_DTYPE)
+    table['start'] = starts
+    table['split'] = split_codes(starts, horizon, len(valid), val_fraction)
+    if len(starts):
+        stats = window_stats(states[starts[:, None] + np.arange(horizon + 1)], dt)
+        for name, values in {**stats, **window_groups(stats)}.items():
+            table[name] = values
+    return table
+
+
+class Windows(NamedTuple):
+    """Sequences of one horizon: (W,) bag index and start step, their stats and groups."""
+
+    bag: np.ndarray
+    start: np.ndarray
+    horizon: int
+    stats: Dict[str, np.ndarray]  # speed, pitch, yaw_rate (W,)
+    groups: Dict[str, np.ndarray]  # V, Theta, Psi levels (W,) int8
+
+    def __len__(self) -> int:
+        return len(self.start)
+
+    def select(self, index: Union[np.ndarray, Sequence[int]]) -> 'Windows':
+        """Return the windows at a boolean mask or an index array."""
+        return Windows(self.bag[index], self.start[index], self.horizon,
+                       {k: v[index] for k, v in self.stats.items()},
+                       {k: v[index] for k, v in self.groups.items()})
+
+
+class Batch(NamedTuple):
+    """Float32 tensors of B sequences (see the module docstring)."""
+
+    state: 'object'  # (B, 16)
+    actions: 'object'  # (B, T, 2)
+    targets: 'object'  # (B, T, 16)
+    image: 'object'  # (B, 3, 128, 128)
+    maps: 'object'  # (B, 7, 64, 64)
+
+
+class Dataset:
+    """An extracted dataset; bag arrays are memory-mapped (read-only)."""
+
+    def __init__(self, path: Union[str, pathlib.Path]) -> None:
+        self.path = pathlib.Path(path)
+        index_path = self.path / 'dataset.json'
+        if not index_path.is_file():
+            raise UserError(f'{self.path} is not a dataset (no dataset.json): run piaug '
+                            'extract first')
+        try:
+            self.index = json.loads(index_path.read_text())
+        except (OSError, ValueError):
+            raise UserError(f'{index_path} is not readable JSON') from None
+        if self.index.get('format') != FORMAT or not self.index.get('bags'):
+            raise UserError(f'{self.path} is not a piaug dataset or holds no bag')
+        params = self.index['params']['extract']
+        self.dt, self.val_fraction = float(params['dt']), float(params['val_fraction'])
+        self.label = self.index.get('label', '')
+        self.ids = [bag['id'] for bag in self.index['bags']]
+        self.arrays: List[Dict[str, np.ndarray]] = [self._open(i) for i in self.ids]
+
+    def _open(self, bag: str) -> Dict[str, np.ndarray]:
+        folder = self.path / 'bags' / bag
+        try:
+            return {name: np.load(folder / f'{name}.npy', mmap_mode='r') for name in ARRAYS}
+        except (OSError, ValueError) as exc:
+            raise UserError(f'dataset bag {folder} is incomplete: {exc}') from None
+
+    def windows(self, horizon: int, split: str = 'all', stride: int = 1) -> Windows:
+        """Return every sequence of ``horizon`` steps in ``split``, starts every ``stride``."""
+        if split not in SPLITS:
+            raise UserError(f'split must be one of {", ".join(SPLITS)}, got {split!r}')
+        bags, starts, stats = [], [], []
+        for b, arrays in enumerate(self.arrays):
+            valid = np.asarray(arrays['valid'])
+            k = window_starts(valid, horizon, stride)
+            if split != 'all':
+                k = k[split_codes(k, horizon, len(valid), self.val_fraction)
+                      == (TRAIN if split == 'train' else VAL)]
+            states = np.asarray(arrays['states'])
+            stats.append(window_stats(states[k[:, None] + np.arange(horizon + 1)], self.dt))
+            bags.append(np.full(len(k), b, dtype=np.int64))
+            starts.append(k)
+        merged = {name: np.concatenate([s[name] for s in stats]) for name in stats[0]}
+        return Windows(np.concatenate(bags), np.concatenate(starts), horizon, merged,
+                       window_groups(merged))
+
+    def states(self, windows: Windows) -> np.ndarray:
+        """Return the (W, T + 1, 16) float64 states [X_k, Y_k] of windows (world positions)."""
+        out = np.zeros((len(windows), windows.horizon + 1, 16))
+        steps = np.arange(windows.horizon + 1)
+        for b in np.unique(windows.bag):
+            sel = np.flatnonzero(windows.bag == b)
+            out[sel] = self.arrays[b]['states'][windows.start[sel, None] + steps]
+        return out
+
+    def batch(self, windows: Windows, index: Sequence[int]):
+        """Return the :class:`Batch` of ``windows[index]`` (in that order)."""
+        import torch
+        w = windows.select(np.asarray(index, dtype=np.int64))
+        t, n = w.horizon, len(w)
+        states = self.states(w)
+        states[..., :3] -= states[:, :1, :3]
+        actions = np.zeros((n, t, 2), np.float32)
+        image = np.zeros((n, 3, 128, 128), np.uint8)
+        maps_rgb = np.zeros((n, 3, 64, 64), np.uint8)
+        heights = np.zeros((n, 4, 64, 64), np.float16)
+        for b in np.unique(w.bag):
+            sel = np.flatnonzero(w.bag == b)
+            a, k = self.arrays[b], w.start[sel]
+            actions[sel] = a['actions'][k[:, None] + np.arange(t)]
+            image[sel], maps_rgb[sel], heights[sel] = a['image'][k], a['maps_rgb'][k], \
+                a['maps_height'][k]
+        as_t = torch.from_numpy
+        rgb = as_t(maps_rgb).float().div_(255.0)
+        return Batch(as_t(states[:, 0]).float(), as_t(actions), as_t(states[:, 1:]).float(),
+                     as_t(image).float().div_(255.0),
+                     torch.cat([rgb, as_t(heights.astype(np.float32))], dim=1))
+
+    def describe(self) -> Dict:
+        """Return JSON-ready facts: path, label, bags, frames, dt, val_fraction."""
+        bags = self.index['bags']
+        return {'path': str(self.path), 'label': self.label, 'bags': [b['id'] for b in bags],
+                'frames': sum(b['frames'] for b in bags),
+                'hours': round(sum(b['duration_s'] for b in bags) / 3600.0, 4),
+                'dt': self.dt, 'val_fraction': self.val_fraction}
