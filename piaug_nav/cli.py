@@ -15,7 +15,7 @@ from piaug_nav.errors import UserError
 # name, module under piaug_nav.commands ('' = not implemented yet), one-line help, issue
 COMMANDS = (
     ('simulate', 'simulate', 'drive the simulator and write TartanDrive-format bags', 4),
-    ('extract', '', 'turn bags into training sequences (X, U, Y, O)', 5),
+    ('extract', 'extract', 'turn bags into training sequences (X, U, Y, O)', 5),
     ('fit-kbm', '', 'fit the extended KBM constants to a dataset and export models/kbm.pt', 5),
     ('train', '', 'train a Vanilla, PINN or PIAug dynamics network', 5),
     ('evaluate', '', 'compare dynamics models per velocity domain and maneuver group', 5),
