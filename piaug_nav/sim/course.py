@@ -103,7 +103,7 @@ class RouteGenerator:
         return rng.uniform(*self.pace), rng.choice([3.0, 4.5, 6.0, 7.0])  # gentle to limit
 
     def _candidate(self, start, pace, tight: bool) -> Tuple[np.ndarray, float]:
-        """A random straight or arc; ``tight``: short, sharp and slow (manoeuvring)."""
+        """Return a random straight or arc; ``tight``: short, sharp and slow (manoeuvring)."""
         rng = self.rng
         scale = 0.3 if tight else 1.0
         if rng.random() < 0.35:
