@@ -60,7 +60,7 @@ class Lidar:
         rng_noise = rng.standard_normal(hits.distance.shape)
         keep_draw = rng.random(hits.distance.shape)
         distance = hits.distance + cfg.range_noise * rng_noise
-        incidence = np.abs((hits.direction * hits.normal).sum(-1))
+        incidence = np.abs(np.einsum('frc,frc->fr', hits.direction, hits.normal))
         keep = np.isfinite(hits.distance) & (distance >= cfg.min_range)
         keep &= distance <= rig.max_range
         keep &= keep_draw >= cfg.dropout + 0.3 * (incidence < 0.05)

@@ -25,7 +25,7 @@ MISS, GROUND, TRUNK, CANOPY, STONE = 0, 1, 2, 3, 4
 
 
 class Fans(NamedTuple):
-    """F fans of R rays: origins (F, 3), forward (F, 3), up (F, 3), tau (R,) or (F, R)."""
+    """F fans of R rays: origins (F, 3), forward and up (F, 3), orthonormal; tau (R,) or (F, R)."""
 
     origins: np.ndarray
     forward: np.ndarray
@@ -206,9 +206,8 @@ def cast(world: World, fans: Fans, max_range: float, ratio: float = 0.08) -> Hit
     """
     nf = len(fans.origins)
     tau = np.broadcast_to(fans.tau, (nf, np.shape(fans.tau)[-1]))
-    d = fans.forward[:, None, :] + tau[..., None] * fans.up[:, None, :]
-    norm = np.linalg.norm(d, axis=-1)
-    d = d / norm[..., None]
+    norm = np.sqrt(1.0 + tau * tau)  # forward and up are orthonormal
+    d = (fans.forward[:, None, :] + tau[..., None] * fans.up[:, None, :]) / norm[..., None]
     s_lo, s_hi, g_lo, g_hi, valid = _terrain(world, fans, tau,
                                              sample_distances(max_range, ratio=ratio))
     rows, cols = np.nonzero(valid)
