@@ -11,6 +11,9 @@ NODES = [
     'costmap_node',
     'map_node',
     'mppi_node',
+    'bag_replay_node',
+    'sim_node',
+    'monitor_node',
 ]
 
 setup(
