@@ -101,28 +101,34 @@ def kbm_rollout(state: Tensor, actions: Tensor, pitch: Tensor, constants: Tensor
     :return: (..., T, 5) states after each step (the initial state is not included)
     """
     c = constants.to(state.dtype)
-    throttle = torch.clamp(actions[..., 0], 0.0, 1.0)
-    target = torch.clamp(c[6] * torch.clamp(actions[..., 1], -1.0, 1.0), -max_steer, max_steer)
-    throttle, target, pitch = torch.broadcast_tensors(throttle, target, pitch)
-    accel = (c[1] * throttle - c[4] * gravity * torch.sin(pitch)).unbind(-1)
-    friction = (c[3] * torch.cos(pitch)).unbind(-1)
-    target_t = target.unbind(-1)
-    batch = torch.broadcast_tensors(state[..., 0], throttle[..., 0])[0].shape
+    # time-major (T, ...) contiguous inputs: every step then reads contiguous memory
+    u = actions.movedim(-2, 0).contiguous()
+    pitch = pitch.movedim(-1, 0)
+    throttle = torch.clamp(u[..., 0], 0.0, 1.0)
+    target = torch.clamp(c[6] * torch.clamp(u[..., 1], -1.0, 1.0), -max_steer, max_steer)
+    # trigonometry of pitch at its own (usually (T, 1)) shape, before broadcasting
+    accel = c[1] * throttle - c[4] * gravity * torch.sin(pitch)  # Kt T - Kg g sin(theta)
+    friction = (c[3] * torch.cos(pitch)).expand_as(accel)  # Kf cos(theta)
+    target = target.expand_as(accel)
+    batch = torch.broadcast_tensors(state[..., 0], accel[0])[0].shape
     x, y, psi, v, delta = [s.expand(batch) for s in state.unbind(-1)]
     inv_l, k_brake, k_steer = 1.0 / c[0], c[2], c[5]
     half = 0.5 * dt
     out: List[Tensor] = []
-    for t in range(len(target_t)):
-        a, f, g = accel[t], friction[t], target_t[t]
+    for t in range(accel.shape[0]):
+        a, f, g = accel[t], friction[t], target[t]
         dpsi, dv, dd = _rates(v, delta, a, f, g, inv_l, k_brake, k_steer)
-        psi_m, v_m, delta_m = psi + half * dpsi, v + half * dv, delta + half * dd
+        # tensor * float, not float * tensor: TorchScript copies a leading float to a tensor
+        psi_m, v_m, delta_m = psi + dpsi * half, v + dv * half, delta + dd * half
         dx, dy = _position_rates(psi_m, v_m)
         dpsi, dv, dd = _rates(v_m, delta_m, a, f, g, inv_l, k_brake, k_steer)
-        x, y, psi = x + dt * dx, y + dt * dy, psi + dt * dpsi
-        v = torch.clamp(v + dt * dv, min_speed, max_speed)
-        delta = torch.clamp(delta + dt * dd, -max_steer, max_steer)
-        out.append(torch.stack([x, y, psi, v, delta], dim=-1))
-    return torch.stack(out, dim=-2)
+        x, y, psi = x + dx * dt, y + dy * dt, psi + dpsi * dt
+        v = torch.clamp(v + dv * dt, min_speed, max_speed)
+        delta = torch.clamp(delta + dd * dt, -max_steer, max_steer)
+        out += [x, y, psi, v, delta]
+    # (T * 5, ...) -> (..., T, 5): one transposing copy
+    stacked = torch.stack(out).view((len(out) // 5, 5) + x.shape)
+    return stacked.movedim(0, -1).movedim(0, -1).contiguous()
 
 
 class KinematicBicycle(nn.Module):
