@@ -173,3 +173,34 @@ def params_file(path, horizon=5, heading_offset=0.0, **maps):
     lines += [f'      {k}: {v}' for k, v in maps.items()]
     pathlib.Path(path).write_text('\n'.join(lines) + '\n')
     return pathlib.Path(path)
+
+
+def tiny_dataset(root, duration=3.0):
+    """Extract two tiny bags (ROS 1 and ROS 2) into ``root / 'ds'``; return the path."""
+    from piaug_nav.config import load_config
+    from piaug_nav.data.config import ExtractConfig
+    from piaug_nav.data.extract import extract
+    from piaug_nav.mapping.pipeline import MapNodeConfig
+    root = pathlib.Path(root)
+    bags = [write_tiny_bag(root / 'a.bag', 'ros1', duration),
+            write_tiny_bag(root / 'b', 'ros2', duration)]
+    config = load_config(params_file(root / 'extract.yaml'), 'extract', ExtractConfig)
+    results, errors = extract(bags, root / 'ds', config, MapNodeConfig(),
+                              lambda total, label: (lambda n: None), lambda text: None)
+    assert not errors, errors
+    return root / 'ds'
+
+
+TINY_NETWORK = {'latent': 8, 'gru_hidden': 8, 'action_hidden': 4, 'state_hidden': 8,
+                'conv_channels': '[2, 2, 2, 2]'}
+
+
+def train_params(path, **values):
+    """Write a training params file for the tiny dataset (tiny network); return its path."""
+    settings = {'horizon': 5, 'batch_size': 4, 'epochs': 2, 'steps_per_epoch': 3,
+                'warmup_steps': 2, 'threads': 1, 'kbm_model': "''", 'stat_windows': 40,
+                'val_stride': 1, **values}
+    lines = ['train:', '  ros__parameters:'] + [f'    {k}: {v}' for k, v in settings.items()]
+    lines += ['    network:'] + [f'      {k}: {v}' for k, v in TINY_NETWORK.items()]
+    pathlib.Path(path).write_text('\n'.join(lines) + '\n')
+    return pathlib.Path(path)

@@ -1,0 +1,133 @@
+"""Fit the extended KBM (paper Eq. 1) to a dataset's training split and export models/kbm.pt.
+
+Sequences of the training split (every ``stride`` steps, ``horizon`` long) give measured KBM
+states [x, y, psi, v, delta] (Eq. 2c of the 16-d states), pitch and the /cmd actions;
+``dynamics.identify.fit_kbm`` fits the constants by multi-step least squares (midpoint
+rollouts, both steering signs). The model file (``KBMModelFile``, the model-file contract)
+carries the constants and the fit error on the training and validation splits; a card
+(.md) goes beside it. Settings: node ``fit_kbm`` of --config (params/train.yaml). Example:
+
+  piaug fit-kbm --data runs/data/train --out models/kbm.pt
+"""
+
+import argparse
+import pathlib
+import shlex
+import sys
+import time
+
+from piaug_nav.errors import UserError
+
+STATES = ('x', 'y', 'psi', 'v', 'delta')
+UNITS = {'x': 'm', 'y': 'm', 'psi': 'rad', 'v': 'm/s', 'delta': 'rad'}
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Add the fit-kbm options."""
+    parser.add_argument('--data', required=True, help='dataset directory (piaug extract)')
+    parser.add_argument('--out', default='models/kbm.pt', help='model file (models/kbm.pt)')
+    parser.add_argument('--config', type=pathlib.Path, default=pathlib.Path(
+        'params/train.yaml'), help='parameters, node fit_kbm (default params/train.yaml)')
+
+
+def kbm_sequences(data, windows):
+    """Return (states (N, S, 5), actions (N, S - 1, 2), pitch (N, S)) float64 tensors."""
+    import numpy as np
+    import torch
+
+    from piaug_nav.dynamics.state import network_to_kbm
+    states = torch.as_tensor(data.states(windows))
+    kbm, pitch, _ = network_to_kbm(states)
+    kbm[..., 2] = torch.as_tensor(np.unwrap(kbm[..., 2].numpy(), axis=1))
+    actions = np.zeros((len(windows), windows.horizon, 2))
+    for b in np.unique(windows.bag):
+        sel = np.flatnonzero(windows.bag == b)
+        actions[sel] = data.arrays[b]['actions'][windows.start[sel, None]
+                                                 + np.arange(windows.horizon)]
+    return kbm, torch.as_tensor(actions), pitch
+
+
+def rmse(config, states, actions, pitch):
+    """Return {state: RMSE over every step} of KBM rollouts from the first states."""
+    import torch
+
+    from piaug_nav.dynamics.kbm import kbm_rollout
+    from piaug_nav.dynamics.rotations import wrap_angle
+    c = torch.tensor(config.constants(), dtype=torch.float64)
+    with torch.no_grad():
+        predicted = kbm_rollout(states[:, 0], actions, pitch[:, :-1], c, config.dt,
+                                config.gravity, config.max_steer, config.min_speed,
+                                config.max_speed)
+    error = predicted - states[:, 1:]
+    error[..., 2] = wrap_angle(error[..., 2])
+    return dict(zip(STATES, error.square().mean(dim=(0, 1)).sqrt().tolist()))
+
+
+def _load(args: argparse.Namespace):
+    from piaug_nav.config import load_config
+    from piaug_nav.data.dataset import Dataset
+    from piaug_nav.dynamics.kbm import KBMConfig
+    from piaug_nav.training.config import FitKBMConfig
+    if not args.config.is_file():
+        raise UserError(f'--config {args.config} does not exist')
+    fit = load_config(args.config, 'fit_kbm', FitKBMConfig)
+    init = load_config(fit.init_params, 'kbm', KBMConfig) if fit.init_params else KBMConfig()
+    return Dataset(args.data), fit, init
+
+
+def run(args: argparse.Namespace) -> int:
+    """Fit, export, write the card."""
+    out = pathlib.Path(args.out)
+    if out.suffix != '.pt' or out.is_dir():
+        raise UserError(f'--out {out} must be a .pt file name')
+    data, fit, init = _load(args)
+    train = data.windows(fit.horizon, 'train', fit.stride)
+    val = data.windows(fit.horizon, 'val', fit.stride)
+    if len(train) == 0:
+        raise UserError(f'{data.path} has no training sequence of {fit.horizon} steps')
+    from piaug_nav.config import flatten
+    from piaug_nav.dynamics.identify import fit_kbm
+    from piaug_nav.dynamics.kbm import KBMModelFile
+    from piaug_nav.dynamics.modelfile import export_model
+    from piaug_nav.training.card import write_card
+    print(f'fitting the KBM on {len(train)} training sequences of {fit.horizon} steps ...',
+          file=sys.stderr)
+    start = time.perf_counter()
+    states, actions, pitch = kbm_sequences(data, train)
+    result = fit_kbm(states, actions, pitch, init, horizon=fit.horizon, stride=fit.horizon,
+                     fit=fit.fit, iterations=fit.iterations)
+    val_rmse = rmse(result.config, *kbm_sequences(data, val)) if len(val) else {}
+    command = ' '.join(shlex.quote(w) for w in ['piaug', 'fit-kbm', '--data', args.data,
+                                                '--out', args.out, '--config',
+                                                str(args.config)])
+    meta = {'constants': flatten(result.config), 'normalisation': 'none',
+            'equations': 'paper Eq. 1, midpoint integration Eq. 2b',
+            'data': {**data.describe(), 'split': 'train', 'sequences': len(train),
+                     'horizon': fit.horizon, 'val_sequences': len(val)},
+            'fit': {'rmse_train': result.rmse, 'final_rmse_train': result.final_rmse,
+                    'rmse_val': val_rmse, 'loss': result.loss, 'fitted': list(fit.fit),
+                    'steer_sign_flipped': result.steer_sign_flipped,
+                    'init': fit.init_params or 'KBMConfig defaults',
+                    'seconds': round(time.perf_counter() - start, 1)},
+            'command': command}
+    try:
+        export_model(KBMModelFile(result.config), out, dt=result.config.dt, method='kbm',
+                     model_name=out.stem, metadata=meta)
+    except OSError as exc:
+        raise UserError(f'cannot write {out}: {exc.strerror or exc}') from None
+    label = data.label or 'recorded data'
+    rows = {f'{s} ({UNITS[s]})': f'train {result.rmse[s]:.4f}, at step {fit.horizon} '
+            f'{result.final_rmse[s]:.4f}' + (f', val {val_rmse[s]:.4f}' if val_rmse else '')
+            for s in STATES}
+    intro = ['The extended kinematic bicycle model of paper Eq. 1 (midpoint integration, '
+             'Eq. 2b) with constants fitted by `dynamics.identify.fit_kbm` (multi-step least '
+             'squares, L-BFGS, both steering signs). It ignores image and maps; pitch, roll '
+             "and z come from the state's pose and are held over the rollout.",
+             f'Data: `{data.path}` ({label}), training split: {len(train)} sequences of '
+             f'{fit.horizon} steps; validation split: {len(val)}.']
+    write_card(out.with_suffix('.md'), out.stem, intro, command,
+               {'Constants (Eq. 1)': flatten(result.config),
+                'Fit error (RMSE over the horizon)': rows}, out.as_posix())
+    print(f'wrote {out} and {out.with_suffix(".md")}: position RMSE x {result.rmse["x"]:.3f} '
+          f'y {result.rmse["y"]:.3f} m over {fit.horizon} steps (train)')
+    return 0

@@ -1,0 +1,116 @@
+"""Train a Vanilla, PINN or PIAug dynamics network and export it to a model file.
+
+Settings come from --config (node ``train``, e.g. params/train.yaml); --method, --data,
+--out, --epochs, --seed override it. B_D is the dataset's training split at mean speed
+<= max_speed; PINN and PIAug add lambda_PI L_P against the KBM of --kbm-model (models/kbm.pt
+from piaug fit-kbm). Every epoch is validated and checkpointed (runs/train/<stem>/); --resume
+continues an interrupted run. --nproc N trains data-parallel in N processes via torchrun
+(gloo on CPU, nccl on GPU). Writes the model file (TorchScript, the model-file contract) and
+its card (.md). Example:
+
+  piaug train --method piaug --data runs/data/train --config params/train.yaml
+"""
+
+import argparse
+import dataclasses
+import os
+import pathlib
+import shlex
+import subprocess
+import sys
+
+from piaug_nav.errors import UserError
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Add the train options."""
+    parser.add_argument('--method', required=True, choices=('vanilla', 'pinn', 'piaug'))
+    parser.add_argument('--data', required=True, help='dataset directory (piaug extract)')
+    parser.add_argument('--config', type=pathlib.Path, default=pathlib.Path(
+        'params/train.yaml'), help='training parameters (default params/train.yaml)')
+    parser.add_argument('--out', default='', help='model file (default models/<method>.pt)')
+    parser.add_argument('--kbm-model', default=None,
+                        help="KBM model file for L_P (default: the config's kbm_model)")
+    parser.add_argument('--epochs', type=int, default=0, help='override the epochs')
+    parser.add_argument('--seed', type=int, default=None, help='override the seed')
+    parser.add_argument('--checkpoint', default='', help='checkpoint path (default '
+                        'runs/train/<stem>/checkpoint.pt)')
+    parser.add_argument('--resume', action='store_true', help='continue from the checkpoint')
+    parser.add_argument('--nproc', type=int, default=1, help='processes (torchrun, DDP)')
+    parser.add_argument('--quiet', action='store_true', help='no progress bar')
+
+
+def config_from_args(args: argparse.Namespace):
+    """Return the TrainConfig of the params file with the command-line overrides."""
+    from piaug_nav.config import load_config
+    from piaug_nav.training.config import TrainConfig
+    if not args.config.is_file():
+        raise UserError(f'--config {args.config} does not exist')
+    cfg = load_config(args.config, 'train', TrainConfig)
+    changes = {'method': args.method, 'data': args.data}
+    for name in ('out', 'checkpoint'):
+        if getattr(args, name):
+            changes[name] = getattr(args, name)
+    if args.kbm_model is not None:
+        changes['kbm_model'] = args.kbm_model
+    if args.epochs:
+        changes['epochs'] = args.epochs
+    if args.seed is not None:
+        changes['seed'] = args.seed
+    try:
+        return dataclasses.replace(cfg, **changes)
+    except ValueError as exc:
+        raise UserError(str(exc)) from None
+
+
+def _check(cfg, args: argparse.Namespace) -> None:
+    """Catch user mistakes before any process starts."""
+    from piaug_nav.data.dataset import Dataset
+    from piaug_nav.training.train import paths
+    Dataset(cfg.data)
+    if cfg.method != 'vanilla' and cfg.kbm_model and not pathlib.Path(cfg.kbm_model).is_file():
+        raise UserError(f'KBM model {cfg.kbm_model} does not exist: run piaug fit-kbm first '
+                        '(or set kbm_model: "" to use the kbm.* parameters)')
+    out = paths(cfg).model
+    if out.suffix != '.pt' or out.is_dir():
+        raise UserError(f'--out {out} must be a .pt file name')
+    if args.resume and not paths(cfg).checkpoint.is_file():
+        raise UserError(f'--resume: no checkpoint at {paths(cfg).checkpoint}')
+    if args.nproc < 1 or cfg.batch_size % args.nproc:
+        raise UserError(f'--nproc {args.nproc} must be >= 1 and divide batch_size '
+                        f'{cfg.batch_size}')
+
+
+def _argv(args: argparse.Namespace) -> list:
+    words = ['train', '--method', args.method, '--data', args.data, '--config',
+             str(args.config)]
+    for flag in ('out', 'checkpoint', 'kbm_model'):
+        if getattr(args, flag):
+            words += [f'--{flag.replace("_", "-")}', getattr(args, flag)]
+    if args.epochs:
+        words += ['--epochs', str(args.epochs)]
+    if args.seed is not None:
+        words += ['--seed', str(args.seed)]
+    return words + (['--resume'] if args.resume else []) + (['--quiet'] if args.quiet else [])
+
+
+def run(args: argparse.Namespace) -> int:
+    """Train (in this process, or relaunched under torchrun with --nproc > 1)."""
+    cfg = config_from_args(args)
+    inside_torchrun = int(os.environ.get('WORLD_SIZE', '1')) > 1
+    if not inside_torchrun:
+        _check(cfg, args)
+    if args.nproc > 1 and not inside_torchrun:
+        from piaug_nav.training.ddp import torchrun_command
+        return subprocess.call(torchrun_command(args.nproc, _argv(args)))
+    from piaug_nav.training.train import train
+    command = ' '.join(['piaug'] + [shlex.quote(w) for w in _argv(args)]
+                       + ([f'--nproc {args.nproc}'] if args.nproc > 1 else []))
+    summary = train(cfg, resume=args.resume, show_progress=not args.quiet, command=command)
+    if int(os.environ.get('RANK', '0')) == 0 and summary.get('model') is not None:
+        last = summary['history'][-1]
+        print(f'wrote {summary["paths"].model} and its card ({cfg.method}, '
+              f'{len(summary["history"])} epochs, {summary["seconds"]:.0f} s, '
+              f'{last["samples_per_s"]:.0f} samples/s; validation position error '
+              f'{last["val_position"]:.3f} m)', file=sys.stdout)
+    return 0

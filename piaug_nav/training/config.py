@@ -1,0 +1,82 @@
+"""Training and KBM-fit configurations (nodes ``train``, ``fit_kbm`` of params/train.yaml).
+
+``lambda_pi`` weighs the physics loss of PINN and PIAug (Eq. 2f); Vanilla never computes it
+(lambda_PI = 0). B_D is every training sequence whose mean |v| is at most ``max_speed``
+(paper V-A: the low-speed domain); B_P is the same mini-batch raw (PINN) or with X_k's linear
+and angular velocities scaled by s ~ U(aug_low, aug_high) per sequence (PIAug, III-D).
+"""
+
+import dataclasses
+from typing import Tuple
+
+from piaug_nav.dynamics.kbm import CONSTANT_NAMES, KBMConfig
+from piaug_nav.dynamics.network import NetworkConfig
+
+TRAIN_METHODS = ('vanilla', 'pinn', 'piaug')
+
+
+@dataclasses.dataclass(frozen=True)
+class TrainConfig:
+    """Everything a training run depends on; a checkpoint carries it."""
+
+    method: str = 'piaug'  # vanilla | pinn | piaug
+    data: str = ''  # dataset directory (piaug extract)
+    out: str = ''  # model file; '' = models/<method>.pt
+    checkpoint: str = ''  # '' = runs/train/<model file stem>/checkpoint.pt
+    seed: int = 0
+    horizon: int = 20  # T, steps of dt (TartanDrive trained on 20)
+    batch_size: int = 32  # global, split over the processes
+    epochs: int = 10
+    steps_per_epoch: int = 0  # 0 = one pass over B_D
+    lr: float = 1.0e-3  # Adam (TartanDrive: 1e-3)
+    min_lr: float = 1.0e-4  # end of the cosine decay
+    warmup_steps: int = 20
+    weight_decay: float = 0.0
+    grad_clip: float = 100.0  # max gradient norm (TartanDrive: 100); 0 = off
+    lambda_pi: float = 1.0  # weight of L_P for pinn and piaug
+    aug_low: float = 2.5  # PIAug velocity scale s ~ U(aug_low, aug_high) (paper III-D)
+    aug_high: float = 4.0
+    max_speed: float = 3.0  # m/s, B_D = training sequences with mean |v| <= max_speed
+    train_stride: int = 1  # steps between training sequence starts
+    val_stride: int = 2
+    stat_windows: int = 2000  # sequences sampled for the normalisation statistics
+    threads: int = 0  # torch threads per process; 0 = cores / processes
+    kbm_model: str = 'models/kbm.pt'  # KBM constants of L_P; '' = the kbm.* parameters
+    network: NetworkConfig = NetworkConfig()
+    kbm: KBMConfig = KBMConfig()
+
+    def __post_init__(self) -> None:
+        if self.method not in TRAIN_METHODS:
+            raise ValueError(f'method must be one of {", ".join(TRAIN_METHODS)}')
+        if min(self.horizon, self.batch_size, self.epochs, self.train_stride,
+               self.val_stride, self.stat_windows) < 1:
+            raise ValueError('horizon, batch_size, epochs, strides and stat_windows must be >= 1')
+        if self.lr <= 0 or self.min_lr < 0 or self.lambda_pi < 0 or self.grad_clip < 0:
+            raise ValueError('lr > 0 and min_lr, lambda_pi, grad_clip >= 0 required')
+        if not 0 < self.aug_low <= self.aug_high:
+            raise ValueError('need 0 < aug_low <= aug_high')
+        if self.steps_per_epoch < 0 or self.warmup_steps < 0 or self.threads < 0:
+            raise ValueError('steps_per_epoch, warmup_steps and threads must be >= 0')
+
+    @property
+    def lambda_used(self) -> float:
+        """Return lambda_PI of Eq. 2f for this method (0 for Vanilla)."""
+        return 0.0 if self.method == 'vanilla' else self.lambda_pi
+
+
+@dataclasses.dataclass(frozen=True)
+class FitKBMConfig:
+    """KBM identification (node ``fit_kbm``): ``dynamics.identify.fit_kbm`` on sequences."""
+
+    horizon: int = 20  # steps per fitted rollout (the training horizon)
+    stride: int = 10  # steps between fitted sequences
+    iterations: int = 200  # L-BFGS iterations per steer sign
+    fit: Tuple[str, ...] = CONSTANT_NAMES  # constants to fit; the others stay as init_params
+    init_params: str = 'params/kbm.yaml'  # start (node kbm); '' = KBMConfig defaults
+
+    def __post_init__(self) -> None:
+        if min(self.horizon, self.stride, self.iterations) < 1:
+            raise ValueError('horizon, stride and iterations must be >= 1')
+        unknown = set(self.fit) - set(CONSTANT_NAMES)
+        if unknown or not self.fit:
+            raise ValueError(f'fit must name some of {", ".join(CONSTANT_NAMES)}')

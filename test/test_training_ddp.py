@@ -1,0 +1,51 @@
+"""Data-parallel training: 2 CPU processes (torchrun, gloo) take the same steps as one."""
+
+import json
+import os
+import subprocess
+import sys
+
+from helpers import tiny_bag
+import torch
+
+from piaug_nav.dynamics.modelfile import load_model
+
+
+def _train(tmp_path, data, params, name, *extra):
+    env = {k: v for k, v in os.environ.items() if k not in ('RANK', 'WORLD_SIZE')}
+    env['OMP_NUM_THREADS'] = '1'
+    return subprocess.run(
+        [sys.executable, '-m', 'piaug_nav', 'train', '--method', 'piaug', '--data', str(data),
+         '--config', str(params), '--out', str(tmp_path / f'{name}.pt'), '--checkpoint',
+         str(tmp_path / f'{name}.ckpt'), '--quiet', *extra],
+        capture_output=True, text=True, timeout=240, env=env)
+
+
+def test_two_processes_equal_one_process_for_the_same_seed_and_global_batch(tmp_path):
+    data = tiny_bag.tiny_dataset(tmp_path)
+    params = tiny_bag.train_params(tmp_path / 'train.yaml', epochs=1, steps_per_epoch=4)
+    one = _train(tmp_path, data, params, 'one')
+    assert one.returncode == 0, one.stderr[-2000:]
+    two = _train(tmp_path, data, params, 'two', '--nproc', '2')  # relaunches via torchrun
+    assert two.returncode == 0, two.stderr[-2000:]
+    a = torch.load(tmp_path / 'one.ckpt', weights_only=False)
+    b = torch.load(tmp_path / 'two.ckpt', weights_only=False)
+    for key, value in a['model'].items():
+        torch.testing.assert_close(b['model'][key], value, rtol=1e-4, atol=1e-6)
+    initial = _initial_parameters(params)
+    moved = max((a['model'][k] - v).abs().max().item() for k, v in initial.items())
+    assert moved > 1e-3  # the steps did change the weights (so equality means something)
+    assert abs(a['history'][0]['train_l_d'] - b['history'][0]['train_l_d']) < 1e-4
+    meta = load_model(tmp_path / 'two.pt').metadata
+    assert meta['training']['processes'] == 2 and meta['training']['batch_size'] == 4
+    assert json.loads(json.dumps(meta))['method'] == 'piaug'
+
+
+def _initial_parameters(params):
+    """Return the weights before any step (same seed and config)."""
+    from piaug_nav.config import load_config
+    from piaug_nav.dynamics.network import PIAugNet
+    from piaug_nav.training.config import TrainConfig
+    cfg = load_config(params, 'train', TrainConfig)
+    torch.manual_seed(cfg.seed)
+    return {k: v.detach().clone() for k, v in PIAugNet(cfg.network).named_parameters()}

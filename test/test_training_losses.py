@@ -1,0 +1,148 @@
+"""Physics-informed losses and augmentation (paper Eq. 2, III-D) as pure functions."""
+
+import dataclasses
+import math
+
+import pytest
+import torch
+
+from piaug_nav.dynamics.kbm import KBMConfig, KBMModelFile
+from piaug_nav.dynamics.network import NetworkConfig, PIAugNet
+from piaug_nav.training import losses
+from piaug_nav.training.config import TrainConfig
+from piaug_nav.training.stats import Statistics
+from piaug_nav.training.train import batch_loss, get_lr, Predictor
+
+SMALL = NetworkConfig(latent=8, gru_hidden=8, action_hidden=4, state_hidden=8,
+                      conv_channels=(2, 2, 2, 2))
+
+
+def _states(b=5, seed=0):
+    g = torch.Generator().manual_seed(seed)
+    yaw, pitch = torch.rand(b, generator=g) * 6 - 3, torch.rand(b, generator=g) * 0.2 - 0.1
+    s = torch.zeros(b, 16, dtype=torch.float64)
+    cy, sy, cp, sp = torch.cos(yaw), torch.sin(yaw), torch.cos(-pitch), torch.sin(-pitch)
+    s[:, 0:3] = torch.randn(b, 3, generator=g, dtype=torch.float64)
+    s[:, 3], s[:, 4], s[:, 5], s[:, 6], s[:, 7] = cy * cp, -sy, sy * cp, cy, -sp
+    s[:, 9:15] = torch.randn(b, 6, generator=g, dtype=torch.float64)
+    s[:, 9] = 1.0 + torch.rand(b, generator=g)
+    s[:, 15] = 0.3 * torch.rand(b, generator=g) - 0.15
+    return s
+
+
+def _actions(b=5, t=7, seed=1):
+    g = torch.Generator().manual_seed(seed)
+    return torch.stack([torch.rand(b, t, generator=g), 2 * torch.rand(b, t, generator=g) - 1],
+                       dim=-1).double()
+
+
+def test_augmentation_scales_exactly_the_six_velocity_components():
+    state = _states()
+    before = state.clone()
+    scales = torch.tensor([2.5, 3.0, 3.3, 3.9, 4.0], dtype=torch.float64)
+    out = losses.augment(state, scales)
+    assert torch.equal(state, before)  # the raw batch is not touched
+    assert torch.equal(out[:, 9:15], state[:, 9:15] * scales[:, None])
+    keep = [i for i in range(16) if not 9 <= i < 15]
+    assert torch.equal(out[:, keep], state[:, keep])  # p, r6 and delta unchanged
+
+
+def test_scales_are_one_per_sequence_from_u_2_5_4_and_seeded():
+    g = torch.Generator().manual_seed(3)
+    s = losses.sample_scales(4000, 2.5, 4.0, g)
+    assert s.shape == (4000,) and s.min() >= 2.5 and s.max() < 4.0
+    assert abs(s.mean().item() - 3.25) < 0.03
+    assert torch.equal(s[:5], losses.sample_scales(5, 2.5, 4.0,
+                                                   torch.Generator().manual_seed(3)))
+
+
+def test_b_p_shares_actions_and_observations_with_b_d():
+    torch.manual_seed(0)
+    net = PIAugNet(SMALL).eval()
+    state = _states(3).float()
+    state_aug = losses.augment(state, torch.full((3,), 3.0))
+    image, maps = torch.rand(3, 3, 128, 128), torch.rand(3, 7, 64, 64)
+    shared = losses.encode_shared(net, [state, state_aug], image, maps)
+    torch.testing.assert_close(shared[0], net.encode(state, image, maps))
+    torch.testing.assert_close(shared[1], net.encode(state_aug, image, maps))
+
+
+def test_physics_loss_is_zero_when_the_network_reproduces_the_kbm():
+    config = KBMConfig(wheelbase=2.1, k_steer=5.0)
+    stub = KBMModelFile(config).double()  # a "network" that returns the KBM rollout
+    state, actions = _states(), _actions()
+    predicted = stub.rollout(torch.zeros(5, 1, dtype=torch.float64), state, actions)
+    constants = torch.tensor(config.constants(), dtype=torch.float64)
+    labels = losses.kbm_labels(state, actions, constants, config)
+    scale = torch.ones(5, dtype=torch.float64)
+    assert losses.physics_loss(predicted, labels, scale).item() < 1e-20
+    moved = predicted.clone()
+    moved[..., 0] += 0.1  # 10 cm off in x at every step: L_P = 0.01
+    assert math.isclose(losses.physics_loss(moved, labels, scale).item(), 0.01, rel_tol=1e-9)
+
+
+def test_physics_loss_wraps_yaw():
+    labels = torch.zeros(1, 1, 5, dtype=torch.float64)
+    labels[..., 2] = math.pi - 0.01
+    state = _states(1)[:, None]
+    c, s = math.cos(-math.pi + 0.01), math.sin(-math.pi + 0.01)
+    state[..., :2] = 0.0
+    state[..., 3], state[..., 4], state[..., 5], state[..., 6], state[..., 7:9] = c, -s, s, c, 0
+    state[..., 9], state[..., 15] = 0.0, 0.0
+    loss = losses.physics_loss(state, labels, torch.ones(5, dtype=torch.float64))
+    assert loss.item() == pytest.approx(0.02 ** 2, rel=1e-6)
+
+
+def test_data_loss_is_the_scaled_squared_norm():
+    targets = torch.zeros(2, 3, 16)
+    predicted = targets.clone()
+    assert losses.data_loss(predicted, targets, torch.ones(16)).item() == 0.0
+    predicted[..., 0] = 2.0
+    assert losses.data_loss(predicted, targets, torch.full((16,), 2.0)).item() == 1.0
+    assert losses.total_loss(torch.tensor(1.0), torch.tensor(3.0), 0.5).item() == 2.5
+
+
+class _Batch:
+    def __init__(self, b=4, t=5):
+        torch.manual_seed(2)
+        self.state = _states(b).float()
+        self.actions = _actions(b, t).float()
+        self.targets = self.state[:, None].repeat(1, t, 1) + 0.1
+        self.image, self.maps = torch.rand(b, 3, 128, 128), torch.rand(b, 7, 64, 64)
+
+
+def _gradients(method, scales, state_p=None):
+    torch.manual_seed(0)
+    net = PIAugNet(SMALL)
+    cfg = TrainConfig(method=method, network=SMALL)
+    stats = Statistics({}, torch.ones(16), torch.ones(5), 0)
+    b = _Batch()
+    constants = torch.tensor(KBMConfig().constants())
+    if state_p is None:
+        loss, _, _ = batch_loss(Predictor(net, method != 'vanilla'), b, scales, cfg, stats,
+                                constants, KBMConfig())
+    else:  # call the predictor directly with a hand-made B_P
+        predicted, _ = Predictor(net, False)(b.state, state_p, b.image, b.maps, b.actions)
+        loss = losses.data_loss(predicted, b.targets, torch.ones(16))
+    loss.backward()
+    return torch.cat([p.grad.flatten() for p in net.parameters()])
+
+
+def test_vanilla_ignores_b_p_whatever_it_holds():
+    assert TrainConfig(method='vanilla', lambda_pi=5.0).lambda_used == 0.0
+    reference = _gradients('vanilla', torch.full((4,), 3.0))
+    assert torch.equal(reference, _gradients('vanilla', torch.full((4,), float('nan'))))
+    assert torch.equal(reference, _gradients('vanilla', None, torch.randn(4, 16) * 1e6))
+    assert torch.equal(reference, _gradients('vanilla', None, torch.full((4, 16), math.nan)))
+    # the same batch under PIAug does depend on B_P (so the test above can fail)
+    piaug = _gradients('piaug', torch.full((4,), 3.0))
+    assert not torch.allclose(piaug, _gradients('piaug', torch.full((4,), 2.5)))
+    assert not torch.allclose(piaug, reference)
+
+
+def test_learning_rate_warms_up_then_decays_to_min_lr():
+    cfg = dataclasses.replace(TrainConfig(), lr=1e-3, min_lr=1e-4, warmup_steps=10)
+    assert get_lr(0, 100, cfg) == pytest.approx(1e-4)
+    assert get_lr(9, 100, cfg) == pytest.approx(1e-3)
+    assert get_lr(100, 100, cfg) == pytest.approx(1e-4)
+    assert get_lr(55, 100, cfg) == pytest.approx(5.5e-4)
