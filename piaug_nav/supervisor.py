@@ -92,6 +92,8 @@ def _param_text(value) -> str:
         return '[' + ', '.join(_param_text(v) for v in value) + ']'
     if isinstance(value, float):
         return repr(value)
+    if isinstance(value, str):  # rcl parses the value as YAML: quote, so '1' stays a string
+        return "'" + value.replace("'", "''") + "'"
     return str(value)
 
 
@@ -126,6 +128,7 @@ class Child:
                                       env=dict(env), cwd=cwd, start_new_session=True)
         self.started = time.monotonic()
         self.stopping = False
+        self.last_cpu = float('nan')  # CPU seconds when it was stopped
 
     @property
     def returncode(self) -> Optional[int]:
@@ -139,6 +142,15 @@ class Child:
         text = self.log_path.read_text(errors='replace')
         return text[-chars:]
 
+    def cpu_seconds(self) -> float:
+        """Return the CPU time (user + system, s) the process used so far (NaN once gone)."""
+        try:
+            fields = pathlib.Path(f'/proc/{self.popen.pid}/stat').read_text().rsplit(')', 1)[1]
+        except OSError:
+            return float('nan')
+        utime, stime = (int(v) for v in fields.split()[11:13])
+        return (utime + stime) / os.sysconf('SC_CLK_TCK')
+
     def signal(self, sig: int) -> None:
         if self.alive():
             try:
@@ -149,6 +161,8 @@ class Child:
     def stop(self, timeout: float) -> Optional[int]:
         """SIGINT (Ctrl-C), then SIGTERM, then SIGKILL, ``timeout`` s apart; return the code."""
         self.stopping = True
+        if self.alive():
+            self.last_cpu = self.cpu_seconds()
         for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGKILL):
             if not self.alive():
                 break

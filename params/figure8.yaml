@@ -1,0 +1,40 @@
+# The closed-loop figure-8 experiment (paper V-D, Table III) on the simulator.
+# Section figure8: the experiment (piaug_nav/experiments/figure8.py, Figure8Config).
+# The other sections override the nodes' own params files for this experiment only.
+figure8:
+  ros__parameters:
+    goal_radius: 4.0            # m (paper: 4 and 1)
+    max_speed: 5.0              # m/s, speed critic target and limit (paper: up to 5 m/s)
+    runs: 3
+    seed: 0                     # run k: simulator seed seed + k, MPPI seed k
+    lobe_radius: 10.0           # m
+    spacing: 10.0               # m between waypoints (paper: 10 m)
+    waypoints: 0                # first N waypoints only; 0 = the whole course
+    time_limit: 60.0            # s (sim) per run
+    wall_limit: 1200.0          # s (wall) per run
+    startup_timeout: 180.0      # s (wall) for the nodes to come up
+    corridor: 5.0               # m from the course line that counts as on the course
+    mode: lockstep
+mppi_node:
+  ros__parameters:
+    device: auto
+    mppi:
+      num_samples: 512          # paper: 2048; fewer so a run fits 2 CPU cores (see docs)
+costmap_node:
+  ros__parameters:
+    publish_registered_points: true   # map_node reuses costmap_node's registration
+    publish_tf: false
+    costmap:
+      # 0.5 m (the default) marks 4-5 % of the free, flat course area lethal: KISS-ICP drifts
+      # on the simulator's featureless start disc (docs/results/mapping_accuracy.md) and a run
+      # stalled at the first lobe; the course has no obstacle within 30 m. 1.0 m: none.
+      lethal_height: 1.0
+map_node:
+  ros__parameters:
+    use_registered_points: true
+sim_node:
+  ros__parameters:
+    imu:
+      enabled: false            # no node uses the IMU; the vehicle and other sensors are unchanged
+    wheel_rpm:
+      enabled: false            # custom type, not published by sim_node anyway

@@ -1,0 +1,248 @@
+"""The closed-loop figure-8 experiment (paper V-D, Table III) through the real node graph.
+
+One run: sim_node (lockstep), costmap_node, map_node and mppi_node as supervised processes,
+the figure-8 course (``figure8_course``: 10 m waypoint spacing) as mppi_node's waypoint file,
+until the controller reports DONE (plus ``done_hold`` s of deceleration in the simulator) or
+the simulated time limit; the wall time of a run is bounded too. The result comes from the
+simulator's ground truth (``metrics.run_metrics``). The experiment's parameters are the
+``figure8`` section of ``params/figure8.yaml``; its other sections override the nodes'.
+"""
+
+import dataclasses
+import json
+import math
+import pathlib
+import time
+from typing import Callable, List, NamedTuple, Optional, Sequence
+
+import numpy as np
+
+from piaug_nav import paths
+from piaug_nav.errors import UserError
+from piaug_nav.experiments import metrics as mt, stack
+from piaug_nav.experiments.plot import plot_runs
+from piaug_nav.experiments.records import load_records
+from piaug_nav.supervisor import ProcessDied, Supervisor
+from piaug_nav.waypoints import save_waypoints, Waypoints
+
+NODES = ('costmap_node', 'map_node', 'mppi_node')  # started before sim_node
+MONITORED = {'/mppi/status': 'piaug_msgs/msg/MPPIStatus',
+             '/cmd': 'geometry_msgs/msg/TwistStamped',
+             '/local_costmap': 'nav_msgs/msg/OccupancyGrid',
+             '/local_maps': 'piaug_msgs/msg/LocalMaps'}
+Progress = Callable[[str], None]
+
+
+@dataclasses.dataclass(frozen=True)
+class Figure8Config:
+    """The experiment (params/figure8.yaml, section ``figure8``)."""
+
+    goal_radius: float = 4.0  # m (paper: 4 and 1)
+    max_speed: float = 5.0  # m/s: the speed critic's target and limit (paper: up to 5)
+    runs: int = 3
+    seed: int = 0  # run k uses simulator seed seed + k and MPPI seed k
+    lobe_radius: float = 10.0  # m
+    spacing: float = 10.0  # m between waypoints (paper: 10)
+    waypoints: int = 0  # use the first N waypoints only (0 = the whole course)
+    time_limit: float = 60.0  # s (sim) per run
+    wall_limit: float = 1200.0  # s (wall) per run
+    startup_timeout: float = 180.0  # s (wall) for the nodes to come up
+    corridor: float = 5.0  # m from the course line that still counts as on the course
+    mode: str = 'lockstep'  # sim_node mode
+
+    def __post_init__(self) -> None:
+        if self.goal_radius <= 0 or self.max_speed <= 0 or self.runs < 1:
+            raise ValueError('goal_radius and max_speed must be positive, runs >= 1')
+        if self.waypoints == 1 or self.waypoints < 0:
+            raise ValueError('waypoints must be 0 (all) or at least 2')
+        if min(self.time_limit, self.wall_limit, self.startup_timeout) <= 0:
+            raise ValueError('time limits must be positive')
+
+
+class RunResult(NamedTuple):
+    """One run: which model and radius, its metrics, its true path and where its files are."""
+
+    model: str
+    goal_radius: float
+    index: int
+    metrics: mt.RunMetrics
+    xy: np.ndarray  # (N, 2) true path
+    run_dir: pathlib.Path
+    wall_seconds: float
+    info: dict  # sim_node's summary (gates, steps, why it finished)
+    error: str  # a process that died or a run that hit the wall limit ('' = none)
+
+
+def course(cfg: Figure8Config) -> Waypoints:
+    """Return the course's waypoints (the first ``cfg.waypoints`` when shortened)."""
+    from piaug_nav.sim.course import figure8_course
+    wps = figure8_course(cfg.lobe_radius, cfg.spacing, goal_radius=cfg.goal_radius)
+    if cfg.waypoints:
+        n = min(cfg.waypoints, len(wps))
+        wps = Waypoints(wps.positions[:n], wps.yaw[:n], wps.radius[:n], wps.frame_id)
+    return wps
+
+
+def course_line(cfg: Figure8Config) -> np.ndarray:
+    """Return the dense closed course line (M, 2): both circles of the figure-8."""
+    from piaug_nav.sim.course import figure8_path
+    return figure8_path(cfg.lobe_radius, cfg.max_speed, 1).points[:-1]
+
+
+def _progress_line(graph, label: str, wall0: float, sim0: List[float]) -> str:
+    status = graph.read().get('last', {}).get('/mppi/status')
+    if not status:
+        return f'{label}: starting the nodes ({time.monotonic() - wall0:.0f} s)'
+    if not sim0:
+        sim0.append(status[1])
+    sim_s = status[1] - sim0[0]
+    wall_s = time.monotonic() - wall0
+    names = ('OK', 'STALE_INPUT', 'NO_PLAN', 'STOPPED', 'DONE')
+    code = int(status[3])
+    return (f'{label}: {sim_s:5.1f} s simulated, pursuing waypoint {int(status[5])}, '
+            f'{names[code] if code < len(names) else code}, {wall_s:.0f} s wall')
+
+
+def run_once(model_path: str, cfg: Figure8Config, run_dir: pathlib.Path, index: int,
+             params_file: Optional[pathlib.Path] = None, progress: Progress = print,
+             label: str = '') -> RunResult:
+    """Run the figure-8 once through the node graph; return its result.
+
+    A run that fails is a result, not an exception: a process that died or the wall limit
+    becomes ``error`` (and the run a failure).
+    """
+    run_dir.mkdir(parents=True, exist_ok=True)
+    wps = course(cfg)
+    save_waypoints(run_dir / 'waypoints.yaml', wps)
+    truth_file = run_dir / 'truth.npz'
+    truth_file.unlink(missing_ok=True)
+    extra = [paths.resolve(str(params_file))] if params_file else []
+    start = [float(wps.positions[0, 0]), float(wps.positions[0, 1]), float(wps.yaw[0])]
+    pose6 = start[:2] + [0.0, 0.0, 0.0, start[2]]  # x y z roll pitch yaw at the first sweep
+    node_params = {
+        'costmap_node': {'use_sim_time': True, 'initial_pose': pose6},
+        'map_node': {'use_sim_time': True, 'initial_pose': pose6},
+        'mppi_node': {'use_sim_time': True, 'model_path': str(paths.resolve(model_path)),
+                      'waypoint_file': str(run_dir / 'waypoints.yaml'),
+                      'goal_radius': cfg.goal_radius, 'mppi.seed': index,
+                      'costs.speed.target': cfg.max_speed, 'costs.speed.limit': cfg.max_speed},
+        'sim_node': {'seed': cfg.seed + index, 'mode': cfg.mode, 'start_pose': start,
+                     'duration': cfg.time_limit, 'stop_when_done': True,
+                     'truth_file': str(truth_file)},
+    }
+    wall0, error, label = time.monotonic(), '', label or f'run {index + 1}'
+    with Supervisor(run_dir / 'logs') as sup:
+        try:
+            graph = stack.start_monitor(sup, run_dir, MONITORED)
+            for name in NODES:
+                stack.start_node(sup, name, extra, node_params[name])
+            if not stack.wait_for_graph(sup, graph, ('monitor_node',) + NODES,
+                                        cfg.startup_timeout):
+                raise ProcessDied('graph', -1, f'nodes not up in {cfg.startup_timeout:g} s')
+            stack.start_node(sup, 'sim_node', extra, node_params['sim_node'])
+            last, sim0 = [0.0], []
+
+            def report() -> None:
+                if time.monotonic() - last[0] >= 10.0:
+                    last[0] = time.monotonic()
+                    progress(_progress_line(graph, label, wall0, sim0))
+            code = sup.wait_exit('sim_node', cfg.wall_limit, progress=report)
+            if code is None:
+                error = f'wall limit {cfg.wall_limit:g} s reached'
+            elif code != 0:
+                error = f'sim_node exited with code {code}'
+        except ProcessDied as exc:
+            error = f'{exc.name} died (exit {exc.returncode})'
+            progress(f'{label}: {error}; last output:\n{exc.tail[-1500:]}')
+    cpu = {n: round(c.last_cpu, 1) for n, c in sup.children.items() if n != 'sim_node'}
+    result = _result(model_path, cfg, run_dir, index, wps, truth_file,
+                     time.monotonic() - wall0, error)
+    if result.info:
+        result.info['cpu_seconds'] = {'sim_node': round(result.info.get('cpu_seconds', 0), 1),
+                                      **cpu}
+    return result
+
+
+def _result(model_path, cfg, run_dir, index, wps, truth_file, wall, error) -> RunResult:
+    name = pathlib.Path(model_path).stem
+    if not truth_file.is_file():
+        empty = {k: np.zeros(0) for k in ('t', 'x', 'y', 'vx', 'collision')}
+        m = mt.run_metrics(empty, wps.positions, wps.radius, course_line(cfg), cfg.time_limit)
+        return RunResult(name, cfg.goal_radius, index, m._replace(reason=error or 'no truth'),
+                         np.zeros((0, 2)), run_dir, wall, {}, error or 'no ground truth')
+    with np.load(truth_file) as data:
+        truth = {k: data[k] for k in data.files if k != 'info'}
+        info = json.loads(str(data['info']))
+    m = mt.run_metrics(truth, wps.positions, wps.radius, course_line(cfg), cfg.time_limit)
+    if error:
+        m = m._replace(success=False, reason='; '.join(filter(None, [m.reason, error])))
+    xy = np.column_stack([truth['x'], truth['y']])
+    return RunResult(name, cfg.goal_radius, index, m, xy, run_dir, wall, info, error)
+
+
+def status_counts(run_dir: pathlib.Path) -> dict:
+    """Return how many controller steps had each status in a run (from the monitor)."""
+    rec = load_records(run_dir / 'records.npz').get('/mppi/status')
+    if rec is None or not len(rec):
+        return {}
+    names = ('OK', 'STALE_INPUT', 'NO_PLAN', 'STOPPED', 'DONE')
+    codes = rec.column('status').astype(int)
+    return {names[c]: int((codes == c).sum()) for c in np.unique(codes) if c < len(names)}
+
+
+def run_experiment(models: Sequence[str], radii: Sequence[float], cfg: Figure8Config,
+                   out_dir: pathlib.Path, params_file: Optional[pathlib.Path] = None,
+                   progress: Progress = print) -> List[RunResult]:
+    """Run every (model, radius) ``cfg.runs`` times; plot each pair; return all results."""
+    results = []
+    for model in models:
+        if not paths.resolve(model).is_file():
+            raise UserError(f'model file {model} does not exist')
+    for model in models:
+        name = pathlib.Path(model).stem
+        for radius in radii:
+            c = dataclasses.replace(cfg, goal_radius=float(radius))
+            group = []
+            for k in range(c.runs):
+                label = f'{name} r={radius:g} m run {k + 1}/{c.runs}'
+                progress(f'{label}: starting')
+                r = run_once(model, c, out_dir / f'{name}_r{radius:g}' / f'run{k + 1}', k,
+                             params_file, progress, label)
+                progress(f'{label}: {"success" if r.metrics.success else "FAIL"} '
+                         f'({r.metrics.reason or "all goals in order"}), mean speed '
+                         f'{r.metrics.mean_speed:.2f} m/s, {r.wall_seconds:.0f} s wall')
+                group.append(r)
+            wps = course(c)
+            plot = plot_runs(out_dir / f'figure8_{name}_r{radius:g}.png',
+                             f'figure-8, {name}, goal radius {radius:g} m (SIMULATED)',
+                             course_line(c), wps.positions, wps.radius,
+                             [r.xy for r in group],
+                             [f'run {r.index + 1}: {"ok" if r.metrics.success else "fail"}'
+                              for r in group])
+            progress(f'plot: {plot}')
+            results += group
+    return results
+
+
+def summarise(results: Sequence[RunResult]) -> List[dict]:
+    """Return one Table III-like row per (model, goal radius)."""
+    rows = []
+    keys = list(dict.fromkeys((r.model, r.goal_radius) for r in results))
+    for model, radius in keys:
+        group = [r for r in results if (r.model, r.goal_radius) == (model, radius)]
+        ok = [r for r in group if r.metrics.success]
+        speeds = [r.metrics.mean_speed for r in ok if math.isfinite(r.metrics.mean_speed)]
+        rows.append({
+            'model': model, 'goal_radius': radius, 'successes': len(ok), 'runs': len(group),
+            'mean_speed': float(np.mean(speeds)) if speeds else math.nan,
+            'mean_speed_std': float(np.std(speeds)) if speeds else math.nan,
+            'lap_time': _mean([r.metrics.lap_time for r in ok]),
+            'max_speed': _mean([r.metrics.max_speed for r in group]),
+            'max_deviation': float(max(r.metrics.max_deviation for r in group)),
+            'wall_per_run': _mean([r.wall_seconds for r in group])})
+    return rows
+
+
+def _mean(values) -> float:
+    values = [v for v in values if math.isfinite(v)]
+    return float(np.mean(values)) if values else math.nan

@@ -1,0 +1,45 @@
+"""The node graph as supervised processes: which params files each node gets, the monitor.
+
+Shared by ``piaug figure8`` (sim_node + mapping + controller) and ``piaug replay``
+(bag_replay_node + mapping + controller). Every node gets its own params file(s) and then
+the experiment's file, whose sections override per node (ROS 2: later files win).
+"""
+
+import pathlib
+from typing import Dict, Iterable, Mapping, Optional, Sequence
+
+from piaug_nav import paths
+from piaug_nav.supervisor import GraphFile, node_command, Supervisor
+
+PARAMS = {  # node -> its params files, in order
+    'sim_node': ('sim.yaml', 'sim_node.yaml'),
+    'bag_replay_node': ('bag_replay_node.yaml',),
+    'costmap_node': ('costmap_node.yaml',),
+    'map_node': ('map_node.yaml',),
+    'mppi_node': ('mppi.yaml',),
+}
+
+
+def start_node(sup: Supervisor, name: str, extra_files: Sequence = (),
+               params: Optional[Mapping] = None, remap: Optional[Mapping] = None) -> None:
+    """Start node executable ``name`` with its params files, ``extra_files`` and ``params``."""
+    files = [paths.params_file(f) for f in PARAMS.get(name, ())] + list(extra_files)
+    sup.start(name, node_command(name, files, params, remap))
+
+
+def start_monitor(sup: Supervisor, run_dir: pathlib.Path, topics: Dict[str, str],
+                  use_sim_time: bool = True) -> GraphFile:
+    """Start monitor_node recording ``topics`` ({name: type}); return its graph file."""
+    graph = run_dir / 'graph.json'
+    graph.unlink(missing_ok=True)
+    sup.start('monitor_node', node_command('monitor_node', params={
+        'topics': [f'{t}:{m}' for t, m in topics.items()],
+        'record_file': str(run_dir / 'records.npz'), 'graph_file': str(graph),
+        'use_sim_time': use_sim_time}))
+    return GraphFile(graph)
+
+
+def wait_for_graph(sup: Supervisor, graph: GraphFile, names: Iterable[str],
+                   timeout: float) -> bool:
+    """Wait until every node of ``names`` is in the graph (raises if a child died)."""
+    return sup.wait_until(lambda: graph.has_nodes(names), timeout)

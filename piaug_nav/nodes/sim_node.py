@@ -1,0 +1,243 @@
+"""sim_node: the built-in simulator as a ROS 2 node: /cmd in, TartanDrive sensors and /clock out.
+
+Parameters: the simulator's (``params/sim.yaml``, ``SimConfig``) plus the node's
+(``params/sim_node.yaml``, ``SimNodeConfig``). The sensors go out under their TartanDrive
+names as the simulator's plain data converted by ``piaug_nav.msgs`` (reliable QoS); the
+custom ``/wheel_rpm`` type is not installed here and is skipped with one line. ``/clock``
+carries the simulated time (this node itself runs on wall time). Modes:
+- ``lockstep`` (default): the clock advances only when the graph answered
+  (``piaug_nav.experiments.lockstep``), so results do not depend on the CPU;
+- ``realtime``: one simulator step per control period of wall time.
+Also ``~/ground_truth`` (Odometry of the true vehicle origin), ``~/applied_cmd`` (the command
+the vehicle held) and ``~/drop_odometry`` (std_msgs/Bool in: true withholds the odometry, a
+fault to inject). At exit (or when ``duration``, ``stop_when_done`` or ``stop_on_collision``
+ends the run) the ground truth of every integration tick goes to ``truth_file``.
+"""
+
+import array
+import json
+import math
+import sys
+import time
+
+from builtin_interfaces.msg import Time
+from geometry_msgs.msg import TwistStamped, Vector3
+from nav_msgs.msg import Odometry
+import numpy as np
+from piaug_msgs.msg import MPPIStatus
+from rclpy.clock import Clock as RclClock, ClockType
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import Imu, PointCloud2, PointField
+from std_msgs.msg import Bool, Float32, Header
+
+from piaug_nav import msgs
+from piaug_nav.errors import UserError
+from piaug_nav.experiments import lockstep
+from piaug_nav.fileio import atomic_path
+from piaug_nav.nodes.common import run_node
+from piaug_nav.nodes.monitor_node import message_class, raw_stamp
+from piaug_nav.nodes.params import declare_config
+from piaug_nav.sim import messages as sm
+from piaug_nav.sim.config import SimConfig
+from piaug_nav.sim.kinematics import quaternion
+from piaug_nav.sim.simulator import Simulator
+from piaug_nav.sim.world import World
+
+QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+_FIELD_TYPES = {np.dtype(np.float32): PointField.FLOAT32, np.dtype(np.uint16): PointField.UINT16}
+CLOUD_FIELDS = [PointField(name=n, offset=sm.VELODYNE_DTYPE.fields[n][1],
+                           datatype=_FIELD_TYPES[sm.VELODYNE_DTYPE.fields[n][0]], count=1)
+                for n in sm.VELODYNE_DTYPE.names]
+
+
+def header(stamp_ns: int, frame_id: str) -> Header:
+    """Return a Header with an exact integer-nanosecond stamp."""
+    sec, nanosec = divmod(stamp_ns, 1_000_000_000)
+    return Header(stamp=Time(sec=sec, nanosec=nanosec), frame_id=frame_id)
+
+
+def _vec(v) -> Vector3:
+    return Vector3(x=float(v[0]), y=float(v[1]), z=float(v[2]))
+
+
+def to_ros(m: sm.Message):
+    """Return the ROS message of one simulator message (None for types not published)."""
+    d = m.data
+    if isinstance(d, sm.OdometryData):
+        out = msgs.numpy_to_odometry(d)
+        out.header = header(m.stamp_ns, d.frame_id)
+        return out
+    if isinstance(d, sm.LidarScan):
+        n, step = len(d.points), sm.VELODYNE_DTYPE.itemsize
+        out = PointCloud2(header=header(m.stamp_ns, d.frame_id), height=1, width=n,
+                          fields=CLOUD_FIELDS, is_bigendian=False, point_step=step,
+                          row_step=step * n, is_dense=True)
+        out.data = array.array('B', np.ascontiguousarray(d.points).tobytes())
+        return out
+    if isinstance(d, sm.CameraImage):
+        return msgs.numpy_to_image(d.image, 'rgb8', header(m.stamp_ns, d.frame_id))
+    if isinstance(d, sm.ImuData):
+        q = d.orientation
+        out = Imu(header=header(m.stamp_ns, d.frame_id),
+                  angular_velocity=_vec(d.angular_velocity),
+                  linear_acceleration=_vec(d.linear_acceleration))
+        out.orientation.x, out.orientation.y, out.orientation.z, out.orientation.w = (
+            float(v) for v in q)
+        return out
+    if isinstance(d, sm.SteerPosition):
+        return Float32(data=float(d.position))
+    if isinstance(d, sm.CmdData):
+        out = TwistStamped(header=header(m.stamp_ns, 'vehicle'))
+        out.twist.linear.x, out.twist.angular.z = float(d.throttle), float(d.steer)
+        return out
+    return None
+
+
+class SimNode(Node):
+    """Convert the simulator's messages, publish them, drive the loop."""
+
+    def __init__(self) -> None:
+        super().__init__('sim_node')
+        self.sim_cfg: SimConfig = declare_config(self, SimConfig())
+        self.cfg: lockstep.SimNodeConfig = declare_config(self, lockstep.SimNodeConfig())
+        if self.get_parameter('use_sim_time').value:
+            raise UserError('sim_node is the clock source: it must not use use_sim_time')
+        self.sim = Simulator(self.sim_cfg, World.from_config(self.sim_cfg),
+                             start=self.cfg.start_pose)
+        self.pubs = {}
+        self.odom_topic, self.lidar_topic = self.sim_cfg.odom.topic, self.sim_cfg.lidar.topic
+        self.drop_odometry = False
+        self.clock_pub = self.create_publisher(Clock, '/clock', QOS)
+        self.truth_pub = self.create_publisher(Odometry, '~/ground_truth', QOS)
+        barriers = [b for b in self.cfg.barriers if b]
+        self.loop = lockstep.SimLoop(self.sim, self.cfg, [b.split(':')[0] for b in barriers],
+                                     self.publish_step, self.publish_clock, self.lidar_topic)
+        for entry in barriers:
+            topic, _, msgtype = entry.partition(':')
+            self.create_subscription(message_class(msgtype), topic, self._barrier(topic),
+                                     QOS, raw=True)
+        self.create_subscription(TwistStamped, self.cfg.command_topic, self.on_cmd, QOS)
+        self.create_subscription(MPPIStatus, self.cfg.status_topic, self.on_status, QOS)
+        self.create_subscription(Bool, '~/drop_odometry', self.on_drop_odometry, QOS)
+        wall = RclClock(clock_type=ClockType.STEADY_TIME)
+        period = 1.0 / self.sim_cfg.control_rate_hz
+        self.realtime = self.cfg.mode == 'realtime'
+        self.create_timer(period if self.realtime else 0.005, self.on_timer, clock=wall)
+        self.wall0, self.next_wall, self.overruns = time.monotonic(), time.monotonic(), 0
+        self.written = False
+        self.get_logger().info(f'{self.cfg.mode} simulation, seed {self.sim_cfg.seed}, start '
+                               f'{list(self.cfg.start_pose)}, barriers {barriers or "none"}')
+
+    # ------------------------------------------------------------ publishing
+    def publisher(self, topic: str, msg):
+        if topic not in self.pubs:
+            self.pubs[topic] = self.create_publisher(type(msg), topic, QOS)
+        return self.pubs[topic]
+
+    def publish_step(self, result) -> None:
+        for m in result.messages:
+            if m.topic == self.odom_topic and self.drop_odometry:
+                continue
+            if isinstance(m.data, sm.WheelRpm):
+                if m.topic not in self.pubs:
+                    self.pubs[m.topic] = None
+                    self.get_logger().info(f'not publishing {m.topic}: its custom type '
+                                           '(racepak/rp_wheel_encoders) is not installed')
+                continue
+            out = to_ros(m)
+            topic = '~/applied_cmd' if isinstance(m.data, sm.CmdData) else m.topic
+            self.publisher(topic, out).publish(out)
+        if self.cfg.publish_ground_truth:
+            self.truth_pub.publish(self.ground_truth())
+
+    def ground_truth(self) -> Odometry:
+        snap = self.sim.snapshot()
+        data = msgs.OdometryData(0.0, snap.position, quaternion(*snap.euler), snap.linear,
+                                 snap.angular, 'odom', 'vehicle')
+        out = msgs.numpy_to_odometry(data)
+        out.header = header(snap.stamp_ns, 'odom')
+        return out
+
+    def publish_clock(self, t_ns: int) -> None:
+        msg = Clock()
+        msg.clock.sec, msg.clock.nanosec = divmod(t_ns, 1_000_000_000)
+        self.clock_pub.publish(msg)
+
+    # ------------------------------------------------------------ inputs
+    def _barrier(self, topic: str):
+        def on_raw(raw: bytes) -> None:
+            self.loop.on_barrier(topic, int(round(raw_stamp(raw) * 1e9)))
+            self.on_timer()
+        return on_raw
+
+    def on_cmd(self, msg: TwistStamped) -> None:
+        throttle, steer = msg.twist.linear.x, msg.twist.angular.z
+        if not (math.isfinite(throttle) and math.isfinite(steer)):
+            self.get_logger().warning('ignored a non-finite /cmd', throttle_duration_sec=5.0)
+            return
+        stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        self.loop.on_cmd(stamp, throttle, steer)
+        self.on_timer()
+
+    def on_status(self, msg: MPPIStatus) -> None:
+        stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        self.loop.on_status(stamp, msg.status, msg.reason)
+        self.on_timer()
+
+    def on_drop_odometry(self, msg: Bool) -> None:
+        self.drop_odometry = bool(msg.data)
+        self.get_logger().warning(f'odometry {"withheld" if msg.data else "restored"}')
+
+    # ------------------------------------------------------------ loop
+    def on_timer(self) -> None:
+        if self.written:
+            return
+        if self.realtime:
+            now = time.monotonic()
+            if now - self.next_wall > 1.0 / self.sim_cfg.control_rate_hz:
+                self.overruns += 1
+            self.next_wall = max(self.next_wall, now) + 1.0 / self.sim_cfg.control_rate_hz
+            if self.loop.step() is not None:
+                self.publish_clock(self.loop.now_ns)
+        else:
+            self.loop.poll(time.monotonic())
+        if self.loop.finished:
+            self.finish()
+
+    def info(self) -> dict:
+        info = self.loop.summary()
+        info.update(mode=self.cfg.mode, wall_seconds=time.monotonic() - self.wall0,
+                    cpu_seconds=time.process_time(),
+                    realtime_overruns=self.overruns, collision=bool(self.sim.collision),
+                    finished=self.loop.finished or 'stopped')
+        return info
+
+    def finish(self) -> None:
+        info = self.info()
+        self.write_truth(info)
+        self.get_logger().info(f'finished ({info["finished"]}): {info["sim_seconds"]:.1f} s '
+                               f'simulated in {info["wall_seconds"]:.1f} s; {info["gates"]}')
+        self.context.try_shutdown()
+
+    def write_truth(self, info: dict) -> None:
+        if self.written or not self.cfg.truth_file:
+            self.written = True
+            return
+        self.written = True
+        truth = self.sim.truth()
+        truth['stamp_ns'] = self.sim.start_ns + np.round(truth['t'] * 1e9).astype(np.int64)
+        with atomic_path(self.cfg.truth_file) as tmp:
+            with open(tmp, 'wb') as f:
+                np.savez(f, info=np.array(json.dumps(info)), **truth)
+
+    def destroy_node(self) -> None:
+        if not self.written:
+            self.write_truth(self.info())
+        super().destroy_node()
+
+
+def main(args=None) -> None:
+    """Entry point of the sim_node executable."""
+    sys.exit(run_node(SimNode, args))
