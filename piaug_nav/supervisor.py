@@ -61,7 +61,8 @@ def child_environment(domain_id: Optional[int] = None,
 
     ``ROS_AUTOMATIC_DISCOVERY_RANGE`` (LOCALHOST) and ``FASTRTPS_DEFAULT_PROFILES_FILE`` (the
     shipped loopback profile) are set when absent; ``ROS_DOMAIN_ID`` is ``domain_id`` when
-    given, else the user's, else a free one claimed for this process.
+    given, else the user's, else a free one claimed for this process; ``OMP_NUM_THREADS``
+    is 1 when absent.
     """
     env = dict(os.environ if base is None else base)
     env.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
@@ -73,6 +74,10 @@ def child_environment(domain_id: Optional[int] = None,
         env['ROS_DOMAIN_ID'] = str(claim_domain_id())
     env['PYTHONUNBUFFERED'] = '1'
     env.setdefault('RCUTILS_LOGGING_BUFFERED_STREAM', '0')
+    # Several node processes share the cores: one intra-op thread each unless the user says
+    # otherwise (measured on 2 busy cores: a PIAug K=512 solve 2.8 s with torch's default
+    # threads, 0.09 s with one).
+    env.setdefault('OMP_NUM_THREADS', '1')
     return env
 
 

@@ -49,6 +49,7 @@ class Figure8Config:
     startup_timeout: float = 180.0  # s (wall) for the nodes to come up
     corridor: float = 5.0  # m from the course line that still counts as on the course
     mode: str = 'lockstep'  # sim_node mode
+    num_samples: int = 0  # MPPI samples for this experiment; 0 = mppi_node's params (2048)
 
     def __post_init__(self) -> None:
         if self.goal_radius <= 0 or self.max_speed <= 0 or self.runs < 1:
@@ -57,6 +58,8 @@ class Figure8Config:
             raise ValueError('waypoints must be 0 (all) or at least 2')
         if min(self.time_limit, self.wall_limit, self.startup_timeout) <= 0:
             raise ValueError('time limits must be positive')
+        if self.num_samples < 0 or self.num_samples == 1:
+            raise ValueError('num_samples must be 0 (node default) or at least 2')
 
 
 class RunResult(NamedTuple):
@@ -125,7 +128,8 @@ def run_once(model_path: str, cfg: Figure8Config, run_dir: pathlib.Path, index: 
         'mppi_node': {'use_sim_time': True, 'model_path': str(paths.resolve(model_path)),
                       'waypoint_file': str(run_dir / 'waypoints.yaml'),
                       'goal_radius': cfg.goal_radius, 'mppi.seed': index,
-                      'costs.speed.target': cfg.max_speed, 'costs.speed.limit': cfg.max_speed},
+                      'costs.speed.target': cfg.max_speed, 'costs.speed.limit': cfg.max_speed,
+                      **({'mppi.num_samples': cfg.num_samples} if cfg.num_samples else {})},
         'sim_node': {'seed': cfg.seed + index, 'mode': cfg.mode, 'start_pose': start,
                      'duration': cfg.time_limit, 'stop_when_done': True,
                      'truth_file': str(truth_file)},
@@ -180,6 +184,11 @@ def _result(model_path, cfg, run_dir, index, wps, truth_file, wall, error) -> Ru
     return RunResult(name, cfg.goal_radius, index, m, xy, run_dir, wall, info, error)
 
 
+def plot_path(out_dir: pathlib.Path, model: str, radius: float) -> pathlib.Path:
+    """Return where the trajectory plot of (model, goal radius) goes."""
+    return out_dir / f'figure8_{model}_r{radius:g}.png'
+
+
 def status_counts(run_dir: pathlib.Path) -> dict:
     """Return how many controller steps had each status in a run (from the monitor)."""
     rec = load_records(run_dir / 'records.npz').get('/mppi/status')
@@ -213,7 +222,7 @@ def run_experiment(models: Sequence[str], radii: Sequence[float], cfg: Figure8Co
                          f'{r.metrics.mean_speed:.2f} m/s, {r.wall_seconds:.0f} s wall')
                 group.append(r)
             wps = course(c)
-            plot = plot_runs(out_dir / f'figure8_{name}_r{radius:g}.png',
+            plot = plot_runs(plot_path(out_dir, name, radius),
                              f'figure-8, {name}, goal radius {radius:g} m (SIMULATED)',
                              course_line(c), wps.positions, wps.radius,
                              [r.xy for r in group],

@@ -1,0 +1,98 @@
+"""Closed-loop figure-8 (paper V-D, Table III) through the real node graph, on the simulator.
+
+Each run starts sim_node (lockstep: the simulated clock waits for the graph, so results do
+not depend on the CPU), costmap_node, map_node and mppi_node as processes, drives the
+figure-8 course (10 m waypoint spacing) with the given model file and reports successes out
+of --runs and the mean speed without the acceleration and deceleration phases. Writes, in
+--out: figure8.md and figure8.json (Table III-like summary and every run),
+figure8_<model>_r<radius>.png (trajectories, waypoints, goal circles) and one directory per
+run (node logs, ground truth, monitor records). Results are SIMULATED. Example:
+
+  piaug figure8 --model models/piaug.pt models/kbm.pt --goal-radius 4 1 --runs 3
+"""
+
+import argparse
+import dataclasses
+import pathlib
+import shlex
+import sys
+
+from piaug_nav import paths
+from piaug_nav.errors import UserError
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Add the figure8 options."""
+    parser.add_argument('--model', nargs='+', default=['models/piaug.pt'],
+                        help='model file(s) (default models/piaug.pt)')
+    parser.add_argument('--goal-radius', nargs='+', type=float, default=None,
+                        help='goal radius in m, one or more (paper: 4 and 1; default: params)')
+    parser.add_argument('--max-speed', type=float, default=None,
+                        help='speed target and limit in m/s (paper: 5; default: params)')
+    parser.add_argument('--runs', type=int, default=None, help='runs per model and radius')
+    parser.add_argument('--out', type=pathlib.Path, default=pathlib.Path('results/figure8'),
+                        help='output directory (default results/figure8)')
+    parser.add_argument('--params', default='params/figure8.yaml',
+                        help='experiment params (section figure8; other sections override '
+                        'the nodes)')
+    parser.add_argument('--waypoints', type=int, default=None,
+                        help='use only the first N waypoints (a shortened course)')
+    parser.add_argument('--samples', type=int, default=None,
+                        help='MPPI samples (default: params, 512; the paper uses 2048)')
+    parser.add_argument('--time-limit', type=float, default=None,
+                        help='simulated seconds per run (default: params)')
+    parser.add_argument('--quiet', action='store_true', help='no progress lines')
+
+
+def config(args: argparse.Namespace):
+    """Return the Figure8Config of the params file with the command-line overrides."""
+    from piaug_nav.config import load_config
+    from piaug_nav.experiments.figure8 import Figure8Config
+    params = paths.resolve(args.params)
+    if not params.is_file():
+        raise UserError(f'params file {args.params} does not exist')
+    cfg = load_config(params, 'figure8', Figure8Config)
+    changes = {k: v for k, v in (('max_speed', args.max_speed), ('runs', args.runs),
+                                 ('waypoints', args.waypoints), ('num_samples', args.samples),
+                                 ('time_limit', args.time_limit)) if v is not None}
+    if args.goal_radius:
+        changes['goal_radius'] = args.goal_radius[0]
+    try:
+        return dataclasses.replace(cfg, **changes), params
+    except ValueError as exc:
+        raise UserError(str(exc)) from None
+
+
+def command_line(args: argparse.Namespace, cfg, radii) -> str:
+    """Return the command that reproduces this run (every setting spelled out)."""
+    words = ['piaug', 'figure8', '--model', *args.model, '--goal-radius',
+             *(f'{r:g}' for r in radii), '--max-speed', f'{cfg.max_speed:g}', '--runs',
+             str(cfg.runs), '--samples', str(cfg.num_samples), '--params', args.params,
+             '--out', str(args.out)]
+    if cfg.waypoints:
+        words += ['--waypoints', str(cfg.waypoints)]
+    return ' '.join(shlex.quote(w) for w in words)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run the experiment; print the table and where the report and plots are."""
+    from piaug_nav.experiments.figure8 import run_experiment, summarise
+    from piaug_nav.experiments.figure8_report import table, write_report
+    cfg, params = config(args)
+    radii = args.goal_radius or [cfg.goal_radius]
+    if min(radii) <= 0:
+        raise UserError('--goal-radius must be positive')
+    try:
+        args.out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise UserError(f'cannot create --out {args.out}: {exc.strerror}') from None
+    command = command_line(args, cfg, radii)
+
+    def progress(line: str) -> None:
+        if not args.quiet:
+            print(f'[figure8] {line}', file=sys.stderr, flush=True)
+    results = run_experiment(args.model, radii, cfg, args.out, params, progress)
+    report = write_report(args.out, results, cfg, command)
+    print(table(summarise(results)))
+    print(f'report: {report}')
+    return 0

@@ -1,0 +1,62 @@
+"""Replay a ROS 1 (TartanDrive) or ROS 2 bag through the nodes, open loop, and report.
+
+Starts bag_replay_node (the recorded /cmd goes to /recorded/cmd), costmap_node, map_node
+and mppi_node (use_sim_time on the bag's /clock) as processes; the recording drives the
+vehicle and the controller's commands are only recorded. Writes, in --out: replay.md and
+replay.json (per-topic rates, end-to-end latency from sensor stamp to command, control-rate
+misses, the plans' open-loop error against the recorded odometry, what the replay could not
+keep up with), the node logs and the monitor's records. Example:
+
+  piaug simulate --out /tmp/sim --duration 30 --profile balanced
+  piaug replay /tmp/sim/balanced_seed0.bag --model models/piaug.pt --rate 1
+"""
+
+import argparse
+import math
+import pathlib
+import sys
+
+from piaug_nav import paths
+from piaug_nav.errors import UserError
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Add the replay options."""
+    parser.add_argument('bag', help='ROS 1 .bag file or ROS 2 bag directory')
+    parser.add_argument('--model', default='models/piaug.pt', help='model file')
+    parser.add_argument('--rate', type=float, default=1.0, help='playback rate factor')
+    parser.add_argument('--start', type=float, default=0.0, help='s into the bag')
+    parser.add_argument('--duration', type=float, default=0.0, help='s to play (0 = all)')
+    parser.add_argument('--waypoints', default='',
+                        help='mission file (default: every 10 m along the recorded path)')
+    parser.add_argument('--samples', type=int, default=0,
+                        help='MPPI samples (default: params/mppi.yaml, 2048)')
+    parser.add_argument('--heading-offset', type=float, default=math.nan,
+                        help='rad (default: simulator metadata beside the bag, else pi/2)')
+    parser.add_argument('--out', type=pathlib.Path, default=pathlib.Path('results/replay'),
+                        help='output directory (default results/replay)')
+    parser.add_argument('--quiet', action='store_true', help='no progress lines')
+
+
+def run(args: argparse.Namespace) -> int:
+    """Replay, write the report, print where it is."""
+    from piaug_nav.replay.run import ReplayRun, run_replay
+    if not args.rate > 0 or args.start < 0 or args.duration < 0:
+        raise UserError('--rate must be > 0, --start and --duration >= 0')
+    if not paths.resolve(args.model).is_file():
+        raise UserError(f'model file {args.model} does not exist')
+    if args.waypoints and not pathlib.Path(args.waypoints).is_file():
+        raise UserError(f'waypoint file {args.waypoints} does not exist')
+    if args.samples < 0 or args.samples == 1:
+        raise UserError('--samples must be 0 (params) or at least 2')
+    spec = ReplayRun(bag=args.bag, model=args.model, rate=args.rate, start=args.start,
+                     duration=args.duration, waypoints=args.waypoints,
+                     heading_offset=args.heading_offset, num_samples=args.samples)
+
+    def progress(line: str) -> None:
+        if not args.quiet:
+            print(f'[replay] {line}', file=sys.stderr, flush=True)
+    report = run_replay(spec, args.out, progress)
+    print(report.read_text())
+    print(f'report: {report} (and replay.json)')
+    return 0

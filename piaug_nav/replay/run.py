@@ -1,0 +1,206 @@
+"""``piaug replay``: a bag through bag_replay_node, costmap_node, map_node and mppi_node.
+
+The controller runs open loop on the recorded data (the recording drives the vehicle; the
+controller's /cmd goes nowhere but to the monitor; the recorded one is on /recorded/cmd).
+Waypoints come from a file or, by default, from the recorded path itself (every 10 m), so
+the controller has a mission along the drive. The mapping nodes start at the recorded pose
+of the first played sweep. The report (``replay.report``) is written as Markdown + JSON.
+"""
+
+import dataclasses
+import json
+import math
+import pathlib
+import time
+from typing import Callable, Dict, Optional
+
+import numpy as np
+
+from piaug_nav import paths
+from piaug_nav.errors import UserError
+from piaug_nav.experiments import stack
+from piaug_nav.experiments.figure8_report import clean
+from piaug_nav.experiments.records import load_records
+from piaug_nav.fileio import write_text_atomic
+from piaug_nav.replay import report as rp
+from piaug_nav.replay.bag import BagSource, NS, ReplayConfig
+from piaug_nav.supervisor import ProcessDied, Supervisor
+from piaug_nav.waypoints import save_waypoints, Waypoints
+
+ODOM, CLOUD, IMAGE = ('/odometry/filtered_odom', '/velodyne_1/velodyne_points',
+                      '/multisense/left/image_rect_color')
+MONITORED = {'/cmd': 'geometry_msgs/msg/TwistStamped',
+             '/recorded/cmd': 'geometry_msgs/msg/TwistStamped',
+             '/mppi/status': 'piaug_msgs/msg/MPPIStatus', '/mppi/plan': 'nav_msgs/msg/Path',
+             ODOM: 'nav_msgs/msg/Odometry', CLOUD: 'sensor_msgs/msg/PointCloud2',
+             IMAGE: 'sensor_msgs/msg/Image', '/ros_talon/current_position': 'std_msgs/msg/Float32',
+             '/local_costmap': 'nav_msgs/msg/OccupancyGrid',
+             '/local_maps': 'piaug_msgs/msg/LocalMaps', '/kiss/odometry': 'nav_msgs/msg/Odometry'}
+PER_SWEEP = ('/local_costmap', '/local_maps', '/kiss/odometry')  # one output per lidar sweep
+
+
+@dataclasses.dataclass(frozen=True)
+class ReplayRun:
+    """What ``piaug replay`` runs."""
+
+    bag: str
+    model: str
+    rate: float = 1.0
+    start: float = 0.0  # s into the bag
+    duration: float = 0.0  # s; 0 = to the end
+    waypoints: str = ''  # '' = every ``spacing`` m along the recorded path
+    spacing: float = 10.0
+    goal_radius: float = 4.0
+    heading_offset: float = math.nan  # NaN = from the simulator metadata, else pi/2
+    num_samples: int = 0  # 0 = mppi_node's params
+    startup_timeout: float = 180.0
+
+
+def _yaw(q: np.ndarray) -> np.ndarray:
+    x, y, z, w = q.T
+    return np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+
+
+def read_odometry(source: BagSource) -> rp.RecordedOdometry:
+    """Return the bag's odometry in the played window (header stamps, positions, yaw, v)."""
+    rows = []
+    for plan, _, data in source.messages():
+        if plan.name != ODOM or data is None:
+            continue
+        m = source.jazzy.deserialize_cdr(data, 'nav_msgs/msg/Odometry')
+        p, q, v = m.pose.pose.position, m.pose.pose.orientation, m.twist.twist.linear
+        rows.append((m.header.stamp.sec + m.header.stamp.nanosec * 1e-9, p.x, p.y, p.z,
+                     q.x, q.y, q.z, q.w, v.x, v.y, v.z))
+    if len(rows) < 2:
+        raise UserError(f'bag {source.path} has no {ODOM} odometry in the played window')
+    a = np.array(rows)
+    return rp.RecordedOdometry(a[:, 0], a[:, 1:4], _yaw(a[:, 4:8]), a[:, 8:11])
+
+
+def path_waypoints(odom: rp.RecordedOdometry, spacing: float, radius: float) -> Waypoints:
+    """Return waypoints every ``spacing`` m along the recorded path (its end included)."""
+    xy = odom.position[:, :2]
+    s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(xy, axis=0), axis=1))])
+    marks = np.arange(spacing, s[-1], spacing).tolist() + [s[-1]]
+    idx = np.unique(np.searchsorted(s, marks).clip(0, len(s) - 1))
+    pos = np.column_stack([xy[idx], odom.position[idx, 2]])
+    return Waypoints(pos, odom.yaw[idx], np.full(len(idx), radius), 'odom')
+
+
+def heading_offset(run: ReplayRun, bag: pathlib.Path) -> float:
+    """Return the heading offset: given, from the simulator's metadata, or TartanDrive's."""
+    if math.isfinite(run.heading_offset):
+        return run.heading_offset
+    meta = bag.with_suffix('.yaml') if bag.suffix == '.bag' else bag.parent / f'{bag.name}.yaml'
+    if meta.is_file():
+        from piaug_nav.sim.metadata import read_run
+        return float(read_run(meta).get('heading_offset', 0.0))
+    return math.pi / 2
+
+
+def run_replay(run: ReplayRun, out_dir: pathlib.Path,
+               progress: Callable[[str], None] = print) -> pathlib.Path:
+    """Replay the bag through the graph; write replay.md and replay.json; return the .md."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    cfg = ReplayConfig(bag=str(pathlib.Path(run.bag).resolve()), rate=run.rate,
+                       start_offset=run.start, duration=run.duration)
+    source = BagSource(cfg)
+    try:
+        odom, window = read_odometry(source), source.duration
+        counts = _window_counts(source)
+    finally:
+        source.close()
+    offset = heading_offset(run, pathlib.Path(run.bag))
+    wps_file = run.waypoints or str(out_dir / 'waypoints.yaml')
+    if not run.waypoints:
+        save_waypoints(wps_file, path_waypoints(odom, run.spacing, run.goal_radius))
+    pose = _initial_pose(odom, offset)
+    node_params = {
+        'costmap_node': {'use_sim_time': True, 'initial_pose': pose,
+                         'publish_registered_points': True, 'publish_tf': False},
+        'map_node': {'use_sim_time': True, 'initial_pose': pose,
+                     'use_registered_points': True},
+        'mppi_node': {'use_sim_time': True, 'model_path': str(paths.resolve(run.model)),
+                      'waypoint_file': str(pathlib.Path(wps_file).resolve()),
+                      'goal_radius': run.goal_radius, 'heading_offset': offset,
+                      **({'mppi.num_samples': run.num_samples} if run.num_samples else {})},
+        'bag_replay_node': {'bag': cfg.bag, 'rate': run.rate, 'start_offset': run.start,
+                            'duration': run.duration,
+                            'stats_file': str(out_dir / 'replay_stats.json'),
+                            'wait_for_subscribers': 10.0}}
+    wall0, error = time.monotonic(), ''
+    with Supervisor(out_dir / 'logs') as sup:
+        try:
+            graph = stack.start_monitor(sup, out_dir, MONITORED)
+            for name in ('costmap_node', 'map_node', 'mppi_node'):
+                stack.start_node(sup, name, (), node_params[name])
+            names = ('monitor_node', 'costmap_node', 'map_node', 'mppi_node')
+            if not stack.wait_for_graph(sup, graph, names, run.startup_timeout):
+                raise ProcessDied('graph', -1, 'nodes not up in time')
+            progress(f'nodes up after {time.monotonic() - wall0:.0f} s; playing {window:.1f} '
+                     f's of {run.bag} at rate {run.rate:g}')
+            stack.start_node(sup, 'bag_replay_node', (), node_params['bag_replay_node'])
+            code = sup.wait_exit('bag_replay_node', 60.0 + 3.0 * window / run.rate)
+            if code is None:
+                error = 'bag_replay_node did not finish in time'
+            elif code != 0:
+                error = f'bag_replay_node exited with code {code}'
+            time.sleep(1.0)  # the last sweeps through the pipeline
+            sup.check()
+        except ProcessDied as exc:
+            error = f'{exc.name} died (exit {exc.returncode}): {exc.tail[-800:]}'
+    cpu = {n: round(c.last_cpu, 1) for n, c in sup.children.items()}
+    return _write(run, out_dir, odom, window, counts, offset, wps_file, cpu,
+                  time.monotonic() - wall0, error)
+
+
+def _window_counts(source: BagSource) -> Dict[str, int]:
+    counts: Dict[str, int] = {}
+    for plan, _, _ in source.messages():
+        counts[plan.out] = counts.get(plan.out, 0) + 1
+    return counts
+
+
+def _initial_pose(odom: rp.RecordedOdometry, offset: float) -> list:
+    p = odom.position[0]
+    return [float(p[0]), float(p[1]), float(p[2]), 0.0, 0.0, float(odom.yaw[0] + offset)]
+
+
+def _write(run, out_dir, odom, window, counts, offset, wps_file, cpu, wall, error):
+    records = load_records(out_dir / 'records.npz')
+    try:
+        stats = json.loads((out_dir / 'replay_stats.json').read_text())
+    except (OSError, ValueError):
+        stats = {}
+    sweeps = counts.get(CLOUD, 0)
+    bag_counts = {**counts, **{t: sweeps for t in PER_SWEEP}}
+    empty = records.get('/mppi/status')
+    data = {
+        'label': 'replay of recorded data' + (' (SIMULATED bag)' if offset == 0.0 else ''),
+        'bag': run.bag, 'model': run.model, 'rate': run.rate, 'start': run.start,
+        'bag_seconds': window, 'wall_seconds': wall, 'heading_offset': offset,
+        'waypoints': wps_file, 'error': error, 'cpu_seconds': cpu,
+        'topics': rp.topic_rates(records, bag_counts, window),
+        'latency': rp.latency(records['/cmd'], records.get(ODOM), records.get('/local_costmap'),
+                              records.get(CLOUD)) if '/cmd' in records else {},
+        'control': (rp.control_misses(empty, 10.0, run.rate, window)
+                    if empty is not None and len(empty) else {}),
+        'prediction_error': (rp.prediction_error(records['/mppi/plan'], odom)
+                             if '/mppi/plan' in records else {}),
+        'replay_node': stats}
+    write_text_atomic(out_dir / 'replay.json', json.dumps(clean(data), indent=1))
+    from piaug_nav.replay.markdown import replay_markdown
+    path = out_dir / 'replay.md'
+    write_text_atomic(path, replay_markdown(data))
+    return path
+
+
+def load_report(path: pathlib.Path) -> Optional[dict]:
+    """Return a replay.json report (None if absent)."""
+    try:
+        return json.loads(pathlib.Path(path).read_text())
+    except (OSError, ValueError):
+        return None
+
+
+__all__ = ['ReplayRun', 'run_replay', 'path_waypoints', 'read_odometry', 'NS']
