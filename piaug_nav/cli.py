@@ -21,8 +21,8 @@ COMMANDS = (
     ('evaluate', '', 'compare dynamics models per velocity domain and maneuver group', 5),
     ('export', 'export', 'export a dynamics model to a TorchScript model file', 3),
     ('bench', 'bench', 'benchmarks (rollout, sim, mapping, mppi): table + JSON', 3),
-    ('figure8', '', 'closed-loop figure-8 experiment through the node graph (Table III)', 8),
-    ('replay', '', 'replay a bag through the nodes and report rates, latency, errors', 8),
+    ('figure8', 'figure8', 'closed-loop figure-8 experiment through the nodes (Table III)', 8),
+    ('replay', 'replay', 'replay a bag through the nodes and report rates, latency, errors', 8),
 )
 
 
