@@ -110,7 +110,7 @@ def node_command(exe: str, params_files: Sequence = (), params: Optional[Mapping
     """
     cmd = [find_executable(exe), '--ros-args']
     for f in params_files:
-        cmd += ['--params-file', str(paths.resolve(str(f)))]
+        cmd += ['--params-file', str(paths.resolve(str(f)).resolve())]
     for key, value in (params or {}).items():
         cmd += ['-p', f'{key}:={_param_text(value)}']
     for src, dst in (remap or {}).items():

@@ -77,8 +77,8 @@ def _open_reader(path: pathlib.Path):
     from rosbags.typesys import get_typestore, Stores
     if not path.exists():
         raise BagError(f'bag {path} does not exist')
-    reader = AnyReader([path], default_typestore=get_typestore(Stores.ROS2_JAZZY))
     try:
+        reader = AnyReader([path], default_typestore=get_typestore(Stores.ROS2_JAZZY))
         reader.open()
     except Exception as exc:  # noqa: B902 - rosbags raises several types for bad files
         raise BagError(f'cannot read bag {path}: {_one_line(exc)}') from None
