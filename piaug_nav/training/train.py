@@ -85,6 +85,8 @@ def epoch_batches(n: int, steps: int, batch: int, seed: int, epoch: int) -> Tens
 
 def kbm_config(cfg: TrainConfig) -> Tuple[KBMConfig, str]:
     """Return the KBM of L_P: the fitted model file's constants, else the kbm.* parameters."""
+    if cfg.method == 'vanilla':
+        return cfg.kbm, 'not used (Vanilla)'
     if not cfg.kbm_model:
         return cfg.kbm, 'kbm.* parameters of the training config'
     from piaug_nav.dynamics.modelfile import load_model

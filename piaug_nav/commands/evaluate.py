@@ -1,0 +1,89 @@
+"""Compare dynamics model files per velocity domain and maneuver group (paper V-A..V-C).
+
+Every model (the KBM file and the networks share one interface, loaded with ``load_model``)
+is rolled out from the same sequences of --data; errors are averaged over the horizon
+(position L2 of x, y; wrapped yaw; speed) and over the Table I groups: velocity domains
+(Fig. 4-like bar chart) and the 27 (V, Theta, Psi) subgroups (Fig. 5-like KBM vs PIAug
+heatmaps with sequence counts). Writes Markdown, CSV, PNG and JSON into --out. Settings:
+node ``evaluate`` of --params (params/evaluate.yaml). Example:
+
+  piaug evaluate --data runs/data/eval --out docs/results/eval
+      --models models/kbm.pt models/vanilla.pt models/pinn.pt models/piaug.pt
+"""
+
+import argparse
+import dataclasses
+import pathlib
+import shlex
+import sys
+import time
+
+from piaug_nav.errors import UserError
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Add the evaluate options."""
+    parser.add_argument('--data', required=True, help='dataset directory (piaug extract)')
+    parser.add_argument('--models', nargs='+', required=True, help='model files (.pt)')
+    parser.add_argument('--out', required=True, type=pathlib.Path, help='report directory')
+    parser.add_argument('--params', type=pathlib.Path, default=pathlib.Path(
+        'params/evaluate.yaml'), help='settings (default params/evaluate.yaml)')
+    parser.add_argument('--horizon', type=int, nargs='+', default=None,
+                        help='override the horizons T (steps)')
+    parser.add_argument('--stride', type=int, default=0, help='override the stride')
+    parser.add_argument('--split', default='', help='override the split (all, train, val)')
+    parser.add_argument('--quiet', action='store_true', help='no progress bar')
+
+
+def _config(args: argparse.Namespace):
+    from piaug_nav.config import load_config
+    from piaug_nav.evaluation.evaluate import EvaluateConfig
+    cfg = load_config(args.params, 'evaluate', EvaluateConfig) if args.params.is_file() \
+        else EvaluateConfig()
+    changes = {}
+    if args.horizon:
+        changes['horizons'] = tuple(args.horizon)
+    if args.stride:
+        changes['stride'] = args.stride
+    if args.split:
+        changes['split'] = args.split
+    try:
+        return dataclasses.replace(cfg, **changes)
+    except ValueError as exc:
+        raise UserError(str(exc)) from None
+
+
+def run(args: argparse.Namespace) -> int:
+    """Evaluate, write the report, print where it is."""
+    cfg = _config(args)
+    if args.out.exists() and not args.out.is_dir():
+        raise UserError(f'--out {args.out} exists and is not a directory')
+    import torch
+    from tqdm import tqdm
+
+    from piaug_nav.data.dataset import Dataset
+    from piaug_nav.dynamics.modelfile import load_model
+    from piaug_nav.evaluation.evaluate import evaluate
+    from piaug_nav.evaluation.report import write_report
+    data = Dataset(args.data)
+    models = [load_model(path) for path in args.models]
+    names = [m.model_name for m in models]
+    if len(set(names)) != len(names):
+        raise UserError(f'model names must differ, got {", ".join(names)}')
+    if cfg.threads:
+        torch.set_num_threads(cfg.threads)
+    total = sum(len(data.windows(t, cfg.split, cfg.stride)) for t in cfg.horizons)
+    if total == 0:
+        raise UserError(f'{args.data} has no sequence of {max(cfg.horizons)} steps')
+    command = ' '.join(['piaug', 'evaluate', '--data', shlex.quote(args.data), '--models']
+                       + [shlex.quote(m) for m in args.models] + ['--out', str(args.out)]
+                       + (['--params', str(args.params)] if args.params.is_file() else []))
+    start = time.perf_counter()
+    with tqdm(total=total * len(models), unit='seq', file=sys.stderr, disable=args.quiet,
+              desc='evaluate') as bar:
+        results = evaluate(models, data, cfg, bar.update)
+    seconds = time.perf_counter() - start
+    write_report(results, data, args.out, command, seconds)
+    print(f'wrote {args.out}/report.md ({total} sequences x {len(models)} models in '
+          f'{seconds:.0f} s)')
+    return 0
