@@ -23,3 +23,4 @@ sim_node:
     truth_file: ''              # ground truth of every integration tick (npz) at exit
     publish_ground_truth: true  # ~/ground_truth (nav_msgs/Odometry) every step
     republish_clock: 0.2        # s (wall) between /clock repeats while waiting
+    odometry_outage: [0.0, 0.0]  # s (sim) window without odometry (fault injection); [0, 0] none

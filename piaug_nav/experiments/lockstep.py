@@ -42,6 +42,8 @@ class SimNodeConfig:
     truth_file: str = ''  # ground truth (npz) written at exit; '' = none
     publish_ground_truth: bool = True  # ~/ground_truth (Odometry) every step
     republish_clock: float = 0.2  # s (wall) between /clock repeats while waiting
+    # Fault injection: no odometry published in this window (s of sim time from the start).
+    odometry_outage: Tuple[float, float] = (0.0, 0.0)
 
     def __post_init__(self) -> None:
         if self.mode not in ('lockstep', 'realtime'):
@@ -253,6 +255,12 @@ class SimLoop:
     def _repeat_clock(self, wall: float) -> None:
         if wall - self.clock_wall >= self.cfg.republish_clock:
             self._clock(wall)
+
+    def in_outage(self, stamp_ns: int) -> bool:
+        """Tell whether ``stamp_ns`` falls in the configured odometry outage."""
+        t = (stamp_ns - self.sim.start_ns) * 1e-9
+        start, end = self.cfg.odometry_outage
+        return start < end and start <= t < end
 
     def summary(self) -> dict:
         """Return the gates' counters and the run's facts as plain data."""

@@ -10,8 +10,9 @@ carries the simulated time (this node itself runs on wall time). Modes:
 - ``realtime``: one simulator step per control period of wall time.
 Also ``~/ground_truth`` (Odometry of the true vehicle origin), ``~/applied_cmd`` (the command
 the vehicle held) and ``~/drop_odometry`` (std_msgs/Bool in: true withholds the odometry, a
-fault to inject). At exit (or when ``duration``, ``stop_when_done`` or ``stop_on_collision``
-ends the run) the ground truth of every integration tick goes to ``truth_file``.
+fault to inject; ``odometry_outage`` does the same for a window of sim time). At exit (or
+when ``duration``, ``stop_when_done`` or ``stop_on_collision`` ends the run) the ground
+truth of every integration tick goes to ``truth_file``.
 """
 
 import array
@@ -138,7 +139,8 @@ class SimNode(Node):
 
     def publish_step(self, result) -> None:
         for m in result.messages:
-            if m.topic == self.odom_topic and self.drop_odometry:
+            if m.topic == self.odom_topic and (self.drop_odometry
+                                               or self.loop.in_outage(m.stamp_ns)):
                 continue
             if isinstance(m.data, sm.WheelRpm):
                 if m.topic not in self.pubs:
