@@ -96,9 +96,9 @@ def _progress_line(graph, label: str, wall0: float, sim0: List[float]) -> str:
     status = graph.read().get('last', {}).get('/mppi/status')
     if not status:
         return f'{label}: starting the nodes ({time.monotonic() - wall0:.0f} s)'
-    if not sim0:
-        sim0.append(status[1])
-    sim_s = status[1] - sim0[0]
+    if not sim0:  # the header stamp: the control tick in simulated time
+        sim0.append(status[2])
+    sim_s = status[2] - sim0[0]
     wall_s = time.monotonic() - wall0
     names = ('OK', 'STALE_INPUT', 'NO_PLAN', 'STOPPED', 'DONE')
     code = int(status[3])

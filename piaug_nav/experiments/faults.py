@@ -1,0 +1,171 @@
+"""Fault injection on the running closed-loop graph: what happens to the commands.
+
+On the figure-8 in lockstep (sim_node, costmap_node, map_node, mppi_node, monitor_node):
+1. in ``outage`` the simulator withholds its odometry (``odometry_outage``);
+2. at ``kill_at`` s (sim) costmap_node is killed (SIGKILL);
+3. at ``restart_at`` s it is started again, at the vehicle's current true pose.
+From the monitor's records: when the controller went to STALE_INPUT after each fault, the
+largest throttle it sent while stale, when it was OK again after the recovery, and whether
+every other process stayed alive. Run: ``python -m piaug_nav.experiments.faults --out DIR``.
+"""
+
+import argparse
+import dataclasses
+import json
+import math
+import pathlib
+import signal
+import time
+from typing import Dict, Optional, Tuple
+
+import numpy as np
+
+from piaug_nav import paths
+from piaug_nav.experiments import figure8 as f8, stack
+from piaug_nav.experiments.figure8_report import clean
+from piaug_nav.experiments.records import load_records
+from piaug_nav.fileio import write_text_atomic
+from piaug_nav.supervisor import ProcessDied, Supervisor
+from piaug_nav.waypoints import save_waypoints
+
+STALE, OK = 1, 0
+MONITORED = {**f8.MONITORED, '/sim_node/ground_truth': 'nav_msgs/msg/Odometry'}
+
+
+@dataclasses.dataclass(frozen=True)
+class FaultPlan:
+    """When the faults happen (s of simulated time from the start)."""
+
+    model: str = 'models/kbm_lab.pt'
+    outage: Tuple[float, float] = (3.0, 4.5)
+    kill_at: float = 7.0
+    restart_at: float = 10.0
+    duration: float = 16.0
+    goal_radius: float = 4.0
+    wall_limit: float = 900.0
+
+
+def _sim_time(graph, t0: list) -> float:
+    last = graph.read().get('last', {}).get('/mppi/status')
+    if not last:
+        return -math.inf
+    if not t0:  # the controller's first status answers the simulator's first tick
+        t0.append(last[2])
+    return last[2] - t0[0]
+
+
+def _pose(graph) -> list:
+    row = graph.read().get('last', {}).get('/sim_node/ground_truth')
+    x, y, z, qx, qy, qz, qw = row[3:10]
+    yaw = math.atan2(2 * (qw * qz + qx * qy), 1 - 2 * (qy * qy + qz * qz))
+    return [x, y, z, 0.0, 0.0, yaw]
+
+
+def run_faults(plan: FaultPlan, out_dir: pathlib.Path, params_file: Optional[str] = None,
+               progress=print) -> dict:
+    """Run the fault sequence; return (and write as faults.json) what happened."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    cfg = f8.Figure8Config(goal_radius=plan.goal_radius, num_samples=256)
+    save_waypoints(out_dir / 'waypoints.yaml', f8.course(cfg))
+    extra = [paths.resolve(params_file or 'params/figure8.yaml').resolve()]
+    common = {'use_sim_time': True}
+    mapping = {**common, 'initial_pose': [0.0] * 6}
+    mppi = {**common, 'model_path': str(paths.resolve(plan.model)), 'goal_radius':
+            plan.goal_radius, 'waypoint_file': str(out_dir / 'waypoints.yaml'),
+            'mppi.num_samples': cfg.num_samples}
+    sim = {'duration': plan.duration, 'odometry_outage': list(plan.outage),
+           'truth_file': str(out_dir / 'truth.npz')}
+    events: Dict[str, float] = {}
+    wall0, error, t0 = time.monotonic(), '', []
+    with Supervisor(out_dir / 'logs') as sup:
+        try:
+            graph = stack.start_monitor(sup, out_dir, MONITORED)
+            for name, params in (('costmap_node', mapping), ('map_node', mapping),
+                                 ('mppi_node', mppi)):
+                stack.start_node(sup, name, extra, params)
+            if not stack.wait_for_graph(sup, graph, ('monitor_node',) + f8.NODES, 180.0):
+                raise ProcessDied('graph', -1, 'nodes not up in time')
+            stack.start_node(sup, 'sim_node', extra, sim)
+            watch = ['monitor_node', 'map_node', 'mppi_node', 'sim_node']
+            sup.wait_until(lambda: _sim_time(graph, t0) >= plan.kill_at, plan.wall_limit,
+                           watch)
+            sup.kill('costmap_node', signal.SIGKILL)
+            events['kill'] = _sim_time(graph, t0)
+            progress(f'killed costmap_node at {events["kill"]:.2f} s (sim)')
+            sup.wait_until(lambda: _sim_time(graph, t0) >= plan.restart_at, plan.wall_limit,
+                           watch)
+            events['restart'] = _sim_time(graph, t0)
+            restart = {**mapping, 'initial_pose': _pose(graph)}
+            stack.start_node(sup, 'costmap_node', extra, restart)
+            progress(f'restarted costmap_node at {events["restart"]:.2f} s (sim)')
+            code = sup.wait_exit('sim_node', plan.wall_limit)
+            error = '' if code == 0 else f'sim_node exit {code}'
+            time.sleep(0.5)
+            sup.check()
+        except ProcessDied as exc:
+            error = f'{exc.name} died (exit {exc.returncode})'
+    deaths = [c.name for c in sup.children.values() if c.returncode not in (0, None)
+              and not c.stopping]
+    result = analyse(out_dir, plan, events, t0[0] if t0 else math.nan)
+    result.update(error=error, deaths=deaths, wall_seconds=time.monotonic() - wall0,
+                  plan=dataclasses.asdict(plan))
+    write_text_atomic(out_dir / 'faults.json', json.dumps(clean(result), indent=1))
+    return result
+
+
+def _window(stamp, values, t0, t1):
+    sel = (stamp >= t0) & (stamp < t1)
+    return values[sel]
+
+
+def analyse(out_dir: pathlib.Path, plan: FaultPlan, events: Dict[str, float],
+            clock0: float) -> dict:
+    """Return, per fault, time to STALE_INPUT, throttle while stale and time to OK again."""
+    rec = load_records(out_dir / 'records.npz')
+    status, cmd = rec.get('/mppi/status'), rec.get('/cmd')
+    if status is None or cmd is None or not len(status) or not math.isfinite(clock0):
+        return {'events': events}
+    st, code = status.stamp - clock0, status.column('status').astype(int)
+    ct, thr = cmd.stamp - clock0, cmd.column('throttle')
+    out = {'events': events, 'faults': {}}
+    faults = {'costmap_node killed': (events.get('kill', math.nan),
+                                      events.get('restart', math.nan)),
+              'odometry outage': plan.outage}
+    for name, (start, end) in faults.items():
+        stale = st[(st >= start) & (code == STALE)]
+        t_stale = float(stale[0]) if len(stale) else math.nan
+        ok = st[(st >= end) & (code == OK)]
+        t_ok = float(ok[0]) if len(ok) else math.nan
+        stale_thr = _window(ct, thr, t_stale, end) if math.isfinite(t_stale) else np.zeros(0)
+        after = _window(ct, thr, t_ok, t_ok + 3.0) if math.isfinite(t_ok) else np.zeros(0)
+        before = _window(ct, thr, start - 2.0, start)
+        out['faults'][name] = {
+            'start': start, 'end': end, 'stale_after': t_stale - start,
+            'stale_statuses': int(((st >= t_stale) & (st < end) & (code == STALE)).sum())
+            if math.isfinite(t_stale) else 0,
+            'max_throttle_while_stale': float(stale_thr.max()) if len(stale_thr) else math.nan,
+            'commands_while_stale': int(len(stale_thr)),
+            'mean_throttle_before': float(before.mean()) if len(before) else math.nan,
+            'ok_after_recovery': t_ok - end,
+            'max_throttle_after_recovery': float(after.max()) if len(after) else math.nan}
+    with np.load(out_dir / 'truth.npz') as truth:
+        t, vx = truth['t'], truth['vx']
+        for name, f in out['faults'].items():
+            at = np.searchsorted(t, f['end']) - 1
+            f['speed_at_recovery'] = float(vx[max(at, 0)])
+    return out
+
+
+def main(argv=None) -> int:
+    """Run the fault sequence from the command line and print the result."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument('--model', default='models/kbm_lab.pt')
+    parser.add_argument('--out', type=pathlib.Path, required=True)
+    args = parser.parse_args(argv)
+    result = run_faults(FaultPlan(model=args.model), args.out)
+    print(json.dumps(clean(result), indent=1))
+    return 0 if not result['error'] else 1
+
+
+if __name__ == '__main__':
+    raise SystemExit(main())

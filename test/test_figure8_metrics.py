@@ -1,0 +1,100 @@
+"""Figure-8 metrics, config, course and plot, on synthetic trajectories (no ROS)."""
+
+import math
+
+import numpy as np
+import pytest
+
+from piaug_nav.experiments import figure8 as f8, metrics as mt
+from piaug_nav.experiments.plot import plot_runs
+
+
+def circle_drive(speed=4.0, radius=10.0, dt=0.01, laps=1.0, collision_at=None):
+    """Return the truth of a drive on the left lobe of the figure-8 (centre (0, R))."""
+    t = np.arange(0.0, laps * 2 * math.pi * radius / speed, dt)
+    phi = -math.pi / 2 + speed * t / radius
+    truth = {'t': t, 'x': radius * np.cos(phi), 'y': radius + radius * np.sin(phi),
+             'vx': np.full(len(t), speed), 'collision': np.zeros(len(t))}
+    if collision_at is not None:
+        truth['collision'][int(collision_at / dt):] = 1.0
+    return truth
+
+
+def lobe_waypoints(radius=10.0, n=6):
+    phi = -math.pi / 2 + 2 * math.pi * np.arange(n + 1) / n
+    return np.column_stack([radius * np.cos(phi), radius + radius * np.sin(phi), 0 * phi])
+
+
+def test_a_clean_lap_is_a_success_with_the_mean_speed_between_goal_1_and_the_last_goal():
+    wps = lobe_waypoints()
+    course = f8.course_line(f8.Figure8Config())
+    m = mt.run_metrics(circle_drive(), wps, 1.0, course, time_limit=60.0)
+    assert m.success and m.reason == '' and m.goals_reached == len(wps)
+    assert m.mean_speed == pytest.approx(4.0) and m.max_deviation < 0.05
+    times = np.array(m.goal_times)
+    assert times[0] == 0.0 and (np.diff(times) > 0).all()
+    assert m.lap_time == pytest.approx(times[-2] - times[1])
+
+
+def test_mean_speed_excludes_acceleration_and_deceleration():
+    truth = circle_drive()
+    t = truth['t']
+    truth['vx'] = np.where(t < 2.0, 1.0, np.where(t > 13.5, 0.5, 6.0))  # slow start and end
+    wps = lobe_waypoints()
+    times = mt.goal_times(t, np.column_stack([truth['x'], truth['y']]), wps, np.ones(7))
+    assert times[1] > 2.0 and times[-2] < 13.5
+    m = mt.run_metrics(truth, wps, 1.0, f8.course_line(f8.Figure8Config()), 60.0)
+    assert m.mean_speed == pytest.approx(6.0)
+
+
+def test_failures_are_named():
+    wps = lobe_waypoints()
+    course = f8.course_line(f8.Figure8Config())
+    half = mt.run_metrics(circle_drive(laps=0.5), wps, 1.0, course, 60.0)
+    assert not half.success and 'not reached' in half.reason and half.goals_reached == 4
+    late = mt.run_metrics(circle_drive(), wps, 1.0, course, time_limit=5.0)
+    assert not late.success and 'limit' in late.reason
+    crash = mt.run_metrics(circle_drive(collision_at=2.0), wps, 1.0, course, 60.0)
+    assert not crash.success and crash.collision and 'collision' in crash.reason
+    out_of_order = wps[[0, 2, 1, 3, 4, 5, 6]]
+    assert not mt.run_metrics(circle_drive(), out_of_order, 1.0, course, 60.0).success
+
+
+def test_deviation_from_the_course_line():
+    course = np.array([[0.0, 0.0], [10.0, 0.0], [10.0, 10.0], [0.0, 10.0]])
+    d = mt.course_distance(np.array([[5.0, 1.0], [5.0, 5.0], [-3.0, 0.0]]), course)
+    assert d == pytest.approx([1.0, 5.0, 3.0])
+
+
+def test_course_is_the_paper_figure8_and_can_be_shortened():
+    full = f8.course(f8.Figure8Config())
+    assert len(full) == 13 and np.allclose(full.positions[0], 0) and np.allclose(
+        full.positions[-1], 0, atol=1e-9)
+    steps = np.linalg.norm(np.diff(full.positions[:, :2], axis=0), axis=1)
+    assert steps == pytest.approx(np.full(12, 10.0))
+    short = f8.course(f8.Figure8Config(waypoints=4, goal_radius=1.0))
+    assert len(short) == 4 and (short.radius == 1.0).all()
+    with pytest.raises(ValueError):
+        f8.Figure8Config(waypoints=1)
+    with pytest.raises(ValueError):
+        f8.Figure8Config(goal_radius=0.0)
+
+
+def test_summary_counts_successes_and_averages_only_successful_speeds(tmp_path):
+    wps = lobe_waypoints()
+    course = f8.course_line(f8.Figure8Config())
+    good = mt.run_metrics(circle_drive(speed=4.0), wps, 1.0, course, 60.0)
+    bad = mt.run_metrics(circle_drive(speed=2.0, laps=0.5), wps, 1.0, course, 60.0)
+    results = [f8.RunResult('kbm', 4.0, k, m, np.zeros((0, 2)), tmp_path, 10.0, {}, '')
+               for k, m in enumerate([good, bad, good])]
+    row, = f8.summarise(results)
+    assert row['successes'] == 2 and row['runs'] == 3 and row['mean_speed'] == pytest.approx(4.0)
+
+
+def test_plot_is_a_png(tmp_path):
+    cfg = f8.Figure8Config()
+    wps = f8.course(cfg)
+    truth = circle_drive()
+    path = plot_runs(tmp_path / 'p.png', 'test', f8.course_line(cfg), wps.positions,
+                     wps.radius, [np.column_stack([truth['x'], truth['y']])], ['run 1'])
+    assert path.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n' and path.stat().st_size > 10_000
