@@ -1,0 +1,44 @@
+"""Replay a bag through the stack on a real ROS 2 Jazzy system (``ros2 launch``).
+
+    ros2 launch piaug_nav replay.launch.py bag:=/data/run.bag model_path:=models/piaug.pt
+
+bag_replay_node plays the bag with /clock (the recorded /cmd goes to /recorded/cmd);
+costmap_node, map_node and mppi_node run on the bag's clock, the controller open loop. On
+these development machines there is no launch system: ``piaug replay`` runs the same graph
+through piaug_nav.supervisor (and writes the report). A test parses this file.
+"""
+
+import os
+
+from ament_index_python.packages import get_package_share_directory
+from launch import LaunchDescription
+from launch.actions import DeclareLaunchArgument
+from launch.substitutions import LaunchConfiguration
+from launch_ros.actions import Node
+from launch_ros.parameter_descriptions import ParameterValue
+
+NODES = ('bag_replay_node', 'costmap_node', 'map_node', 'mppi_node')
+PARAMS = {'mppi_node': 'mppi.yaml'}
+ARGUMENTS = {'bag': '', 'rate': '1.0', 'model_path': 'models/piaug.pt',
+             'heading_offset': '1.5707963', 'waypoint_file': ''}  # pi/2: TartanDrive bags
+
+
+def generate_launch_description():
+    share = get_package_share_directory('piaug_nav')
+    arg = {name: LaunchConfiguration(name) for name in ARGUMENTS}
+    overrides = {
+        'bag_replay_node': {'bag': arg['bag'],
+                            'rate': ParameterValue(arg['rate'], value_type=float)},
+        'costmap_node': {'use_sim_time': True, 'publish_registered_points': True},
+        'map_node': {'use_sim_time': True, 'use_registered_points': True},
+        'mppi_node': {'use_sim_time': True, 'model_path': arg['model_path'],
+                      'waypoint_file': arg['waypoint_file'],
+                      'heading_offset': ParameterValue(arg['heading_offset'],
+                                                       value_type=float)},
+    }
+    nodes = [Node(package='piaug_nav', executable=name, name=name, output='screen',
+                  parameters=[os.path.join(share, 'params', PARAMS.get(name, name + '.yaml')),
+                              overrides[name]])
+             for name in NODES]
+    return LaunchDescription([DeclareLaunchArgument(name, default_value=value)
+                              for name, value in ARGUMENTS.items()] + nodes)

@@ -1,0 +1,39 @@
+"""The stack in closed loop with the built-in simulator on a real Jazzy system (``ros2 launch``).
+
+    ros2 launch piaug_nav sim.launch.py model_path:=models/piaug.pt mode:=lockstep
+
+sim_node (params/sim.yaml + params/sim_node.yaml) publishes the TartanDrive sensors and
+/clock and consumes /cmd; costmap_node, map_node and mppi_node run on its clock;
+waypoint_publisher sends the mission. ``piaug figure8`` runs the same graph through
+piaug_nav.supervisor on machines without a launch system. A test parses this file.
+"""
+
+import os
+
+from ament_index_python.packages import get_package_share_directory
+from launch import LaunchDescription
+from launch.actions import DeclareLaunchArgument
+from launch.substitutions import LaunchConfiguration
+from launch_ros.actions import Node
+
+NODES = ('sim_node', 'costmap_node', 'map_node', 'mppi_node', 'waypoint_publisher')
+PARAMS = {'mppi_node': ('mppi.yaml',), 'sim_node': ('sim.yaml', 'sim_node.yaml')}
+ARGUMENTS = {'model_path': 'models/piaug.pt', 'mode': 'lockstep'}
+
+
+def generate_launch_description():
+    share = get_package_share_directory('piaug_nav')
+    arg = {name: LaunchConfiguration(name) for name in ARGUMENTS}
+    overrides = {
+        'sim_node': {'mode': arg['mode']},
+        'costmap_node': {'use_sim_time': True, 'publish_registered_points': True},
+        'map_node': {'use_sim_time': True, 'use_registered_points': True},
+        'mppi_node': {'use_sim_time': True, 'model_path': arg['model_path']},
+        'waypoint_publisher': {'use_sim_time': True},
+    }
+    nodes = [Node(package='piaug_nav', executable=name, name=name, output='screen',
+                  parameters=[os.path.join(share, 'params', f)
+                              for f in PARAMS.get(name, (name + '.yaml',))] + [overrides[name]])
+             for name in NODES]
+    return LaunchDescription([DeclareLaunchArgument(name, default_value=value)
+                              for name, value in ARGUMENTS.items()] + nodes)

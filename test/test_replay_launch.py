@@ -1,0 +1,41 @@
+"""The replay and simulator launch files name installed executables and existing params.
+
+launch and launch_ros do not exist on these machines, so the files are parsed, not run.
+"""
+
+import ast
+import pathlib
+
+import pytest
+
+REPO = pathlib.Path(__file__).resolve().parent.parent
+
+
+def literal(tree: ast.AST, name: str):
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Assign) and any(getattr(t, 'id', None) == name
+                                                for t in node.targets):
+            return ast.literal_eval(node.value)
+    raise AssertionError(f'{name} not found')
+
+
+@pytest.mark.parametrize('name', ['replay.launch.py', 'sim.launch.py'])
+def test_launch_file_nodes_and_params(name):
+    launch = ast.parse((REPO / 'launch' / name).read_text())
+    installed = set(literal(ast.parse((REPO / 'setup.py').read_text()), 'NODES'))
+    nodes = literal(launch, 'NODES')
+    assert nodes and set(nodes) <= installed
+    params = literal(launch, 'PARAMS')
+    for node in nodes:
+        files = params.get(node, f'{node}.yaml')
+        for f in (files,) if isinstance(files, str) else files:
+            assert (REPO / 'params' / f).is_file(), (node, f)
+    assert any(isinstance(n, ast.FunctionDef) and n.name == 'generate_launch_description'
+               for n in launch.body)
+
+
+def test_replay_launch_keeps_the_recorded_cmd_off_the_controller_topic():
+    import yaml
+    params = yaml.safe_load((REPO / 'params' / 'bag_replay_node.yaml').read_text())
+    remap = params['bag_replay_node']['ros__parameters']['remap']
+    assert '/cmd:=/recorded/cmd' in remap
