@@ -1,30 +1,106 @@
-"""``make demo``: the project's main job.
+"""``make demo``: the project's main job, the closed-loop figure-8 with PIAug and with the KBM.
 
-The main job is the closed-loop figure-8 experiment (paper Table III) with the shipped PIAug
-model and with the KBM, run through the real node graph. Until the pieces it needs land, this
-says what it will run and what exists now, and does not pretend to run it.
+The paper's Table III protocol (V-D) on the built-in simulator, through the real node graph
+(sim_node in lockstep, costmap_node, map_node, mppi_node): goal radius 4 m and 1 m, speed up
+to 5 m/s, ``DEMO_RUNS`` runs per model and radius (default 1; the paper uses 3:
+``make demo DEMO_RUNS=3``). Models: the shipped ``models/piaug.pt`` and ``models/kbm.pt``
+(``make models`` produces them); a missing KBM falls back to the lab-constant
+``models/kbm_lab.pt``, a missing PIAug model is skipped, each with a line saying so. Prints
+progress, the Table III-like comparison and where the report and plots are
+(``results/demo/``). Results are SIMULATED.
 """
 
-import shutil
+import argparse
+import os
+import pathlib
 import sys
+import time
+from typing import List, NamedTuple, Optional
 
-from piaug_nav import cli, paths
+from piaug_nav import paths
+
+RADII = (4.0, 1.0)
+OUT = pathlib.Path('results/demo')
 
 
-def main() -> int:
-    """Print what the demo will run and which of its pieces are implemented."""
-    print('piaug_nav demo: closed-loop figure-8 (paper Table III), KBM vs PIAug, goal radius '
-          '4 m and 1 m, through sim_node, costmap_node, map_node and mppi_node.')
-    missing = [name for name, module, _, _ in cli.COMMANDS if not module]
-    models = sorted(p.name for p in paths.models_dir().glob('*.pt'))
-    print(f'  shipped models: {", ".join(models) or "none yet"}')
-    print(f'  piaug commands not implemented yet: {", ".join(missing) or "none"}')
-    if missing or 'piaug.pt' not in models:
-        print('The figure-8 experiment is not available yet (issue #8 lands it). Nothing was '
-              'run. The set-up is complete: `make test` runs the test suite.')
+class Choice(NamedTuple):
+    """A model the demo runs, and a note when it is a fallback (or skipped: path None)."""
+
+    label: str
+    path: Optional[pathlib.Path]
+    note: str
+
+
+def choose_models(models_dir: pathlib.Path) -> List[Choice]:
+    """Return the PIAug and KBM choices for the models that exist in ``models_dir``."""
+    piaug, kbm, lab = (models_dir / n for n in ('piaug.pt', 'kbm.pt', 'kbm_lab.pt'))
+    out = []
+    if piaug.is_file():
+        out.append(Choice('PIAug', piaug, ''))
+    else:
+        out.append(Choice('PIAug', None, f'{piaug} is missing (make models trains it): '
+                                         'PIAug is not run'))
+    if kbm.is_file():
+        out.append(Choice('KBM', kbm, ''))
+    elif lab.is_file():
+        out.append(Choice('KBM', lab, f'{kbm} is missing (make models fits it): using the '
+                                      f'lab-constant KBM {lab.name} instead'))
+    else:
+        out.append(Choice('KBM', None, f'neither {kbm} nor {lab} exists: KBM is not run'))
+    return out
+
+
+def main(argv: Optional[List[str]] = None) -> int:
+    """Run the demo; return the exit code."""
+    parser = argparse.ArgumentParser(prog='make demo', description=__doc__.splitlines()[0])
+    parser.add_argument('--runs', type=int, default=int(os.environ.get('DEMO_RUNS', '1')))
+    parser.add_argument('--out', type=pathlib.Path, default=OUT)
+    parser.add_argument('--dry-run', action='store_true', help='print the plan, run nothing')
+    args = parser.parse_args(argv)
+    choices = choose_models(paths.models_dir())
+    print('piaug_nav demo: closed-loop figure-8 (paper V-D, Table III), PIAug vs KBM, goal '
+          f'radius {" m and ".join(f"{r:g}" for r in RADII)} m, {args.runs} run(s) each, '
+          'through sim_node (lockstep), costmap_node, map_node and mppi_node. SIMULATED.')
+    for c in choices:
+        print(f'  {c.label}: {c.path or "-"}' + (f'  [{c.note}]' if c.note else ''))
+    models = [str(c.path) for c in choices if c.path is not None]
+    if not models:
+        print('No model to run. `make models` produces them.', file=sys.stderr)
+        return 1
+    runs = len(models) * len(RADII) * args.runs
+    print(f'  {runs} runs of about 1.5-3 min each on 2 CPU cores (more when the cores are '
+          f'shared); progress below. Output: {args.out}/')
+    if args.dry_run:
         return 0
-    exe = shutil.which('piaug') or 'piaug'
-    print(f'Run: {exe} figure8 --model models/piaug.pt --goal-radius 4 --runs 3')
+    return _run(models, args)
+
+
+def _run(models: List[str], args: argparse.Namespace) -> int:
+    import dataclasses
+
+    from piaug_nav.config import load_config
+    from piaug_nav.experiments.figure8 import Figure8Config, plot_path, run_experiment
+    from piaug_nav.experiments.figure8 import summarise
+    from piaug_nav.experiments.figure8_report import table, write_report
+    params = paths.params_file('figure8.yaml')
+    cfg = dataclasses.replace(load_config(params, 'figure8', Figure8Config), runs=args.runs)
+    start = time.monotonic()
+
+    def progress(line: str) -> None:
+        print(f'[demo {time.monotonic() - start:5.0f} s] {line}', flush=True)
+    args.out.mkdir(parents=True, exist_ok=True)
+    results = run_experiment(models, RADII, cfg, args.out, params, progress)
+    command = (f'make demo DEMO_RUNS={args.runs}  (= piaug figure8 --model '
+               f'{" ".join(models)} --goal-radius 4 1 --runs {args.runs} --out {args.out})')
+    report = write_report(args.out, results, cfg, command)
+    rows = summarise(results)
+    print('\nTable III-like comparison (SIMULATED; successes out of runs, mean speed without '
+          'the acceleration and deceleration phases):\n')
+    print(table(rows))
+    print(f'\nreport: {report}')
+    for r in rows:
+        print(f'plot:   {plot_path(args.out, r["model"], r["goal_radius"])}')
+    print(f'wall time: {time.monotonic() - start:.0f} s')
     return 0
 
 
