@@ -7,7 +7,7 @@ to 5 m/s, ``DEMO_RUNS`` runs per model and radius (default 1; the paper uses 3:
 (``make models`` produces them); a missing KBM falls back to the lab-constant
 ``models/kbm_lab.pt``, a missing PIAug model is skipped, each with a line saying so. Prints
 progress, the Table III-like comparison and where the report and plots are
-(``results/demo/``). Results are SIMULATED.
+(``reports/demo/``). Results are SIMULATED.
 """
 
 import argparse
@@ -20,7 +20,7 @@ from typing import List, NamedTuple, Optional
 from piaug_nav import paths
 
 RADII = (4.0, 1.0)
-OUT = pathlib.Path('results/demo')
+OUT = pathlib.Path('reports/demo')
 
 
 class Choice(NamedTuple):

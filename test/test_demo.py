@@ -29,7 +29,7 @@ def test_dry_run_prints_the_plan(capsys):
     assert demo.main(['--dry-run', '--runs', '3']) == 0
     out = capsys.readouterr().out
     assert 'figure-8' in out and 'SIMULATED' in out and '3 run(s)' in out
-    assert 'KBM' in out and 'PIAug' in out and 'results/demo' in out
+    assert 'KBM' in out and 'PIAug' in out and 'reports/demo' in out
 
 
 def test_make_demo_runs_the_demo_module():

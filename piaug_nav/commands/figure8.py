@@ -30,8 +30,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--max-speed', type=float, default=None,
                         help='speed target and limit in m/s (paper: 5; default: params)')
     parser.add_argument('--runs', type=int, default=None, help='runs per model and radius')
-    parser.add_argument('--out', type=pathlib.Path, default=pathlib.Path('results/figure8'),
-                        help='output directory (default results/figure8)')
+    parser.add_argument('--out', type=pathlib.Path, default=pathlib.Path('reports/figure8'),
+                        help='output directory (default reports/figure8)')
     parser.add_argument('--params', default='params/figure8.yaml',
                         help='experiment params (section figure8; other sections override '
                         'the nodes)')

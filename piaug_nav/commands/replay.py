@@ -33,8 +33,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help='MPPI samples (default: params/mppi.yaml, 2048)')
     parser.add_argument('--heading-offset', type=float, default=math.nan,
                         help='rad (default: simulator metadata beside the bag, else pi/2)')
-    parser.add_argument('--out', type=pathlib.Path, default=pathlib.Path('results/replay'),
-                        help='output directory (default results/replay)')
+    parser.add_argument('--out', type=pathlib.Path, default=pathlib.Path('reports/replay'),
+                        help='output directory (default reports/replay)')
     parser.add_argument('--quiet', action='store_true', help='no progress lines')
 
 
