@@ -120,6 +120,12 @@ def node_command(exe: str, params_files: Sequence = (), params: Optional[Mapping
     return cmd
 
 
+def _default_signals() -> None:
+    """Give a child the default SIGINT/SIGTERM even if this process ignores them (nohup &)."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+
+
 class Child:
     """One supervised process and its log file."""
 
@@ -130,7 +136,8 @@ class Child:
         self.log.write(f'# {" ".join(self.cmd)}\n')
         self.log.flush()
         self.popen = subprocess.Popen(self.cmd, stdout=self.log, stderr=subprocess.STDOUT,
-                                      env=dict(env), cwd=cwd, start_new_session=True)
+                                      env=dict(env), cwd=cwd, start_new_session=True,
+                                      preexec_fn=_default_signals)
         self.started = time.monotonic()
         self.stopping = False
         self.last_cpu = float('nan')  # CPU seconds when it was stopped

@@ -203,12 +203,14 @@ def test_realtime_mode_runs_without_a_controller(launch, ros_client, tmp_path):
     clocks = []
     ros_client.node.create_subscription(Clock, '/clock', lambda m: clocks.append(
         (time.monotonic(), msgs.stamp_to_sec(m.clock))), 50)
-    proc = launch('sim_node', 'sim_node', params=SIM_PARAMS,
-                  ros_args=sim_args(mode='realtime', duration=2.0,
+    proc = launch('sim_node', 'sim_node', params=SIM_PARAMS, wait=False,  # may end first
+                  ros_args=sim_args(mode='realtime', duration=3.0,
                                     **{'lidar.enabled': False, 'camera.enabled': False}))
     assert ros_client.spin_until(lambda: not proc.alive(), 60), proc.output()
-    assert proc.wait(10) == 0
+    ros_client.spin_for(0.5)
+    assert proc.wait(10) == 0 and clocks, proc.output()
     wall = clocks[-1][0] - clocks[0][0]
     sim = clocks[-1][1] - clocks[0][1]
-    assert sim == pytest.approx(1.95, abs=0.1)
+    assert clocks[-1][1] == pytest.approx(1.7e9 + 3.0), 'ran for its duration'
+    assert sim > 2.0, 'real time starts once /clock has a subscriber'
     assert wall >= 0.85 * sim, 'real time: the clock may not run faster than the wall'

@@ -25,7 +25,7 @@ class SimNodeConfig:
     mode: str = 'lockstep'  # lockstep | realtime
     controller_rate: float = 10.0  # Hz; lockstep waits for the controller at these ticks
     controller_timeout: float = 10.0  # s (wall) for the controller's status at a tick
-    startup_timeout: float = 180.0  # s (wall) for the controller's first status
+    startup_timeout: float = 180.0  # s (wall): first status (lockstep) or /clock listener
     barriers: Tuple[str, ...] = ('local_costmap:nav_msgs/msg/OccupancyGrid',
                                  'local_maps:piaug_msgs/msg/LocalMaps')  # [''] = none
     barrier_timeout: float = 3.0  # s (wall) for a barrier topic

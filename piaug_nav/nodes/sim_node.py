@@ -7,7 +7,8 @@ custom ``/wheel_rpm`` type is not installed here and is skipped with one line. `
 carries the simulated time (this node itself runs on wall time). Modes:
 - ``lockstep`` (default): the clock advances only when the graph answered
   (``piaug_nav.experiments.lockstep``), so results do not depend on the CPU;
-- ``realtime``: one simulator step per control period of wall time.
+- ``realtime``: one simulator step per control period of wall time, from the moment a
+  subscriber listens to /clock (or ``startup_timeout``).
 Also ``~/ground_truth`` (Odometry of the true vehicle origin), ``~/applied_cmd`` (the command
 the vehicle held) and ``~/drop_odometry`` (std_msgs/Bool in: true withholds the odometry, a
 fault to inject; ``odometry_outage`` does the same for a window of sim time). At exit (or
@@ -41,6 +42,7 @@ from piaug_nav.nodes.common import run_node
 from piaug_nav.nodes.monitor_node import message_class, raw_stamp
 from piaug_nav.nodes.params import declare_config
 from piaug_nav.sim import messages as sm
+from piaug_nav.sim.bag import topics as bag_topics
 from piaug_nav.sim.config import SimConfig
 from piaug_nav.sim.kinematics import quaternion
 from piaug_nav.sim.simulator import Simulator
@@ -107,7 +109,18 @@ class SimNode(Node):
             raise UserError('sim_node is the clock source: it must not use use_sim_time')
         self.sim = Simulator(self.sim_cfg, World.from_config(self.sim_cfg),
                              start=self.cfg.start_pose)
-        self.pubs = {}
+        self.pubs = {}  # every sensor topic up front, so subscribers match before step 1
+        for topic in bag_topics(self.sim_cfg):
+            if topic.name == self.sim_cfg.cmd_topic:
+                continue
+            try:
+                self.pubs[topic.name] = self.create_publisher(message_class(topic.msgtype),
+                                                              topic.name, QOS)
+            except ValueError:
+                self.pubs[topic.name] = None
+                self.get_logger().info(f'not publishing {topic.name}: its type '
+                                       f'{topic.msgtype} is not installed')
+        self.applied_pub = self.create_publisher(TwistStamped, '~/applied_cmd', QOS)
         self.odom_topic, self.lidar_topic = self.sim_cfg.odom.topic, self.sim_cfg.lidar.topic
         self.drop_odometry = False
         self.clock_pub = self.create_publisher(Clock, '/clock', QOS)
@@ -127,30 +140,20 @@ class SimNode(Node):
         self.realtime = self.cfg.mode == 'realtime'
         self.create_timer(period if self.realtime else 0.005, self.on_timer, clock=wall)
         self.wall0, self.next_wall, self.overruns = time.monotonic(), time.monotonic(), 0
-        self.written = False
+        self.written, self.listened = False, False
         self.get_logger().info(f'{self.cfg.mode} simulation, seed {self.sim_cfg.seed}, start '
                                f'{list(self.cfg.start_pose)}, barriers {barriers or "none"}')
 
     # ------------------------------------------------------------ publishing
-    def publisher(self, topic: str, msg):
-        if topic not in self.pubs:
-            self.pubs[topic] = self.create_publisher(type(msg), topic, QOS)
-        return self.pubs[topic]
-
     def publish_step(self, result) -> None:
         for m in result.messages:
             if m.topic == self.odom_topic and (self.drop_odometry
                                                or self.loop.in_outage(m.stamp_ns)):
                 continue
-            if isinstance(m.data, sm.WheelRpm):
-                if m.topic not in self.pubs:
-                    self.pubs[m.topic] = None
-                    self.get_logger().info(f'not publishing {m.topic}: its custom type '
-                                           '(racepak/rp_wheel_encoders) is not installed')
-                continue
-            out = to_ros(m)
-            topic = '~/applied_cmd' if isinstance(m.data, sm.CmdData) else m.topic
-            self.publisher(topic, out).publish(out)
+            pub = self.applied_pub if isinstance(m.data, sm.CmdData) else self.pubs.get(m.topic)
+            out = to_ros(m) if pub is not None else None
+            if out is not None:
+                pub.publish(out)
         if self.cfg.publish_ground_truth:
             self.truth_pub.publish(self.ground_truth())
 
@@ -198,6 +201,11 @@ class SimNode(Node):
             return
         if self.realtime:
             now = time.monotonic()
+            if not self.listened and self.clock_pub.get_subscription_count() == 0 \
+                    and now - self.wall0 < self.cfg.startup_timeout:
+                self.next_wall = now
+                return  # real time starts when someone listens to /clock
+            self.listened = True
             if now - self.next_wall > 1.0 / self.sim_cfg.control_rate_hz:
                 self.overruns += 1
             self.next_wall = max(self.next_wall, now) + 1.0 / self.sim_cfg.control_rate_hz
