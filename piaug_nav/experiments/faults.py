@@ -64,6 +64,7 @@ def _pose(graph) -> list:
 def run_faults(plan: FaultPlan, out_dir: pathlib.Path, params_file: Optional[str] = None,
                progress=print) -> dict:
     """Run the fault sequence; return (and write as faults.json) what happened."""
+    out_dir = pathlib.Path(out_dir).resolve()  # children run in the share dir
     out_dir.mkdir(parents=True, exist_ok=True)
     cfg = f8.Figure8Config(goal_radius=plan.goal_radius, num_samples=256)
     save_waypoints(out_dir / 'waypoints.yaml', f8.course(cfg))

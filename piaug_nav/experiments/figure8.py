@@ -114,6 +114,7 @@ def run_once(model_path: str, cfg: Figure8Config, run_dir: pathlib.Path, index: 
     A run that fails is a result, not an exception: a process that died or the wall limit
     becomes ``error`` (and the run a failure).
     """
+    run_dir = pathlib.Path(run_dir).resolve()  # children run in the share dir
     run_dir.mkdir(parents=True, exist_ok=True)
     wps = course(cfg)
     save_waypoints(run_dir / 'waypoints.yaml', wps)

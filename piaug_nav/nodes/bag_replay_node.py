@@ -112,6 +112,7 @@ class BagReplayNode(Node):
 
     def report(self, final: bool = False) -> None:
         stats = self.stats
+        stats.cpu_seconds = time.process_time()
         if final:
             self.get_logger().info(f'done: {stats.summary()}')
         elif stats.late:

@@ -40,6 +40,7 @@ class ReplayStats:
     loops: int = 0
     behind: float = 0.0  # s behind schedule at the last message
     done: bool = False
+    cpu_seconds: float = 0.0  # CPU time of the playing process so far
 
     @property
     def late(self) -> int:

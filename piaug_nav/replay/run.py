@@ -34,6 +34,7 @@ MONITORED = {'/cmd': 'geometry_msgs/msg/TwistStamped',
              '/mppi/status': 'piaug_msgs/msg/MPPIStatus', '/mppi/plan': 'nav_msgs/msg/Path',
              ODOM: 'nav_msgs/msg/Odometry', CLOUD: 'sensor_msgs/msg/PointCloud2',
              IMAGE: 'sensor_msgs/msg/Image', '/ros_talon/current_position': 'std_msgs/msg/Float32',
+             '/multisense/imu/imu_data': 'sensor_msgs/msg/Imu',
              '/local_costmap': 'nav_msgs/msg/OccupancyGrid',
              '/local_maps': 'piaug_msgs/msg/LocalMaps', '/kiss/odometry': 'nav_msgs/msg/Odometry'}
 PER_SWEEP = ('/local_costmap', '/local_maps', '/kiss/odometry')  # one output per lidar sweep
@@ -101,6 +102,7 @@ def heading_offset(run: ReplayRun, bag: pathlib.Path) -> float:
 def run_replay(run: ReplayRun, out_dir: pathlib.Path,
                progress: Callable[[str], None] = print) -> pathlib.Path:
     """Replay the bag through the graph; write replay.md and replay.json; return the .md."""
+    out_dir = pathlib.Path(out_dir).resolve()  # children run in the share dir
     out_dir.mkdir(parents=True, exist_ok=True)
     cfg = ReplayConfig(bag=str(pathlib.Path(run.bag).resolve()), rate=run.rate,
                        start_offset=run.start, duration=run.duration)
@@ -150,6 +152,11 @@ def run_replay(run: ReplayRun, out_dir: pathlib.Path,
         except ProcessDied as exc:
             error = f'{exc.name} died (exit {exc.returncode}): {exc.tail[-800:]}'
     cpu = {n: round(c.last_cpu, 1) for n, c in sup.children.items()}
+    try:
+        cpu['bag_replay_node'] = round(json.loads(
+            (out_dir / 'replay_stats.json').read_text())['cpu_seconds'], 1)
+    except (OSError, ValueError, KeyError):
+        pass
     return _write(run, out_dir, odom, window, counts, offset, wps_file, cpu,
                   time.monotonic() - wall0, error)
 
