@@ -15,15 +15,14 @@ figure8:
     startup_timeout: 180.0      # s (wall) for the nodes to come up
     corridor: 5.0               # m from the course line that counts as on the course
     mode: lockstep
-mppi_node:
-  ros__parameters:
-    device: auto
-    mppi:
-      num_samples: 512          # paper: 2048; fewer so a run fits 2 CPU cores (see docs)
+    num_samples: 512            # MPPI samples (paper: 2048); fewer so a run fits 2 CPU cores
 costmap_node:
   ros__parameters:
     publish_registered_points: true   # map_node reuses costmap_node's registration
     publish_tf: false
+    # KISS-ICP poses (the mapping nodes' original pose source; pinned so every run of the
+    # experiment maps the same way while the INS pose source is being finished).
+    pose_source: kiss
     costmap:
       # 0.5 m (the default) marks 4-5 % of the free, flat course area lethal: KISS-ICP drifts
       # on the simulator's featureless start disc (docs/results/mapping_accuracy.md) and a run
