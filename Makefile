@@ -76,3 +76,48 @@ lock:
 
 clean:
 	rm -rf $(BUILD) install log
+
+# make models: simulated low-speed training bags and balanced evaluation bags -> extract ->
+# fit the KBM -> train Vanilla, PINN, PIAug -> evaluate. Writes models/{kbm,vanilla,pinn,
+# piaug}.{pt,md} and docs/results/eval/ (SIMULATED DATA). Sized for 2 CPU cores, < 45 min.
+MODELS_BUILD := $(BUILD)/models
+MODELS_TRAIN_SEEDS := 1 2 3 4
+MODELS_EVAL_SEEDS := 101 102 103 104 105 106
+MODELS_SIM_SECONDS := 150
+MODELS_EPOCHS := 12
+MODELS_NPROC := 2
+MODELS_REPORT := docs/results/eval
+models_lap = echo "$(1): $$(( $$(date +%s) - $$(cat $(MODELS_BUILD)/start) )) s" \
+  | tee -a $(MODELS_BUILD)/timing.txt
+
+.PHONY: models
+models: setup
+	rm -rf $(MODELS_BUILD) $(addprefix runs/train/,vanilla pinn piaug)
+	mkdir -p $(MODELS_BUILD) $(MODELS_REPORT)
+	date +%s > $(MODELS_BUILD)/start
+	$(PY) -m piaug_nav.data.sim_params --out $(MODELS_BUILD)/sim.yaml
+	@echo '[models] simulating $(words $(MODELS_TRAIN_SEEDS)) low and $(words $(MODELS_EVAL_SEEDS)) balanced runs of $(MODELS_SIM_SECONDS) s'
+	(for s in $(MODELS_TRAIN_SEEDS); do $(PY) -m piaug_nav simulate --quiet --profile low \
+	  --seed $$s --duration $(MODELS_SIM_SECONDS) --params $(MODELS_BUILD)/sim.yaml \
+	  --out $(MODELS_BUILD)/bags/train || exit 1; done) & p1=$$!; \
+	(for s in $(MODELS_EVAL_SEEDS); do $(PY) -m piaug_nav simulate --quiet --profile balanced \
+	  --seed $$s --duration $(MODELS_SIM_SECONDS) --params $(MODELS_BUILD)/sim.yaml \
+	  --out $(MODELS_BUILD)/bags/eval || exit 1; done) & p2=$$!; wait $$p1 && wait $$p2
+	@$(call models_lap,simulate)
+	$(PY) -m piaug_nav extract --quiet $(MODELS_BUILD)/bags/train/*.bag \
+	  --out $(MODELS_BUILD)/data/train & p1=$$!; \
+	$(PY) -m piaug_nav extract --quiet $(MODELS_BUILD)/bags/eval/*.bag \
+	  --out $(MODELS_BUILD)/data/eval & p2=$$!; wait $$p1 && wait $$p2
+	@$(call models_lap,extract)
+	$(PY) -m piaug_nav fit-kbm --data $(MODELS_BUILD)/data/train --out models/kbm.pt
+	@$(call models_lap,fit-kbm)
+	for m in vanilla pinn piaug; do $(PY) -m piaug_nav train --quiet --method $$m \
+	  --data $(MODELS_BUILD)/data/train --epochs $(MODELS_EPOCHS) --nproc $(MODELS_NPROC) \
+	  --out models/$$m.pt || exit 1; $(call models_lap,train $$m); done
+	$(PY) -m piaug_nav evaluate --quiet --data $(MODELS_BUILD)/data/eval \
+	  --models models/kbm.pt models/vanilla.pt models/pinn.pt models/piaug.pt \
+	  --out $(MODELS_REPORT)
+	@$(call models_lap,evaluate)
+	{ echo '# make models: wall time per step (s since start, cumulative)'; echo; \
+	  echo '```'; cat $(MODELS_BUILD)/timing.txt; echo '```'; echo; uptime; } \
+	  > $(MODELS_REPORT)/make_models_time.md

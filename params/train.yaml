@@ -13,6 +13,7 @@ train:
     warmup_steps: 20
     grad_clip: 100.0
     lambda_pi: 1.0              # weight of L_P (PINN, PIAug); Vanilla uses 0
+    loss_units: raw             # Eq. 2 norms in m, rad, m/s, rad/s (or normalised)
     aug_low: 2.5                # PIAug: s ~ U(2.5, 4) scales X_k's v and w (paper III-D)
     aug_high: 4.0
     max_speed: 3.0              # B_D: training sequences with mean |v| <= 3 m/s (paper V-A)

@@ -82,6 +82,16 @@ def test_vanilla_records_lambda_zero_and_no_kbm(tmp_path, data):
     assert all(row['train_l_p'] == 0.0 for row in summary['history'])
     meta = load_model(tmp_path / 'vanilla.pt').metadata
     assert meta['training']['lambda_pi'] == 0.0 and meta['kbm'] is None
+    # the tiny bags drive at a constant 2 m/s: no spread in v_x without augmentation
+    assert meta['normalisation']['state']['std'][9] == 1.0
+    assert meta['normalisation']['state']['mean'][9] == pytest.approx(2.0)
+
+
+def test_piaug_normalisation_covers_the_augmented_velocities(tmp_path, data):
+    train(_config(tmp_path, data, 'piaug'), show_progress=False)
+    state = load_model(tmp_path / 'piaug.pt').metadata['normalisation']['state']
+    # half raw (2 m/s), half scaled by U(2.5, 4) (5..8 m/s): mean 4.25, std 2.33
+    assert 3.8 < state['mean'][9] < 4.7 and 1.9 < state['std'][9] < 2.7
 
 
 def test_resume_with_other_settings_is_refused(tmp_path, data):

@@ -29,7 +29,8 @@ def _save(fig, path) -> None:
 def domain_bars(rows: List[Dict], names: List[str], title: str, path) -> None:
     """Write Fig. 4: grouped bars of each model's error per V domain, one panel per metric."""
     plt = _pyplot()
-    fig, axes = plt.subplots(1, len(SHOWN), figsize=(4.2 * len(SHOWN), 3.6))
+    fig, axes = plt.subplots(1, len(SHOWN), figsize=(4.4 * len(SHOWN), 3.6),
+                             gridspec_kw={'wspace': 0.32})
     x = np.arange(len(rows))
     width = 0.8 / max(len(names), 1)
     for ax, metric in zip(axes, SHOWN):

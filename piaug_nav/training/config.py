@@ -13,6 +13,7 @@ from piaug_nav.dynamics.kbm import CONSTANT_NAMES, KBMConfig
 from piaug_nav.dynamics.network import NetworkConfig
 
 TRAIN_METHODS = ('vanilla', 'pinn', 'piaug')
+LOSS_UNITS = ('raw', 'normalised')
 
 
 @dataclasses.dataclass(frozen=True)
@@ -31,9 +32,13 @@ class TrainConfig:
     lr: float = 1.0e-3  # Adam (TartanDrive: 1e-3)
     min_lr: float = 1.0e-4  # end of the cosine decay
     warmup_steps: int = 20
-    weight_decay: float = 0.0
+    weight_decay: float = 0.0  # AdamW (decoupled) weight decay
     grad_clip: float = 100.0  # max gradient norm (TartanDrive: 100); 0 = off
     lambda_pi: float = 1.0  # weight of L_P for pinn and piaug
+    # Squared norms of Eq. 2d, 2e in physical units (raw: m, rad, m/s, rad/s, as the paper
+    # writes them) or per dimension divided by the spread of the ground truth over the
+    # horizon in the training data (normalised).
+    loss_units: str = 'raw'
     aug_low: float = 2.5  # PIAug velocity scale s ~ U(aug_low, aug_high) (paper III-D)
     aug_high: float = 4.0
     max_speed: float = 3.0  # m/s, B_D = training sequences with mean |v| <= max_speed
@@ -55,6 +60,8 @@ class TrainConfig:
             raise ValueError('lr > 0 and min_lr, lambda_pi, grad_clip >= 0 required')
         if not 0 < self.aug_low <= self.aug_high:
             raise ValueError('need 0 < aug_low <= aug_high')
+        if self.loss_units not in LOSS_UNITS:
+            raise ValueError(f'loss_units must be one of {", ".join(LOSS_UNITS)}')
         if self.steps_per_epoch < 0 or self.warmup_steps < 0 or self.threads < 0:
             raise ValueError('steps_per_epoch, warmup_steps and threads must be >= 0')
 

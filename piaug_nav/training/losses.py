@@ -1,10 +1,10 @@
 """The losses of paper Eq. 2 and the augmentation of III-D, as pure functions.
 
 Shapes: B sequences, T steps; network states (B, T, 16) (docs/conventions.md), KBM states
-(B, T, 5) ``[x, y, psi, v, delta]``. Squared norms are taken on states divided per dimension
-by a fixed scale (the spread of the ground truth over the horizon in the training data), so
-that metres, radians and m/s weigh alike and lambda_PI is unit-free; yaw differences are
-wrapped.
+(B, T, 5) ``[x, y, psi, v, delta]``. Squared norms are taken on state differences divided
+per dimension by a fixed scale: 1 (physical units, as Eq. 2 is written) or the spread of the
+ground truth over the horizon in the training data (``TrainConfig.loss_units``); yaw
+differences are wrapped.
 """
 
 from typing import List, Sequence
@@ -15,7 +15,7 @@ from torch import Tensor
 from piaug_nav.dynamics.kbm import kbm_rollout, KBMConfig
 from piaug_nav.dynamics.network import heading_frame, PIAugNet
 from piaug_nav.dynamics.rotations import wrap_angle
-from piaug_nav.dynamics.state import network_to_kbm
+from piaug_nav.dynamics.state import kbm_to_network, network_to_kbm
 
 VELOCITIES = slice(9, 15)  # v (3) and w (3) of the network state
 
@@ -46,6 +46,20 @@ def kbm_labels(state: Tensor, actions: Tensor, constants: Tensor, kbm: KBMConfig
         x0, pitch, _ = network_to_kbm(state)
         return kbm_rollout(x0, actions, pitch.unsqueeze(-1), constants.to(state.dtype), kbm.dt,
                            kbm.gravity, kbm.max_steer, kbm.min_speed, kbm.max_speed)
+
+
+def physics_path(state_p: Tensor, actions: Tensor, constants: Tensor,
+                 kbm: KBMConfig) -> Tensor:
+    """Return B_P as 16-d states (B, T + 1, 16): X_P, then its KBM rollout (Eq. 2b).
+
+    The KBM states are mapped back with ``kbm_to_network`` (no slip, pitch, roll and z held);
+    used for the normalisation statistics of the states the network is trained on.
+    """
+    labels = kbm_labels(state_p, actions, constants, kbm)
+    _, pitch, roll = network_to_kbm(state_p)
+    follow = kbm_to_network(labels, pitch[:, None], roll[:, None], state_p[:, 2:3],
+                            kbm.wheelbase)
+    return torch.cat([state_p.unsqueeze(1), follow.to(state_p.dtype)], dim=1)
 
 
 def kbm_residual(predicted: Tensor, target: Tensor) -> Tensor:

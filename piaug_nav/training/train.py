@@ -126,6 +126,21 @@ def batch_loss(runner: nn.Module, b, scales: Tensor, cfg: TrainConfig,
     return losses.total_loss(l_d, l_p, cfg.lambda_used), l_d, l_p  # Eq. 2f
 
 
+def physics_statistics(cfg: TrainConfig, constants: Tensor, kbm: KBMConfig):
+    """Return batch -> B_P path for the normalisation statistics (None for Vanilla)."""
+    if cfg.method == 'vanilla':
+        return None
+    g = torch.Generator().manual_seed(cfg.seed * 100_003 + 99_999)
+
+    def path(b) -> Tensor:
+        state_p = b.state
+        if cfg.method == 'piaug':
+            scales = losses.sample_scales(len(b.state), cfg.aug_low, cfg.aug_high, g)
+            state_p = losses.augment(b.state, scales)
+        return losses.physics_path(state_p, b.actions, constants, kbm)
+    return path
+
+
 def validate(model: Predictor, data: Dataset, val: Windows, scale: Tensor,
              place: ddp.Dist) -> Dict[str, float]:
     """Return mean L_D and errors (position, yaw, speed, final position) over ``val``."""
@@ -165,14 +180,15 @@ def train(cfg: TrainConfig, *, resume: bool = False, stop_after: int = 0,
     # 1. data: B_D and the validation split; statistics from training data only
     data = Dataset(cfg.data)
     b_d, val = training_sets(cfg, data)
-    torch.manual_seed(cfg.seed)
-    net = PIAugNet(cfg.network)
-    statistics = stats.compute(data, b_d, cfg.stat_windows, cfg.seed)
-    for name, (mean, std) in statistics.normalisation.items():
-        net.set_normalisation(name, mean, std)
     kbm, kbm_source = kbm_config(cfg)
     constants = torch.tensor(kbm.constants(), dtype=torch.float32)
-    optimiser = torch.optim.Adam(net.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
+    torch.manual_seed(cfg.seed)
+    net = PIAugNet(cfg.network)
+    statistics = stats.compute(data, b_d, cfg.stat_windows, cfg.seed, cfg.loss_units,
+                               physics_statistics(cfg, constants, kbm))
+    for name, (mean, std) in statistics.normalisation.items():
+        net.set_normalisation(name, mean, std)
+    optimiser = torch.optim.AdamW(net.parameters(), lr=cfg.lr, weight_decay=cfg.weight_decay)
     # 2. resume
     start, history, seconds = 0, [], 0.0
     if resume:
