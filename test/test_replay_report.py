@@ -93,3 +93,16 @@ def test_markdown_mentions_every_section():
     for needle in ('Topic rates', 'latency', '/local_costmap`: 150 of 300 (50 %)',
                    'published `/x` late 2 times', 'not played: `/w`', 'mppi_node 3.0'):
         assert needle in text, needle
+
+
+def test_replay_and_figure8_user_mistakes_are_one_line_exit_2(tmp_path, capsys):
+    from piaug_nav import cli
+    assert cli.main(['replay', str(tmp_path / 'nope.bag'), '--model', 'models/kbm_lab.pt',
+                     '--out', str(tmp_path / 'out')]) == 2
+    assert 'does not exist' in capsys.readouterr().err
+    assert cli.main(['replay', str(tmp_path), '--model', 'models/none.pt']) == 2
+    assert 'model file' in capsys.readouterr().err
+    assert cli.main(['figure8', '--model', 'models/none.pt', '--out', str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert 'does not exist' in err and len(err.strip().splitlines()) == 1
+    assert cli.main(['figure8', '--model', 'models/kbm_lab.pt', '--waypoints', '1']) == 2
