@@ -1,8 +1,21 @@
-# costmap_node: KISS-ICP lidar odometry -> rolling height grid -> lethal-height costmap.
+# costmap_node: vehicle poses (INS / KISS-ICP) -> rolling height grid -> lethal-height costmap.
 # Defaults live in piaug_nav/mapping/pipeline.py (CostmapNodeConfig); offline tools read this
 # file too (piaug bench mapping, python -m piaug_nav.mapping.evaluate).
 costmap_node:
   ros__parameters:
+    # ins: INS poses, costmap in the INS (controller's) frame; kiss_ins_prior: KISS-ICP with the
+    # INS motion as prior, anchored at the first INS pose; kiss: KISS-ICP alone, from
+    # initial_pose (docs/results/mapping_accuracy.md)
+    pose_source: ins
+    ins:                        # the vehicle's GPS/INS odometry (ins, kiss_ins_prior)
+      topic: odometry/filtered_odom
+      heading_offset: 0.0       # rad; 1.5708 on TartanDrive bags (same as mppi_node's)
+      max_gap: 0.25             # s; no interpolation across a longer gap
+      max_extrapolation: 0.05   # s past the newest INS message
+      history: 3.0              # s kept
+      wait: 1.0                 # s; kiss_ins_prior: wait for a first INS pose, then initial_pose
+      deskew: true              # deskew sweeps with the INS pose of every firing time
+      smoothing: 0.2            # s; complementary filter of the INS pose with its twist (0 = off)
     odometry:
       max_range: 100.0          # m
       min_range: 2.5            # m; nearer returns (the vehicle itself) are dropped
@@ -28,7 +41,7 @@ costmap_node:
       min_points: 1             # fewer points in a cell: unknown (-1)
       max_point_range: 0.0      # m from the lidar; farther points stay out of the grid (0 = all)
     lidar_mount: [1.2, 0.0, 2.0]        # lidar in the vehicle frame (piaug_nav/rig.py)
-    initial_pose: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]  # x y z roll pitch yaw of the vehicle, 1st sweep
+    initial_pose: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]  # pose_source kiss: x y z roll pitch yaw, 1st sweep
     odom_frame: odom
     vehicle_frame: vehicle
     lidar_frame: ''             # '' = the clouds' frame_id

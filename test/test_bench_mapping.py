@@ -22,6 +22,7 @@ def test_bench_mapping_writes_table_and_json(tmp_path, capsys):
     path = result['median_ms']
     assert path['costmap_path'] >= path['registration']
     assert set(result['targets']) == {'costmap_path_over_kiss_icp', 'local_maps_ms'}
+    assert result['pose_source'] == 'ins'  # params/costmap_node.yaml
     assert not list(tmp_path.glob('.bench.json.*'))  # no temporary file left
 
 
@@ -30,3 +31,15 @@ def test_bench_mapping_rejects_bad_counts(capsys):
     mapping.add_arguments(parser)
     assert mapping.run(parser.parse_args(['--scans', '0'])) == 2
     assert '--scans must be >= 1' in capsys.readouterr().err
+
+
+def test_bench_mapping_with_the_kiss_ins_prior(tmp_path, capsys):
+    parser = argparse.ArgumentParser()
+    mapping.add_arguments(parser)
+    out = tmp_path / 'bench.json'
+    args = parser.parse_args(['--scans', '2', '--warmup', '1', '--json', str(out),
+                              '--pose-source', 'kiss_ins_prior'])
+    assert mapping.run(args) == 0
+    assert 'pose_source kiss_ins_prior' in capsys.readouterr().out
+    result = json.loads(out.read_text())
+    assert result['pose_source'] == 'kiss_ins_prior' and result['sweeps'] == 2

@@ -1,4 +1,4 @@
-"""costmap_node as a real process: sweeps in, costmap out; bad clouds logged and skipped."""
+"""costmap_node as a real process: sweeps (+ INS) in, costmap out; bad input logged, skipped."""
 
 from helpers import mapping_scenes as ms
 from nav_msgs.msg import OccupancyGrid, Odometry
@@ -7,11 +7,15 @@ from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import PointCloud2, PointField
 
 from piaug_nav import msgs
+from piaug_nav.mapping import transforms as tf
 
 MOUNT = ms.pose(1.2, 0.0, 2.0)  # rig.py lidar mount; the vehicle stands at the odom origin
 POST = ms.Box(6.0, 7.0, -1.0, 1.0, 1.2)  # 1.2 m tall, 6..7 m ahead
 SCENE = ms.Scene(boxes=(POST,) + ms.ring_of_boxes(12, 20.0, top=2.0))
 LIDAR = 'velodyne_1/velodyne_points'
+INS = 'odometry/filtered_odom'
+KISS = ['-p', 'pose_source:=kiss']
+HERE = ms.pose(20.0, -5.0, 1.0, 0.7)  # where the INS puts the vehicle (odom frame)
 
 
 def sweep_message(stamp: float, scene: ms.Scene = SCENE) -> PointCloud2:
@@ -38,10 +42,26 @@ def bad_clouds():
     yield 'datatype', odd, 'unknown datatype'
 
 
-def _publisher(ros_client):
-    pub = ros_client.node.create_publisher(PointCloud2, LIDAR, qos_profile_sensor_data)
+def _publisher(ros_client, msg_type=PointCloud2, topic=LIDAR, qos=qos_profile_sensor_data):
+    pub = ros_client.node.create_publisher(msg_type, topic, qos)
     assert ros_client.spin_until(lambda: pub.get_subscription_count() > 0, 20.0)
+    # The node may match this publisher a moment after we see its subscription; a best-effort
+    # message sent before that is lost.
+    ros_client.spin_for(0.5)
     return pub
+
+
+def ins_message(stamp: float, pose: np.ndarray = HERE) -> Odometry:
+    position, quaternion = tf.pose_to_arrays(pose)
+    return msgs.numpy_to_odometry(msgs.OdometryData(stamp, position, quaternion, np.zeros(3),
+                                                    np.zeros(3), 'odom', 'vehicle'))
+
+
+def _feed_ins(ros_client, pub, stamp: float) -> None:
+    """Publish a standing vehicle's INS at 50 Hz around a sweep starting at ``stamp``."""
+    for t in np.arange(stamp - 0.1, stamp + 0.13, 0.02):
+        pub.publish(ins_message(t))
+    ros_client.spin_for(0.3)
 
 
 def _cell(grid: msgs.GridData, x: float, y: float) -> int:
@@ -50,15 +70,17 @@ def _cell(grid: msgs.GridData, x: float, y: float) -> int:
     return int(grid.cells[i, j])
 
 
-def _feed(ros_client, pub, received, stamp):
+def _feed(ros_client, pub, received, stamp, node=None):
     before = len(received)
     pub.publish(sweep_message(stamp))
-    assert ros_client.spin_until(lambda: len(received) > before, 20.0)
+    assert ros_client.spin_until(lambda: len(received) > before, 20.0), \
+        node.output() if node else 'no costmap'
     return received[-1]
 
 
 def test_costmap_matches_the_scene(launch, ros_client):
-    node = launch('costmap_node', 'costmap_node', params='params/costmap_node.yaml')
+    node = launch('costmap_node', 'costmap_node', params='params/costmap_node.yaml',
+                  ros_args=KISS)
     grids = ros_client.subscribe(OccupancyGrid, 'local_costmap')
     odoms = ros_client.subscribe(Odometry, 'kiss/odometry')
     pub = _publisher(ros_client)
@@ -93,7 +115,8 @@ def test_costmap_matches_the_scene(launch, ros_client):
 
 
 def test_bad_clouds_are_logged_and_skipped(launch, ros_client):
-    node = launch('costmap_node', 'costmap_node', params='params/costmap_node.yaml')
+    node = launch('costmap_node', 'costmap_node', params='params/costmap_node.yaml',
+                  ros_args=KISS)
     grids = ros_client.subscribe(OccupancyGrid, 'local_costmap')
     pub = _publisher(ros_client)
     for name, cloud, words in bad_clouds():
@@ -103,4 +126,82 @@ def test_bad_clouds_are_logged_and_skipped(launch, ros_client):
         assert node.alive(), node.output()
     assert not grids
     _feed(ros_client, pub, grids, 200.0)  # still working
+    assert node.alive() and 'Traceback' not in node.output()
+
+
+def _cells_in_vehicle_frame(grid: msgs.GridData, vehicle: np.ndarray):
+    """Return the x, y (vehicle frame) of every cell centre of an odom-frame grid."""
+    rows, cols = np.mgrid[0:grid.cells.shape[0], 0:grid.cells.shape[1]]
+    xy = np.stack([grid.origin_position[0] + (cols + 0.5) * grid.resolution,
+                   grid.origin_position[1] + (rows + 0.5) * grid.resolution,
+                   np.zeros(cols.shape)], axis=-1).reshape(-1, 3)
+    local = tf.transform_points(tf.invert(vehicle), xy)
+    return local[:, 0].reshape(rows.shape), local[:, 1].reshape(rows.shape)
+
+
+def test_costmap_in_the_ins_frame(launch, ros_client):
+    """pose_source ins (the default): the costmap and kiss/odometry sit where the INS says."""
+    node = launch('costmap_node', 'costmap_node', params='params/costmap_node.yaml')
+    grids = ros_client.subscribe(OccupancyGrid, 'local_costmap')
+    odoms = ros_client.subscribe(Odometry, 'kiss/odometry')
+    pub, ins_pub = _publisher(ros_client), _publisher(ros_client, Odometry, INS, 10)
+    for k in range(2):
+        _feed_ins(ros_client, ins_pub, 100.0 + 0.1 * k)
+        msg = _feed(ros_client, pub, grids, 100.0 + 0.1 * k, node)
+    assert ros_client.spin_until(lambda: len(odoms) >= 2, 10.0), node.output()
+    odom = msgs.odometry_to_numpy(odoms[-1])
+    np.testing.assert_allclose(tf.arrays_to_pose(odom.position, odom.quaternion), HERE,
+                               atol=1e-6)
+    grid = msgs.occupancy_grid_to_numpy(msg)
+    x, y = _cells_in_vehicle_frame(grid, HERE)
+    lethal = grid.cells == 100
+    on_post = (x > POST.x0) & (x < POST.x1) & (y > POST.y0) & (y < POST.y1)
+    assert lethal[on_post].sum() >= 8
+    near_box = np.zeros_like(lethal)
+    for b in SCENE.boxes:
+        near_box |= (x > b.x0 - 0.4) & (x < b.x1 + 0.4) & (y > b.y0 - 0.4) & (y < b.y1 + 0.4)
+    assert lethal.sum() > 20 and not (lethal & ~near_box).any()
+    assert 'Traceback' not in node.output()
+
+
+def test_missing_and_bad_ins_are_logged_and_survived(launch, ros_client):
+    node = launch('costmap_node', 'costmap_node', params='params/costmap_node.yaml')
+    grids = ros_client.subscribe(OccupancyGrid, 'local_costmap')
+    pub, ins_pub = _publisher(ros_client), _publisher(ros_client, Odometry, INS, 10)
+    pub.publish(sweep_message(300.0))  # no INS yet
+    words = 'no INS pose for the sweep: no INS odometry received yet'
+    assert ros_client.spin_until(lambda: words in node.output(), 20.0), node.output()
+    nan = ins_message(299.0)
+    nan.pose.pose.position.x = float('nan')
+    flat = ins_message(299.0)
+    flat.pose.pose.orientation.w = 0.0
+    for bad, words in ((nan, 'non-finite'), (flat, 'is not a unit quaternion')):
+        ins_pub.publish(bad)
+        assert ros_client.spin_until(lambda: words in node.output(), 20.0), node.output()
+    _feed_ins(ros_client, ins_pub, 300.0)
+    ins_pub.publish(ins_message(300.0))  # older than the newest: rejected
+    assert ros_client.spin_until(lambda: 'is not newer than' in node.output(), 20.0)
+    pub.publish(sweep_message(300.5))  # 0.4 s after the newest INS message
+    assert ros_client.spin_until(lambda: 'older than the sweep' in node.output(), 20.0)
+    assert not grids and node.alive()
+    _feed(ros_client, pub, grids, 300.0, node)  # this sweep's INS is there: a costmap
+    assert node.alive() and 'Traceback' not in node.output()
+
+
+def test_kiss_ins_prior_starts_at_the_ins_pose(launch, ros_client):
+    node = launch('costmap_node', 'costmap_node', params='params/costmap_node.yaml',
+                  ros_args=['-p', 'pose_source:=kiss_ins_prior'])
+    grids = ros_client.subscribe(OccupancyGrid, 'local_costmap')
+    odoms = ros_client.subscribe(Odometry, 'kiss/odometry')
+    pub, ins_pub = _publisher(ros_client), _publisher(ros_client, Odometry, INS, 10)
+    for k in range(3):
+        _feed_ins(ros_client, ins_pub, 400.0 + 0.1 * k)
+        _feed(ros_client, pub, grids, 400.0 + 0.1 * k, node)
+    assert ros_client.spin_until(lambda: len(odoms) >= 3, 10.0), node.output()
+    odom = msgs.odometry_to_numpy(odoms[-1])
+    pose = tf.arrays_to_pose(odom.position, odom.quaternion)
+    np.testing.assert_allclose(pose[:3, 3], HERE[:3, 3], atol=0.02)
+    assert abs(tf.yaw_of(tf.invert(HERE) @ pose)) < 0.002
+    pub.publish(sweep_message(402.0))  # 1.7 s past the INS: KISS-ICP's own model
+    assert ros_client.spin_until(lambda: 'constant-velocity model' in node.output(), 20.0)
     assert node.alive() and 'Traceback' not in node.output()

@@ -1,13 +1,17 @@
 """Mapping accuracy on the built-in simulator, against its ground truth.
 
-``python -m piaug_nav.mapping.evaluate [--seed S] [--duration T] [--out docs/results]`` drives
-the simulated vehicle (its own truth model, terrain and 32-beam lidar, ``piaug_nav.sim``)
-along a straight line out of the obstacle-free start area into the hills, past trees and
-rocks, feeds every sweep to the costmap and local-map pipelines with the parameters of
-``params/costmap_node.yaml`` and ``params/map_node.yaml``, and measures:
+``python -m piaug_nav.mapping.evaluate [--seed S ...] [--duration T] [--pose-source P ...]
+[--world default|features] [--out docs/results]`` drives the simulated vehicle (its own truth
+model, terrain, 32-beam lidar and GPS/INS odometry, ``piaug_nav.sim``) along a straight line
+out of the obstacle-free start area into the hills, past trees and rocks, feeds every sweep
+and every INS message, in the order the simulator emits them, to the costmap and local-map
+pipelines with the parameters of ``params/costmap_node.yaml`` and ``params/map_node.yaml``
+(``--pose-source`` overrides the costmap's ``pose_source``), and measures:
 
-- odometry drift: |position error| / distance travelled, KISS-ICP pose vs the true vehicle pose
-  (the odom frame aligned with the true pose of the first sweep);
+- odometry drift: |position error| / distance travelled, the pipeline's vehicle pose vs the
+  true one. pose_source kiss: the odom frame starts at the true pose of the first sweep;
+  kiss_ins_prior and ins: at the first INS pose (the simulator's INS frame is its world
+  frame, so nothing of the truth is used). With ins this is the INS's own error;
 - costmap: obstacle cells (a cell whose true height above the terrain reaches
   ``lethal_height`` anywhere in it; trunks and rocks; canopies are overhangs) within
   ``--range`` m of the vehicle that are lethal, over the observed ones and over all of them;
@@ -16,7 +20,10 @@ rocks, feeds every sweep to the costmap and local-map pipelines with the paramet
   the local maps' mean height minus the true terrain (relative to the true vehicle z).
 
 Results are simulated data and labelled so; the simulator's parameters are its own (fixed in
-``piaug_nav.sim.config``), nothing here tunes them.
+``piaug_nav.sim.config``), nothing here tunes them. ``--world features`` is an additional,
+labelled world: the same generator with obstacles from 10 m of the start instead of 30 m
+(``WorldConfig.clear_radius``), so that the lidar sees structure from the first sweep; it
+never replaces the default world.
 """
 
 import argparse
@@ -32,11 +39,13 @@ import numpy as np
 from piaug_nav import config as cfg
 from piaug_nav import fileio, paths
 from piaug_nav.mapping.costmap import estimate_ground, window_cells
+from piaug_nav.mapping.ins import vehicle_sample
 from piaug_nav.mapping.odometry import reference_offset, Skipped, usable_times
 from piaug_nav.mapping.pipeline import (CostmapNodeConfig, CostmapPipeline, MapNodeConfig,
-                                        MapPipeline, pose_from_values)
+                                        MapPipeline, pose_from_values, POSE_SOURCES)
 
 LOOKAHEAD = 8.0  # m, pure pursuit along the test line
+WORLDS = {'default': {}, 'features': {'clear_radius': 10.0}}  # WorldConfig overrides
 
 
 def choose_heading(world, length: float = 150.0, half_width: float = 5.0) -> float:
@@ -54,9 +63,12 @@ def choose_heading(world, length: float = 150.0, half_width: float = 5.0) -> flo
     return best[1]
 
 
-def drive(sim, heading: float, duration: float, speed: float) -> List:
-    """Drive along the line through the start with ``heading``; return the lidar messages."""
-    p = sim.config.vehicle
+def drive(sim, heading: float, duration: float, speed: float, topics=None) -> List:
+    """Drive along the line through the start with ``heading``; return the messages.
+
+    :param topics: the topics to keep, in emission order (default: the lidar's only)
+    """
+    p, topics = sim.config.vehicle, topics or (sim.config.lidar.topic,)
     u = np.array([math.cos(heading), math.sin(heading)])
     sweeps, steps = [], int(round(duration * sim.config.control_rate_hz))
     for _ in range(steps):
@@ -67,9 +79,7 @@ def drive(sim, heading: float, duration: float, speed: float) -> List:
         delta = math.atan2(2 * p.wheelbase * math.sin(alpha), LOOKAHEAD)
         steer = float(np.clip(delta / p.steer_gain, -1.0, 1.0))
         throttle = float(np.clip(0.25 + 0.15 * (speed - snap.linear[0]), 0.0, 0.8))
-        for msg in sim.step(throttle, steer).messages:
-            if msg.topic == sim.config.lidar.topic:
-                sweeps.append(msg)
+        sweeps.extend(m for m in sim.step(throttle, steer).messages if m.topic in topics)
     return sweeps
 
 
@@ -153,31 +163,44 @@ def local_map_errors(mapper: MapPipeline, world, to_world: np.ndarray, pose_odom
 
 
 def evaluate(seed: int, duration: float, speed: float, max_range: float,
-             costmap_params: str, map_params: str) -> Dict:
+             costmap_params: str, map_params: str, pose_source: str = '',
+             world: str = 'default') -> Dict:
     """Run the drive and return the metrics (see the module docstring)."""
-    from piaug_nav.sim.config import CameraSimConfig, ImuSimConfig, SimConfig
+    from piaug_nav.sim.config import CameraSimConfig, ImuSimConfig, SimConfig, WorldConfig
     from piaug_nav.sim.simulator import Simulator
     sim_config = SimConfig(seed=seed, camera=CameraSimConfig(enabled=False),
-                           imu=ImuSimConfig(enabled=False))
+                           imu=ImuSimConfig(enabled=False), world=WorldConfig(**WORLDS[world]))
     sim = Simulator(sim_config)
     heading = choose_heading(sim.world)
     sim = Simulator(sim_config, sim.world, start=(0.0, 0.0, heading))
-    sweeps = drive(sim, heading, duration, speed)
+    messages = drive(sim, heading, duration, speed,
+                     (sim_config.lidar.topic, sim_config.odom.topic))
+    sweeps = [m for m in messages if m.topic == sim_config.lidar.topic]
     truth = sim.truth()
     costmap_cfg = cfg.load_config(costmap_params, 'costmap_node', CostmapNodeConfig)
+    if pose_source:
+        costmap_cfg = dataclasses.replace(costmap_cfg, pose_source=pose_source)
     map_cfg = cfg.load_config(map_params, 'map_node', MapNodeConfig)
-    # The odom frame starts at the true pose of the first sweep (an INS gives roll and pitch
-    # on a vehicle), so estimates and truth share the world frame.
-    times = sweeps[0].data.points['time']
-    t_first = (sweeps[0].stamp_ns - sim.start_ns) * 1e-9 + reference_offset(
-        usable_times(times, np.ones(len(times), bool)), costmap_cfg.odometry.deskew)
-    costmap_cfg = dataclasses.replace(costmap_cfg, initial_pose=pose_values(truth, t_first))
+    if costmap_cfg.pose_source == 'kiss':
+        # The odom frame starts at the true pose of the first sweep (an INS gives roll and
+        # pitch on a vehicle), so estimates and truth share the world frame.
+        times = sweeps[0].data.points['time']
+        t_first = (sweeps[0].stamp_ns - sim.start_ns) * 1e-9 + reference_offset(
+            usable_times(times, np.ones(len(times), bool)), costmap_cfg.odometry.deskew)
+        costmap_cfg = dataclasses.replace(costmap_cfg, initial_pose=pose_values(truth, t_first))
     pipeline, mapper = CostmapPipeline(costmap_cfg), MapPipeline(map_cfg)
     start_ns, to_world, errors, dist, travelled = sim.start_ns, np.eye(4), [], [], 0.0
     checks: Dict[str, list] = {'obstacle_lethal': [], 'obstacle_observed': [],
                                'free_lethal': [], 'height_error': [], 'local_error': []}
-    previous, skipped = None, 0
-    for k, msg in enumerate(sweeps):
+    previous, skipped, k = None, 0, -1
+    for msg in messages:
+        if msg.topic == sim_config.odom.topic:
+            o = msg.data
+            pipeline.add_ins(vehicle_sample(o.stamp - start_ns * 1e-9, o.position, o.quaternion,
+                                            o.linear, o.angular,
+                                            costmap_cfg.ins.heading_offset))
+            continue
+        k += 1
         pts = msg.data.points
         xyz = np.stack([pts['x'], pts['y'], pts['z']], axis=1)
         out = pipeline.process(xyz, pts['time'], (msg.stamp_ns - start_ns) * 1e-9)
@@ -202,6 +225,7 @@ def evaluate(seed: int, duration: float, speed: float, max_range: float,
     joined = {k: np.concatenate(v) if v else np.zeros(0) for k, v in checks.items()}
     far = np.asarray(dist) >= 20.0
     return {
+        'world': world, 'pose_source': costmap_cfg.pose_source,
         'seed': seed, 'duration_s': duration, 'speed_mps': speed, 'range_m': max_range,
         'heading_rad': round(float(heading), 4), 'sweeps': len(sweeps), 'skipped': skipped,
         'points_per_sweep': int(np.median([len(m.data.points) for m in sweeps])),
@@ -239,24 +263,32 @@ TARGETS = (('drift_final_pct', '<', 1.0), ('drift_max_pct', '<', 1.0),
 
 
 def report(results: List[Dict], command: str) -> str:
-    """Return the Markdown report of the runs."""
+    """Return the Markdown report of the runs: one table per (world, pose source)."""
     lines = ['# Mapping accuracy (simulated data)', '',
              'Produced by `' + command + '` (piaug_nav/mapping/evaluate.py: definitions in its '
              "docstring). The simulator (piaug_nav/sim) is the project's own; these are "
-             'simulated results, not TartanDrive ones.', '',
-             '| metric | target | ' + ' | '.join(f'seed {r["seed"]}' for r in results) + ' |',
-             '|---|---|' + '---|' * len(results)]
-    for key, op, bound in TARGETS:
-        cells = []
-        for r in results:
-            v = r[key]
-            ok = (v < bound if op == '<' else v >= bound if op == '>=' else v <= bound)
-            cells.append(f'{v} {"met" if ok else "MISSED"}')
-        lines.append(f'| {key} | {op} {bound} | ' + ' | '.join(cells) + ' |')
-    for key in ('distance_m', 'sweeps', 'skipped', 'points_per_sweep', 'final_error_m',
-                'obstacle_cells', 'obstacle_cells_observed', 'free_cells_observed',
-                'local_map_cells'):
-        lines.append(f'| {key} | | ' + ' | '.join(str(r[key]) for r in results) + ' |')
+             'simulated results, not TartanDrive ones.']
+    groups: Dict[tuple, List[Dict]] = {}
+    for r in results:
+        groups.setdefault((r['world'], r['pose_source']), []).append(r)
+    for (world, source), runs in groups.items():
+        label = '' if world == 'default' else \
+            f' (feature-rich world: obstacles from {WORLDS[world]["clear_radius"]} m)'
+
+        lines += ['', f'## world {world}{label}, pose_source {source}', '',
+                  '| metric | target | ' + ' | '.join(f'seed {r["seed"]}' for r in runs) + ' |',
+                  '|---|---|' + '---|' * len(runs)]
+        for key, op, bound in TARGETS:
+            cells = []
+            for r in runs:
+                v = r[key]
+                ok = (v < bound if op == '<' else v >= bound if op == '>=' else v <= bound)
+                cells.append(f'{v} {"met" if ok else "MISSED"}')
+            lines.append(f'| {key} | {op} {bound} | ' + ' | '.join(cells) + ' |')
+        for key in ('distance_m', 'sweeps', 'skipped', 'points_per_sweep', 'final_error_m',
+                    'obstacle_cells', 'obstacle_cells_observed', 'free_cells_observed',
+                    'local_map_cells'):
+            lines.append(f'| {key} | | ' + ' | '.join(str(r[key]) for r in runs) + ' |')
     return '\n'.join(lines) + '\n'
 
 
@@ -268,16 +300,22 @@ def main(argv=None) -> int:
     parser.add_argument('--speed', type=float, default=4.0, help='m/s')
     parser.add_argument('--range', type=float, default=20.0, dest='max_range',
                         help='m around the vehicle in which cells are scored')
+    parser.add_argument('--pose-source', nargs='+', default=[''], choices=('',) + POSE_SOURCES,
+                        help="costmap pose_source(s) to run (default: the params file's)")
+    parser.add_argument('--world', nargs='+', default=['default'], choices=tuple(WORLDS),
+                        help='default, and/or features (an additional, labelled world)')
     parser.add_argument('--out', default='docs/results', help='folder for the .md and .json')
+    parser.add_argument('--name', default='mapping_accuracy', help='stem of the output files')
     parser.add_argument('--costmap-params', default=str(paths.params_file('costmap_node.yaml')))
     parser.add_argument('--map-params', default=str(paths.params_file('map_node.yaml')))
     args = parser.parse_args(argv)
     results = [evaluate(s, args.duration, args.speed, args.max_range, args.costmap_params,
-                        args.map_params) for s in args.seed]
+                        args.map_params, source, world)
+               for world in args.world for source in args.pose_source for s in args.seed]
     command = 'python -m piaug_nav.mapping.evaluate ' + ' '.join(argv or sys.argv[1:])
     out = pathlib.Path(args.out)
-    fileio.write_text_atomic(out / 'mapping_accuracy.md', report(results, command.strip()))
-    fileio.write_text_atomic(out / 'mapping_accuracy.json',
+    fileio.write_text_atomic(out / f'{args.name}.md', report(results, command.strip()))
+    fileio.write_text_atomic(out / f'{args.name}.json',
                              json.dumps({'command': command.strip(), 'runs': results},
                                         indent=2) + '\n')
     print(report(results, command.strip()))

@@ -12,16 +12,32 @@ deskewed sweep is stamped ``stamp + max(times)``. With deskewing off but usable 
 sweep is registered as is and stamped at its middle, ``stamp + (min + max) / 2`` (a rigid fit
 of a skewed sweep lands there); without usable times (absent, non-finite or all equal) it is
 stamped ``stamp``.
+
+INS motion prior (pose_source ``kiss_ins_prior``, :class:`LidarOdometry` with an ``ins``
+track): KISS-ICP predicts each sweep with its constant-velocity model, ``last_delta`` (the
+motion between the two previous sweeps), which is both the ICP initial guess and the deskew
+motion. With an INS, ``last_delta`` is replaced before every sweep by the INS's vehicle motion
+between the two sweeps' reference times, taken to the lidar (``M^-1 D M``), and the odom frame
+is anchored at the INS pose of the first sweep, so the lidar odometry starts in the INS frame.
+With ``ins.deskew`` and usable times, the sweep is deskewed with the INS pose of every firing
+time (to its latest point, ``stamp + max(times)``) before KISS-ICP sees it (its own deskew is
+then not used). Without a usable INS the sweep falls back to KISS-ICP's own model and deskew
+setting, and says so in ``Registered.note``.
+
+INS poses (pose_source ``ins``, :class:`InsOdometry`): no registration; the vehicle pose of a
+sweep is the INS pose at its reference time and, with usable per-point times and
+``ins.deskew``, every point is placed with the INS pose of its own firing time.
 """
 
 import dataclasses
-from typing import NamedTuple, Optional, Union
+from typing import NamedTuple, Optional, Tuple, Union
 
 from kiss_icp.config import KISSConfig
 from kiss_icp.kiss_icp import KissICP
 import numpy as np
 
 from piaug_nav.mapping import transforms as tf
+from piaug_nav.mapping.ins import deskew, InsTrack
 from piaug_nav.rig import LidarConfig
 
 
@@ -74,6 +90,7 @@ class Registered(NamedTuple):
     points: np.ndarray  # (M, 3) float64, the deskewed sweep in the odom frame, range-filtered
     dropped: int  # non-finite or out-of-range points that were removed
     deskewed: bool
+    note: str = ''  # a fallback taken for this sweep (for a throttled warning), '' = none
 
 
 class Skipped(NamedTuple):
@@ -81,7 +98,7 @@ class Skipped(NamedTuple):
 
     stamp: float
     reason: str
-    kind: str = 'error'  # shape | empty | non-finite | too few | diverged | error
+    kind: str = 'error'  # shape | empty | non-finite | too few | diverged | no ins | error
 
 
 def lidar_mount(lidar: LidarConfig = LidarConfig()) -> np.ndarray:
@@ -90,57 +107,140 @@ def lidar_mount(lidar: LidarConfig = LidarConfig()) -> np.ndarray:
 
 
 class LidarOdometry:
-    """KISS-ICP wrapped with input checks and the vehicle/odom frames."""
+    """KISS-ICP wrapped with input checks and the vehicle/odom frames; optional INS prior."""
 
     def __init__(self, config: OdometryConfig = OdometryConfig(),
                  mount: Optional[np.ndarray] = None,
-                 initial_pose: Optional[np.ndarray] = None) -> None:
+                 initial_pose: Optional[np.ndarray] = None,
+                 ins: Optional[InsTrack] = None) -> None:
         self.config = config
         self.mount = lidar_mount() if mount is None else np.asarray(mount, dtype=float)
         self.initial = np.eye(4) if initial_pose is None else np.asarray(initial_pose, float)
+        self.ins = ins
         self._kiss = KissICP(config.kiss())
         self._to_odom = self.initial @ self.mount  # odom <- kiss frame
         self._last = self._to_odom
+        self._anchored = ins is None  # with an INS, the odom frame waits for its first pose
+        self._first_stamp: Optional[float] = None
+        self._last_time: Optional[float] = None  # reference time of the last registered sweep
 
     def register(self, points: np.ndarray, times: Optional[np.ndarray] = None,
                  stamp: float = 0.0) -> Union[Registered, Skipped]:
         """Register one sweep of (N, 3) lidar-frame points; ``times`` (N,) s after ``stamp``."""
-        points = np.asarray(points)
-        if points.ndim != 2 or points.shape[1] != 3:
-            return Skipped(stamp, f'points must be (N, 3), got {points.shape}', 'shape')
-        keep = self._usable(points, times)
-        n_keep = int(keep.sum())
-        if n_keep < self.config.min_points:
-            kind = ('empty' if len(points) == 0 else 'too few' if n_keep
-                    else 'non-finite' if not np.isfinite(points).all(axis=1).any() else 'too few')
-            return Skipped(stamp, f'only {n_keep} of {len(points)} points are finite and within '
-                                  f'[{self.config.min_range}, {self.config.max_range}] m '
-                                  f'(need {self.config.min_points})', kind)
-        xyz = np.ascontiguousarray(points[keep], dtype=np.float64)
-        usable = usable_times(times, keep)
-        stamps = usable if self.config.deskew else np.zeros(0)
+        checked = check_sweep(points, times, stamp, self.config)
+        if isinstance(checked, Skipped):
+            return checked
+        xyz, usable, dropped = checked
+        xyz, t, stamps, deskewed, note = self._deskew(xyz, usable, stamp)
+        predicted = self._predict(t, stamp)
+        if isinstance(predicted, Skipped):
+            return predicted
         frame, _ = self._kiss.register_frame(xyz, stamps)
         kiss_pose = self._kiss.last_pose
         if not np.isfinite(kiss_pose).all():
             # Start over from the last good pose rather than from the odom origin.
             self._kiss = KissICP(self.config.kiss())
-            self._to_odom = self._last
+            self._to_odom, self._last_time = self._last, None
             return Skipped(stamp, 'registration diverged (non-finite pose); odometry restarted',
                            'diverged')
         sensor_pose = self._to_odom @ kiss_pose
-        self._last = sensor_pose
-        t = stamp + reference_offset(usable, self.config.deskew)
+        self._last, self._last_time = sensor_pose, t
         return Registered(t, sensor_pose, sensor_pose @ tf.invert(self.mount),
-                          tf.transform_points(sensor_pose, frame), len(points) - n_keep,
-                          bool(len(stamps)))
+                          tf.transform_points(sensor_pose, frame), dropped, deskewed,
+                          '; '.join(n for n in (note, predicted) if n))
 
-    def _usable(self, points: np.ndarray, times: Optional[np.ndarray]) -> np.ndarray:
-        """Return the mask of finite points within the range limits."""
-        with np.errstate(invalid='ignore', over='ignore'):
-            r2 = np.einsum('ij,ij->i', points.astype(np.float64), points.astype(np.float64))
-            keep = np.isfinite(r2)
-            keep &= (r2 >= self.config.min_range ** 2) & (r2 <= self.config.max_range ** 2)
-        return keep
+    def _deskew(self, xyz: np.ndarray, usable: np.ndarray, stamp: float):
+        """Return (points, reference time, times for KISS-ICP, deskewed, note) of a sweep."""
+        note = ''
+        if self.ins is not None and self.ins.config.deskew and len(usable):
+            end = stamp + reference_offset(usable, True)
+            moved = deskew(self.ins, xyz, stamp + usable, self.mount, end)
+            if moved.value is not None:
+                return moved.value, end, np.zeros(0), True, ''
+            note = f'no INS deskew ({moved.reason})'
+        stamps = usable if self.config.deskew else np.zeros(0)
+        return (xyz, stamp + reference_offset(usable, self.config.deskew), stamps,
+                bool(len(stamps)), note)
+
+    def _predict(self, t: float, stamp: float) -> Union[str, Skipped]:
+        """Anchor the odom frame and set KISS-ICP's motion prior from the INS (if any).
+
+        :return: '' or the fallback taken (a note), or a Skipped while waiting for the INS
+        """
+        if self.ins is None:
+            return ''
+        if not self._anchored:
+            start = self.ins.pose_at(t)
+            if start.value is None:
+                self._first_stamp = stamp if self._first_stamp is None else self._first_stamp
+                if stamp - self._first_stamp < self.ins.config.wait:
+                    return Skipped(stamp, f'waiting for the INS odometry to anchor the odom '
+                                          f'frame: {start.reason}', 'no ins')
+                self._anchored = True
+                return (f'no INS pose to anchor the odom frame after {self.ins.config.wait} s '
+                        f'({start.reason}): started at initial_pose')
+            self.initial, self._anchored = start.value, True
+            self._to_odom = self._last = start.value @ self.mount
+            return ''
+        if self._last_time is None:
+            return ''
+        motion = self.ins.motion(self._last_time, t)
+        if motion.value is None:
+            return f'no INS motion prior ({motion.reason}): constant-velocity model'
+        self._kiss.last_delta = tf.invert(self.mount) @ motion.value @ self.mount
+        return ''
+
+
+class InsOdometry:
+    """The INS poses as the sweeps' poses (pose_source ins): input checks, deskew, frames."""
+
+    def __init__(self, config: OdometryConfig, mount: Optional[np.ndarray],
+                 ins: InsTrack) -> None:
+        self.config, self.ins = config, ins
+        self.mount = lidar_mount() if mount is None else np.asarray(mount, dtype=float)
+
+    def register(self, points: np.ndarray, times: Optional[np.ndarray] = None,
+                 stamp: float = 0.0) -> Union[Registered, Skipped]:
+        """Place one sweep of (N, 3) lidar-frame points with the INS; ``times`` as above."""
+        checked = check_sweep(points, times, stamp, self.config)
+        if isinstance(checked, Skipped):
+            return checked
+        xyz, usable, dropped = checked
+        ins_deskew = self.ins.config.deskew and len(usable) > 0
+        t = stamp + reference_offset(usable, ins_deskew)
+        found = self.ins.pose_at(t)
+        if found.value is None:
+            return Skipped(stamp, f'no INS pose for the sweep: {found.reason}', 'no ins')
+        sensor_pose = found.value @ self.mount
+        note = ''
+        if ins_deskew:
+            moved = deskew(self.ins, xyz, stamp + usable, self.mount, t)
+            if moved.value is None:
+                note = f'no INS deskew ({moved.reason})'
+            xyz = moved.value if moved.value is not None else xyz
+        return Registered(t, sensor_pose, found.value, tf.transform_points(sensor_pose, xyz),
+                          dropped, ins_deskew and not note, note)
+
+
+def check_sweep(points: np.ndarray, times: Optional[np.ndarray], stamp: float,
+                config: OdometryConfig) -> Union[Tuple[np.ndarray, np.ndarray, int], Skipped]:
+    """Return (finite in-range points (M, 3) float64, their usable times, dropped) or Skipped."""
+    points = np.asarray(points)
+    if points.ndim != 2 or points.shape[1] != 3:
+        return Skipped(stamp, f'points must be (N, 3), got {points.shape}', 'shape')
+    with np.errstate(invalid='ignore', over='ignore'):
+        r2 = np.einsum('ij,ij->i', points.astype(np.float64), points.astype(np.float64))
+        keep = np.isfinite(r2)
+        keep &= (r2 >= config.min_range ** 2) & (r2 <= config.max_range ** 2)
+    n_keep = int(keep.sum())
+    if n_keep < config.min_points:
+        kind = ('empty' if len(points) == 0 else 'too few' if n_keep
+                else 'non-finite' if not np.isfinite(points).all(axis=1).any() else 'too few')
+        return Skipped(stamp, f'only {n_keep} of {len(points)} points are finite and within '
+                              f'[{config.min_range}, {config.max_range}] m '
+                              f'(need {config.min_points})', kind)
+    xyz = np.ascontiguousarray(points[keep], dtype=np.float64)
+    return xyz, usable_times(times, keep), len(points) - n_keep
 
 
 def usable_times(times: Optional[np.ndarray], keep: np.ndarray) -> np.ndarray:

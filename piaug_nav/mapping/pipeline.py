@@ -2,6 +2,14 @@
 
 The configs live here (not in the nodes) so that offline tools read the same
 ``params/costmap_node.yaml`` and ``params/map_node.yaml`` with ``config.load_config``.
+
+Pose sources (``pose_source``; measurements in docs/results/mapping_accuracy.md):
+- ``kiss``: KISS-ICP alone, its constant-velocity model; the odom frame is ``initial_pose``.
+- ``kiss_ins_prior``: KISS-ICP with the INS motion between sweeps as its prior (initial guess
+  and deskew motion); the odom frame is anchored at the first INS pose (the INS frame).
+- ``ins``: the INS poses themselves (no registration), sweeps deskewed with the INS twist;
+  the costmap is then exactly in the INS odometry frame, the controller's frame.
+The INS is the vehicle's GPS/INS odometry (``ins.topic``, fed with :meth:`add_ins`).
 """
 
 import dataclasses
@@ -12,18 +20,27 @@ import numpy as np
 from piaug_nav.mapping import transforms as tf
 from piaug_nav.mapping.costmap import compute_costmap, CostmapConfig, insert
 from piaug_nav.mapping.gridmap import GridConfig, make_grid
+from piaug_nav.mapping.ins import InsConfig, InsSample, InsTrack
 from piaug_nav.mapping.local_maps import LocalMapConfig, LocalMapper, LocalMaps
-from piaug_nav.mapping.odometry import LidarOdometry, OdometryConfig, Registered, Skipped
+from piaug_nav.mapping.odometry import (InsOdometry, LidarOdometry, OdometryConfig, Registered,
+                                        Skipped)
 from piaug_nav.rig import CameraConfig, LidarConfig
 
 _MOUNT = tuple(float(v) for v in LidarConfig().position())
+POSE_SOURCES = ('kiss', 'kiss_ins_prior', 'ins')
+Odometry = Union[LidarOdometry, InsOdometry]
 
 
 @dataclasses.dataclass(frozen=True)
 class CostmapNodeConfig:
     """Parameters of costmap_node."""
 
+    # kiss | kiss_ins_prior | ins (module docstring). ins: the costmap is in the INS frame, the
+    # controller's, and it is the source that meets the accuracy targets on the simulator
+    # (docs/results/mapping_accuracy.md); it needs the INS (without it, no costmap update).
+    pose_source: str = 'ins'
     odometry: OdometryConfig = OdometryConfig()
+    ins: InsConfig = InsConfig()
     grid: GridConfig = GridConfig()
     costmap: CostmapConfig = CostmapConfig()
     # Lidar origin in the vehicle frame (m), axes aligned with the vehicle (rig.py).
@@ -36,6 +53,9 @@ class CostmapNodeConfig:
     lidar_frame: str = ''  # '' = the frame_id of the incoming clouds
     publish_tf: bool = True  # odom -> vehicle on /tf, vehicle -> lidar on /tf_static
     publish_registered_points: bool = False  # kiss/registered_points (odom frame), for map_node
+
+    def __post_init__(self) -> None:
+        check_pose_source(self.pose_source)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -54,6 +74,12 @@ class MapNodeConfig:
     odom_frame: str = 'odom'
 
 
+def check_pose_source(name: str) -> None:
+    """Raise ValueError unless ``name`` is one of :data:`POSE_SOURCES`."""
+    if name not in POSE_SOURCES:
+        raise ValueError(f'pose_source must be one of {", ".join(POSE_SOURCES)}, got {name!r}')
+
+
 def pose_from_values(values: Tuple[float, ...]) -> np.ndarray:
     """Return the 4x4 pose of (x, y, z, roll, pitch, yaw), R = Rz(yaw) Ry(pitch) Rx(roll)."""
     x, y, z, roll, pitch, yaw = (float(v) for v in values)
@@ -64,9 +90,14 @@ def pose_from_values(values: Tuple[float, ...]) -> np.ndarray:
 
 
 def make_odometry(config: OdometryConfig, mount: Tuple[float, float, float],
-                  initial_pose: Tuple[float, ...]) -> LidarOdometry:
-    """Return lidar odometry for a lidar at ``mount`` starting at ``initial_pose``."""
-    return LidarOdometry(config, tf.make_pose(translation=mount), pose_from_values(initial_pose))
+                  initial_pose: Tuple[float, ...], pose_source: str = 'kiss',
+                  ins: Optional[InsTrack] = None) -> Odometry:
+    """Return the odometry of a pose source for a lidar at ``mount`` (module docstring)."""
+    mount_pose = tf.make_pose(translation=mount)
+    if pose_source == 'ins':
+        return InsOdometry(config, mount_pose, ins)
+    return LidarOdometry(config, mount_pose, pose_from_values(initial_pose),
+                         ins if pose_source == 'kiss_ins_prior' else None)
 
 
 def near_points(registered: Registered, max_range: float) -> np.ndarray:
@@ -91,8 +122,14 @@ class CostmapPipeline:
 
     def __init__(self, config: CostmapNodeConfig = CostmapNodeConfig()) -> None:
         self.config = config
-        self.odometry = make_odometry(config.odometry, config.lidar_mount, config.initial_pose)
+        self.ins = InsTrack(config.ins) if config.pose_source != 'kiss' else None
+        self.odometry = make_odometry(config.odometry, config.lidar_mount, config.initial_pose,
+                                      config.pose_source, self.ins)
         self.grid = make_grid(config.grid)
+
+    def add_ins(self, sample: InsSample) -> str:
+        """Add an INS sample (vehicle frame); return '' or why it was rejected."""
+        return self.ins.add(sample) if self.ins is not None else ''
 
     def update_grid(self, registered: Registered) -> None:
         """Roll the grid to the vehicle and add the registered points."""

@@ -1,10 +1,12 @@
-"""costmap_node: lidar sweeps -> KISS-ICP odometry, TF and a lethal-height costmap.
+"""costmap_node: lidar sweeps -> vehicle poses, TF and a lethal-height costmap.
 
-Subscribes ``velodyne_1/velodyne_points`` (PointCloud2, sensor-data QoS); publishes
-``kiss/odometry`` (nav_msgs/Odometry, odom -> vehicle), ``local_costmap`` (OccupancyGrid in
-odom) once per registered sweep, TF odom -> vehicle on ``/tf`` and vehicle -> lidar on
-``/tf_static`` (when tf2_msgs is installed), and optionally ``kiss/registered_points``.
-A bad cloud is skipped with one throttled warning; the node keeps running.
+Subscribes ``velodyne_1/velodyne_points`` (PointCloud2, sensor-data QoS) and, for
+``pose_source`` ins or kiss_ins_prior, the INS odometry ``ins.topic`` (default
+``odometry/filtered_odom``); publishes ``kiss/odometry`` (nav_msgs/Odometry, odom -> vehicle:
+the pose the costmap used), ``local_costmap`` (OccupancyGrid in odom) once per registered
+sweep, TF odom -> vehicle on ``/tf`` and vehicle -> lidar on ``/tf_static`` (when tf2_msgs is
+installed), and optionally ``kiss/registered_points``. A bad cloud or INS message, a missing
+INS and a fallback each give one throttled warning; the node keeps running.
 """
 
 import re
@@ -21,6 +23,7 @@ from sensor_msgs.msg import PointCloud2
 
 from piaug_nav import msgs
 from piaug_nav.mapping import transforms as tf
+from piaug_nav.mapping.ins import vehicle_sample
 from piaug_nav.mapping.odometry import Skipped
 from piaug_nav.mapping.pipeline import CostmapNodeConfig, CostmapPipeline
 from piaug_nav.nodes.common import run_node
@@ -33,6 +36,8 @@ except ImportError:  # pragma: no cover - depends on the installation
     TFMessage = None
 
 RELIABLE = QoSProfile(depth=5, reliability=ReliabilityPolicy.RELIABLE)
+# 50 Hz INS: room for the messages that arrive while a sweep is being processed
+INS_QOS = QoSProfile(depth=50, reliability=ReliabilityPolicy.BEST_EFFORT)
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
 WARN_PERIOD = 5.0  # s between two warnings of the same kind
@@ -97,13 +102,27 @@ class CostmapNode(Node):
             self.static_pub = self.create_publisher(TFMessage, '/tf_static', LATCHED)
         self.create_subscription(PointCloud2, 'velodyne_1/velodyne_points', self.on_cloud,
                                  qos_profile_sensor_data)
+        if self.config.pose_source != 'kiss':
+            self.create_subscription(Odometry, self.config.ins.topic, self.on_ins, INS_QOS)
         self.get_logger().info(f'costmap {self.config.grid.cells}^2 cells of '
                                f'{self.config.grid.resolution} m, lethal above '
-                               f'{self.config.costmap.lethal_height} m')
+                               f'{self.config.costmap.lethal_height} m, poses from '
+                               f'{self.config.pose_source}')
 
     def warn(self, kind: str, text: str) -> None:
         if self.throttle(kind):
             self.get_logger().warning(text)
+
+    def on_ins(self, msg: Odometry) -> None:
+        try:
+            o = msgs.odometry_to_numpy(msg)
+            reason = self.pipeline.add_ins(vehicle_sample(
+                o.stamp, o.position, o.quaternion, o.linear, o.angular,
+                self.config.ins.heading_offset))
+        except ValueError as exc:
+            reason = str(exc)
+        if reason:
+            self.warn('ins ' + reason, f'skipped an INS odometry message: {reason}')
 
     def on_cloud(self, msg: PointCloud2) -> None:
         stamp = msgs.stamp_to_sec(msg.header.stamp)
@@ -116,10 +135,13 @@ class CostmapNode(Node):
             result = self.pipeline.process(points, times, stamp)
         except Exception as exc:  # noqa: B902 - a bad sweep must not stop the costmap
             result = Skipped(stamp, f'{type(exc).__name__}: {exc}', 'error')
-        if isinstance(result, Skipped):
-            self.warn(result.kind, f'skipped a cloud at {stamp:.3f}: {result.reason}')
+        if isinstance(result, Skipped):  # one warning per kind; per reason for a missing INS
+            self.warn(result.reason if result.kind == 'no ins' else result.kind,
+                      f'skipped a cloud at {stamp:.3f}: {result.reason}')
             return
         registered, costmap = result
+        if registered.note:
+            self.warn(registered.note, f'sweep at {stamp:.3f}: {registered.note}')
         self.publish(registered, costmap, msg.header.frame_id)
 
     def publish(self, registered, costmap, cloud_frame: str) -> None:
