@@ -95,7 +95,7 @@ def course_line(cfg: Figure8Config) -> np.ndarray:
 def _progress_line(graph, label: str, wall0: float, sim0: List[float]) -> str:
     status = graph.read().get('last', {}).get('/mppi/status')
     if not status:
-        return f'{label}: starting the nodes ({time.monotonic() - wall0:.0f} s)'
+        return '' if sim0 else f'{label}: starting the nodes ({time.monotonic() - wall0:.0f} s)'
     if not sim0:  # the header stamp: the control tick in simulated time
         sim0.append(status[2])
     sim_s = status[2] - sim0[0]
@@ -150,7 +150,9 @@ def run_once(model_path: str, cfg: Figure8Config, run_dir: pathlib.Path, index: 
             def report() -> None:
                 if time.monotonic() - last[0] >= 10.0:
                     last[0] = time.monotonic()
-                    progress(_progress_line(graph, label, wall0, sim0))
+                    line = _progress_line(graph, label, wall0, sim0)
+                    if line:
+                        progress(line)
             code = sup.wait_exit('sim_node', cfg.wall_limit, progress=report)
             if code is None:
                 error = f'wall limit {cfg.wall_limit:g} s reached'
