@@ -46,12 +46,9 @@ class FaultPlan:
 
 
 def _sim_time(graph, t0: list) -> float:
+    """Return the simulated time (s from the start) of the controller's last status."""
     last = graph.read().get('last', {}).get('/mppi/status')
-    if not last:
-        return -math.inf
-    if not t0:  # the controller's first status answers the simulator's first tick
-        t0.append(last[2])
-    return last[2] - t0[0]
+    return last[2] - t0[0] if last else -math.inf
 
 
 def _pose(graph) -> list:
@@ -77,7 +74,9 @@ def run_faults(plan: FaultPlan, out_dir: pathlib.Path, params_file: Optional[str
     sim = {'duration': plan.duration, 'odometry_outage': list(plan.outage),
            'truth_file': str(out_dir / 'truth.npz')}
     events: Dict[str, float] = {}
-    wall0, error, t0 = time.monotonic(), '', []
+    from piaug_nav.sim.metadata import load_sim_config
+    t0 = [load_sim_config(paths.params_file('sim.yaml')).start_time]  # the first tick's stamp
+    wall0, error = time.monotonic(), ''
     with Supervisor(out_dir / 'logs') as sup:
         try:
             graph = stack.start_monitor(sup, out_dir, MONITORED)
@@ -107,7 +106,7 @@ def run_faults(plan: FaultPlan, out_dir: pathlib.Path, params_file: Optional[str
             error = f'{exc.name} died (exit {exc.returncode})'
     deaths = [c.name for c in sup.children.values() if c.returncode not in (0, None)
               and not c.stopping]
-    result = analyse(out_dir, plan, events, t0[0] if t0 else math.nan)
+    result = analyse(out_dir, plan, events, t0[0])
     result.update(error=error, deaths=deaths, wall_seconds=time.monotonic() - wall0,
                   plan=dataclasses.asdict(plan))
     write_text_atomic(out_dir / 'faults.json', json.dumps(clean(result), indent=1))
