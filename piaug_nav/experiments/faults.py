@@ -110,6 +110,8 @@ def run_faults(plan: FaultPlan, out_dir: pathlib.Path, params_file: Optional[str
     result.update(error=error, deaths=deaths, wall_seconds=time.monotonic() - wall0,
                   plan=dataclasses.asdict(plan))
     write_text_atomic(out_dir / 'faults.json', json.dumps(clean(result), indent=1))
+    if 'faults' in result:
+        write_text_atomic(out_dir / 'faults.md', markdown(result))
     return result
 
 
@@ -154,6 +156,24 @@ def analyse(out_dir: pathlib.Path, plan: FaultPlan, events: Dict[str, float],
             at = np.searchsorted(t, f['end']) - 1
             f['speed_at_recovery'] = float(vx[max(at, 0)])
     return out
+
+
+def markdown(result: dict) -> str:
+    """Return the fault-injection table of a ``run_faults`` result."""
+    lines = ['| fault | window (s, sim) | STALE_INPUT after (s) | commands while stale | '
+             'max throttle while stale | mean throttle in the 2 s before | OK again after '
+             'recovery (s) | max throttle in the 3 s after | true speed at recovery (m/s) |',
+             '|---' * 9 + '|']
+    for name, f in result.get('faults', {}).items():
+        lines.append(
+            f'| {name} | {f["start"]:.1f} to {f["end"]:.1f} | {f["stale_after"]:.2f} | '
+            f'{f["commands_while_stale"]} | {f["max_throttle_while_stale"]:.2f} | '
+            f'{f["mean_throttle_before"]:.2f} | {f["ok_after_recovery"]:.2f} | '
+            f'{f["max_throttle_after_recovery"]:.2f} | {f["speed_at_recovery"]:.2f} |')
+    deaths = ', '.join(result.get('deaths', [])) or 'none'
+    lines += ['', f'Processes that died on their own: {deaths}. Error: '
+              f'{result.get("error") or "none"}. Wall time {result.get("wall_seconds", 0):.0f} s.']
+    return '\n'.join(lines) + '\n'
 
 
 def main(argv=None) -> int:
