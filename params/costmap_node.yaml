@@ -16,6 +16,8 @@ costmap_node:
       wait: 1.0                 # s; kiss_ins_prior: wait for a first INS pose, then initial_pose
       deskew: true              # deskew sweeps with the INS pose of every firing time
       smoothing: 0.2            # s; complementary filter of the INS pose with its twist (0 = off)
+      max_correction: 0.2       # m; kiss_ins_prior: farther from the INS prediction = rejected
+      max_rotation_correction: 0.0175  # rad (1 deg), the same gate in rotation (0 = no gate)
     odometry:
       max_range: 100.0          # m
       min_range: 2.5            # m; nearer returns (the vehicle itself) are dropped

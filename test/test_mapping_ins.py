@@ -202,6 +202,22 @@ def test_ins_prior_carries_a_jump_the_constant_velocity_model_misses():
     assert np.linalg.norm(results['alone'].vehicle_pose[:3, 3] - jump[:3, 3]) > 3.0
 
 
+def test_registrations_far_from_the_ins_prediction_are_rejected():
+    """The INS claims a 1 m move the lidar does not see: the gate keeps the INS, no gate not."""
+    moved, twist = ms.pose(1.0, 0.0, 0.0), np.zeros(3)
+    points, times = _static_sweep(np.eye(4))
+    for gate, expected in ((0.2, moved), (0.0, np.eye(4))):
+        ins = InsTrack(InsConfig(smoothing=0.0, max_gap=1.0, max_correction=gate))
+        for t, pose in ((9.9, np.eye(4)), (10.05, np.eye(4)), (10.15, np.eye(4)), (10.6, moved),
+                        (10.7, moved)):
+            ins.add(InsSample(t, pose, twist, twist))
+        odo = LidarOdometry(OdometryConfig(max_range=60.0, voxel_size=0.5), MOUNT, None, ins)
+        odo.register(points, times, 10.0)
+        out = odo.register(points, times, 10.6)
+        np.testing.assert_allclose(out.vehicle_pose, expected, atol=0.05)
+        assert ('rejected, INS-predicted pose used' in out.note) == (gate > 0), out.note
+
+
 def test_pipeline_feeds_the_ins_and_checks_the_pose_source():
     pipeline = CostmapPipeline(CostmapNodeConfig(pose_source='ins'))
     points, times = _static_sweep(np.eye(4))

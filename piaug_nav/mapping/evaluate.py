@@ -17,7 +17,9 @@ pipelines with the parameters of ``params/costmap_node.yaml`` and ``params/map_n
   ``--range`` m of the vehicle that are lethal, over the observed ones and over all of them;
   free observed cells (no lethal truth within one cell) that are lethal;
 - height: RMS of the ground estimate minus the true terrain in observed free cells, and of
-  the local maps' mean height minus the true terrain (relative to the true vehicle z).
+  the local maps' mean height minus the true terrain (relative to the true vehicle z);
+- fallbacks: registered sweeps with a note (a missing INS, the first sweep's INS deskew), of
+  which ins_rejected: kiss_ins_prior registrations rejected by the INS gate.
 
 Results are simulated data and labelled so; the simulator's parameters are its own (fixed in
 ``piaug_nav.sim.config``), nothing here tunes them. ``--world features`` is an additional,
@@ -192,7 +194,7 @@ def evaluate(seed: int, duration: float, speed: float, max_range: float,
     start_ns, to_world, errors, dist, travelled = sim.start_ns, np.eye(4), [], [], 0.0
     checks: Dict[str, list] = {'obstacle_lethal': [], 'obstacle_observed': [],
                                'free_lethal': [], 'height_error': [], 'local_error': []}
-    previous, skipped, k = None, 0, -1
+    previous, skipped, k, rejected, notes = None, 0, -1, 0, 0
     for msg in messages:
         if msg.topic == sim_config.odom.topic:
             o = msg.data
@@ -208,6 +210,8 @@ def evaluate(seed: int, duration: float, speed: float, max_range: float,
             skipped += 1
             continue
         registered, _ = out
+        notes += bool(registered.note)
+        rejected += 'rejected' in registered.note
         truth_pose = true_pose(truth, registered.stamp)
         estimate = to_world @ registered.vehicle_pose
         if previous is not None:
@@ -228,6 +232,7 @@ def evaluate(seed: int, duration: float, speed: float, max_range: float,
         'world': world, 'pose_source': costmap_cfg.pose_source,
         'seed': seed, 'duration_s': duration, 'speed_mps': speed, 'range_m': max_range,
         'heading_rad': round(float(heading), 4), 'sweeps': len(sweeps), 'skipped': skipped,
+        'fallbacks': notes, 'ins_rejected': rejected,
         'points_per_sweep': int(np.median([len(m.data.points) for m in sweeps])),
         'distance_m': round(travelled, 2),
         'final_error_m': round(errors[-1], 3),
@@ -285,8 +290,9 @@ def report(results: List[Dict], command: str) -> str:
                 ok = (v < bound if op == '<' else v >= bound if op == '>=' else v <= bound)
                 cells.append(f'{v} {"met" if ok else "MISSED"}')
             lines.append(f'| {key} | {op} {bound} | ' + ' | '.join(cells) + ' |')
-        for key in ('distance_m', 'sweeps', 'skipped', 'points_per_sweep', 'final_error_m',
-                    'obstacle_cells', 'obstacle_cells_observed', 'free_cells_observed',
+        for key in ('distance_m', 'sweeps', 'skipped', 'fallbacks', 'ins_rejected',
+                    'points_per_sweep', 'final_error_m', 'obstacle_cells',
+                    'obstacle_cells_observed', 'free_cells_observed',
                     'local_map_cells'):
             lines.append(f'| {key} | | ' + ' | '.join(str(r[key]) for r in runs) + ' |')
     return '\n'.join(lines) + '\n'

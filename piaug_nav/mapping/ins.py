@@ -40,12 +40,17 @@ class InsConfig:
     # are. The simulator's INS pose has white noise (3 mrad, 2 cm) on every message, its twist
     # far less per sweep; see mapping_accuracy.md.
     smoothing: float = 0.2
+    # pose_source kiss_ins_prior: an ICP result farther than this from the INS prediction
+    # (m, rad per sweep) is not trusted: the sweep takes the INS-predicted pose (0 = no gate).
+    max_correction: float = 0.2
+    max_rotation_correction: float = 0.0175
 
     def __post_init__(self) -> None:
         if min(self.max_gap, self.history) <= 0 or \
-                min(self.max_extrapolation, self.wait, self.smoothing) < 0:
-            raise ValueError('ins: max_gap and history must be > 0, max_extrapolation, wait '
-                             'and smoothing >= 0')
+                min(self.max_extrapolation, self.wait, self.smoothing, self.max_correction,
+                    self.max_rotation_correction) < 0:
+            raise ValueError('ins: max_gap and history must be > 0, max_extrapolation, wait, '
+                             'smoothing and the corrections >= 0')
 
 
 class InsSample(NamedTuple):

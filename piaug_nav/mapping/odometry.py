@@ -21,8 +21,12 @@ between the two sweeps' reference times, taken to the lidar (``M^-1 D M``), and 
 is anchored at the INS pose of the first sweep, so the lidar odometry starts in the INS frame.
 With ``ins.deskew`` and usable times, the sweep is deskewed with the INS pose of every firing
 time (to its latest point, ``stamp + max(times)``) before KISS-ICP sees it (its own deskew is
-then not used). Without a usable INS the sweep falls back to KISS-ICP's own model and deskew
-setting, and says so in ``Registered.note``.
+then not used). A registration that moves the pose farther than ``ins.max_correction`` /
+``ins.max_rotation_correction`` from the INS prediction is rejected (the sweep keeps the
+prediction, and is mapped with it): on the simulator's first moving sweeps KISS-ICP's minimum
+lies decimetres to metres from the truth even from the true pose (mapping_accuracy.md).
+Without a usable INS the sweep falls back to KISS-ICP's own model and deskew setting, and says
+so in ``Registered.note``.
 
 INS poses (pose_source ``ins``, :class:`InsOdometry`): no registration; the vehicle pose of a
 sweep is the INS pose at its reference time and, with usable per-point times and
@@ -135,7 +139,10 @@ class LidarOdometry:
         predicted = self._predict(t, stamp)
         if isinstance(predicted, Skipped):
             return predicted
-        frame, _ = self._kiss.register_frame(xyz, stamps)
+        if self.ins is not None and self._last_time is not None and not predicted:
+            frame, gated = self._register_gated(xyz, stamps)
+        else:
+            (frame, _), gated = self._kiss.register_frame(xyz, stamps), ''
         kiss_pose = self._kiss.last_pose
         if not np.isfinite(kiss_pose).all():
             # Start over from the last good pose rather than from the odom origin.
@@ -147,7 +154,35 @@ class LidarOdometry:
         self._last, self._last_time = sensor_pose, t
         return Registered(t, sensor_pose, sensor_pose @ tf.invert(self.mount),
                           tf.transform_points(sensor_pose, frame), dropped, deskewed,
-                          '; '.join(n for n in (note, predicted) if n))
+                          '; '.join(n for n in (note, predicted, gated) if n))
+
+    def _register_gated(self, xyz: np.ndarray, stamps: np.ndarray) -> Tuple[np.ndarray, str]:
+        """Run KissICP.register_frame (kiss-icp 1.3, step by step) with the INS gate.
+
+        :return: (the preprocessed sweep, '' or the note of a rejected registration)
+        """
+        kiss, c = self._kiss, self.ins.config
+        frame = kiss.preprocessor.preprocess(xyz, stamps, kiss.last_delta)
+        source, frame_downsample = kiss.voxelize(frame)
+        sigma = kiss.adaptive_threshold.get_threshold()
+        guess = kiss.last_pose @ kiss.last_delta  # the INS prediction
+        new_pose = kiss.registration.align_points_to_map(
+            points=source, voxel_map=kiss.local_map, initial_guess=guess,
+            max_correspondance_distance=3 * sigma, kernel=sigma)
+        deviation = tf.invert(guess) @ new_pose
+        shift = float(np.linalg.norm(deviation[:3, 3]))
+        angle = float(np.arccos(np.clip((np.trace(deviation[:3, :3]) - 1) / 2, -1.0, 1.0)))
+        note = ''
+        if not np.isfinite(deviation).all() or (c.max_correction > 0 and (
+                shift > c.max_correction or angle > c.max_rotation_correction)):
+            note = (f'registration {shift:.2f} m / {np.degrees(angle):.1f} deg from the INS '
+                    f'prediction: rejected, INS-predicted pose used')
+            new_pose, deviation = guess, np.eye(4)
+        kiss.adaptive_threshold.update_model_deviation(deviation)
+        kiss.local_map.update(frame_downsample, new_pose)
+        kiss.last_delta = tf.invert(kiss.last_pose) @ new_pose
+        kiss.last_pose = new_pose
+        return frame, note
 
     def _deskew(self, xyz: np.ndarray, usable: np.ndarray, stamp: float):
         """Return (points, reference time, times for KISS-ICP, deskewed, note) of a sweep."""
