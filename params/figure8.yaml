@@ -37,3 +37,12 @@ sim_node:
       enabled: false            # no node uses the IMU; the vehicle and other sensors are unchanged
     wheel_rpm:
       enabled: false            # custom type, not published by sim_node anyway
+    # The sensor resolution the shipped models were trained with (make models:
+    # piaug_nav/data/sim_params.py): same vehicle, world and noise; 16 x 360 lidar rays and a
+    # 128 x 68 camera instead of 32 x 1800 and 256 x 136. It also halves a run's wall time.
+    lidar_rig:
+      beams: 16
+    lidar:
+      azimuth_steps: 360
+    camera_rig:
+      scale: 0.125

@@ -9,7 +9,7 @@ sim_node:
     controller_timeout: 10.0    # s (wall) safety timeout for one controller answer
     startup_timeout: 180.0      # s (wall) for the first status (lockstep), a /clock subscriber (realtime)
     barriers: ['local_costmap:nav_msgs/msg/OccupancyGrid', 'local_maps:piaug_msgs/msg/LocalMaps']
-    barrier_timeout: 3.0        # s (wall) for a barrier topic to answer a lidar sweep
+    barrier_timeout: 3.0        # s (wall) for a barrier topic to answer a sweep (10x the first)
     cmd_grace: 1.0              # s (wall) for the /cmd that a status announces
     absent_after: 3             # missed waits in a row: not waited for until it publishes again
     cmd_timeout: 1.0            # s (sim) without /cmd: throttle 0 (drive-by-wire watchdog)

@@ -28,7 +28,7 @@ class SimNodeConfig:
     startup_timeout: float = 180.0  # s (wall): first status (lockstep) or /clock listener
     barriers: Tuple[str, ...] = ('local_costmap:nav_msgs/msg/OccupancyGrid',
                                  'local_maps:piaug_msgs/msg/LocalMaps')  # [''] = none
-    barrier_timeout: float = 3.0  # s (wall) for a barrier topic
+    barrier_timeout: float = 3.0  # s (wall) for a barrier topic (10x for its first message)
     cmd_grace: float = 1.0  # s (wall) for the /cmd a status announces
     absent_after: int = 3  # missed waits in a row -> absent until it publishes again
     cmd_timeout: float = 1.0  # s (sim) without /cmd -> throttle 0 (drive-by-wire watchdog)
@@ -243,8 +243,10 @@ class SimLoop:
             return False
         sweeps = [m.stamp_ns for m in result.messages if m.topic == self.lidar_topic]
         if sweeps:
-            for gate in self.barriers.values():
-                gate.expect(max(sweeps), wall)
+            for gate in self.barriers.values():  # a node's first sweep may take long (start-up)
+                first = None if gate.last >= 0 else min(self.cfg.startup_timeout,
+                                                        10 * self.cfg.barrier_timeout)
+                gate.expect(max(sweeps), wall, first)
         self.phase = 'barriers'
         return True
 
