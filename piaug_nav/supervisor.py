@@ -13,6 +13,7 @@ SIGKILL). It never imports rclpy: "the graph is up" is read from the JSON file t
         sup.wait_exit('sim_node', timeout=600)   # raises ProcessDied if another child dies
 """
 
+import ctypes
 import fcntl
 import json
 import os
@@ -21,6 +22,7 @@ import shutil
 import signal
 import subprocess
 import sys
+import threading
 import time
 from typing import Callable, Dict, IO, Iterable, List, Mapping, Optional, Sequence
 
@@ -121,9 +123,17 @@ def node_command(exe: str, params_files: Sequence = (), params: Optional[Mapping
 
 
 def _default_signals() -> None:
-    """Give a child the default SIGINT/SIGTERM even if this process ignores them (nohup &)."""
+    """In the child: default SIGINT/SIGTERM (even under nohup &); SIGTERM when we die."""
     signal.signal(signal.SIGINT, signal.SIG_DFL)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    try:  # Linux PR_SET_PDEATHSIG: a supervisor that is killed leaves no orphans
+        ctypes.CDLL(None).prctl(1, int(signal.SIGTERM))
+    except (OSError, AttributeError):
+        pass
+
+
+def _terminate(signum, frame) -> None:
+    raise SystemExit(128 + signum)
 
 
 class Child:
@@ -201,10 +211,18 @@ class Supervisor:
         self.children: Dict[str, Child] = {}
 
     def __enter__(self) -> 'Supervisor':
+        """Make SIGTERM unwind (so the children are stopped) while the block runs."""
+        self._old_term = None
+        if threading.current_thread() is threading.main_thread():
+            self._old_term = signal.signal(signal.SIGTERM, _terminate)
         return self
 
     def __exit__(self, *exc) -> None:
-        self.stop_all()
+        try:
+            self.stop_all()
+        finally:
+            if self._old_term is not None:
+                signal.signal(signal.SIGTERM, self._old_term)
 
     @property
     def domain_id(self) -> int:

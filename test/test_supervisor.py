@@ -102,3 +102,28 @@ def test_graph_file_reads_node_names(tmp_path):
     assert graph.read() == {} and not graph.has_nodes(['a'])
     (tmp_path / 'graph.json').write_text('{"nodes": ["/a", "/ns/b"]}')
     assert graph.has_nodes(['a', 'b']) and not graph.has_nodes(['c'])
+
+
+@pytest.mark.parametrize('how', ['terminate', 'kill'])
+def test_a_killed_supervisor_leaves_no_orphans(tmp_path, how):
+    import subprocess
+    import time
+    script = (f'import sys, time; sys.path.insert(0, {str(paths.share_dir())!r})\n'
+              'from piaug_nav.supervisor import Supervisor\n'
+              f'with Supervisor({str(tmp_path)!r}, domain_id=13) as sup:\n'
+              f'    c = sup.start("child", [{PY!r}, "-c", "import time; time.sleep(120)"])\n'
+              f'    print(c.popen.pid, flush=True)\n'
+              '    time.sleep(120)\n')
+    parent = subprocess.Popen([PY, '-c', script], stdout=subprocess.PIPE, text=True)
+    child = int(parent.stdout.readline())
+    # SIGTERM: the with-block unwinds and stops the child; SIGKILL: the kernel sends it SIGTERM
+    getattr(parent, how)()
+    parent.wait(30)
+    end = time.monotonic() + 30
+    while time.monotonic() < end and os.path.exists(f'/proc/{child}'):
+        with open(f'/proc/{child}/stat') as f:
+            if f.read().rsplit(')', 1)[1].split()[0] == 'Z':
+                break
+        time.sleep(0.1)
+    assert not os.path.exists(f'/proc/{child}') or open(
+        f'/proc/{child}/stat').read().rsplit(')', 1)[1].split()[0] == 'Z'
