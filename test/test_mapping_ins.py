@@ -92,6 +92,8 @@ def test_gap_and_bad_samples_are_reported():
     assert ins.add(InsSample(2.0, bad, twist, twist)) == 'non-finite INS odometry'
     assert 'invalid orientation' in ins.add(InsSample(2.0, 2 * np.eye(4), twist, twist))
     assert len(ins.samples) == 2
+    assert ins.add(InsSample(-5.0, np.eye(4), twist, twist)) == ''  # the clock jumped back
+    assert [s.stamp for s in ins.samples] == [-5.0]
 
 
 def test_history_is_bounded():

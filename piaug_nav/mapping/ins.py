@@ -140,7 +140,11 @@ class InsTrack:
         self._quaternions: List[np.ndarray] = []
 
     def add(self, sample: InsSample) -> str:
-        """Add a sample; return '' or why it was rejected (non-finite, not newer)."""
+        """Add a sample; return '' or why it was rejected (non-finite, not newer).
+
+        A sample older than the newest by more than ``history`` (a clock that jumped back)
+        clears the track and starts it again.
+        """
         values = np.concatenate([[sample.stamp], sample.pose.ravel(), sample.linear,
                                  sample.angular])
         if not np.isfinite(values).all():
@@ -148,8 +152,11 @@ class InsTrack:
         if abs(np.linalg.det(sample.pose[:3, :3]) - 1.0) > 1e-3:
             return 'INS odometry with an invalid orientation'
         if self._stamps and sample.stamp <= self._stamps[-1]:
-            return (f'INS odometry at {sample.stamp:.3f} s is not newer than the last one '
-                    f'({self._stamps[-1]:.3f} s)')
+            if sample.stamp >= self._stamps[-1] - self.config.history:
+                return (f'INS odometry at {sample.stamp:.3f} s is not newer than the last one '
+                        f'({self._stamps[-1]:.3f} s)')
+            # The clock jumped back by more than the history (a replay restarted): start over.
+            del self.samples[:], self._stamps[:], self._quaternions[:]
         sample = self._smooth(sample)
         self.samples.append(sample)
         self._stamps.append(sample.stamp)
