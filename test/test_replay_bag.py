@@ -163,3 +163,17 @@ def test_late_messages_are_counted_or_dropped_never_silently_lost(bags):
         else:
             assert s.late > 30 and s.max_late > 1.0 and s.published == 40
             assert 'late' in stats.summary() and '/recorded/cmd' in stats.summary()
+
+
+def test_loop_plays_again_until_stopped(bags):
+    cfg = ReplayConfig(bag=str(bags['ros2']), include=('/cmd',), loop=True, rate=10.0)
+    source = BagSource(cfg)
+    fake = FakeTime()
+    try:
+        stats = play(source, cfg, fake.publish, fake.clock.append, now=fake.now,
+                     sleep=fake.sleep, should_stop=lambda: len(fake.published) >= 100)
+    finally:
+        source.close()
+    assert len(fake.published) == 100 and stats.loops == 2 and not stats.done
+    drops = [b for a, b in zip(fake.clock, fake.clock[1:]) if b < a]
+    assert drops == [source.start] * 2, 'the clock starts again with the bag'
