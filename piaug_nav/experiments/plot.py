@@ -21,10 +21,13 @@ def plot_runs(path, title: str, course: np.ndarray, waypoints: np.ndarray,
     ax.plot(closed[:, 0], closed[:, 1], color='0.75', lw=6, solid_capstyle='round',
             label='course', zorder=1)
     radius = np.broadcast_to(np.asarray(radius, dtype=float), (len(waypoints),))
+    closed_course = len(waypoints) > 1 and np.allclose(waypoints[0, :2], waypoints[-1, :2])
     for i, (p, r) in enumerate(zip(waypoints, radius)):
         ax.add_patch(Circle(p[:2], r, fill=False, ls='--', color='tab:green', lw=1, zorder=2))
-        ax.annotate(_name(i, len(waypoints)), p[:2], fontsize=7, ha='center', va='center',
-                    zorder=4)
+        if closed_course and i == len(waypoints) - 1:
+            continue  # Finish is Start: one label
+        name = 'S/F' if closed_course and i == 0 else _name(i, len(waypoints))
+        ax.annotate(name, p[:2], fontsize=7, ha='center', va='center', zorder=4)
     ax.plot(waypoints[:, 0], waypoints[:, 1], 'x', color='tab:green', ms=5, zorder=3,
             label='waypoints (goal circles)')
     for xy, label in zip(trajectories, labels):
