@@ -1,6 +1,6 @@
 """Bags -> a dataset of sequences {X_k, U_k, Y_k, O_k} on the dt grid (paper III-C, V-A).
 
-One bag at a time, in two passes over it:
+One bag at a time, in two passes over it (``streams``, ``observe``):
 1. odometry, steering feedback and /cmd are read and put on the grid (``grid.align``): the
    16-d network state (``dynamics.state.odometry_to_state``: heading offset, body-frame
    twist, wheel angle from Talon units) and the action [throttle, steer];
@@ -25,9 +25,7 @@ bag is skipped on the next run (same source file, same parameters) and a killed 
 only a partial folder, which the next run removes.
 """
 
-import heapq
 import json
-import math
 import os
 import pathlib
 import shutil
@@ -39,7 +37,9 @@ import numpy as np
 from piaug_nav.data import bagread, grid
 from piaug_nav.data.config import ExtractConfig
 from piaug_nav.data.dataset import FORMAT, sequence_table, VERSION
-from piaug_nav.data.maps import LidarMaps, MapFrame, topic_maps
+from piaug_nav.data.maps import LidarMaps
+from piaug_nav.data.observe import observe, Observer
+from piaug_nav.data.streams import pose_function, read_streams, states_on_grid
 from piaug_nav.errors import UserError
 from piaug_nav.fileio import write_text_atomic
 
@@ -84,188 +84,6 @@ def sim_metadata(path: pathlib.Path) -> Optional[dict]:
     except (OSError, yaml.YAMLError, AttributeError):
         return None
     return run if isinstance(run, dict) and 'heading_offset' in run else None
-
-
-# ---------------------------------------------------------------- pass 1: state and action
-def read_streams(reader, connections: list, topics: Dict[str, str], progress: Progress,
-                 warn: Warn) -> Dict[str, Tuple[np.ndarray, np.ndarray]]:
-    """Return {name: (stamps (M,) ns sorted, values (M, D))} of the state and action topics."""
-    decode = {'odometry': bagread.odometry, 'steering': lambda m: [bagread.scalar(m)],
-              'cmd': bagread.command}
-    by_topic = {topic: name for name, topic in topics.items()}
-    data: Dict[str, Tuple[list, list]] = {name: ([], []) for name in topics}
-    bad = count = 0
-    for count, (topic, t, msg) in enumerate(bagread.messages(reader, connections), 1):
-        if count % 500 == 0:
-            progress(500)
-        try:
-            value = decode[by_topic[topic]](msg)
-        except (AttributeError, TypeError, ValueError):
-            bad += 1
-            continue
-        data[by_topic[topic]][0].append(bagread.stamp_ns(msg, t))
-        data[by_topic[topic]][1].append(value)
-    progress(count % 500)
-    if bad:
-        warn(f'{bad} malformed state/command messages skipped')
-    return {name: grid.sort_stream(np.array(s, np.int64), np.array(v, np.float64))
-            for name, (s, v) in data.items()}
-
-
-def _quaternion_matrix(q: np.ndarray) -> np.ndarray:
-    """Return (N, 3, 3) rotations of (N, 4) unit quaternions (x, y, z, w)."""
-    x, y, z, w = q.T
-    return np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w),
-                     2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w),
-                     2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
-                    axis=-1).reshape(-1, 3, 3)
-
-
-def states_on_grid(streams, times: np.ndarray, config: ExtractConfig,
-                   heading_offset: float) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Return (states (N, 16) float64, actions (N, 2), valid (N,)) at the grid times."""
-    import torch
-
-    from piaug_nav.dynamics.state import odometry_to_state, talon_to_delta
-    c, ns = config, grid.NS
-    odom, ok_o = grid.align(*streams['odometry'], times, c.odometry.method,
-                            int(c.odometry.max_age * ns), quaternions=slice(3, 7))
-    steer, ok_s = grid.align(*streams['steering'], times, c.steering.method,
-                             int(c.steering.max_age * ns))
-    cmd, ok_c = grid.align(*streams['cmd'], times, c.cmd.method, int(c.cmd.max_age * ns))
-    odom[:, :3] = grid.moving_average(odom[:, :3], c.smooth_position)
-    quat = odom[:, 3:7] / np.linalg.norm(odom[:, 3:7], axis=1, keepdims=True).clip(1e-12)
-    linear, angular = odom[:, 7:10], odom[:, 10:13]
-    if c.twist_frame == 'world':  # to the odometry child frame: v_c = R_wc^T v_w
-        r = _quaternion_matrix(quat)
-        linear = np.einsum('nji,nj->ni', r, linear)
-        angular = np.einsum('nji,nj->ni', r, angular)
-    as_t = (lambda a: torch.as_tensor(np.ascontiguousarray(a), dtype=torch.float64))
-    delta = talon_to_delta(as_t(steer[:, 0]))
-    states = odometry_to_state(as_t(odom[:, :3]), as_t(quat), as_t(linear), as_t(angular),
-                               delta, heading_offset).numpy()
-    valid = ok_o & ok_s & ok_c & np.isfinite(states).all(axis=1) & np.isfinite(cmd).all(axis=1)
-    return states, cmd.astype(np.float32), valid
-
-
-def pose_function(odometry: Tuple[np.ndarray, np.ndarray], heading_offset: float,
-                  max_gap_ns: int):
-    """Return pose_at(t (K,) ns) -> (K, 4, 4) T_odom_vehicle, or None outside the odometry."""
-    stamps, values = odometry
-    c, s = math.cos(heading_offset), math.sin(heading_offset)
-    rz = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
-
-    def pose_at(t: np.ndarray) -> Optional[np.ndarray]:
-        v, ok = grid.align(stamps, values, np.asarray(t, np.int64), 'interpolate', max_gap_ns,
-                           quaternions=slice(3, 7))
-        if not ok.all():
-            return None
-        poses = np.tile(np.eye(4), (len(t), 1, 1))
-        poses[:, :3, :3] = _quaternion_matrix(v[:, 3:7]) @ rz  # R_wb = R_wc Rz(offset)
-        poses[:, :3, 3] = v[:, :3]
-        return poses
-    return pose_at
-
-
-# ---------------------------------------------------------------- pass 2: observations
-class _Observer:
-    """Replays images and sweeps (or map topics) in stamp order; holds them on the grid."""
-
-    def __init__(self, config: ExtractConfig, times: np.ndarray, arrays: Dict[str, np.ndarray],
-                 lidar: Optional[LidarMaps], image_age_ns: int) -> None:
-        self.c, self.times, self.arrays, self.lidar = config, times, arrays, lidar
-        self.next_slot = 0
-        self.image: Optional[Tuple[int, np.ndarray, np.ndarray]] = None  # stamp, raw, tensor
-        self.maps: Optional[Tuple[int, MapFrame]] = None
-        self.rgb_map: Optional[Tuple[int, np.ndarray]] = None
-        self.image_age_ns = image_age_ns  # map_node's max_image_age for colouring
-        self.image_valid = np.zeros(len(times), bool)
-        self.maps_valid = np.zeros(len(times), bool)
-
-    def emit_until(self, stamp: int) -> None:
-        """Fill every grid step before ``stamp`` with the latest image and maps."""
-        c, ns = self.c, grid.NS
-        while self.next_slot < len(self.times) and self.times[self.next_slot] < stamp:
-            k, t = self.next_slot, self.times[self.next_slot]
-            if self.image is not None and t - self.image[0] <= c.image.max_age * ns:
-                self.arrays['image'][k] = self.image[2]
-                self.image_valid[k] = True
-            if self.maps is not None and t - self.maps[0] <= c.maps.max_age * ns:
-                self.arrays['maps_rgb'][k] = self.maps[1].rgb
-                self.arrays['maps_height'][k] = self.maps[1].heights
-                self.maps_valid[k] = True
-            self.next_slot += 1
-
-    def event(self, stamp: int, kind: str, payload) -> None:
-        """Apply one decoded message (in stamp order)."""
-        self.emit_until(stamp)
-        if kind == 'image':
-            from piaug_nav.dynamics.observations import image_to_tensor
-            tensor = image_to_tensor(payload).numpy()
-            self.image = (stamp, payload, np.rint(tensor * 255.0).astype(np.uint8))
-        elif kind == 'sweep':
-            header, points, times = payload
-            image = None
-            if self.image is not None and abs(stamp - self.image[0]) <= self.image_age_ns:
-                image = self.image[1]
-            frame = self.lidar.sweep(header, points, times, image)
-            if frame is not None:
-                self.maps = (stamp, frame)
-        elif kind == 'rgb_map':
-            self.rgb_map = (stamp, payload)
-        elif kind == 'height_map':
-            heights, valid = payload
-            rgb = None
-            if self.rgb_map is not None and abs(stamp - self.rgb_map[0]) <= \
-                    self.c.maps.max_age * grid.NS:
-                rgb = self.rgb_map[1]
-            self.maps = (stamp, topic_maps(heights, valid, rgb, self.c.maps.flip))
-
-
-def _decode_observation(name: str, msg, t: int, config: ExtractConfig):
-    """Return (stamp ns, kind, payload) of an image, sweep or map message."""
-    stamp = bagread.stamp_ns(msg, t)
-    if name == 'image':
-        return stamp, 'image', bagread.image(msg)
-    if name == 'rgb_map':
-        return stamp, 'rgb_map', bagread.image(msg)
-    if name == 'height_map':
-        return stamp, 'height_map', bagread.gridmap(msg, ('min', 'max', 'mean', 'std'),
-                                                    config.maps.height_layer,
-                                                    config.maps.empty_value)
-    points, times = bagread.cloud(msg)
-    end = 0.0 if times is None or len(times) == 0 else float(np.nanmax(times))
-    return stamp + int(round(max(end, 0.0) * 1e9)), 'sweep', (stamp, points, times)
-
-
-def observe(reader, connections: list, names: Dict[str, str], observer: _Observer,
-            config: ExtractConfig, progress: Progress, warn: Warn) -> None:
-    """Run pass 2: decode, reorder by stamp within the window, hand events to ``observer``."""
-    window = int(config.reorder_window * grid.NS)
-    heap: list = []
-    bad = 0
-    for i, (topic, t, msg) in enumerate(bagread.messages(reader, connections)):
-        try:
-            stamp, kind, payload = _decode_observation(names[topic], msg, t, config)
-        except (AttributeError, TypeError, ValueError) as exc:
-            if bad == 0:
-                warn(f'skipping malformed {topic} messages: {bagread.one_line(exc)}')
-            bad += 1
-            continue
-        heapq.heappush(heap, (stamp, i, kind, payload))
-        while heap and heap[0][0] <= t - window:
-            observer.event(*_pop(heap))
-        progress(1)
-    while heap:
-        observer.event(*_pop(heap))
-    observer.emit_until(np.iinfo(np.int64).max)
-    if bad > 1:
-        warn(f'{bad} malformed image/lidar/map messages skipped in all')
-
-
-def _pop(heap: list):
-    stamp, _, kind, payload = heapq.heappop(heap)
-    return stamp, kind, payload
 
 
 # ---------------------------------------------------------------- one bag
@@ -347,7 +165,7 @@ def extract_bag(path: pathlib.Path, folder: pathlib.Path, config: ExtractConfig,
             pose_at = pose_function(streams['odometry'], heading_offset,
                                     int(c.odometry.max_age * grid.NS))
             lidar = LidarMaps(map_config, c.maps.registration, pose_at)
-        observer = _Observer(c, times, arrays, lidar, int(map_config.max_image_age * grid.NS))
+        observer = Observer(c, times, arrays, lidar, int(map_config.max_image_age * grid.NS))
         if observation:
             names = {topic: name for name, topic in observation.items()}
             cons = [con for t in observation.values() for con in sel.connections[t]]

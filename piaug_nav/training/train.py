@@ -18,20 +18,19 @@ import math
 import pathlib
 import sys
 import time
-from typing import Any, Dict, List, NamedTuple, Optional, Tuple
+from typing import Any, Dict, NamedTuple, Optional, Tuple
 
 import numpy as np
 import torch
 from torch import nn, Tensor
 
-from piaug_nav.config import build, flatten
+from piaug_nav.config import build
 from piaug_nav.data.dataset import Dataset, Windows
 from piaug_nav.dynamics.kbm import KBMConfig
 from piaug_nav.dynamics.network import PIAugNet
 from piaug_nav.errors import UserError
 from piaug_nav.evaluation.metrics import errors
-from piaug_nav.fileio import atomic_path
-from piaug_nav.training import ddp, losses, stats
+from piaug_nav.training import checkpoint, ddp, losses, stats
 from piaug_nav.training.config import TrainConfig
 
 VAL_CHUNK = 128
@@ -192,7 +191,7 @@ def train(cfg: TrainConfig, *, resume: bool = False, stop_after: int = 0,
     # 2. resume
     start, history, seconds = 0, [], 0.0
     if resume:
-        start, history, seconds = _load_checkpoint(out.checkpoint, cfg, net, optimiser)
+        start, history, seconds = checkpoint.load(out.checkpoint, cfg, net, optimiser)
     model = Predictor(net, cfg.method != 'vanilla').to(place.device)
     runner = model if place.world == 1 else nn.parallel.DistributedDataParallel(model)
     steps = cfg.steps_per_epoch or len(b_d) // cfg.batch_size
@@ -231,7 +230,7 @@ def train(cfg: TrainConfig, *, resume: bool = False, stop_after: int = 0,
         bar.set_postfix(L_D=f'{row["train_l_d"]:.3f}', L_P=f'{row["train_l_p"]:.3f}',
                         val_pos=f'{row["val_position"]:.2f}m')
         if place.main:
-            _save_checkpoint(out.checkpoint, cfg, net, optimiser, history, seconds)
+            checkpoint.save(out.checkpoint, cfg, net, optimiser, history, seconds)
         ddp.barrier(place)
         if stop_after and epoch + 1 >= stop_after:
             break
@@ -252,37 +251,6 @@ def _progress(total: int, initial: int, cfg: TrainConfig, show: bool):
     from tqdm import tqdm
     return tqdm(total=total, initial=initial, disable=not show, file=sys.stderr,
                 unit='step', desc=f'train {cfg.method}', dynamic_ncols=True)
-
-
-def _comparable(config: Dict[str, Any]) -> Dict[str, Any]:
-    return {k: v for k, v in config.items() if k != 'threads'}
-
-
-def _save_checkpoint(path: pathlib.Path, cfg: TrainConfig, net: PIAugNet, optimiser,
-                     history: List[Dict], seconds: float) -> None:
-    """Write the checkpoint atomically: it carries its config (nanoGPT)."""
-    state = {'config': flatten(cfg), 'epoch': len(history), 'model': net.state_dict(),
-             'optimizer': optimiser.state_dict(), 'history': history, 'seconds': seconds}
-    with atomic_path(path) as tmp:
-        torch.save(state, tmp)
-
-
-def _load_checkpoint(path: pathlib.Path, cfg: TrainConfig, net: PIAugNet,
-                     optimiser) -> Tuple[int, List[Dict], float]:
-    if not path.is_file():
-        raise UserError(f'--resume: no checkpoint at {path}')
-    try:
-        state = torch.load(path, map_location='cpu', weights_only=False)
-    except Exception:
-        raise UserError(f'--resume: {path} is not a readable checkpoint') from None
-    if _comparable(state['config']) != _comparable(flatten(cfg)):
-        changed = sorted(k for k, v in _comparable(flatten(cfg)).items()
-                         if state['config'].get(k) != v)
-        raise UserError(f'--resume: the checkpoint was made with other settings '
-                        f'({", ".join(changed)})')
-    net.load_state_dict(state['model'])
-    optimiser.load_state_dict(state['optimizer'])
-    return int(state['epoch']), list(state['history']), float(state['seconds'])
 
 
 def config_with(cfg: TrainConfig, **changes: Any) -> TrainConfig:

@@ -1,0 +1,44 @@
+"""Training checkpoints: written atomically every epoch, carrying their config (nanoGPT)."""
+
+import pathlib
+from typing import Any, Dict, List, Tuple
+
+import torch
+
+from piaug_nav.config import flatten
+from piaug_nav.dynamics.network import PIAugNet
+from piaug_nav.errors import UserError
+from piaug_nav.fileio import atomic_path
+from piaug_nav.training.config import TrainConfig
+
+
+def _comparable(config: Dict[str, Any]) -> Dict[str, Any]:
+    return {k: v for k, v in config.items() if k != 'threads'}
+
+
+def save(path: pathlib.Path, cfg: TrainConfig, net: PIAugNet, optimiser,
+         history: List[Dict], seconds: float) -> None:
+    """Write the checkpoint atomically: it carries its config (nanoGPT)."""
+    state = {'config': flatten(cfg), 'epoch': len(history), 'model': net.state_dict(),
+             'optimizer': optimiser.state_dict(), 'history': history, 'seconds': seconds}
+    with atomic_path(path) as tmp:
+        torch.save(state, tmp)
+
+
+def load(path: pathlib.Path, cfg: TrainConfig, net: PIAugNet,
+         optimiser) -> Tuple[int, List[Dict], float]:
+    """Restore model and optimiser; return (epochs done, history, training seconds)."""
+    if not path.is_file():
+        raise UserError(f'--resume: no checkpoint at {path}')
+    try:
+        state = torch.load(path, map_location='cpu', weights_only=False)
+    except Exception:
+        raise UserError(f'--resume: {path} is not a readable checkpoint') from None
+    if _comparable(state['config']) != _comparable(flatten(cfg)):
+        changed = sorted(k for k, v in _comparable(flatten(cfg)).items()
+                         if state['config'].get(k) != v)
+        raise UserError(f'--resume: the checkpoint was made with other settings '
+                        f'({", ".join(changed)})')
+    net.load_state_dict(state['model'])
+    optimiser.load_state_dict(state['optimizer'])
+    return int(state['epoch']), list(state['history']), float(state['seconds'])
