@@ -96,8 +96,9 @@ def _progress_line(graph, label: str, wall0: float, sim0: List[float]) -> str:
     status = graph.read().get('last', {}).get('/mppi/status')
     if not status:
         return '' if sim0 else f'{label}: starting the nodes ({time.monotonic() - wall0:.0f} s)'
-    if not sim0:  # the header stamp: the control tick in simulated time
-        sim0.append(status[2])
+    if not sim0:  # status stamps are control ticks in simulated time, from start_time
+        from piaug_nav.sim.metadata import load_sim_config
+        sim0.append(load_sim_config(paths.params_file('sim.yaml')).start_time)
     sim_s = status[2] - sim0[0]
     wall_s = time.monotonic() - wall0
     names = ('OK', 'STALE_INPUT', 'NO_PLAN', 'STOPPED', 'DONE')
