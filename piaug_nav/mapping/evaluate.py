@@ -311,7 +311,8 @@ def main(argv=None) -> int:
     parser.add_argument('--world', nargs='+', default=['default'], choices=tuple(WORLDS),
                         help='default, and/or features (an additional, labelled world)')
     parser.add_argument('--out', default='docs/results', help='folder for the .md and .json')
-    parser.add_argument('--name', default='mapping_accuracy', help='stem of the output files')
+    parser.add_argument('--name', default='mapping_accuracy_runs',
+                        help='stem of the output files (mapping_accuracy.md is hand-written)')
     parser.add_argument('--costmap-params', default=str(paths.params_file('costmap_node.yaml')))
     parser.add_argument('--map-params', default=str(paths.params_file('map_node.yaml')))
     args = parser.parse_args(argv)
