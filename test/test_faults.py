@@ -14,7 +14,7 @@ from piaug_nav.experiments.faults import FaultPlan, run_faults
 
 @pytest.fixture(scope='module')
 def result(tmp_path_factory):
-    plan = FaultPlan(outage=(2.5, 3.5), kill_at=5.0, restart_at=7.0, duration=11.0,
+    plan = FaultPlan(outage=(2.5, 3.5), kill_at=5.0, restart_at=7.0, duration=14.0,
                      wall_limit=300.0)
     return run_faults(plan, tmp_path_factory.mktemp('faults'), progress=print)
 

@@ -211,10 +211,25 @@ class SimNode(Node):
             self.next_wall = max(self.next_wall, now) + 1.0 / self.sim_cfg.control_rate_hz
             if self.loop.step() is not None:
                 self.publish_clock(self.loop.now_ns)
-        else:
+        elif self.listened or self.graph_ready():
+            self.listened = True
             self.loop.poll(time.monotonic())
         if self.loop.finished:
             self.finish()
+
+    def graph_ready(self) -> bool:
+        """Tell whether lockstep may start (or ``startup_timeout`` has passed).
+
+        It starts once the controller's status and every barrier topic have a publisher and,
+        with barriers, the lidar a subscriber, so that the first sweep is not missed.
+        """
+        if time.monotonic() - self.wall0 > self.cfg.startup_timeout:
+            return True
+        barriers = [b.split(':')[0] for b in self.cfg.barriers if b]
+        lidar = self.pubs.get(self.lidar_topic)
+        if barriers and lidar is not None and lidar.get_subscription_count() == 0:
+            return False
+        return all(self.count_publishers(t) > 0 for t in barriers + [self.cfg.status_topic])
 
     def info(self) -> dict:
         info = self.loop.summary()
