@@ -64,7 +64,7 @@ test: setup
 	$(PY) -m pytest -ra
 
 # The closed-loop figure-8 (Table III), PIAug vs KBM, 4 m and 1 m goals; DEMO_RUNS=3 is the
-# paper's protocol (default 1 run each: about 10 min on 2 cores). Output in reports/demo/.
+# paper's protocol (default 1 run each: 6.5 min measured on 2 cores). Output in reports/demo/.
 DEMO_RUNS ?= 1
 demo: setup
 	@DEMO_RUNS=$(DEMO_RUNS) $(PY) -m piaug_nav.demo
