@@ -118,7 +118,8 @@ class NodeProcess:
         return self.popen.poll() is None
 
     def output(self) -> str:
-        self._log.flush()
+        if not self._log.closed:
+            self._log.flush()
         return self.log_path.read_text(errors='replace')
 
     def wait(self, timeout: float) -> int:
@@ -165,5 +166,5 @@ def start_node(client: RosClient, log_dir: pathlib.Path, exe: str, node_name: st
         if not (ok and proc.alive()):
             proc.stop()
             raise RuntimeError(f'{exe} did not come up as {fq} within {timeout} s; '
-                               f'output:\n{proc.output()[-3000:]}')
+                               f'output:\n{proc.log_path.read_text(errors="replace")[-3000:]}')
     return proc
