@@ -18,6 +18,8 @@ costmap_node:
       smoothing: 0.2            # s; complementary filter of the INS pose with its twist (0 = off)
       max_correction: 0.2       # m; kiss_ins_prior: farther from the INS prediction = rejected
       max_rotation_correction: 0.0175  # rad (1 deg), the same gate in rotation (0 = no gate)
+      sweep_wait: 0.25          # s; a sweep ending up to this after the newest INS waits for it
+      pending_sweeps: 3         # at most this many sweeps wait for the INS
     odometry:
       max_range: 100.0          # m
       min_range: 2.5            # m; nearer returns (the vehicle itself) are dropped

@@ -205,3 +205,20 @@ def test_kiss_ins_prior_starts_at_the_ins_pose(launch, ros_client):
     pub.publish(sweep_message(402.0))  # 1.7 s past the INS: KISS-ICP's own model
     assert ros_client.spin_until(lambda: 'constant-velocity model' in node.output(), 20.0)
     assert node.alive() and 'Traceback' not in node.output()
+
+
+def test_a_sweep_that_arrives_before_its_ins_waits_for_it(launch, ros_client):
+    """The cloud can come before the odometry of the same moment (lockstep, replay)."""
+    node = launch('costmap_node', 'costmap_node', params='params/costmap_node.yaml')
+    grids = ros_client.subscribe(OccupancyGrid, 'local_costmap')
+    pub, ins_pub = _publisher(ros_client), _publisher(ros_client, Odometry, INS, 10)
+    for t in np.arange(199.9, 200.0, 0.02):  # INS only up to the sweep's start
+        ins_pub.publish(ins_message(t))
+    ros_client.spin_for(0.3)
+    pub.publish(sweep_message(200.0))  # its points run to 0.1 s after the newest INS
+    ros_client.spin_for(1.0)
+    assert not grids and 'older than the sweep' not in node.output()
+    for t in np.arange(200.0, 200.13, 0.02):  # the INS of the sweep arrives late
+        ins_pub.publish(ins_message(t))
+    assert ros_client.spin_until(lambda: len(grids) == 1, 20.0), node.output()
+    assert node.alive() and 'Traceback' not in node.output()

@@ -44,6 +44,11 @@ class InsConfig:
     # (m, rad per sweep) is not trusted: the sweep takes the INS-predicted pose (0 = no gate).
     max_correction: float = 0.2
     max_rotation_correction: float = 0.0175
+    # Nodes: a sweep whose last point is up to ``sweep_wait`` s (beyond max_extrapolation)
+    # newer than the newest INS sample (the cloud arrived before the odometry of the same
+    # moment) waits for the INS instead of being skipped; at most ``pending_sweeps`` wait.
+    sweep_wait: float = 0.25
+    pending_sweeps: int = 3
 
     def __post_init__(self) -> None:
         if min(self.max_gap, self.history) <= 0 or \
@@ -138,6 +143,20 @@ class InsTrack:
         self.samples: List[InsSample] = []
         self._stamps: List[float] = []
         self._quaternions: List[np.ndarray] = []
+
+    @property
+    def newest(self) -> float:
+        """Stamp (s) of the newest sample; -inf when there is none."""
+        return self._stamps[-1] if self._stamps else -float('inf')
+
+    def covers(self, t: float) -> bool:
+        """Return whether a pose at ``t`` needs no more extrapolation than allowed."""
+        return t - self.newest <= self.config.max_extrapolation
+
+    def worth_waiting(self, t: float) -> bool:
+        """Return whether a sweep ending at ``t`` should wait for the next INS samples."""
+        ahead = t - self.newest - self.config.max_extrapolation
+        return 0.0 < ahead <= self.config.sweep_wait
 
     def add(self, sample: InsSample) -> str:
         """Add a sample; return '' or why it was rejected (non-finite, not newer).

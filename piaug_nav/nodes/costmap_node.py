@@ -9,6 +9,7 @@ installed), and optionally ``kiss/registered_points``. A bad cloud or INS messag
 INS and a fallback each give one throttled warning; the node keeps running.
 """
 
+import collections
 import re
 import sys
 import time
@@ -86,6 +87,7 @@ class CostmapNode(Node):
         self.config: CostmapNodeConfig = declare_config(self, CostmapNodeConfig())
         self.pipeline = CostmapPipeline(self.config)
         self.previous: Optional[tuple] = None  # (stamp, vehicle pose) for the twist
+        self.pending: collections.deque = collections.deque()  # sweeps waiting for the INS
         self.throttle = Throttle()
         self.odom_pub = self.create_publisher(Odometry, 'kiss/odometry', RELIABLE)
         self.costmap_pub = self.create_publisher(OccupancyGrid, 'local_costmap', RELIABLE)
@@ -123,6 +125,8 @@ class CostmapNode(Node):
             reason = str(exc)
         if reason:
             self.warn('ins ' + reason, f'skipped an INS odometry message: {reason}')
+        while self.pending and self.pipeline.ins.covers(self.pending[0][0]):
+            self.process(*self.pending.popleft()[1:])
 
     def on_cloud(self, msg: PointCloud2) -> None:
         stamp = msgs.stamp_to_sec(msg.header.stamp)
@@ -131,6 +135,19 @@ class CostmapNode(Node):
         except ValueError as exc:
             self.warn(str(exc), f'skipped a malformed cloud: {exc}')
             return
+        ins = self.pipeline.ins
+        finite = times[np.isfinite(times)] if times is not None else np.zeros(0)
+        end = stamp + (float(finite.max()) if finite.size else 0.0)  # the sweep's last point
+        if ins is not None and (self.pending or ins.worth_waiting(end)):
+            # the cloud came before the odometry of the same moment: wait for the INS
+            self.pending.append((end, points, times, stamp, msg.header.frame_id))
+            if len(self.pending) > self.config.ins.pending_sweeps:
+                self.process(*self.pending.popleft()[1:])  # skipped with the reason if uncovered
+            return
+        self.process(points, times, stamp, msg.header.frame_id)
+
+    def process(self, points: np.ndarray, times, stamp: float, frame_id: str) -> None:
+        """Register one sweep, update the costmap and publish; log why if it is skipped."""
         try:
             result = self.pipeline.process(points, times, stamp)
         except Exception as exc:  # noqa: B902 - a bad sweep must not stop the costmap
@@ -142,7 +159,7 @@ class CostmapNode(Node):
         registered, costmap = result
         if registered.note:
             self.warn(registered.note, f'sweep at {stamp:.3f}: {registered.note}')
-        self.publish(registered, costmap, msg.header.frame_id)
+        self.publish(registered, costmap, frame_id)
 
     def publish(self, registered, costmap, cloud_frame: str) -> None:
         c, pose = self.config, registered.vehicle_pose
