@@ -58,6 +58,7 @@ class BagReplayNode(Node):
         self.clock_pub = self.create_publisher(Clock, '/clock', 10) if self.cfg.clock else None
         self.stats_pub = self.create_publisher(String, '~/stats', 10)
         self.stopping = False
+        self.done = False  # the final report was made
         self.create_timer(self.cfg.stats_period, self.report,
                           clock=RclClock(clock_type=ClockType.STEADY_TIME))
         renamed = [f'{p.name} -> {p.out}' for p in self.source.topics if p.name != p.out]
@@ -111,6 +112,9 @@ class BagReplayNode(Node):
             time.sleep(0.05)
 
     def report(self, final: bool = False) -> None:
+        if self.done and not final:
+            return  # the playback thread reported and is shutting the context down
+        self.done = self.done or final
         stats = self.stats
         stats.cpu_seconds = time.process_time()
         if final:
@@ -118,7 +122,11 @@ class BagReplayNode(Node):
         elif stats.late:
             self.get_logger().warning(f'behind schedule: {stats.summary()}',
                                       throttle_duration_sec=5.0)
-        self.stats_pub.publish(String(data=json.dumps(stats.as_dict())))
+        try:
+            self.stats_pub.publish(String(data=json.dumps(stats.as_dict())))
+        except Exception:  # noqa: B902 - rclpy's RCLError once the context is shut down
+            if rclpy.ok(context=self.context):
+                raise
 
     def destroy_node(self) -> None:
         self.stopping = True
