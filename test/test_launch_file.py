@@ -6,15 +6,9 @@ launch and launch_ros do not exist on these machines, so the file is parsed, not
 import ast
 import pathlib
 
+from helpers.launch_files import literal
+
 REPO = pathlib.Path(__file__).resolve().parent.parent
-
-
-def literal(tree: ast.AST, name: str):
-    for node in ast.walk(tree):
-        if isinstance(node, ast.Assign) and any(getattr(t, 'id', None) == name
-                                                for t in node.targets):
-            return ast.literal_eval(node.value)
-    raise AssertionError(f'{name} not found')
 
 
 def test_launch_nodes_are_installed_executables():

@@ -6,17 +6,11 @@ launch and launch_ros do not exist on these machines, so the files are parsed, n
 import ast
 import pathlib
 
+from helpers.launch_files import literal
+
 import pytest
 
 REPO = pathlib.Path(__file__).resolve().parent.parent
-
-
-def literal(tree: ast.AST, name: str):
-    for node in ast.walk(tree):
-        if isinstance(node, ast.Assign) and any(getattr(t, 'id', None) == name
-                                                for t in node.targets):
-            return ast.literal_eval(node.value)
-    raise AssertionError(f'{name} not found')
 
 
 @pytest.mark.parametrize('name', ['replay.launch.py', 'sim.launch.py'])
