@@ -171,3 +171,69 @@ def test_params_file_matches_the_dataclass_defaults(tmp_path):
     # the lab's kbm_50 fit: a_i = exp(p_i)
     assert KBMConfig().k_throttle == pytest.approx(math.exp(0.5665), rel=1e-4)
     assert KBMConfig().k_gravity == pytest.approx(math.exp(-0.7938), rel=1e-4)
+
+
+def _scan_vs_loop(config, state, actions, pitch):
+    """Return the max difference of ``kbm_scan`` from ``kbm_rollout`` (K, T, 5) and the loop."""
+    c = config.constants()
+    args = (config.dt, config.gravity, config.max_steer, config.min_speed, config.max_speed)
+    x, y, *rest = kbm_mod.kbm_scan(state, actions.permute(2, 1, 0).contiguous(), pitch, c,
+                                   *args)
+    rest, tan_delta = rest[:3], rest[3]
+    assert all(torch.equal(r[0], state[:, i].expand(r.shape[1])) for i, r in zip((2, 3, 4), rest))
+    assert torch.allclose(tan_delta, torch.tan(rest[2]))
+    scan = torch.stack([x, y] + [r[1:] for r in rest], -1).transpose(0, 1)
+    loop = kbm_mod.kbm_rollout(state, actions, pitch.unsqueeze(-1), torch.tensor(c, dtype=F64),
+                               *args)
+    return (scan - loop).abs().amax(dim=(0, 1)), loop
+
+
+@pytest.mark.parametrize('case', ['moving', 'per_sample', 'from_rest', 'fast', 'stiff_steer'])
+def test_scan_rollout_equals_the_step_loop(case):
+    """The model file's closed-form rollout gives the step loop's numbers in every regime."""
+    g = torch.Generator().manual_seed(7)
+    k, t = 300, 50
+    scale = torch.tensor([1.4, 3.0], dtype=F64)
+    actions = torch.rand(k, t, 2, generator=g, dtype=F64) * scale - 0.2
+    actions[:100, :, 0] = 0.0  # coasting samples stop: sign(v) flips, the friction dithers
+    actions[100:150, :, 0] = 1.0  # full throttle: downhill, these reach the speed limit
+    config = KBMConfig()
+    b = k if case == 'per_sample' else 1
+    state = torch.zeros(b, 5, dtype=F64)
+    state[:, 2] = 0.4
+    state[:, 3] = {'moving': 2.0, 'from_rest': 0.0, 'fast': 19.5, 'stiff_steer': 4.0}.get(
+        case, 0.0)
+    state[:, 4] = 0.6  # beyond max_steer: the first step clamps
+    slope = {'moving': 0.05, 'from_rest': 0.05, 'fast': -0.3}.get(case, -0.15)
+    pitch = torch.full((b,), slope, dtype=F64)
+    if case == 'per_sample':
+        state[:, 3] = torch.rand(k, generator=g, dtype=F64) * 24.0 - 2.0
+        pitch = torch.rand(k, generator=g, dtype=F64) * 0.4 - 0.2
+    if case == 'stiff_steer':  # kappa outside [0, 1]: the documented fall-back to the loop
+        config = dataclasses.replace(config, k_steer=25.0)
+    error, loop = _scan_vs_loop(config, state, actions, pitch)
+    assert error.max() < 1e-9, error
+    if case == 'fast':
+        assert loop[..., 3].max() == 20.0  # the speed clamp was exercised
+    if case in ('moving', 'from_rest'):
+        assert (loop[:100, :, 3] <= 0.05).any()  # coasting samples reached (near) rest
+
+
+def test_scan_rollout_single_step_and_float32():
+    state = torch.tensor([[0.0, 0.0, 0.1, 3.0, 0.1]])
+    for t in (1, 2):
+        actions = torch.tensor([[[0.5, -0.4]]]).expand(4, t, 2)
+        error, _ = _scan_vs_loop(KBMConfig(), state, actions, torch.zeros(1))
+        assert error.max() < 1e-5
+
+
+def test_one_step_equals_the_rollout_of_one_step():
+    g = torch.Generator().manual_seed(3)
+    model = _make()
+    states = torch.rand(40, 5, generator=g, dtype=F64) * 4.0 - 1.0
+    actions = torch.rand(40, 2, generator=g, dtype=F64) * 3.0 - 1.0
+    pitch = torch.rand(40, generator=g, dtype=F64) * 0.4 - 0.2
+    step = model(states, actions, pitch)
+    assert torch.allclose(step, model.rollout(states, actions[:, None], pitch)[:, 0], atol=1e-12)
+    shared = model(states[:1], actions, pitch)  # one state, K actions
+    assert shared.shape == (40, 5)
