@@ -158,6 +158,25 @@ def test_vectorised_progress_equals_the_step_by_step_walk():
         active = pursued < 4
         running += torch.where(active, d, torch.zeros_like(d))
         pursued += ((d < radius[j]) & active).long()
-    got_pursued, got_running = critics._progress(dist, radius)
+    by_waypoint = dist.permute(2, 1, 0)  # (M, T, K)
+    got_pursued, got_running, _ = critics._progress(lambda m: by_waypoint[m], 4, radius)
     assert torch.equal(got_pursued, pursued) and set(pursued.tolist()) >= {1, 2, 3, 4}
     torch.testing.assert_close(got_running, running)
+
+
+def test_footprint_filter_equals_max_pool_and_the_cache_follows_the_costmap():
+    g = torch.Generator().manual_seed(2)
+    cells = torch.randint(-1, 101, (37, 29), generator=g).float()
+    for radius, resolution in ((0.9, 0.5), (0.9, 0.25), (0.2, 0.5)):
+        cfg = cc.CostmapCost(footprint_radius=radius)
+        r = int(round(radius / resolution))
+        expected = (torch.nn.functional.max_pool2d(cells[None, None], 2 * r + 1, 1, r)[0, 0]
+                    if r > 0 else cells)
+        got = critics.footprint_grid(critics.CostGrid(cells, torch.zeros(2), resolution), cfg,
+                                     cost=False)
+        assert torch.equal(got[1:-1, 1:-1], expected) and (got[0] == -1).all()
+    grid = critics.CostGrid(torch.zeros(10, 10), torch.zeros(2), 0.5)
+    before = critics.footprint_grid(grid, cc.CostmapCost(), cost=True).clone()
+    grid.cells[5, 5] = 100.0  # in place: the cached grid must not be reused
+    after = critics.footprint_grid(grid, cc.CostmapCost(), cost=True)
+    assert before.max() == 0.0 and after.max() == cc.CostmapCost().lethal_penalty

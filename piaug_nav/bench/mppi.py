@@ -1,7 +1,8 @@
 """MPPI benchmark (paper Table 2 for the whole optimizer step) against pytorch_mppi 0.9.1.
 
 One row per (device, K, case); each time is the median of one ``command`` call per repeat
-after warm-up, the cases called round-robin (``bench.common.median_times``); memory is the
+after warm-up, the cases of each target called round-robin (``bench.common.median_times``;
+``GROUPS``: the KBM pair apart from the network cases); memory is the
 peak allocated by PyTorch during one call (``bench.common.peak_memory``). T = 50 by default.
 - KBM: our ``MPPI.command`` (1 iteration) over the KBM model file with the lab constants;
 - pytorch_mppi: ``pytorch_mppi.MPPI.command`` over the same compiled KBM step (the KBM file's
@@ -25,6 +26,9 @@ import tempfile
 from typing import Any, Callable, Dict, List
 
 CASES = ('KBM', 'pytorch_mppi', 'PIAug NN_OPT', 'PIAug NN', 'PIAug rollout')
+# timed round-robin within a group only: the network cases' ~250 MB working set would
+# otherwise evict the KBM cases' caches before every call (the vehicle runs one model)
+GROUPS = (('KBM', 'pytorch_mppi'), ('PIAug NN_OPT', 'PIAug rollout', 'PIAug NN'))
 TARGETS = (  # name, numerator case, denominator case, limit on numerator / denominator
     ('KBM step / pytorch_mppi step', 'KBM', 'pytorch_mppi', 0.25),
     ('PIAug NN_OPT step / PIAug rollout', 'PIAug NN_OPT', 'PIAug rollout', 1.3),
@@ -122,7 +126,8 @@ def _pytorch_mppi(k: int, t: int, scene, obs, device: str) -> Callable:
         states = torch.zeros(x.shape[0], 1, 16, device=x.device)  # poses for the footprint
         states[:, 0, 0], states[:, 0, 1] = x[:, 0], x[:, 1]
         states[:, 0, 3], states[:, 0, 5] = torch.cos(x[:, 2]), torch.sin(x[:, 2])
-        footprint = lookup.take(critics._cell_index(states, scene.costmap, cm)).sum(dim=(1, 2))
+        footprint = sum(critics._lookup(lookup, i).sum(0)
+                        for i in critics._cell_index(states, scene.costmap, cm))
         v = x[:, 3]
         return ((x[:, :2] - goal).norm(dim=1) + footprint + speed.target_weight *
                 (v - speed.target) ** 2 + speed.limit_weight * torch.relu(v.abs() - speed.limit)
@@ -138,7 +143,8 @@ def _pytorch_mppi(k: int, t: int, scene, obs, device: str) -> Callable:
 
 def _cases(models, k: int, t: int, nn_max_k: int, device: str) -> Dict[str, Callable]:
     import torch
-    scene, obs = _scene(device), _observation(device)
+    with torch.inference_mode(False):  # ordinary tensors, as a node builds them per message
+        scene, obs = _scene(device), _observation(device)
     net = models['net']
     state = obs.state[None].to(device)
     context = net.encode(state, obs.image[None].to(device), obs.maps[None].to(device))
@@ -165,8 +171,11 @@ def measure(args: argparse.Namespace) -> List[Dict[str, Any]]:
             models = _models(tmp, device, args.model)
             for k in args.K:
                 cases = _cases(models, k, args.T, args.nn_max_k, device)
-                timings = median_times(cases, repeats=args.repeats, warmup=args.warmup,
-                                       device=device)
+                timings = {}
+                for group in GROUPS:  # each target's cases interleaved, the groups apart
+                    timings.update(median_times({n: cases[n] for n in group if n in cases},
+                                                repeats=args.repeats, warmup=args.warmup,
+                                                device=device))
                 for name, fn in cases.items():
                     rows.append({'case': name, 'device': device, 'K': k, 'T': args.T,
                                  'time_s': timings[name].median_s,

@@ -5,7 +5,8 @@ single ``(weight * cost) ** power`` and sums. State layout (docs/conventions.md)
 r6 = [3:9] (r00, r01, r10, r11, r20, r21), v_body = [9:12], w_body = [12:15], delta = [15].
 """
 
-from typing import Callable, Dict, NamedTuple, Optional, Tuple
+import math
+from typing import Callable, Dict, List, NamedTuple, Optional, Tuple
 
 import torch
 from torch import Tensor
@@ -37,57 +38,87 @@ class Scene(NamedTuple):
     costmap: Optional[CostGrid]
 
 
+def component(states: Tensor, i: int) -> Tensor:
+    """Return state component ``i`` of (K, T, 16) rollouts as a time-major (T, K) view.
+
+    The KBM file's rollouts are views of (16, T, K) memory, so this is a contiguous block
+    there; every critic computes on (T, K), reducing over the horizon (dim 0) last.
+    """
+    return states[..., i].transpose(0, 1)
+
+
 def heading(states: Tensor) -> Tuple[Tensor, Tensor]:
     """Return cos and sin (...) of the yaw of network states (..., 16), without atan2.
 
     (r00, r10) is the body x axis in the world: (cos yaw, sin yaw) * cos pitch.
     """
-    c, s = states[..., 3], states[..., 5]
-    norm = torch.hypot(c, s).clamp_min(1e-9)
-    return c / norm, s / norm
+    return _unit(states[..., 3], states[..., 5])
 
 
-def _progress(dist: Tensor, radius: Tensor) -> Tuple[Tensor, Tensor]:
+def _unit(c: Tensor, s: Tensor) -> Tuple[Tensor, Tensor]:
+    inv = torch.rsqrt(torch.addcmul(c * c, s, s).clamp_min(1e-18))
+    return c * inv, s * inv
+
+
+def _progress(dist: Callable[[int], Tensor], m_len: int, radius: Tensor
+              ) -> Tuple[Tensor, Tensor, List[Tensor]]:
     """
-    Walk the horizon over distances (K, T, M) to the next M waypoints.
+    Walk the horizon over time-major distances (T, K) ``dist(m)`` to the next M waypoints.
 
     Waypoint m is pursued from the step after m - 1 was reached through the first step
-    inside its radius; the loop runs over the M waypoints, not the T steps.
-    :return: the waypoint pursued at the end (K,) (M = all reached) and the summed distance
-        to the pursued one (K,)
+    inside its radius; the loop runs over the M waypoints, not the T steps, and stops when
+    no sample reached the last one (the rest then contributes nothing). The first step is
+    the minimum of a key that is the step index where allowed and >= T elsewhere; the summed
+    distance over the steps pursued comes from prefix sums.
+    :return: the waypoint pursued at the end (K,) (M = all reached), the summed distance to
+        the pursued one (K,) and the final-step distances (K,) to the waypoints looked at
     """
-    k, t_len, m_len = dist.shape
-    steps = torch.arange(t_len, device=dist.device)
-    start = torch.zeros(k, dtype=torch.long, device=dist.device)
-    pursued = torch.zeros(k, dtype=torch.long, device=dist.device)
-    running = dist.new_zeros(k)
+    d = dist(0)
+    t_len, k = d.shape
+    steps = torch.arange(t_len, dtype=d.dtype, device=d.device)[:, None]  # (T, 1)
+    # prefix[i] = sum of the first i steps: a (T + 1, T) strictly lower-triangular product
+    i = torch.arange(t_len + 1, device=d.device)[:, None]
+    prefix_matrix = (i > torch.arange(t_len, device=d.device)).to(d.dtype)
+    start = d.new_zeros(k)
+    pursued = torch.zeros(k, dtype=torch.long, device=d.device)
+    running = d.new_zeros(k)
+    never = torch.full_like(start, float(t_len))
+    last = []
     for m in range(m_len):
-        d = dist[:, :, m]
-        after = steps >= start[:, None]  # (K, T): steps while m is (or would be) pursued
-        inside = (d < radius[m]) & after
-        reached = inside.any(dim=1)
-        first = torch.where(reached, inside.long().argmax(dim=1), torch.full_like(start, t_len))
-        during = after & (steps <= first[:, None])
-        running = running + (d * during).sum(dim=1)
+        d = d if m == 0 else dist(m)
+        last.append(d[-1])
+        # 0 where the step is inside the radius and not before start, >= 1 elsewhere
+        blocked = (start - steps).clamp_(0.0, 1.0).add_(torch.sign(d - radius[m])).add_(1.0)
+        first = torch.add(steps, blocked, alpha=float(t_len)).amin(0)
+        reached = first < t_len
+        first = torch.where(reached, first, never)
+        prefix = torch.mm(prefix_matrix, d)  # (T + 1, K)
+        end = first.clamp(max=t_len - 1).long() + 1
+        running = running + (prefix.gather(0, end[None])
+                             - prefix.gather(0, start.long()[None]))[0]
         pursued = pursued + reached.long()
-        start = torch.where(reached, first + 1, torch.full_like(start, t_len))
-    return pursued, running
+        start = torch.where(reached, first + 1, never)
+        if not bool(reached.any()):
+            break
+    return pursued, running, last
 
 
 def waypoint_cost(r: Rollout, scene: Scene, cfg: cc.WaypointCost) -> Tensor:
     """Cost-to-go through the next waypoints: reaching one inside its radius moves on."""
     wps = scene.waypoints[:cfg.lookahead]
-    dist = torch.hypot(r.states[..., 0, None] - wps[:, 0],
-                       r.states[..., 1, None] - wps[:, 1])  # (K, T, M)
-    pursued, running = _progress(dist, scene.radius[:cfg.lookahead])
-    k = torch.arange(dist.shape[0], device=dist.device)
+    x, y = component(r.states, 0), component(r.states, 1)  # (T, K)
+
+    def dist(m: int) -> Tensor:  # one (T, K) block per waypoint, when needed: stays in cache
+        dx, dy = x - wps[m, 0], y - wps[m, 1]
+        return torch.addcmul(dx * dx, dy, dy).sqrt_()
     m = wps.shape[0]
+    pursued, running, last = _progress(dist, m, scene.radius[:cfg.lookahead])
     legs = torch.cat([(wps[1:] - wps[:-1]).norm(dim=-1), wps.new_zeros(1)])
     remaining = legs.flip(0).cumsum(0).flip(0)  # path length from waypoint j to the last
-    j = pursued.clamp(max=m - 1)
-    to_go = torch.where(pursued < m, dist[k, -1, j] + remaining[j],
+    j = pursued.clamp(max=len(last) - 1)  # pursued <= the waypoints looked at
+    to_go = torch.where(pursued < m, torch.stack(last).gather(0, j[None])[0] + remaining[j],
                         torch.zeros_like(running))
-    return to_go + cfg.running_weight * running / dist.shape[1]
+    return to_go + cfg.running_weight * running / x.shape[0]
 
 
 def costmap_cost(r: Rollout, scene: Scene, cfg: cc.CostmapCost) -> Tensor:
@@ -98,17 +129,53 @@ def costmap_cost(r: Rollout, scene: Scene, cfg: cc.CostmapCost) -> Tensor:
     grid = scene.costmap
     if grid is None:
         return r.states.new_zeros(r.states.shape[0])
-    c = grid.cells
-    per_cell = torch.where(c >= cfg.lethal_threshold, torch.full_like(c, cfg.lethal_penalty),
-                           torch.where(c >= 0, c / 100.0, torch.full_like(c, cfg.unknown_cost)))
-    lookup = _footprint_grid(per_cell, grid.resolution, cfg, cfg.unknown_cost)
-    return lookup.take(_cell_index(r.states, grid, cfg)).sum(dim=(1, 2))
+    lookup = footprint_grid(grid, cfg, cost=True)
+    return sum(_lookup(lookup, index).sum(0) for index in _cell_index(r.states, grid, cfg))
 
 
 def footprint_cells(states: Tensor, grid: CostGrid, cfg: cc.CostmapCost) -> Tensor:
     """Return the highest costmap value (-1 unknown) under each footprint circle (K, T, F)."""
-    return _footprint_grid(grid.cells, grid.resolution, cfg, -1.0).take(
-        _cell_index(states, grid, cfg))
+    lookup = footprint_grid(grid, cfg, cost=False)
+    return torch.stack([_lookup(lookup, index) for index in _cell_index(states, grid, cfg)],
+                       dim=-1).transpose(0, 1)
+
+
+def _lookup(grid: Tensor, index: Tensor) -> Tensor:
+    """Return the values of a (H, W) grid at flat int indices of any shape."""
+    return grid.reshape(-1).index_select(0, index.reshape(-1)).view(index.shape)
+
+
+_FOOTPRINT_CACHE: Dict[tuple, Tuple[Tensor, Optional[int], Tensor]] = {}
+
+
+def footprint_grid(grid: CostGrid, cfg: cc.CostmapCost, cost: bool) -> Tensor:
+    """
+    Return the padded, footprint-max-filtered grid of per-cell costs (``cost``) or of cells.
+
+    Costs: lethal -> lethal_penalty, known -> value / 100, unknown -> unknown_cost; the
+    border reads unknown_cost (cells: -1). Cached per costmap tensor (held, so that its
+    memory cannot be reused by another) and its in-place version: the critic and the
+    validation of one control step, and steps between costmap updates, share it.
+    """
+    c = grid.cells
+    key = (cost, float(grid.resolution), cfg.footprint_radius, cfg.lethal_threshold,
+           cfg.lethal_penalty, cfg.unknown_cost)
+    version = None if c.is_inference() else c._version  # inference tensors have none
+    hit = _FOOTPRINT_CACHE.get(key)
+    if hit is not None and hit[0] is c and version is not None and hit[1] == version:
+        return hit[2]
+    if cost:
+        values = torch.where(c >= cfg.lethal_threshold, torch.full_like(c, cfg.lethal_penalty),
+                             torch.where(c >= 0, c / 100.0,
+                                         torch.full_like(c, cfg.unknown_cost)))
+        out = _footprint_grid(values, grid.resolution, cfg, cfg.unknown_cost)
+    else:
+        out = _footprint_grid(c, grid.resolution, cfg, -1.0)
+    if version is not None:
+        if len(_FOOTPRINT_CACHE) > 8:
+            _FOOTPRINT_CACHE.clear()
+        _FOOTPRINT_CACHE[key] = (c, version, out)
+    return out
 
 
 def _footprint_grid(cells: Tensor, resolution: float, cfg: cc.CostmapCost,
@@ -119,37 +186,53 @@ def _footprint_grid(cells: Tensor, resolution: float, cfg: cc.CostmapCost,
     cells), so it is conservative; the border (outside the grid) reads ``fill``.
     """
     r = int(round(cfg.footprint_radius / resolution))
-    if r > 0:
-        cells = torch.nn.functional.max_pool2d(cells[None, None], 2 * r + 1, 1, r)[0, 0]
-    return torch.nn.functional.pad(cells, (1, 1, 1, 1), value=fill)
+    if r > 0:  # separable: the max of 2 r + 1 shifted copies along each axis
+        for dim in (0, 1):
+            padded = torch.nn.functional.pad(cells.movedim(dim, 1), (r, r), value=-math.inf)
+            n = cells.shape[dim]
+            out = padded[:, :n]
+            for i in range(1, 2 * r + 1):
+                out = torch.maximum(out, padded[:, i:i + n])
+            cells = out.movedim(1, dim)
+    return torch.nn.functional.pad(cells, (1, 1, 1, 1), value=fill).contiguous()
 
 
-def _cell_index(states: Tensor, grid: CostGrid, cfg: cc.CostmapCost) -> Tensor:
-    """Return flat indices (K, T, F) into the padded grid of each footprint circle's centre."""
-    c, s = heading(states)
-    bx = torch.tensor(cfg.footprint_x, dtype=states.dtype, device=states.device)  # (F,)
+def _cell_index(states: Tensor, grid: CostGrid, cfg: cc.CostmapCost) -> List[Tensor]:
+    """Return flat int indices (T, K) into the padded grid of each footprint circle's centre.
+
+    Outside the grid (and for non-finite poses) the index is that of the border.
+    """
+    c, s = _unit(component(states, 3), component(states, 5))
     h, w = grid.cells.shape
     inv = 1.0 / grid.resolution
-    x = ((states[..., 0] - grid.origin[0]) * inv).unsqueeze(-1)
-    y = ((states[..., 1] - grid.origin[1]) * inv).unsqueeze(-1)
-    col = torch.addcmul(x, c.unsqueeze(-1), bx * inv).floor_().clamp_(-1, w) + 1
-    row = torch.addcmul(y, s.unsqueeze(-1), bx * inv).floor_().clamp_(-1, h) + 1
-    return (row * (w + 2) + col).long()
+    # +1: the padded grid's border is row and column 0; clamp + truncation = floor here
+    x = (component(states, 0) - grid.origin[0]).mul_(inv).add_(1.0)
+    y = (component(states, 1) - grid.origin[1]).mul_(inv).add_(1.0)
+    x, y = x.nan_to_num_(0.0), y.nan_to_num_(0.0)  # inf is clamped below
+    c, s = c.nan_to_num_(0.0), s.nan_to_num_(0.0)
+    out = []
+    for offset in cfg.footprint_x:  # one (T, K) block per circle: stays in cache
+        col = torch.add(x, c, alpha=offset * inv).clamp_(0.0, w + 1.0).int()
+        row = torch.add(y, s, alpha=offset * inv).clamp_(0.0, h + 1.0).int()
+        out.append(row.mul_(w + 2).add_(col))
+    return out
 
 
 def speed_cost(r: Rollout, scene: Scene, cfg: cc.SpeedCost) -> Tensor:
     """Squared distance to the target speed plus a stiff penalty above the limit."""
-    v = r.states[..., 9]
+    v = component(r.states, 9)
     over = torch.relu(v.abs() - cfg.limit)
-    return (cfg.target_weight * (v - cfg.target) ** 2 + cfg.limit_weight * over ** 2).mean(1)
+    err = v - cfg.target
+    return (cfg.target_weight * err * err + cfg.limit_weight * over * over).mean(0)
 
 
 def smoothness_cost(r: Rollout, scene: Scene, cfg: cc.SmoothnessCost) -> Tensor:
     """Weighted squared action changes, including the step from the last command sent."""
-    prev = r.prev_action.expand(r.actions.shape[0], 1, 2)
-    du = torch.diff(torch.cat([prev, r.actions], dim=1), dim=1)
-    w = torch.tensor([cfg.throttle, cfg.steer], dtype=du.dtype, device=du.device)
-    return (du ** 2 * w).sum(dim=(1, 2))
+    a = r.actions.permute(2, 1, 0)  # (2, T, K)
+    first = a[:, 0] - r.prev_action[:, None]  # (2, K)
+    du = a[:, 1:] - a[:, :-1]
+    w = torch.tensor([cfg.throttle, cfg.steer], dtype=a.dtype, device=a.device)
+    return torch.mv((du * du).sum(1).add_(first * first).t(), w)
 
 
 CRITICS: Dict[str, Callable] = {
