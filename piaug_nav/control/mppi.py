@@ -74,19 +74,19 @@ def ar1_filter(horizon: int, alpha: float) -> Tensor:
 
 @torch.jit.script
 def _rate_limit(raw: Tensor, prev: Tensor, rate: Tensor, low: Tensor, high: Tensor) -> Tensor:
-    """Clamp each step of channel-major (2, T, K) to [low, high] and to within ``rate``.
+    """Clamp each step of time-major (T, 2, K) to [low, high] and to within ``rate``.
 
     The first step is limited against ``prev``, every later one against its predecessor.
     """
-    out = torch.empty_like(raw)
+    out = torch.empty(raw.shape, dtype=raw.dtype, device=raw.device)
     r, lo, hi = rate[:, None], low[:, None], high[:, None]
     p = prev[:, None].expand(2, raw.shape[2])
-    p = torch.clamp(raw[:, 0], p - r, p + r).clamp_(lo, hi)  # prev may be out of bounds
-    out[:, 0] = p
+    p = torch.clamp(raw[0], p - r, p + r).clamp_(lo, hi)  # prev may be out of bounds
+    out[0] = p
     # with p in bounds, clamping to the bounds first and to the rate after is the same
-    inside = raw.clamp(lo[:, :, None], hi[:, :, None])
-    for i in range(1, raw.shape[1]):
-        p = torch.clamp(inside[:, i], p - r, p + r, out=out[:, i])
+    inside = raw.clamp(lo, hi)
+    for i in range(1, raw.shape[0]):  # min/max: cheaper than clamp with tensor bounds
+        p = torch.maximum(torch.minimum(inside[i], p + r), p - r, out=out[i])
     return out
 
 
@@ -110,9 +110,7 @@ class MPPI:
         self.high = torch.tensor([cfg.throttle_limits[1], cfg.steer_limits[1]],
                                  device=self.device)
         self.rate = torch.tensor(cfg.max_rate, device=self.device)
-        # sigma_j F per action channel j: one batched product makes (2, T, K) noise
-        self.correlation = (self.sigma[:, None, None]
-                            * ar1_filter(cfg.horizon, cfg.noise_alpha).to(self.device))
+        self.correlation = ar1_filter(cfg.horizon, cfg.noise_alpha).to(self.device)
         self.generator = torch.Generator(device=self.device)
         self.keep_samples = 0  # lowest-cost sampled rollouts to return (visualisation)
         self.reset()
@@ -161,16 +159,16 @@ class MPPI:
             breakdown: Dict[str, Tensor] = {}
             costs = critics.evaluate(critics.Rollout(states, actions, self.prev_action), scene,
                                      self.costs, breakdown)
-            # channel-major (2 T, K) views of the noise: GEMVs below, no copies
-            flat = eps.permute(2, 1, 0).reshape(2 * t, k)
+            # the (T 2, K) view of the time-major noise: GEMVs below, no copies
+            flat = eps.permute(1, 2, 0).reshape(2 * t, k)
             # Williams et al. control cost: gamma * lambda * sum_t u_t^T Sigma^-1 eps_t
             costs = costs + self.cfg.control_cost * self.cfg.temperature * torch.mv(
-                flat.t(), (self.nominal / self.sigma ** 2).t().reshape(-1))
+                flat.t(), (self.nominal / self.sigma ** 2).reshape(-1))
             costs = torch.nan_to_num(costs, nan=math.inf)
             if not torch.isfinite(costs).any():
                 break
             weights = importance_weights(costs, self.cfg.temperature)
-            self.nominal = self.nominal + torch.mv(flat, weights).view(2, t).t()
+            self.nominal = self.nominal + torch.mv(flat, weights).view(t, 2)
         samples = (states[torch.argsort(costs)[:self.keep_samples]]
                    if self.keep_samples > 0 else None)
         return costs, breakdown, samples
@@ -180,23 +178,23 @@ class MPPI:
 
         Sample 0 is the nominal itself and sample 1 coasts (throttle 0), so a plan that
         keeps or stops the current course is always among the candidates. Both are views
-        of channel-major (2, T, K) memory: each channel's steps are contiguous (T, K) blocks.
+        of time-major (T, 2, K) memory: each step's two channels are contiguous K-rows.
         """
         k, t = self.cfg.num_samples, self.cfg.horizon
-        white = torch.randn(2, t, k, generator=self.generator, device=self.device)
-        # time-correlated with the same marginal sigma: one batched (T, T) x (T, K) product
-        noise = torch.bmm(self.correlation, white)
+        white = torch.randn(t, 2 * k, generator=self.generator, device=self.device)
+        # time-correlated with the same marginal sigma: one (T, T) x (T, 2 K) product
+        noise = torch.mm(self.correlation, white).view(t, 2, k).mul_(self.sigma[:, None])
         noise[:, :, 0] = 0.0
-        nominal = self.nominal.t()[:, :, None]  # (2, T, 1)
+        nominal = self.nominal[:, :, None]  # (T, 2, 1)
         raw = noise.add_(nominal)
-        raw[0, :, 1] = 0.0
+        raw[:, 0, 1] = 0.0
         actions = _rate_limit(raw, self.prev_action, self.rate, self.low, self.high)
-        return actions.permute(2, 1, 0), (actions - nominal).permute(2, 1, 0)
+        return actions.permute(2, 0, 1), (actions - nominal).permute(2, 0, 1)
 
     def limit(self, raw: Tensor) -> Tensor:
         """Clamp (K, T, 2) sequences to the bounds and to max_rate per step."""
-        return _rate_limit(raw.permute(2, 1, 0), self.prev_action, self.rate, self.low,
-                           self.high).permute(2, 1, 0)
+        return _rate_limit(raw.permute(1, 2, 0), self.prev_action, self.rate, self.low,
+                           self.high).permute(2, 0, 1)
 
     def validate(self, states: Tensor, actions: Tensor, scene: critics.Scene) -> Validation:
         """Check the chosen plan: finite, in bounds, and clear of lethal cells near-term."""

@@ -187,7 +187,7 @@ def kbm_scan(state: Tensor, u: Tensor, pitch: Tensor, c: List[float], dt: float,
     and y of Eq. (1a) are then prefix sums of their midpoint increments (also products with a
     triangular matrix). Falls back to ``kbm_rollout`` when kappa is outside [0, 1].
     :param state: (B, 5) initial KBM states, B in {1, K}
-    :param u: (2, T, K) actions, channel-major: throttle and steer each a (T, K) block
+    :param u: (2, T, K) actions: throttle and steer, each (T, K) with contiguous rows
     :param pitch: (B,) pitch held over the horizon
     :param c: the 7 constants in ``CONSTANT_NAMES`` order
     :return: x, y (T, K) after each step; psi, v, delta, tan(delta) (T + 1, K) from the
@@ -317,15 +317,18 @@ class KBMModelFile(nn.Module):
         Return (K, T, 16) states for state (B, 16), B in {1, K}, and actions (K, T, 2).
 
         The result is a view of (16, T, K) memory: each state component is one contiguous
-        (T, K) block (what the critics read); actions that are a view of channel-major
-        (2, T, K) memory (as MPPI samples them) are read without a copy.
+        (T, K) block (what the critics read); actions whose K samples are contiguous (as
+        MPPI samples them, time-major) are read without a copy.
         """
         check_rollout(context, state, actions)
         x0, pitch, roll = network_to_kbm(state)  # Eq. (2c)
         kbm = self.kbm
+        u = actions.permute(2, 1, 0)  # (2, T, K)
+        if u.stride(2) != 1:  # the scan reads K-rows; MPPI's samples already have them
+            u = u.contiguous()
         x, y, psi, v, delta, tan_delta = kbm_scan(
-            x0, actions.permute(2, 1, 0).contiguous(), pitch, self.consts, kbm.dt,
-            kbm.gravity, kbm.max_steer, kbm.min_speed, kbm.max_speed)
+            x0, u, pitch, self.consts, kbm.dt, kbm.gravity, kbm.max_steer, kbm.min_speed,
+            kbm.max_speed)
         return _network_time_major(x, y, psi[1:], v[1:], delta[1:], tan_delta[1:], pitch,
                                    roll, state[:, 2], self.wheelbase).permute(2, 1, 0)
 
