@@ -18,8 +18,8 @@ def kbm():
     return load_model(paths.models_dir() / 'kbm_lab.pt')
 
 
-def run_mission(model, points, steps=400, **mppi):
-    cfg = ControllerConfig(require_costmap=False, require_steering=False,
+def run_mission(model, points, steps=400, costs=cc.CostConfig(), **mppi):
+    cfg = ControllerConfig(require_costmap=False, require_steering=False, costs=costs,
                            mppi=cc.MPPIConfig(**{'num_samples': 256, 'horizon': 30, **mppi}))
     controller = Controller(model, cfg)
     wps = Waypoints(np.array([[x, y, 0.0] for x, y in points]), np.zeros(len(points)),
@@ -54,3 +54,21 @@ def test_done_means_throttle_zero(kbm):
     controller, trace = run_mission(kbm, [(6.0, 0.0)])
     last = trace[-1][0]
     assert last.status is Status.DONE and last.publish and last.throttle == 0.0
+
+
+@pytest.mark.parametrize('goal', [(0.0, 6.0), (-6.0, 2.0)])
+def test_turns_back_for_a_goal_beside_or_behind_it(kbm, goal):
+    """A goal inside the turning circle or behind needs a loop that first leads away.
+
+    With the straight distance as cost-to-go no plan beats standing still (the seeded run
+    below does not reach it). The forward-path length of ``turning_radius`` makes the loop
+    cheaper, and the constant-turn primitives put it among the samples.
+    """
+    plain, trace = run_mission(kbm, [goal], steps=150, horizon=50)
+    assert trace[-1][0].status is Status.OK  # not reached: the local minimum
+    costs = cc.CostConfig(waypoints=cc.WaypointCost(turning_radius=5.5))
+    controller, trace = run_mission(kbm, [goal], steps=300, costs=costs, horizon=50,
+                                    primitives=True)
+    assert trace[-1][0].status is Status.DONE, len(trace)
+    path = torch.stack([xy for _, xy in trace]).numpy()
+    assert np.linalg.norm(path - np.array(goal), axis=1).min() <= 3.0

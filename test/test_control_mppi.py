@@ -180,3 +180,23 @@ def test_footprint_filter_equals_max_pool_and_the_cache_follows_the_costmap():
     grid.cells[5, 5] = 100.0  # in place: the cached grid must not be reused
     after = critics.footprint_grid(grid, cc.CostmapCost(), cost=True)
     assert before.max() == 0.0 and after.max() == cc.CostmapCost().lethal_penalty
+
+
+def test_dubins_to_point_lengths():
+    r = 5.0
+    x = y = torch.zeros(6)
+    c, s = torch.ones(6), torch.zeros(6)  # facing +x
+    gx = torch.tensor([10.0, 5.0, 0.0, 0.0, -8.0, 0.0])
+    gy = torch.tensor([0.0, 5.0, 10.0, -10.0, 0.0, 2.0])
+    got = critics.dubins_to_point(x, y, c, s, gx, gy, r)
+    quarter, half = r * np.pi / 2, r * np.pi
+    torch.testing.assert_close(got[:4], torch.tensor([10.0, quarter, half, half]))
+    assert got[4] > 8.0 + half - 1e-3  # behind: at least a half turn, then further
+    assert got[5] > 2 * r  # inside the near turning circle: around the other way
+    # rotation and translation invariant; the straight distance is a lower bound
+    yaw = 0.7
+    rot = critics.dubins_to_point(x + 3.0, y - 1.0, c * np.cos(yaw), s + np.sin(yaw),
+                                  3.0 + np.cos(yaw) * gx - np.sin(yaw) * gy,
+                                  -1.0 + np.sin(yaw) * gx + np.cos(yaw) * gy, r)
+    torch.testing.assert_close(rot, got, rtol=1e-4, atol=1e-4)
+    assert (got >= torch.hypot(gx, gy) - 1e-4).all()

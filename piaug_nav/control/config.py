@@ -28,6 +28,13 @@ class MPPIConfig:
     # Largest change of each action per step (dt); also bounds the first step vs the last
     # command sent.
     max_rate: Tuple[float, float] = (0.25, 0.3)
+    # Constant-action samples next to the noisy ones (throttle primitive_throttle with each
+    # steer of primitive_steers): a sustained full turn, which time-correlated noise around
+    # a slow nominal almost never draws, is always a candidate (with WaypointCost's
+    # turning_radius it is how MPPI turns back for a missed goal).
+    primitives: bool = False
+    primitive_throttle: float = 0.4
+    primitive_steers: Tuple[float, ...] = (-1.0, -0.5, 0.5, 1.0)
     # A bounded number of fresh re-solves when the chosen plan fails validation.
     retry_limit: int = 1
     seed: int = 0
@@ -38,6 +45,8 @@ class MPPIConfig:
     def __post_init__(self) -> None:
         if self.num_samples < 2 or self.horizon < 1 or self.iterations < 1:
             raise ValueError('num_samples >= 2, horizon >= 1 and iterations >= 1 are required')
+        if self.primitives and self.num_samples < 2 + len(self.primitive_steers):
+            raise ValueError('num_samples must leave room for the primitive samples')
         if self.temperature <= 0 or self.dt <= 0:
             raise ValueError('temperature and dt must be positive')
         if not 0 <= self.noise_alpha < 1:
@@ -54,6 +63,11 @@ class WaypointCost:
     power: float = 1.0
     lookahead: int = 4  # waypoints considered along the horizon
     running_weight: float = 0.1  # per-step distance to the pursued waypoint, mean over T
+    # > 0: the cost-to-go from the final pose is the length of the shortest forward path of
+    # this turning radius (m) to the pursued waypoint (a Dubins path to a point) instead of
+    # the straight distance, so that a goal beside or behind the vehicle is far: with the
+    # straight distance, stopping next to a missed goal is a local minimum. 0 = straight.
+    turning_radius: float = 0.0
 
 
 @dataclasses.dataclass(frozen=True)

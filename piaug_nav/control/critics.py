@@ -116,9 +116,39 @@ def waypoint_cost(r: Rollout, scene: Scene, cfg: cc.WaypointCost) -> Tensor:
     legs = torch.cat([(wps[1:] - wps[:-1]).norm(dim=-1), wps.new_zeros(1)])
     remaining = legs.flip(0).cumsum(0).flip(0)  # path length from waypoint j to the last
     j = pursued.clamp(max=len(last) - 1)  # pursued <= the waypoints looked at
-    to_go = torch.where(pursued < m, torch.stack(last).gather(0, j[None])[0] + remaining[j],
-                        torch.zeros_like(running))
+    if cfg.turning_radius > 0:
+        c, s = _unit(component(r.states, 3)[-1], component(r.states, 5)[-1])
+        goal = wps[j]  # (K, 2): the pursued waypoint of each sample
+        final = dubins_to_point(x[-1], y[-1], c, s, goal[:, 0], goal[:, 1], cfg.turning_radius)
+    else:
+        final = torch.stack(last).gather(0, j[None])[0]
+    to_go = torch.where(pursued < m, final + remaining[j], torch.zeros_like(running))
     return to_go + cfg.running_weight * running / x.shape[0]
+
+
+def dubins_to_point(x: Tensor, y: Tensor, c: Tensor, s: Tensor, gx: Tensor, gy: Tensor,
+                    radius: float) -> Tensor:
+    """
+    Return the length of a shortest forward path of turning radius ``radius`` to a point.
+
+    From poses (x, y, heading (c, s) = (cos, sin)) to points (gx, gy), all (...): a turn
+    towards the point's side (or away from it, when the point lies inside that turning
+    circle) until the point is dead ahead, then straight on (arc + tangent; a Dubins path
+    to a point, free final heading). Away-turns for points inside the near circle are an
+    upper bound of the true shortest (CCC) path.
+    """
+    dx, dy = gx - x, gy - y
+    ahead, side = c * dx + s * dy, (c * dy - s * dx).abs()  # goal in the body frame, mirrored
+    best = torch.full_like(ahead, math.inf)
+    for sign in (1.0, -1.0):  # +1: turn towards the goal's side; -1: away from it
+        oy = sign * side - radius  # goal relative to the turning circle's centre (0, radius)
+        centre = torch.hypot(ahead, oy)
+        tangent = (centre * centre - radius * radius).clamp_min(0.0).sqrt()
+        touch = torch.atan2(oy, ahead) - torch.acos((radius / centre).clamp(max=1.0))
+        arc = torch.remainder(touch + 0.5 * math.pi, 2 * math.pi) * radius
+        length = torch.where(centre >= radius, arc + tangent, torch.full_like(arc, math.inf))
+        best = torch.minimum(best, length)
+    return best
 
 
 def costmap_cost(r: Rollout, scene: Scene, cfg: cc.CostmapCost) -> Tensor:
