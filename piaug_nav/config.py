@@ -96,8 +96,12 @@ def _flatten_mapping(data: Mapping[str, Any], prefix: str = '') -> Dict[str, Any
     return out
 
 
-def read_params(path: typing.Union[str, pathlib.Path], node: str) -> Dict[str, Any]:
-    """Read the flat parameters of ``node`` from a ROS 2 parameter YAML file."""
+def read_params(path: typing.Union[str, pathlib.Path], node: str,
+                missing_ok: bool = False) -> Dict[str, Any]:
+    """Read the flat parameters of ``node`` from a ROS 2 parameter YAML file.
+
+    A file without a section for ``node`` is an error, or empty with ``missing_ok``.
+    """
     path = pathlib.Path(path)
     try:
         data = yaml.safe_load(path.read_text()) or {}
@@ -109,6 +113,8 @@ def read_params(path: typing.Union[str, pathlib.Path], node: str) -> Dict[str, A
         section = data.get(key) if isinstance(data, dict) else None
         if isinstance(section, dict) and isinstance(section.get('ros__parameters'), dict):
             return _flatten_mapping(section['ros__parameters'])
+    if missing_ok:
+        return {}
     raise ConfigError(f'parameter file {path} has no "{node}: ros__parameters:" section')
 
 
@@ -117,10 +123,20 @@ def _ros_owned(name: str) -> bool:
     return name == 'use_sim_time' or name.startswith('qos_overrides.')
 
 
-def load_config(path: typing.Union[str, pathlib.Path], node: str, cls: Type[C]) -> C:
-    """Load the ``cls`` config of ``node`` from a params file; unknown names are an error."""
-    values = {k: v for k, v in read_params(path, node).items() if not _ros_owned(k)}
-    unknown = sorted(set(values) - set(leaf_types(cls)))
-    if unknown:
-        raise ConfigError(f'{path}: unknown parameter(s) for {node}: {", ".join(unknown)}')
+def load_config(path: typing.Union[str, pathlib.Path, typing.Sequence[pathlib.Path]],
+                node: str, cls: Type[C]) -> C:
+    """Load the ``cls`` config of ``node`` from a params file; unknown names are an error.
+
+    Several files: later ones override earlier ones, as several ``--params-file`` do; the
+    first must have the section, a later one may lack it.
+    """
+    files = [path] if isinstance(path, (str, pathlib.Path)) else list(path)
+    values: Dict[str, Any] = {}
+    for i, one in enumerate(files):
+        read = {k: v for k, v in read_params(one, node, missing_ok=i > 0).items()
+                if not _ros_owned(k)}
+        unknown = sorted(set(read) - set(leaf_types(cls)))
+        if unknown:
+            raise ConfigError(f'{one}: unknown parameter(s) for {node}: {", ".join(unknown)}')
+        values.update(read)
     return build(cls, values)

@@ -72,3 +72,23 @@ def test_load_config_errors_name_the_problem(tmp_path):
     path.write_text('a: [1,\n')
     with pytest.raises(ConfigError, match='not valid YAML'):
         cfg.load_config(path, 'mppi_node', Controller)
+
+
+def test_load_config_from_several_files_later_ones_override(tmp_path):
+    base, extra, other = tmp_path / 'base.yaml', tmp_path / 'extra.yaml', tmp_path / 'o.yaml'
+    base.write_text('mppi_node:\n  ros__parameters:\n    temperature: 0.1\n'
+                    '    noise:\n      seed: 3\n')
+    extra.write_text('mppi_node:\n  ros__parameters:\n    noise:\n      seed: 7\n')
+    other.write_text('sim_node:\n  ros__parameters:\n    seed: 1\n')  # no mppi_node section
+    got = cfg.load_config([base, extra, other], 'mppi_node', Controller)
+    assert got == Controller(temperature=0.1, noise=Noise(seed=7))
+    with pytest.raises(ConfigError, match='no "mppi_node: ros__parameters:" section'):
+        cfg.load_config([other, base], 'mppi_node', Controller)  # the first must have it
+
+
+def test_figure8_turn_params_add_to_the_experiment_params():
+    from piaug_nav.control.controller import ControllerConfig
+    from piaug_nav.paths import params_file
+    got = cfg.load_config([params_file('mppi.yaml'), params_file('figure8_turn.yaml')],
+                          'mppi_node', ControllerConfig)
+    assert got.mppi.primitives and got.costs.waypoints.turning_radius == 4.0

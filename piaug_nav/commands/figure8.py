@@ -32,9 +32,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--runs', type=int, default=None, help='runs per model and radius')
     parser.add_argument('--out', type=pathlib.Path, default=pathlib.Path('reports/figure8'),
                         help='output directory (default reports/figure8)')
-    parser.add_argument('--params', default='params/figure8.yaml',
-                        help='experiment params (section figure8; other sections override '
-                        'the nodes)')
+    parser.add_argument('--params', nargs='+', default=['params/figure8.yaml'],
+                        help='experiment params, one or more files, later ones override '
+                             '(section figure8; the other sections override those of the '
+                             'nodes; default params/figure8.yaml)')
     parser.add_argument('--waypoints', type=int, default=None,
                         help='use only the first N waypoints (a shortened course)')
     parser.add_argument('--samples', type=int, default=None,
@@ -48,9 +49,10 @@ def config(args: argparse.Namespace):
     """Return the Figure8Config of the params file with the command-line overrides."""
     from piaug_nav.config import load_config
     from piaug_nav.experiments.figure8 import Figure8Config
-    params = paths.resolve(args.params)
-    if not params.is_file():
-        raise UserError(f'params file {args.params} does not exist')
+    params = [paths.resolve(p) for p in args.params]
+    for given, path in zip(args.params, params):
+        if not path.is_file():
+            raise UserError(f'params file {given} does not exist')
     cfg = load_config(params, 'figure8', Figure8Config)
     changes = {k: v for k, v in (('max_speed', args.max_speed), ('runs', args.runs),
                                  ('waypoints', args.waypoints), ('num_samples', args.samples),
@@ -67,7 +69,7 @@ def command_line(args: argparse.Namespace, cfg, radii) -> str:
     """Return the command that reproduces this run (every setting spelled out)."""
     words = ['piaug', 'figure8', '--model', *args.model, '--goal-radius',
              *(f'{r:g}' for r in radii), '--max-speed', f'{cfg.max_speed:g}', '--runs',
-             str(cfg.runs), '--samples', str(cfg.num_samples), '--params', args.params,
+             str(cfg.runs), '--samples', str(cfg.num_samples), '--params', *args.params,
              '--out', str(args.out)]
     if cfg.waypoints:
         words += ['--waypoints', str(cfg.waypoints)]

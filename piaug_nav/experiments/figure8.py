@@ -13,7 +13,7 @@ import json
 import math
 import pathlib
 import time
-from typing import Callable, List, NamedTuple, Optional, Sequence
+from typing import Callable, List, NamedTuple, Sequence, Union
 
 import numpy as np
 
@@ -31,6 +31,8 @@ MONITORED = {'/mppi/status': 'piaug_msgs/msg/MPPIStatus',
              '/local_costmap': 'nav_msgs/msg/OccupancyGrid',
              '/local_maps': 'piaug_msgs/msg/LocalMaps'}
 Progress = Callable[[str], None]
+# one params file or several (later ones override), as extra --params-file of every node
+ParamsFiles = Union[None, str, pathlib.Path, Sequence[pathlib.Path]]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -108,7 +110,7 @@ def _progress_line(graph, label: str, wall0: float, sim0: List[float]) -> str:
 
 
 def run_once(model_path: str, cfg: Figure8Config, run_dir: pathlib.Path, index: int,
-             params_file: Optional[pathlib.Path] = None, progress: Progress = print,
+             params_file: ParamsFiles = None, progress: Progress = print,
              label: str = '') -> RunResult:
     """Run the figure-8 once through the node graph; return its result.
 
@@ -121,7 +123,8 @@ def run_once(model_path: str, cfg: Figure8Config, run_dir: pathlib.Path, index: 
     save_waypoints(run_dir / 'waypoints.yaml', wps)
     truth_file = run_dir / 'truth.npz'
     truth_file.unlink(missing_ok=True)
-    extra = [paths.resolve(str(params_file))] if params_file else []
+    files = [params_file] if isinstance(params_file, (str, pathlib.Path)) else params_file
+    extra = [paths.resolve(str(p)) for p in files or []]  # later files override
     start = [float(wps.positions[0, 0]), float(wps.positions[0, 1]), float(wps.yaw[0])]
     pose6 = start[:2] + [0.0, 0.0, 0.0, start[2]]  # x y z roll pitch yaw at the first sweep
     node_params = {
@@ -204,7 +207,7 @@ def status_counts(run_dir: pathlib.Path) -> dict:
 
 
 def run_experiment(models: Sequence[str], radii: Sequence[float], cfg: Figure8Config,
-                   out_dir: pathlib.Path, params_file: Optional[pathlib.Path] = None,
+                   out_dir: pathlib.Path, params_file: ParamsFiles = None,
                    progress: Progress = print) -> List[RunResult]:
     """Run every (model, radius) ``cfg.runs`` times; plot each pair; return all results."""
     results = []
