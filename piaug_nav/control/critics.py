@@ -47,15 +47,11 @@ def component(states: Tensor, i: int) -> Tensor:
     return states[..., i].transpose(0, 1)
 
 
-def heading(states: Tensor) -> Tuple[Tensor, Tensor]:
-    """Return cos and sin (...) of the yaw of network states (..., 16), without atan2.
-
-    (r00, r10) is the body x axis in the world: (cos yaw, sin yaw) * cos pitch.
-    """
-    return _unit(states[..., 3], states[..., 5])
-
-
 def _unit(c: Tensor, s: Tensor) -> Tuple[Tensor, Tensor]:
+    """Return (c, s) scaled to unit length: cos and sin of the yaw from (r00, r10).
+
+    (r00, r10) of a network state is the body x axis in the world: (cos, sin)(yaw) cos pitch.
+    """
     inv = torch.rsqrt(torch.addcmul(c * c, s, s).clamp_min(1e-18))
     return c * inv, s * inv
 

@@ -111,7 +111,9 @@ class MPPI:
                                  device=self.device)
         self.rate = torch.tensor(cfg.max_rate, device=self.device)
         self.correlation = ar1_filter(cfg.horizon, cfg.noise_alpha).to(self.device)
-        self.primitive_steers = torch.tensor(cfg.primitive_steers, device=self.device)
+        # constant-action samples 2 .. n + 1 (MPPIConfig.primitives)
+        self.primitive_steers = torch.tensor(cfg.primitive_steers if cfg.primitives else (),
+                                             device=self.device)
         self.generator = torch.Generator(device=self.device)
         self.keep_samples = 0  # lowest-cost sampled rollouts to return (visualisation)
         self.reset()
@@ -164,9 +166,8 @@ class MPPI:
             flat = eps.permute(1, 2, 0).reshape(2 * t, k)
             # Williams et al. control cost: gamma * lambda * sum_t u_t^T Sigma^-1 eps_t
             control = torch.mv(flat.t(), (self.nominal / self.sigma ** 2).reshape(-1))
-            n = len(self.cfg.primitive_steers) if self.cfg.primitives else 0
-            if n:  # the primitives are not Gaussian perturbations: no control-cost term
-                control[2:2 + n] = 0.0
+            # the primitives are not Gaussian perturbations: no control-cost term
+            control[2:2 + len(self.primitive_steers)] = 0.0
             costs = costs + self.cfg.control_cost * self.cfg.temperature * control
             costs = torch.nan_to_num(costs, nan=math.inf)
             if not torch.isfinite(costs).any():
@@ -182,8 +183,8 @@ class MPPI:
 
         Sample 0 is the nominal itself and sample 1 coasts (throttle 0), so a plan that
         keeps or stops the current course is always among the candidates; then the constant
-        primitives (``MPPIConfig.primitives``), if on. Both are views
-        of time-major (T, 2, K) memory: each step's two channels are contiguous K-rows.
+        primitives (``MPPIConfig.primitives``), if on. Both results are views of time-major
+        (T, 2, K) memory: each step's two channels are contiguous K-rows.
         """
         k, t = self.cfg.num_samples, self.cfg.horizon
         white = torch.randn(t, 2 * k, generator=self.generator, device=self.device)
@@ -193,10 +194,9 @@ class MPPI:
         nominal = self.nominal[:, :, None]  # (T, 2, 1)
         raw = noise.add_(nominal)
         raw[:, 0, 1] = 0.0
-        n = len(self.cfg.primitive_steers) if self.cfg.primitives else 0
-        if n:  # constant-action samples 2 .. n + 1
-            raw[:, 0, 2:2 + n] = self.cfg.primitive_throttle
-            raw[:, 1, 2:2 + n] = self.primitive_steers
+        n = len(self.primitive_steers)
+        raw[:, 0, 2:2 + n] = self.cfg.primitive_throttle
+        raw[:, 1, 2:2 + n] = self.primitive_steers
         actions = _rate_limit(raw, self.prev_action, self.rate, self.low, self.high)
         return actions.permute(2, 0, 1), (actions - nominal).permute(2, 0, 1)
 
