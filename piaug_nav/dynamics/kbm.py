@@ -76,6 +76,34 @@ def _position_rates(psi: Tensor, v: Tensor) -> Tuple[Tensor, Tensor]:
     return v * torch.cos(psi), v * torch.sin(psi)
 
 
+def _inputs(actions: Tensor, pitch: Tensor, c: Tensor, gravity: float,
+            max_steer: float) -> Tuple[Tensor, Tensor, Tensor]:
+    """Return (Kt T - Kg g sin(theta), Kf cos(theta), delta_target) of (..., 2) actions.
+
+    Throttle is clamped to [0, 1], steer to [-1, 1]; the pitch trigonometry is done at its
+    own (usually small) shape, before broadcasting.
+    """
+    throttle = torch.clamp(actions[..., 0], 0.0, 1.0)
+    target = torch.clamp(c[6] * torch.clamp(actions[..., 1], -1.0, 1.0), -max_steer, max_steer)
+    accel = c[1] * throttle - c[4] * gravity * torch.sin(pitch)
+    return accel, c[3] * torch.cos(pitch), target
+
+
+def _midpoint(x: Tensor, y: Tensor, psi: Tensor, v: Tensor, delta: Tensor, a: Tensor,
+              f: Tensor, g: Tensor, c: Tensor, dt: float, max_steer: float, min_speed: float,
+              max_speed: float) -> List[Tensor]:
+    """One midpoint step (Eq. 2b) of Eq. 1; v and delta clamped to their limits after it."""
+    inv_l, k_brake, k_steer, half = 1.0 / c[0], c[2], c[5], 0.5 * dt
+    dpsi, dv, dd = _rates(v, delta, a, f, g, inv_l, k_brake, k_steer)
+    # tensor * float, not float * tensor: TorchScript copies a leading float to a tensor
+    psi_m, v_m, delta_m = psi + dpsi * half, v + dv * half, delta + dd * half
+    dx, dy = _position_rates(psi_m, v_m)
+    dpsi, dv, dd = _rates(v_m, delta_m, a, f, g, inv_l, k_brake, k_steer)
+    return [x + dx * dt, y + dy * dt, psi + dpsi * dt,
+            torch.clamp(v + dv * dt, min_speed, max_speed),
+            torch.clamp(delta + dd * dt, -max_steer, max_steer)]
+
+
 def kbm_derivative(state: Tensor, action: Tensor, pitch: Tensor, constants: Tensor,
                    gravity: float = 9.81) -> Tensor:
     """Return dX/dt (..., 5) of Eq. 1 (no limits) for state (..., 5), action (..., 2)."""
@@ -104,27 +132,14 @@ def kbm_rollout(state: Tensor, actions: Tensor, pitch: Tensor, constants: Tensor
     # time-major (T, ...) contiguous inputs: every step then reads contiguous memory
     u = actions.movedim(-2, 0).contiguous()
     pitch = pitch.movedim(-1, 0)
-    throttle = torch.clamp(u[..., 0], 0.0, 1.0)
-    target = torch.clamp(c[6] * torch.clamp(u[..., 1], -1.0, 1.0), -max_steer, max_steer)
-    # trigonometry of pitch at its own (usually (T, 1)) shape, before broadcasting
-    accel = c[1] * throttle - c[4] * gravity * torch.sin(pitch)  # Kt T - Kg g sin(theta)
-    friction = (c[3] * torch.cos(pitch)).expand_as(accel)  # Kf cos(theta)
-    target = target.expand_as(accel)
+    accel, friction, target = _inputs(u, pitch, c, gravity, max_steer)
+    friction, target = friction.expand_as(accel), target.expand_as(accel)
     batch = torch.broadcast_tensors(state[..., 0], accel[0])[0].shape
     x, y, psi, v, delta = [s.expand(batch) for s in state.unbind(-1)]
-    inv_l, k_brake, k_steer = 1.0 / c[0], c[2], c[5]
-    half = 0.5 * dt
     out: List[Tensor] = []
     for t in range(accel.shape[0]):
-        a, f, g = accel[t], friction[t], target[t]
-        dpsi, dv, dd = _rates(v, delta, a, f, g, inv_l, k_brake, k_steer)
-        # tensor * float, not float * tensor: TorchScript copies a leading float to a tensor
-        psi_m, v_m, delta_m = psi + dpsi * half, v + dv * half, delta + dd * half
-        dx, dy = _position_rates(psi_m, v_m)
-        dpsi, dv, dd = _rates(v_m, delta_m, a, f, g, inv_l, k_brake, k_steer)
-        x, y, psi = x + dx * dt, y + dy * dt, psi + dpsi * dt
-        v = torch.clamp(v + dv * dt, min_speed, max_speed)
-        delta = torch.clamp(delta + dd * dt, -max_steer, max_steer)
+        x, y, psi, v, delta = _midpoint(x, y, psi, v, delta, accel[t], friction[t], target[t],
+                                        c, dt, max_steer, min_speed, max_speed)
         out += [x, y, psi, v, delta]
     # (T * 5, ...) -> (..., T, 5): one transposing copy
     stacked = torch.stack(out).view((len(out) // 5, 5) + x.shape)
@@ -140,19 +155,10 @@ def kbm_step(state: Tensor, action: Tensor, pitch: Tensor, constants: Tensor, dt
     :return: (..., 5) the state after dt
     """
     c = constants.to(state.dtype)
-    throttle = torch.clamp(action[..., 0], 0.0, 1.0)
-    target = torch.clamp(c[6] * torch.clamp(action[..., 1], -1.0, 1.0), -max_steer, max_steer)
-    a = c[1] * throttle - c[4] * gravity * torch.sin(pitch)
-    f = c[3] * torch.cos(pitch)
+    accel, friction, target = _inputs(action, pitch, c, gravity, max_steer)
     x, y, psi, v, delta = state.unbind(-1)
-    inv_l, half = 1.0 / c[0], 0.5 * dt
-    dpsi, dv, dd = _rates(v, delta, a, f, target, inv_l, c[2], c[5])
-    psi_m, v_m, delta_m = psi + dpsi * half, v + dv * half, delta + dd * half
-    dx, dy = _position_rates(psi_m, v_m)
-    dpsi, dv, dd = _rates(v_m, delta_m, a, f, target, inv_l, c[2], c[5])
-    out = [x + dx * dt, y + dy * dt, psi + dpsi * dt,
-           torch.clamp(v + dv * dt, min_speed, max_speed),
-           torch.clamp(delta + dd * dt, -max_steer, max_steer)]
+    out = _midpoint(x, y, psi, v, delta, accel, friction, target, c, dt, max_steer, min_speed,
+                    max_speed)
     return torch.stack(torch.broadcast_tensors(out[0], out[1], out[2], out[3], out[4]), -1)
 
 
