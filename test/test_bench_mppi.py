@@ -49,6 +49,12 @@ def test_quick_benchmark_writes_all_cases_and_targets(tmp_path):
     assert {t['name'] for t in data['targets']} == {'KBM step / pytorch_mppi step',
                                                     'PIAug NN_OPT step / PIAug rollout'}
     assert '| KBM (cpu) |' in result.stdout
+    # the stage breakdown of the target K (the largest here): every stage of the step
+    staged = {r['case']: r['stages_ms'] for r in data['rows'] if 'stages_ms' in r}
+    assert set(staged) == {'KBM', 'PIAug NN_OPT'}
+    stages = {'mppi.encode', 'mppi.sample', 'mppi.rollout', 'mppi.update',
+              'mppi.plan_and_validate'} | {f'mppi.critic.{n}' for n in cc.CostConfig().critics}
+    assert all(set(s) == stages and min(s.values()) > 0 for s in staged.values()), staged
 
 
 def test_bad_arguments_exit_2():

@@ -114,6 +114,25 @@ def peak_memory(fn: Fn, device: str = 'cpu') -> int:
     return int(peak)
 
 
+def stage_times(fn: Fn, calls: int, prefix: str, device: str = 'cpu') -> Dict[str, float]:
+    """
+    Return the mean wall ms per call of each ``record_function`` label starting with ``prefix``.
+
+    Profiles ``calls`` calls of ``fn`` (after one warm-up call); a label's time includes the
+    operators under it and the profiler's own overhead, so the stages sum to a little more
+    than an unprofiled call.
+    """
+    from torch.profiler import profile, ProfilerActivity
+    fn()
+    with _quiet_stderr():
+        with profile(activities=[ProfilerActivity.CPU]) as prof:
+            for _ in range(calls):
+                fn()
+            synchronizer(device)()
+    return {e.key: e.cpu_time_total / 1e3 / calls for e in prof.key_averages()
+            if e.key.startswith(prefix)}
+
+
 def environment(device: str = 'cpu') -> Dict[str, Any]:
     """Return the facts a timing depends on: torch, threads, CPU/GPU model, load average."""
     import torch

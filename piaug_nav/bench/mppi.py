@@ -29,6 +29,7 @@ CASES = ('KBM', 'pytorch_mppi', 'PIAug NN_OPT', 'PIAug NN', 'PIAug rollout')
 # timed round-robin within a group only: the network cases' ~250 MB working set would
 # otherwise evict the KBM cases' caches before every call (the vehicle runs one model)
 GROUPS = (('KBM', 'pytorch_mppi'), ('PIAug NN_OPT', 'PIAug rollout', 'PIAug NN'))
+STAGED = ('KBM', 'PIAug NN_OPT')  # cases whose steps --stages breaks down (record_function)
 TARGETS = (  # name, numerator case, denominator case, limit on numerator / denominator
     ('KBM step / pytorch_mppi step', 'KBM', 'pytorch_mppi', 0.25),
     ('PIAug NN_OPT step / PIAug rollout', 'PIAug NN_OPT', 'PIAug rollout', 1.3),
@@ -50,6 +51,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--warmup', type=int, default=2, help='untimed calls per case')
     parser.add_argument('--quick', action='store_true',
                         help='K 64 128, T 10, 2 repeats, 1 warm-up (for tests)')
+    parser.add_argument('--stages', type=int, default=10, metavar='N',
+                        help='profile N steps of the KBM and NN_OPT cases at the target K and '
+                             'report the time of each stage (0 = off; default 10)')
     parser.add_argument('--json', default='', metavar='PATH', help='also write the results')
 
 
@@ -163,9 +167,10 @@ def measure(args: argparse.Namespace) -> List[Dict[str, Any]]:
     """Return one row per (device, K, case) with time and peak memory."""
     import torch
 
-    from piaug_nav.bench.common import median_times, peak_memory
+    from piaug_nav.bench.common import median_times, peak_memory, stage_times
     from piaug_nav.bench.rollout import _devices
     rows = []
+    target_k = 2048 if 2048 in args.K else max(args.K)
     with tempfile.TemporaryDirectory() as tmp, torch.inference_mode():
         for device in _devices(args.device):
             models = _models(tmp, device, args.model)
@@ -181,6 +186,8 @@ def measure(args: argparse.Namespace) -> List[Dict[str, Any]]:
                                  'time_s': timings[name].median_s,
                                  'time_samples_s': timings[name].samples_s,
                                  'peak_mem_bytes': peak_memory(fn, device)})
+                    if args.stages > 0 and k == target_k and name in STAGED:
+                        rows[-1]['stages_ms'] = stage_times(fn, args.stages, 'mppi.', device)
                     print(f'  {device} K={k} {name}: {timings[name].median_s:.4f} s',
                           file=sys.stderr)
     return rows
@@ -216,18 +223,32 @@ def table(rows: List[Dict[str, Any]]) -> str:
     return markdown_table(headers, body)
 
 
+def stages_table(rows: List[Dict[str, Any]]) -> str:
+    """Return a Markdown table of the stage times (ms per step) of the profiled rows."""
+    from piaug_nav.bench.common import markdown_table
+    names = sorted({n for r in rows for n in r['stages_ms']})
+    headers = ['stage (ms per step)'] + [f'{r["case"]} ({r["device"]}, K={r["K"]})'
+                                         for r in rows]
+    return markdown_table(headers, [[n] + [f'{r["stages_ms"].get(n, 0.0):.2f}' for r in rows]
+                                    for n in names])
+
+
 def run(args: argparse.Namespace) -> int:
     """Measure, print the table and the targets, write JSON."""
     from piaug_nav.bench.common import environment, write_json
     from piaug_nav.errors import UserError
     if args.quick:
         args.K, args.T, args.repeats, args.warmup = [64, 128], 10, 2, 1
-    if min(args.K) < 2 or args.T < 1 or args.repeats < 1 or args.warmup < 0:
-        raise UserError('--K must be >= 2, --T >= 1, --repeats >= 1, --warmup >= 0')
+    if min(args.K) < 2 or args.T < 1 or args.repeats < 1 or args.warmup < 0 or args.stages < 0:
+        raise UserError('--K must be >= 2, --T >= 1, --repeats >= 1, --warmup >= 0, '
+                        '--stages >= 0')
     rows = measure(args)
     checks = [t for device in dict.fromkeys(r['device'] for r in rows)
               for t in targets(rows, device)]
     print(table(rows))
+    staged = [r for r in rows if 'stages_ms' in r]
+    if staged:
+        print(stages_table(staged))
     for t in checks:
         print(f'target {t["name"]} ({t["device"]}, K={t["K"]}): {t["ratio"]:.3f} '
               f'(limit {t["limit"]}) {"met" if t["met"] else "MISSED"}')

@@ -282,7 +282,8 @@ def evaluate(r: Rollout, scene: Scene, cfg: cc.CostConfig,
     total = r.states.new_zeros(r.states.shape[0])
     for name in cfg.critics:
         ccfg = getattr(cfg, name)
-        cost = (ccfg.weight * CRITICS[name](r, scene, ccfg)).pow(ccfg.power)
+        with torch.profiler.record_function(f'mppi.critic.{name}'):
+            cost = (ccfg.weight * CRITICS[name](r, scene, ccfg)).pow(ccfg.power)
         if breakdown is not None:
             breakdown[name] = cost
         total = total + cost

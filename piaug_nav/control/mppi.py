@@ -14,6 +14,7 @@ from typing import Dict, NamedTuple, Optional
 
 import torch
 from torch import Tensor
+from torch.profiler import record_function
 
 from piaug_nav.control import config as cc
 from piaug_nav.control import critics
@@ -128,12 +129,15 @@ class MPPI:
         """Solve one control step; return the plan (its ``action`` is for the vehicle)."""
         t0 = time.perf_counter()
         with torch.no_grad():
-            state, context = self._encode(obs)
+            with record_function('mppi.encode'):  # stage labels: piaug bench mppi --stages
+                state, context = self._encode(obs)
             encode_ms = 1e3 * (time.perf_counter() - t0)
             for attempt in range(self.cfg.retry_limit + 1):
                 costs, breakdown, samples = self._optimize(context, state, scene)
-                plan_states = self.model.rollout(context[:1], state[:1], self.nominal[None])[0]
-                validation = self.validate(plan_states, self.nominal, scene)
+                with record_function('mppi.plan_and_validate'):
+                    plan_states = self.model.rollout(context[:1], state[:1],
+                                                     self.nominal[None])[0]
+                    validation = self.validate(plan_states, self.nominal, scene)
                 if validation is Validation.OK:
                     break
                 self.nominal.zero_()  # retry from scratch: a fresh solve, not a bent old one
@@ -157,23 +161,26 @@ class MPPI:
     def _optimize(self, context: Tensor, state: Tensor, scene: critics.Scene):
         k, t = self.cfg.num_samples, self.cfg.horizon
         for _ in range(self.cfg.iterations):
-            actions, eps = self._sample()
-            states = self.model.rollout(context, state, actions)  # (K, T, 16)
+            with record_function('mppi.sample'):
+                actions, eps = self._sample()
+            with record_function('mppi.rollout'):
+                states = self.model.rollout(context, state, actions)  # (K, T, 16)
             breakdown: Dict[str, Tensor] = {}
             costs = critics.evaluate(critics.Rollout(states, actions, self.prev_action), scene,
                                      self.costs, breakdown)
-            # the (T 2, K) view of the time-major noise: GEMVs below, no copies
-            flat = eps.permute(1, 2, 0).reshape(2 * t, k)
-            # Williams et al. control cost: gamma * lambda * sum_t u_t^T Sigma^-1 eps_t
-            control = torch.mv(flat.t(), (self.nominal / self.sigma ** 2).reshape(-1))
-            # the primitives are not Gaussian perturbations: no control-cost term
-            control[2:2 + len(self.primitive_steers)] = 0.0
-            costs = costs + self.cfg.control_cost * self.cfg.temperature * control
-            costs = torch.nan_to_num(costs, nan=math.inf)
-            if not torch.isfinite(costs).any():
-                break
-            weights = importance_weights(costs, self.cfg.temperature)
-            self.nominal = self.nominal + torch.mv(flat, weights).view(t, 2)
+            with record_function('mppi.update'):
+                # the (T 2, K) view of the time-major noise: GEMVs below, no copies
+                flat = eps.permute(1, 2, 0).reshape(2 * t, k)
+                # Williams et al. control cost: gamma * lambda * sum_t u_t^T Sigma^-1 eps_t
+                control = torch.mv(flat.t(), (self.nominal / self.sigma ** 2).reshape(-1))
+                # the primitives are not Gaussian perturbations: no control-cost term
+                control[2:2 + len(self.primitive_steers)] = 0.0
+                costs = costs + self.cfg.control_cost * self.cfg.temperature * control
+                costs = torch.nan_to_num(costs, nan=math.inf)
+                if not torch.isfinite(costs).any():
+                    break
+                weights = importance_weights(costs, self.cfg.temperature)
+                self.nominal = self.nominal + torch.mv(flat, weights).view(t, 2)
         samples = (states[torch.argsort(costs)[:self.keep_samples]]
                    if self.keep_samples > 0 else None)
         return costs, breakdown, samples
