@@ -77,47 +77,130 @@ lock:
 clean:
 	rm -rf $(BUILD) install log
 
-# make models: simulated low-speed training bags and balanced evaluation bags -> extract ->
-# fit the KBM -> train Vanilla, PINN, PIAug -> evaluate. Writes models/{kbm,vanilla,pinn,
-# piaug}.{pt,md} and docs/results/eval/ (SIMULATED DATA). Sized for 2 CPU cores, < 45 min.
-MODELS_BUILD := $(BUILD)/models
-MODELS_TRAIN_SEEDS := 1 2 3 4
-MODELS_EVAL_SEEDS := 101 102 103 104 105 106
-MODELS_SIM_SECONDS := 150
-MODELS_EPOCHS := 12
-MODELS_NPROC := 2
+# make models (issue 14): simulated bags -> extract -> fit the KBM -> train Vanilla, PINN,
+# PIAug (validated on held-out worlds) -> evaluate on two sets -> coverage. Every step is a
+# stamp in $(MODELS_BUILD)/stamps: a killed run continues where it stopped (`make models`
+# again), finished steps are skipped; `make models-clean` starts afresh. Sets (worlds are
+# seeds of the one world generator, so every set's worlds differ):
+#   train  - `low` profile (<= 3 m/s), MODELS_TRAIN_WORLDS worlds x MODELS_TRAIN_SECONDS
+#   val    - `low` profile on MODELS_VAL_WORLDS held-out worlds: early stopping, model choice
+#   eval_a - `balanced` profile on held-out worlds of the training distribution (set a)
+#   eval_b - `balanced` profile on seeds 101-106 (set b, the evaluation set before issue 14)
+# Writes models/{kbm,vanilla,pinn,piaug}.{pt,md} (+ loss curves), docs/results/eval/set_a,
+# set_b, docs/results/coverage and the wall time of every step (SIMULATED DATA).
+# MODELS_SETUP= skips `make setup` (a worktree sharing another checkout's venv).
+MODELS_SETUP ?= setup
+MODELS_BUILD ?= build/models
+MODELS_TRAIN_WORLDS ?= 16
+MODELS_TRAIN_SECONDS ?= 240
+MODELS_VAL_WORLDS ?= 4
+MODELS_VAL_SECONDS ?= 120
+MODELS_EVAL_A_WORLDS ?= 6
+MODELS_EVAL_A_SECONDS ?= 150
+MODELS_EVAL_B_SECONDS ?= 150
+MODELS_EPOCHS ?= 30
+MODELS_PATIENCE ?= 6
+MODELS_NPROC ?= 2
+MODELS_JOBS ?= 2
+MODELS_METHODS := vanilla pinn piaug
+MODELS_OUT := models
 MODELS_REPORT := docs/results/eval
-models_lap = echo "$(1): $$(( $$(date +%s) - $$(cat $(MODELS_BUILD)/start) )) s" \
-  | tee -a $(MODELS_BUILD)/timing.txt
+MODELS_TRAIN_SEEDS := $(shell seq 1 $(MODELS_TRAIN_WORLDS))
+MODELS_VAL_SEEDS := $(shell seq 61 $$((60 + $(MODELS_VAL_WORLDS))))
+MODELS_EVAL_A_SEEDS := $(shell seq 201 $$((200 + $(MODELS_EVAL_A_WORLDS))))
+MODELS_EVAL_B_SEEDS := 101 102 103 104 105 106
+MS := $(MODELS_BUILD)/stamps
+MODELS_SIZES := train $(MODELS_TRAIN_WORLDS)x$(MODELS_TRAIN_SECONDS)s, val \
+  $(MODELS_VAL_WORLDS)x$(MODELS_VAL_SECONDS)s, eval_a $(MODELS_EVAL_A_WORLDS)x$(MODELS_EVAL_A_SECONDS)s, \
+  eval_b 6x$(MODELS_EVAL_B_SECONDS)s, epochs <= $(MODELS_EPOCHS) (patience $(MODELS_PATIENCE))
+# $(call models_step,NAME,COMMAND): a progress line, the command, its wall time, the stamp
+models_step = @mkdir -p $(MS) && echo "[models] $(1): start $$(date -u +%H:%M:%S)" && \
+  t0=$$(date +%s) && { $(2); } && echo "$(1): $$(( $$(date +%s) - t0 )) s" >> $(MS)/timing.txt \
+  && echo "[models] $(1): done in $$(( $$(date +%s) - t0 )) s" && touch $@
+models_sim = $(PY) -m piaug_nav simulate --quiet --profile $(1) --seed $(2) --duration $(3) \
+  --params $(MODELS_BUILD)/sim.yaml --out $(MODELS_BUILD)/bags/$(4) >/dev/null
 
-.PHONY: models
-models: setup
-	rm -rf $(MODELS_BUILD) $(addprefix runs/train/,vanilla pinn piaug)
-	mkdir -p $(MODELS_BUILD) $(MODELS_REPORT)
-	date +%s > $(MODELS_BUILD)/start
-	$(PY) -m piaug_nav.data.sim_params --out $(MODELS_BUILD)/sim.yaml
-	@echo '[models] simulating $(words $(MODELS_TRAIN_SEEDS)) low and $(words $(MODELS_EVAL_SEEDS)) balanced runs of $(MODELS_SIM_SECONDS) s'
-	(for s in $(MODELS_TRAIN_SEEDS); do $(PY) -m piaug_nav simulate --quiet --profile low \
-	  --seed $$s --duration $(MODELS_SIM_SECONDS) --params $(MODELS_BUILD)/sim.yaml \
-	  --out $(MODELS_BUILD)/bags/train || exit 1; done) & p1=$$!; \
-	(for s in $(MODELS_EVAL_SEEDS); do $(PY) -m piaug_nav simulate --quiet --profile balanced \
-	  --seed $$s --duration $(MODELS_SIM_SECONDS) --params $(MODELS_BUILD)/sim.yaml \
-	  --out $(MODELS_BUILD)/bags/eval || exit 1; done) & p2=$$!; wait $$p1 && wait $$p2
-	@$(call models_lap,simulate)
-	$(PY) -m piaug_nav extract --quiet $(MODELS_BUILD)/bags/train/*.bag \
-	  --out $(MODELS_BUILD)/data/train & p1=$$!; \
-	$(PY) -m piaug_nav extract --quiet $(MODELS_BUILD)/bags/eval/*.bag \
-	  --out $(MODELS_BUILD)/data/eval & p2=$$!; wait $$p1 && wait $$p2
-	@$(call models_lap,extract)
-	$(PY) -m piaug_nav fit-kbm --data $(MODELS_BUILD)/data/train --out models/kbm.pt
-	@$(call models_lap,fit-kbm)
-	for m in vanilla pinn piaug; do $(PY) -m piaug_nav train --quiet --method $$m \
-	  --data $(MODELS_BUILD)/data/train --epochs $(MODELS_EPOCHS) --nproc $(MODELS_NPROC) \
-	  --out models/$$m.pt || exit 1; $(call models_lap,train $$m); done
-	$(PY) -m piaug_nav evaluate --quiet --data $(MODELS_BUILD)/data/eval \
-	  --models models/kbm.pt models/vanilla.pt models/pinn.pt models/piaug.pt \
-	  --out $(MODELS_REPORT)
-	@$(call models_lap,evaluate)
-	{ echo '# make models: wall time per step (s since start, cumulative)'; echo; \
-	  echo '```'; cat $(MODELS_BUILD)/timing.txt; echo '```'; echo; uptime; } \
+.PHONY: models models-all models-clean scaling
+models: $(MODELS_SETUP)
+	@echo '[models] $(MODELS_SIZES); stamps in $(MS)'
+	$(MAKE) --no-print-directory -j$(MODELS_JOBS) models-all
+
+models-all: $(MS)/report
+
+$(MODELS_BUILD)/sim.yaml:
+	mkdir -p $(MODELS_BUILD)
+	$(PY) -m piaug_nav.data.sim_params --out $@
+
+$(MS)/sim-train-%: | $(MODELS_BUILD)/sim.yaml
+	$(call models_step,simulate train $*,$(call models_sim,low,$*,$(MODELS_TRAIN_SECONDS),train))
+$(MS)/sim-val-%: | $(MODELS_BUILD)/sim.yaml
+	$(call models_step,simulate val $*,$(call models_sim,low,$*,$(MODELS_VAL_SECONDS),val))
+$(MS)/sim-eval_a-%: | $(MODELS_BUILD)/sim.yaml
+	$(call models_step,simulate eval_a $*,$(call models_sim,balanced,$*,$(MODELS_EVAL_A_SECONDS),eval_a))
+$(MS)/sim-eval_b-%: | $(MODELS_BUILD)/sim.yaml
+	$(call models_step,simulate eval_b $*,$(call models_sim,balanced,$*,$(MODELS_EVAL_B_SECONDS),eval_b))
+
+# extract <set>: every bag of the set into $(MODELS_BUILD)/data/<set> (redone whole if killed)
+models_extract = $(call models_step,extract $(1),rm -rf $(MODELS_BUILD)/data/$(1) && \
+  $(PY) -m piaug_nav extract --quiet $(MODELS_BUILD)/bags/$(1)/*.bag --out $(MODELS_BUILD)/data/$(1) >/dev/null)
+$(MS)/extract-train: $(addprefix $(MS)/sim-train-,$(MODELS_TRAIN_SEEDS))
+	$(call models_extract,train)
+$(MS)/extract-val: $(addprefix $(MS)/sim-val-,$(MODELS_VAL_SEEDS))
+	$(call models_extract,val)
+$(MS)/extract-eval_a: $(addprefix $(MS)/sim-eval_a-,$(MODELS_EVAL_A_SEEDS))
+	$(call models_extract,eval_a)
+$(MS)/extract-eval_b: $(addprefix $(MS)/sim-eval_b-,$(MODELS_EVAL_B_SEEDS))
+	$(call models_extract,eval_b)
+
+$(MS)/fit-kbm: $(MS)/extract-train $(MS)/extract-val
+	$(call models_step,fit-kbm,$(PY) -m piaug_nav fit-kbm --data $(MODELS_BUILD)/data/train \
+	  --split all --val-data $(MODELS_BUILD)/data/val --out $(MODELS_OUT)/kbm.pt)
+
+# train <method>: resumes from its checkpoint (every epoch) when one is there
+$(MS)/train-%: $(MS)/fit-kbm
+	$(call models_step,train $*,ck=$(MODELS_BUILD)/train/$*/checkpoint.pt; \
+	  $(PY) -m piaug_nav train --quiet --method $* --data $(MODELS_BUILD)/data/train \
+	  --val-data $(MODELS_BUILD)/data/val --epochs $(MODELS_EPOCHS) --patience $(MODELS_PATIENCE) \
+	  --kbm-model $(MODELS_OUT)/kbm.pt --nproc $(MODELS_NPROC) --checkpoint $$ck \
+	  --out $(MODELS_OUT)/$*.pt $$([ -f $$ck ] && echo --resume))
+# the trainings run one after the other (each uses MODELS_NPROC processes)
+$(MS)/train-pinn: $(MS)/train-vanilla
+$(MS)/train-piaug: $(MS)/train-pinn
+
+MODELS_FILES := $(MODELS_OUT)/kbm.pt $(MODELS_OUT)/kbm_lab.pt \
+  $(addprefix $(MODELS_OUT)/,$(addsuffix .pt,$(MODELS_METHODS)))
+$(MS)/evaluate-a: $(MS)/extract-eval_a $(addprefix $(MS)/train-,$(MODELS_METHODS))
+$(MS)/evaluate-b: $(MS)/extract-eval_b $(addprefix $(MS)/train-,$(MODELS_METHODS))
+$(MS)/evaluate-a $(MS)/evaluate-b:
+	$(call models_step,evaluate set $(subst evaluate-,,$(notdir $@)),$(PY) -m piaug_nav evaluate --quiet \
+	  --data $(MODELS_BUILD)/data/eval_$(subst evaluate-,,$(notdir $@)) --models $(MODELS_FILES) \
+	  --out $(MODELS_REPORT)/set_$(subst evaluate-,,$(notdir $@)) >/dev/null)
+
+$(MS)/coverage: $(MS)/extract-train $(MS)/extract-val $(MS)/extract-eval_a $(MS)/extract-eval_b
+	$(call models_step,coverage,$(PY) -m piaug_nav coverage --train $(MODELS_BUILD)/data/train \
+	  --eval $(MODELS_BUILD)/data/eval_a $(MODELS_BUILD)/data/eval_b --out docs/results/coverage)
+
+$(MS)/report: $(MS)/evaluate-a $(MS)/evaluate-b $(MS)/coverage
+	@mkdir -p $(MODELS_REPORT)
+	{ echo '# make models: wall time per step'; echo; \
+	  echo 'Sizes: $(MODELS_SIZES).'; echo; \
+	  echo 'Seconds of wall time of each step as it ran (steps run MODELS_JOBS=$(MODELS_JOBS) at a time;'; \
+	  echo 'a resumed run lists only the steps it ran again).'; echo; \
+	  echo '```'; cat $(MS)/timing.txt; echo '```'; echo; echo "uptime at the end: $$(uptime)"; } \
 	  > $(MODELS_REPORT)/make_models_time.md
+	@echo '[models] done: $(MODELS_REPORT)/make_models_time.md'
+	touch $@
+
+models-clean:
+	rm -rf $(MODELS_BUILD)
+
+# scaling (issue 14): position error at V_low and V_high against minutes of training data for
+# the fitted KBM, Vanilla, PINN and PIAug; needs the data of `make models`; resumable (every
+# finished point is kept in $(MODELS_BUILD)/scaling). Output in docs/results/scaling.
+SCALING_MINUTES ?= 5 15 30 60
+SCALING_EPOCHS ?= $(MODELS_EPOCHS)
+scaling: $(MS)/extract-train $(MS)/extract-val $(MS)/extract-eval_a
+	$(PY) -m piaug_nav study scaling --data $(MODELS_BUILD)/data/train \
+	  --val-data $(MODELS_BUILD)/data/val --eval-data $(MODELS_BUILD)/data/eval_a \
+	  --minutes $(SCALING_MINUTES) --epochs $(SCALING_EPOCHS) --patience $(MODELS_PATIENCE) \
+	  --nproc $(MODELS_NPROC) --work $(MODELS_BUILD)/scaling --out docs/results/scaling

@@ -11,6 +11,9 @@ train:
     lr: 0.001                   # Adam, cosine decay to min_lr after warm-up
     min_lr: 0.0001
     warmup_steps: 20
+    weight_decay: 0.01          # AdamW, decoupled (issue 14: training that generalises)
+    patience: 0                 # early stopping epochs (make models passes MODELS_PATIENCE)
+    select: val_position        # validation metric that picks the kept epoch
     grad_clip: 100.0
     lambda_pi: 1.0              # weight of L_P (PINN, PIAug); Vanilla uses 0
     loss_units: raw             # Eq. 2 norms in m, rad, m/s, rad/s (or normalised)

@@ -8,6 +8,10 @@ carries the constants and the fit error on the training and validation splits; a
 (.md) goes beside it. Settings: node ``fit_kbm`` of --config (params/train.yaml). Example:
 
   piaug fit-kbm --data runs/data/train --out models/kbm.pt
+
+With --split all --val-data DIR it fits on every sequence of --data and reports the
+validation error on the held-out worlds of DIR (what `make models` does); --minutes M fits on
+the first M minutes of driving only, spread over all bags (the scaling study).
 """
 
 import argparse
@@ -28,6 +32,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--out', default='models/kbm.pt', help='model file (models/kbm.pt)')
     parser.add_argument('--config', type=pathlib.Path, default=pathlib.Path(
         'params/train.yaml'), help='parameters, node fit_kbm (default params/train.yaml)')
+    parser.add_argument('--split', choices=('train', 'all'), default='train',
+                        help='sequences of --data to fit on (default train: the time split)')
+    parser.add_argument('--val-data', default='', help='validation dataset (held-out worlds; '
+                        "default: --data's validation split)")
+    parser.add_argument('--minutes', type=float, default=0.0,
+                        help='fit on the first M minutes of driving of --data (0 = all)')
 
 
 def kbm_sequences(data, windows):
@@ -81,8 +91,10 @@ def run(args: argparse.Namespace) -> int:
     if out.suffix != '.pt' or out.is_dir():
         raise UserError(f'--out {out} must be a .pt file name')
     data, fit, init = _load(args)
-    train = data.windows(fit.horizon, 'train', fit.stride)
-    val = data.windows(fit.horizon, 'val', fit.stride)
+    from piaug_nav.data.dataset import Dataset, relative
+    train = data.windows(fit.horizon, args.split, fit.stride, args.minutes)
+    val_data = Dataset(args.val_data) if args.val_data else data
+    val = val_data.windows(fit.horizon, 'all' if args.val_data else 'val', fit.stride)
     if len(train) == 0:
         raise UserError(f'{data.path} has no training sequence of {fit.horizon} steps')
     from piaug_nav.config import flatten
@@ -96,14 +108,22 @@ def run(args: argparse.Namespace) -> int:
     states, actions, pitch = kbm_sequences(data, train)
     result = fit_kbm(states, actions, pitch, init, horizon=fit.horizon, stride=fit.horizon,
                      fit=fit.fit, iterations=fit.iterations)
-    val_rmse = rmse(result.config, *kbm_sequences(data, val)) if len(val) else {}
-    command = ' '.join(shlex.quote(w) for w in ['piaug', 'fit-kbm', '--data', args.data,
-                                                '--out', args.out, '--config',
-                                                str(args.config)])
+    val_rmse = rmse(result.config, *kbm_sequences(val_data, val)) if len(val) else {}
+    words = ['piaug', 'fit-kbm', '--data', relative(args.data), '--out', args.out, '--config',
+             str(args.config)]
+    if args.split != 'train':
+        words += ['--split', args.split]
+    if args.val_data:
+        words += ['--val-data', relative(args.val_data)]
+    if args.minutes:
+        words += ['--minutes', f'{args.minutes:g}']
+    command = ' '.join(shlex.quote(w) for w in words)
     meta = {'constants': flatten(result.config), 'normalisation': 'none',
             'equations': 'paper Eq. 1, midpoint integration Eq. 2b',
-            'data': {**data.describe(), 'split': 'train', 'sequences': len(train),
-                     'horizon': fit.horizon, 'val_sequences': len(val)},
+            'data': {**data.describe(), 'split': args.split, 'sequences': len(train),
+                     'minutes': args.minutes or round(data.minutes(), 2),
+                     'horizon': fit.horizon, 'val_sequences': len(val),
+                     'val_data': relative(val_data.path) if args.val_data else 'val split'},
             'fit': {'rmse_train': result.rmse, 'final_rmse_train': result.final_rmse,
                     'rmse_val': val_rmse, 'loss': result.loss, 'fitted': list(fit.fit),
                     'steer_sign_flipped': result.steer_sign_flipped,
@@ -123,8 +143,11 @@ def run(args: argparse.Namespace) -> int:
              'Eq. 2b) with constants fitted by `dynamics.identify.fit_kbm` (multi-step least '
              'squares, L-BFGS, both steering signs). It ignores image and maps; pitch, roll '
              "and z come from the state's pose and are held over the rollout.",
-             f'Data: `{data.path}` ({label}), training split: {len(train)} sequences of '
-             f'{fit.horizon} steps; validation split: {len(val)}.']
+             f'Data: `{relative(data.path)}` ({label}), split {args.split}'
+             + (f', first {args.minutes:g} min' if args.minutes else '')
+             + f': {len(train)} sequences of {fit.horizon} steps; validation: {len(val)} '
+             + (f'sequences of the held-out worlds `{relative(val_data.path)}`.'
+                if args.val_data else 'sequences of the validation split.')]
     write_card(out.with_suffix('.md'), out.stem, intro, command,
                {'Constants (Eq. 1)': flatten(result.config),
                 'Fit error (RMSE over the horizon)': rows}, out.as_posix())

@@ -31,6 +31,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--out', default='', help='model file (default models/<method>.pt)')
     parser.add_argument('--kbm-model', default=None,
                         help="KBM model file for L_P (default: the config's kbm_model)")
+    parser.add_argument('--val-data', default=None, help='validation dataset of held-out '
+                        "worlds (default: the config's val_data; '' = the time split)")
+    parser.add_argument('--minutes', type=float, default=None,
+                        help='train on the first M minutes of driving of --data only')
+    parser.add_argument('--patience', type=int, default=None,
+                        help='early stopping after N epochs without improvement (0 = off)')
     parser.add_argument('--epochs', type=int, default=0, help='override the epochs')
     parser.add_argument('--seed', type=int, default=None, help='override the seed')
     parser.add_argument('--checkpoint', default='', help='checkpoint path (default '
@@ -51,8 +57,10 @@ def config_from_args(args: argparse.Namespace):
     for name in ('out', 'checkpoint'):
         if getattr(args, name):
             changes[name] = getattr(args, name)
-    if args.kbm_model is not None:
-        changes['kbm_model'] = args.kbm_model
+    for name, field in (('kbm_model', 'kbm_model'), ('val_data', 'val_data'),
+                        ('minutes', 'data_minutes'), ('patience', 'patience')):
+        if getattr(args, name) is not None:
+            changes[field] = getattr(args, name)
     if args.epochs:
         changes['epochs'] = args.epochs
     if args.seed is not None:
@@ -68,6 +76,8 @@ def _check(cfg, args: argparse.Namespace) -> None:
     from piaug_nav.data.dataset import Dataset
     from piaug_nav.training.train import paths
     Dataset(cfg.data)
+    if cfg.val_data:
+        Dataset(cfg.val_data)
     if cfg.method != 'vanilla' and cfg.kbm_model and not pathlib.Path(cfg.kbm_model).is_file():
         raise UserError(f'KBM model {cfg.kbm_model} does not exist: run piaug fit-kbm first '
                         '(or set kbm_model: "" to use the kbm.* parameters)')
@@ -84,9 +94,12 @@ def _check(cfg, args: argparse.Namespace) -> None:
 def _argv(args: argparse.Namespace) -> list:
     words = ['train', '--method', args.method, '--data', args.data, '--config',
              str(args.config)]
-    for flag in ('out', 'checkpoint', 'kbm_model'):
+    for flag in ('out', 'checkpoint', 'kbm_model', 'val_data'):
         if getattr(args, flag):
             words += [f'--{flag.replace("_", "-")}', getattr(args, flag)]
+    for flag in ('minutes', 'patience'):
+        if getattr(args, flag) is not None:
+            words += [f'--{flag}', f'{getattr(args, flag):g}']
     if args.epochs:
         words += ['--epochs', str(args.epochs)]
     if args.seed is not None:
@@ -104,7 +117,7 @@ def run(args: argparse.Namespace) -> int:
         from piaug_nav.training.ddp import torchrun_command
         return subprocess.call(torchrun_command(args.nproc, _argv(args)))
     from piaug_nav.training.train import train
-    command = ' '.join(['piaug'] + [shlex.quote(w) for w in _argv(args)]
+    command = ' '.join(['piaug'] + [shlex.quote(w) for w in _argv(args) if w != '--resume']
                        + ([f'--nproc {args.nproc}'] if args.nproc > 1 else []))
     summary = train(cfg, resume=args.resume, show_progress=not args.quiet, command=command)
     if int(os.environ.get('RANK', '0')) == 0 and summary.get('model') is not None:

@@ -4,7 +4,10 @@ A sequence (paper III-C) starting at grid step k of a bag is
 ``{X_k, U_k = [U_k .. U_k+T-1], Y_k = [X_k+1 .. X_k+T], O_k}``; it exists when the grid
 steps k .. k + T are all valid. Splits are by time within every bag: a sequence is ``train``
 if it ends before the bag's last ``val_fraction`` of steps begin, ``val`` if it starts after,
-otherwise it is in neither (no overlap between the two). ``all`` is every sequence.
+otherwise it is in neither (no overlap between the two). ``all`` is every sequence. Validation
+on held-out worlds (issue 14) uses a second dataset's ``all`` instead of the time split.
+``windows(..., minutes=M)`` keeps the sequences inside the first M / (number of bags) minutes
+of every bag: M minutes of driving spread over all of the dataset's worlds (scaling study).
 
 ``Dataset.batch`` returns float32 tensors in physical units (docs/conventions.md), positions
 relative to X_k's (the dynamics are translation invariant; it keeps float32 exact far from
@@ -94,6 +97,16 @@ class Batch(NamedTuple):
     maps: 'object'  # (B, 7, 64, 64)
 
 
+def relative(path: Union[str, pathlib.Path]) -> str:
+    """Return ``path`` relative to the working directory when it lies below it (for cards and
+    reports: no absolute path of the build machine), else as given."""
+    path = pathlib.Path(path)
+    try:
+        return path.resolve().relative_to(pathlib.Path.cwd().resolve()).as_posix()
+    except ValueError:
+        return path.as_posix()
+
+
 class Dataset:
     """An extracted dataset; bag arrays are memory-mapped (read-only)."""
 
@@ -122,10 +135,18 @@ class Dataset:
         except (OSError, ValueError) as exc:
             raise UserError(f'dataset bag {folder} is incomplete: {exc}') from None
 
-    def windows(self, horizon: int, split: str = 'all', stride: int = 1) -> Windows:
-        """Return every sequence of ``horizon`` steps in ``split``, starts every ``stride``."""
+    def windows(self, horizon: int, split: str = 'all', stride: int = 1,
+                minutes: float = 0.0) -> Windows:
+        """Return every sequence of ``horizon`` steps in ``split``, starts every ``stride``.
+
+        :param minutes: > 0: only sequences that end within the first ``minutes / len(bags)``
+            minutes of their bag (0 = the whole bags)
+        """
         if split not in SPLITS:
             raise UserError(f'split must be one of {", ".join(SPLITS)}, got {split!r}')
+        if minutes < 0:
+            raise UserError(f'minutes must be >= 0, got {minutes}')
+        limit = int(round(minutes * 60.0 / len(self.arrays) / self.dt)) if minutes else 0
         bags, starts, stats = [], [], []
         for b, arrays in enumerate(self.arrays):
             valid = np.asarray(arrays['valid'])
@@ -133,6 +154,8 @@ class Dataset:
             if split != 'all':
                 k = k[split_codes(k, horizon, len(valid), self.val_fraction)
                       == (TRAIN if split == 'train' else VAL)]
+            if limit:
+                k = k[k + horizon < limit]
             states = np.asarray(arrays['states'])
             stats.append(window_stats(states[k[:, None] + np.arange(horizon + 1)], self.dt))
             bags.append(np.full(len(k), b, dtype=np.int64))
@@ -173,10 +196,14 @@ class Dataset:
                      as_t(image).float().div_(255.0),
                      torch.cat([rgb, as_t(heights.astype(np.float32))], dim=1))
 
+    def minutes(self) -> float:
+        """Return the minutes of driving the dataset holds (every bag's duration)."""
+        return sum(b['duration_s'] for b in self.index['bags']) / 60.0
+
     def describe(self) -> Dict:
         """Return JSON-ready facts: path, label, bags, frames, dt, val_fraction."""
         bags = self.index['bags']
-        return {'path': str(self.path), 'label': self.label, 'bags': [b['id'] for b in bags],
+        return {'path': relative(self.path), 'label': self.label, 'bags': [b['id'] for b in bags],
                 'frames': sum(b['frames'] for b in bags),
                 'hours': round(sum(b['duration_s'] for b in bags) / 3600.0, 4),
                 'dt': self.dt, 'val_fraction': self.val_fraction}

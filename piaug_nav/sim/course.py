@@ -18,6 +18,16 @@ STEP = 0.5  # m between path points
 PACES = ((1.0, 3.0), (3.0, 5.0), (5.0, 7.0))  # balanced: low, medium, high speed bands
 PACE_SHARE = (0.15, 0.3, 0.55)  # faster bands pass quicker: this evens the time in each
 MAX_GRADE = 0.3  # steepest grade (rise over run) a slope-seeking driver picks on purpose
+# The low profile (paper V-A training domain, <= 3 m/s): what a human collecting slow data
+# does besides cruising: creeps with the pedal held near the CVT's engagement dead band
+# (VehicleParams.throttle_engage), stops and starts again, turns tightly (radius 4-8 m, the
+# Viking's lock is about 3.7 m) and seeks slopes and the least-driven surface.
+LOW_SPEED = (0.5, 2.8)  # m/s, cruise targets
+LOW_CREEP = 0.2  # share of primitives driven with the pedal held in LOW_CREEP_PEDAL
+LOW_CREEP_PEDAL = (0.04, 0.25)  # held pedal: below, at and just above engagement (0.1)
+LOW_TIGHT = 0.3  # share of tight primitives (on purpose, not only when boxed in)
+LOW_STOP = (0.3, 1.0, 4.0)  # probability of a stop at a primitive's end, wait range s
+LOW_SEEK = (0.45, 0.35)  # probability to seek the steepest / the least-driven surface
 
 
 class Path(NamedTuple):
@@ -83,6 +93,16 @@ def _primitive(start: Tuple[float, float, float], length: float,
     return np.column_stack([px, py, heading])
 
 
+class Primitive(NamedTuple):
+    """What ``RouteGenerator.extend`` returns: points (N, 3), target speed, stop seconds at the
+    end (0 = none) and a held pedal (0 = speed control; > 0: open-loop creep at this pedal)."""
+
+    points: np.ndarray
+    speed: float
+    stop: float
+    pedal: float
+
+
 class RouteGenerator:
     """Random chains of primitives for the ``low`` and ``balanced`` profiles."""
 
@@ -92,12 +112,13 @@ class RouteGenerator:
         ext = world.extent
         self.bounds = (ext[:2] + 25.0, ext[2:] - 25.0)
         self.pace = None
+        self.driven = np.zeros(int(world.surface.max()) + 1 if world.surface.size else 1)
 
     def _pace(self) -> Tuple[float, float]:
         """Return (speed, lateral acceleration) the driver wants for the next primitive."""
         rng = self.rng
         if self.profile == 'low':
-            return rng.uniform(0.8, 2.8), 1.2
+            return rng.uniform(*LOW_SPEED), 1.2
         if self.pace is None or rng.random() < 0.3:  # balanced: keep a pace band a while
             self.pace = PACES[int(rng.choice(len(PACES), p=PACE_SHARE))]
         return rng.uniform(*self.pace), rng.choice([3.0, 4.5, 6.0, 7.0])  # gentle to limit
@@ -108,6 +129,9 @@ class RouteGenerator:
         scale = 0.3 if tight else 1.0
         if rng.random() < 0.35:
             length, curvature = scale * rng.uniform(10.0, 40.0), 0.0
+        elif tight and self.profile == 'low':  # on purpose: a full-lock-ish turn, up to 180 deg
+            radius, angle = rng.uniform(4.0, 8.0), rng.uniform(0.8, 3.1)
+            length, curvature = radius * angle, rng.choice([-1.0, 1.0]) / radius
         else:
             radius = rng.uniform(4.0, 10.0) if tight else rng.uniform(6.0, 35.0)
             angle = scale * rng.uniform(0.3, 2.5)
@@ -133,35 +157,54 @@ class RouteGenerator:
             return 0.0
         return float(grade.mean())
 
-    def extend(self, start: Tuple[float, float, float]) -> Tuple[np.ndarray, float, float]:
-        """Return the next primitive from ``start``: points (N, 3), speed, stop seconds.
+    def _rarity(self, pts: np.ndarray) -> float:
+        """Share of a primitive's points on the surface driven least so far."""
+        ids = self.world.surface_at(pts[::2, :2])
+        return float(np.mean(ids == int(np.argmin(self.driven))))
+
+    def extend(self, start: Tuple[float, float, float]) -> Primitive:
+        """Return the next :class:`Primitive` from ``start``.
 
         A primitive must keep ``clearance + 0.5 s * speed`` from every obstacle (the vehicle
-        may slide off the path in a fast turn). Half of the time the driver seeks slopes: of
-        a few admissible candidates it takes the one with the steepest mean grade (so the
-        data covers flat and sloped driving).
+        may slide off the path in a fast turn). Half of the time (``low``: LOW_SEEK[0]) the
+        driver seeks slopes: of a few admissible candidates it takes the one with the steepest
+        mean grade (so the data covers flat and sloped driving); the ``low`` driver otherwise
+        often (LOW_SEEK[1]) takes the candidate most on the surface it has driven least.
         """
-        seek = self.rng.random() < 0.5
+        rng, low = self.rng, self.profile == 'low'
+        u = rng.random()
+        seek = u < (LOW_SEEK[0] if low else 0.5)
+        rare = low and not seek and u < LOW_SEEK[0] + LOW_SEEK[1]
+        on_purpose = low and rng.random() < LOW_TIGHT
         pace = self._pace()
         best, best_score, valid = None, -np.inf, []
         for attempt in range(80):
-            tight = attempt >= 40  # nothing fits: manoeuvre slowly, closer to obstacles
+            tight = on_purpose or attempt >= 40  # or nothing fits: manoeuvre slowly
             pts, speed = self._candidate(start, pace, tight)
             score = self._fits(pts) - 0.5 * speed
             if score > best_score:
                 best, best_score = (pts, speed), score
             if score >= (0.5 if tight else 1.0) * self.clearance:
                 valid.append((pts, speed))
-                if not seek or len(valid) == 6:
+                if not (seek or rare) or len(valid) == 6:
                     break
         if valid:
-            grades = [self._grade(p) for p, _ in valid]
-            best = valid[int(np.argmax(grades))] if seek else valid[0]
+            if seek:
+                best = valid[int(np.argmax([self._grade(p) for p, _ in valid]))]
+            elif rare:
+                best = valid[int(np.argmax([self._rarity(p) for p, _ in valid]))]
+            else:
+                best = valid[0]
         elif best_score == -np.inf:  # boxed in by the world's edge: turn towards the centre
             x, y, h = start
             turn = math.remainder(math.atan2(-y, -x) - h, 2 * math.pi)
             curvature = math.copysign(1.0 / 8.0, turn)
             best = (_primitive(start, 8.0 * max(abs(turn), 0.5), curvature), 2.0)
         pts, speed = best
-        stop = float(self.rng.uniform(2.0, 5.0)) if self.rng.random() < 0.08 else 0.0
-        return pts, speed, stop
+        np.add.at(self.driven, self.world.surface_at(pts[:, :2]), 1.0)
+        if low:
+            stop = float(rng.uniform(*LOW_STOP[1:])) if rng.random() < LOW_STOP[0] else 0.0
+            pedal = float(rng.uniform(*LOW_CREEP_PEDAL)) if rng.random() < LOW_CREEP else 0.0
+            return Primitive(pts, min(speed, 1.0) if pedal else speed, stop, pedal)
+        stop = float(rng.uniform(2.0, 5.0)) if rng.random() < 0.08 else 0.0
+        return Primitive(pts, speed, stop, 0.0)

@@ -4,7 +4,9 @@ Steering is pure pursuit (lookahead grows with speed); the throttle is a feed-fo
 PI speed loop that looks ahead to slow down for curves and stops; the human also has a brake
 pedal for overspeed and stops (the drive-by-wire /cmd has none, so braking appears only in
 the ground truth). Ornstein-Uhlenbeck noise on throttle and steer makes the inputs human.
-Profiles (DriverConfig.profile): ``low`` (0.8-2.8 m/s targets: the paper's training domain),
+Profiles (DriverConfig.profile): ``low`` (the paper's training domain, <= 3 m/s: 0.5-2.8 m/s
+targets, frequent stops and standing starts, creeping with the pedal held around the CVT's
+engagement threshold, tight turns, slope- and surface-seeking; see ``course.LOW_*``),
 ``balanced`` (1-7 m/s, gentle to friction-limit turns, wherever the route leads: flat and
 sloped ground) and ``figure8`` (the paper's course, at most ``figure8_speed``).
 """
@@ -53,24 +55,26 @@ class Driver:
         if config.profile == 'figure8':
             path = figure8_path(10.0, config.figure8_speed, laps=200)
             self.points, self.speed, self.stop = (np.array(a) for a in path)
+            self.pedal = np.zeros(len(self.points))
             self.routes = None
         else:
             self.routes = RouteGenerator(world, config.profile, rng, config.obstacle_clearance)
             self.points = np.array([start[:2]], dtype=float)
-            self.speed, self.stop = np.zeros(1), np.zeros(1)
+            self.speed, self.stop, self.pedal = np.zeros(1), np.zeros(1), np.zeros(1)
             self.end = tuple(float(v) for v in start)
 
     def _extend(self) -> None:
         while self.routes is not None and (len(self.points) - self.index) * STEP < 80.0:
-            pts, v, stop = self.routes.extend(self.end)
+            pts, v, stop, pedal = self.routes.extend(self.end)
             self.end = tuple(float(c) for c in pts[-1])
             stops = np.zeros(len(pts))
             stops[-1] = stop
             self.points = np.concatenate([self.points, pts[:, :2]])
             self.speed = np.concatenate([self.speed, np.full(len(pts), v)])
             self.stop = np.concatenate([self.stop, stops])
+            self.pedal = np.concatenate([self.pedal, np.full(len(pts), pedal)])
             if self.index == 0:  # the start point takes the first primitive's speed
-                self.speed[0] = self.speed[1]
+                self.speed[0], self.pedal[0] = self.speed[1], self.pedal[1]
 
     def _recover(self, x: float, y: float, yaw: float) -> None:
         """Off the path (slid wide) or stuck (a muddy slope): a human picks a new line."""
@@ -81,6 +85,7 @@ class Driver:
             self.index += int(np.argmin(np.hypot(lap[:, 0] - x, lap[:, 1] - y)))
             return
         self.points, self.speed = np.array([[x, y]]), self.speed[self.index:self.index + 1]
+        self.pedal = np.zeros(1)
         self.stop, self.index, self.end = np.zeros(1), 0, (x, y, yaw)
         self._extend()
 
@@ -97,7 +102,7 @@ class Driver:
         steer = self._steer(x, y, yaw, v) + self.steer_noise.sample(self.dt)
         target = self._target_speed(v)
         self.stuck = self.stuck + self.dt if target > 0.5 and abs(v) < 0.2 else 0.0
-        throttle, brake = self._pedals(target, v)
+        throttle, brake = self._pedals(target, v, float(self.pedal[self.index]))
         throttle += self.throttle_noise.sample(self.dt)
         return min(max(throttle, 0.0), 1.0), min(max(steer, -1.0), 1.0), brake
 
@@ -126,13 +131,18 @@ class Driver:
         distance = np.arange(len(ahead)) * STEP
         return float(np.min(np.sqrt(ahead ** 2 + 2 * DECEL * distance)))
 
-    def _pedals(self, target: float, v: float) -> Tuple[float, float]:
+    def _pedals(self, target: float, v: float, held: float = 0.0) -> Tuple[float, float]:
         c = self.config
         error = target - v
         self.integral = min(max(self.integral + error * self.dt, -6.0), 6.0)
         if target < 0.05 and abs(v) < 0.5:  # hold the vehicle at a stop
             self.integral = 0.0
             return 0.0, 0.6
+        if held > 0 and target > 0.05:  # creeping: the pedal held open-loop (low profile)
+            self.integral = 0.0
+            if v > target + OVERSPEED or v < -0.5:  # rolling away (downhill, back): brake
+                return 0.0, 0.4
+            return held, 0.0
         feed_forward = 0.12 + 0.05 * target if target > 0.05 else 0.0
         throttle = feed_forward + c.speed_gain * error + c.speed_integral * self.integral
         brake = min(max(0.2 * (-error - OVERSPEED), 0.0), 1.0)  # coast first, then brake

@@ -42,3 +42,26 @@ def load(path: pathlib.Path, cfg: TrainConfig, net: PIAugNet,
     net.load_state_dict(state['model'])
     optimiser.load_state_dict(state['optimizer'])
     return int(state['epoch']), list(state['history']), float(state['seconds'])
+
+
+def best_path(path: pathlib.Path) -> pathlib.Path:
+    """Return where the best epoch's weights of the checkpoint ``path`` are kept."""
+    return pathlib.Path(path).with_name('best.pt')
+
+
+def save_best(path: pathlib.Path, net: PIAugNet, epoch: int) -> None:
+    """Write the weights of the best epoch so far atomically."""
+    with atomic_path(path) as tmp:
+        torch.save({'epoch': epoch, 'model': net.state_dict()}, tmp)
+
+
+def load_best(path: pathlib.Path, net: PIAugNet, epoch: int) -> None:
+    """Load the best weights into ``net``; they must be those of ``epoch``."""
+    try:
+        state = torch.load(path, map_location='cpu', weights_only=False)
+    except Exception:
+        raise UserError(f'{path}: the best weights are not readable') from None
+    if int(state['epoch']) != epoch:
+        raise UserError(f'{path} holds epoch {state["epoch"]}, the history says {epoch}: '
+                        'delete the run directory and train again')
+    net.load_state_dict(state['model'])

@@ -14,6 +14,7 @@ from piaug_nav.dynamics.network import NetworkConfig
 
 TRAIN_METHODS = ('vanilla', 'pinn', 'piaug')
 LOSS_UNITS = ('raw', 'normalised')
+SELECT = ('val_position', 'val_l_d', 'val_final_position')
 
 
 @dataclasses.dataclass(frozen=True)
@@ -22,6 +23,10 @@ class TrainConfig:
 
     method: str = 'piaug'  # vanilla | pinn | piaug
     data: str = ''  # dataset directory (piaug extract)
+    # Validation dataset: held-out worlds (issue 14); '' = the last val_fraction of every bag
+    # of ``data`` (then B_D is drawn from its training split only, else from all of it).
+    val_data: str = ''
+    data_minutes: float = 0.0  # > 0: only the first M minutes of driving of ``data``
     out: str = ''  # model file; '' = models/<method>.pt
     checkpoint: str = ''  # '' = runs/train/<model file stem>/checkpoint.pt
     seed: int = 0
@@ -33,6 +38,10 @@ class TrainConfig:
     min_lr: float = 1.0e-4  # end of the cosine decay
     warmup_steps: int = 20
     weight_decay: float = 0.0  # AdamW (decoupled) weight decay
+    # Early stopping: stop after ``patience`` epochs without a lower validation ``select``;
+    # the model file holds the best epoch's weights (0 = off: the last epoch's).
+    patience: int = 0
+    select: str = 'val_position'  # validation metric that picks the epoch (mean over T)
     grad_clip: float = 100.0  # max gradient norm (TartanDrive: 100); 0 = off
     lambda_pi: float = 1.0  # weight of L_P for pinn and piaug
     # Squared norms of Eq. 2d, 2e in physical units (raw: m, rad, m/s, rad/s, as the paper
@@ -64,6 +73,10 @@ class TrainConfig:
             raise ValueError(f'loss_units must be one of {", ".join(LOSS_UNITS)}')
         if self.steps_per_epoch < 0 or self.warmup_steps < 0 or self.threads < 0:
             raise ValueError('steps_per_epoch, warmup_steps and threads must be >= 0')
+        if self.patience < 0 or self.data_minutes < 0 or self.weight_decay < 0:
+            raise ValueError('patience, data_minutes and weight_decay must be >= 0')
+        if self.select not in SELECT:
+            raise ValueError(f'select must be one of {", ".join(SELECT)}')
 
     @property
     def lambda_used(self) -> float:

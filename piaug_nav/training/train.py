@@ -4,7 +4,10 @@
 optimiser, resume, then epochs of mini-batches: L_D on B_D (Eq. 2e); for PINN / PIAug also
 L_P on B_P (the raw batch, or the batch with X_k's velocities scaled, Eq. 2d) against the
 KBM's midpoint rollout (Eq. 2b); L = L_D + lambda_PI L_P (Eq. 2f). Each epoch ends with a
-validation pass and an atomic checkpoint (model, optimiser, config, history); a run resumes
+validation pass (on held-out worlds when ``val_data`` is set) and an atomic checkpoint (model,
+optimiser, config, history) plus, whenever the validation ``select`` metric improves, the best
+weights (best.pt beside it); with ``patience`` the run stops early and the model file gets the
+best epoch's weights (issue 14: choose by validation on other worlds). A run resumes
 from it with the same results as an uninterrupted one (batch order and augmentation are
 drawn from generators seeded by (seed, epoch)). Under ``torchrun`` every process takes its
 share of each global batch and DDP averages the gradients.
@@ -96,11 +99,24 @@ def kbm_config(cfg: TrainConfig) -> Tuple[KBMConfig, str]:
     return build(KBMConfig, constants), cfg.kbm_model
 
 
-def training_sets(cfg: TrainConfig, data: Dataset) -> Tuple[Windows, Windows]:
-    """Return (B_D: training sequences with mean |v| <= max_speed, validation sequences)."""
-    train = data.windows(cfg.horizon, 'train', cfg.train_stride)
+def validation_data(cfg: TrainConfig, data: Dataset) -> Dataset:
+    """Return the dataset validation sequences come from (held-out worlds, or ``data``)."""
+    return Dataset(cfg.val_data) if cfg.val_data else data
+
+
+def training_sets(cfg: TrainConfig, data: Dataset,
+                  val_data: Optional[Dataset] = None) -> Tuple[Windows, Windows]:
+    """Return (B_D: training sequences with mean |v| <= max_speed, validation sequences).
+
+    With ``val_data`` (other worlds) B_D comes from every sequence of ``data`` and validation
+    from every sequence of ``val_data``; else from the time split of ``data``.
+    """
+    held_out = val_data is not None and val_data is not data
+    train = data.windows(cfg.horizon, 'all' if held_out else 'train', cfg.train_stride,
+                         cfg.data_minutes)
     b_d = train.select(train.stats['speed'] <= cfg.max_speed)
-    val = data.windows(cfg.horizon, 'val', cfg.val_stride)
+    val = (val_data if held_out else data).windows(cfg.horizon, 'all' if held_out else 'val',
+                                                   cfg.val_stride)
     if len(b_d) < cfg.batch_size:
         raise UserError(f'{cfg.data} has {len(b_d)} training sequences of T = {cfg.horizon} '
                         f'at <= {cfg.max_speed} m/s, fewer than batch_size {cfg.batch_size}')
@@ -178,7 +194,8 @@ def train(cfg: TrainConfig, *, resume: bool = False, stop_after: int = 0,
                         'processes')
     # 1. data: B_D and the validation split; statistics from training data only
     data = Dataset(cfg.data)
-    b_d, val = training_sets(cfg, data)
+    val_data = validation_data(cfg, data)
+    b_d, val = training_sets(cfg, data, val_data)
     kbm, kbm_source = kbm_config(cfg)
     constants = torch.tensor(kbm.constants(), dtype=torch.float32)
     torch.manual_seed(cfg.seed)
@@ -192,6 +209,7 @@ def train(cfg: TrainConfig, *, resume: bool = False, stop_after: int = 0,
     start, history, seconds = 0, [], 0.0
     if resume:
         start, history, seconds = checkpoint.load(out.checkpoint, cfg, net, optimiser)
+    best = checkpoint.best_path(out.checkpoint)
     model = Predictor(net, cfg.method != 'vanilla').to(place.device)
     runner = model if place.world == 1 else nn.parallel.DistributedDataParallel(model)
     steps = cfg.steps_per_epoch or len(b_d) // cfg.batch_size
@@ -200,6 +218,8 @@ def train(cfg: TrainConfig, *, resume: bool = False, stop_after: int = 0,
     mine = ddp.shard(cfg.batch_size, place)
     # 3. epochs
     for epoch in range(start, cfg.epochs):
+        if stopped(history, cfg):
+            break
         order = epoch_batches(len(b_d), steps, cfg.batch_size, cfg.seed, epoch)
         g_aug = torch.Generator().manual_seed(cfg.seed * 100_003 + epoch + 50_000)
         sums, begin = torch.zeros(3, dtype=torch.float64), time.perf_counter()
@@ -225,11 +245,14 @@ def train(cfg: TrainConfig, *, resume: bool = False, stop_after: int = 0,
                'train_l_p': sums[1].item() / steps,
                'lr': get_lr((epoch + 1) * steps - 1, total, cfg),
                'samples_per_s': steps * cfg.batch_size / max(elapsed, 1e-9),
-               **validate(model, data, val, statistics.data_scale, place)}
+               **validate(model, val_data, val, statistics.data_scale, place)}
+        row['best'] = all(row[cfg.select] < r[cfg.select] for r in history)
         history.append(row)
         bar.set_postfix(L_D=f'{row["train_l_d"]:.3f}', L_P=f'{row["train_l_p"]:.3f}',
                         val_pos=f'{row["val_position"]:.2f}m')
         if place.main:
+            if row['best']:
+                checkpoint.save_best(best, net, row['epoch'])
             checkpoint.save(out.checkpoint, cfg, net, optimiser, history, seconds)
         ddp.barrier(place)
         if stop_after and epoch + 1 >= stop_after:
@@ -237,14 +260,30 @@ def train(cfg: TrainConfig, *, resume: bool = False, stop_after: int = 0,
     bar.close()
     summary = {'history': history, 'seconds': seconds, 'paths': out, 'steps': steps,
                'world': place.world, 'windows': {'train': len(b_d), 'val': len(val)},
-               'kbm_source': kbm_source, 'statistics': statistics, 'done': len(history) ==
-               cfg.epochs}
+               'kbm_source': kbm_source, 'statistics': statistics,
+               'done': len(history) == cfg.epochs or stopped(history, cfg),
+               'best_epoch': best_epoch(history, cfg), 'val_data': val_data}
     if summary['done'] and place.main:
         from piaug_nav.training.export import export_network
+        if cfg.patience:  # the model file holds the best epoch's weights
+            checkpoint.load_best(best, net, summary['best_epoch'])
         summary['model'] = export_network(net, cfg, data, b_d, summary, kbm, command)
     ddp.barrier(place)
     ddp.teardown(place)
     return summary
+
+
+def best_epoch(history, cfg: TrainConfig) -> int:
+    """Return the epoch (1-based) with the lowest validation ``select`` metric (0: none)."""
+    if not history:
+        return 0
+    return int(min(history, key=lambda r: r[cfg.select])['epoch'])
+
+
+def stopped(history, cfg: TrainConfig) -> bool:
+    """Early stopping: True when ``patience`` epochs went by without a new best."""
+    return bool(cfg.patience and history
+                and len(history) - best_epoch(history, cfg) >= cfg.patience)
 
 
 def _progress(total: int, initial: int, cfg: TrainConfig, show: bool):
