@@ -163,9 +163,7 @@ $(MS)/train-%: $(MS)/fit-kbm
 	  --val-data $(MODELS_BUILD)/data/val --epochs $(MODELS_EPOCHS) --patience $(MODELS_PATIENCE) \
 	  --kbm-model $(MODELS_OUT)/kbm.pt --nproc $(MODELS_NPROC) --checkpoint $$ck \
 	  --out $(MODELS_OUT)/$*.pt $$([ -f $$ck ] && echo --resume))
-# the trainings run one after the other (each uses MODELS_NPROC processes)
-$(MS)/train-pinn: $(MS)/train-vanilla
-$(MS)/train-piaug: $(MS)/train-pinn
+# the three trainings (MODELS_NPROC processes each) run side by side up to MODELS_JOBS steps
 
 MODELS_FILES := $(MODELS_OUT)/kbm.pt $(MODELS_OUT)/kbm_lab.pt \
   $(addprefix $(MODELS_OUT)/,$(addsuffix .pt,$(MODELS_METHODS)))

@@ -19,6 +19,8 @@ COMMANDS = (
     ('fit-kbm', 'fit_kbm', 'fit the extended KBM constants to a dataset, export models/kbm.pt', 5),
     ('train', 'train', 'train a Vanilla, PINN or PIAug dynamics network', 5),
     ('evaluate', 'evaluate', 'compare dynamics models per velocity domain and maneuver group', 5),
+    ('coverage', 'coverage', 'training vs evaluation coverage: histograms and table', 14),
+    ('study', 'study', 'studies: scaling (error against minutes of training data)', 14),
     ('export', 'export', 'export a dynamics model to a TorchScript model file', 3),
     ('bench', 'bench', 'benchmarks (rollout, sim, mapping, mppi): table + JSON', 3),
     ('figure8', 'figure8', 'closed-loop figure-8 experiment through the nodes (Table III)', 8),

@@ -85,3 +85,47 @@ def test_figure8_driver_follows_the_course_near_5_m_per_s():
     assert gap.min(axis=1).max() < 3.0
     cruising = truth['t'] > 10.0
     assert np.abs(truth['vx'][cruising]).mean() == pytest.approx(5.0, abs=0.6)
+
+
+def _primitives(profile, n=150, seed=3):
+    from piaug_nav.sim.course import RouteGenerator
+    world = World.generate(WORLD, seed=seed)
+    routes = RouteGenerator(world, profile, np.random.default_rng(seed), 3.0)
+    out, end = [], (0.0, 0.0, 0.0)
+    for _ in range(n):
+        p = routes.extend(end)
+        end = tuple(float(c) for c in p.points[-1])
+        out.append(p)
+    return out, routes
+
+
+def test_low_primitives_creep_at_the_engagement_threshold_stop_and_turn_tightly():
+    from piaug_nav.sim import course
+    prims, routes = _primitives('low')
+    held = [p for p in prims if p.pedal > 0]
+    assert 0.08 < len(held) / len(prims) < 0.35  # LOW_CREEP = 0.2
+    assert all(course.LOW_CREEP_PEDAL[0] <= p.pedal <= course.LOW_CREEP_PEDAL[1] for p in held)
+    assert any(p.pedal < 0.1 for p in held) and any(p.pedal > 0.1 for p in held)
+    stops = [p.stop for p in prims if p.stop > 0]
+    assert 0.15 < len(stops) / len(prims) < 0.45 and max(stops) <= course.LOW_STOP[2]
+    assert max(p.speed for p in prims) <= course.LOW_SPEED[1]
+    heading = [abs(p.points[-1, 2] - p.points[0, 2]) for p in prims]
+    radius = [np.sum(np.hypot(*np.diff(p.points[:, :2], axis=0).T)) / max(h, 1e-9)
+              for p, h in zip(prims, heading)]
+    assert sum(r < 8.5 and h > 1.0 for r, h in zip(radius, heading)) >= 10  # tight turns
+    assert np.all(routes.driven[:4] > 0)  # every surface of the world met
+
+
+def test_balanced_primitives_never_hold_the_pedal():
+    prims, _ = _primitives('balanced', n=60)
+    assert all(p.pedal == 0.0 for p in prims)
+
+
+def test_held_pedal_is_applied_and_the_driver_brakes_when_rolling_back():
+    config = SimConfig(world=WORLD)
+    world = World.flat()
+    driver = Driver(DriverConfig(profile='low'), world, config.vehicle,
+                    np.random.default_rng(0), 0.05)
+    assert driver._pedals(0.8, 0.3, held=0.07) == (0.07, 0.0)
+    assert driver._pedals(0.8, -0.6, held=0.07) == (0.0, 0.4)  # rolls back downhill
+    assert driver._pedals(0.0, 0.1, held=0.07) == (0.0, 0.6)  # a stop still holds

@@ -1,5 +1,7 @@
-"""Issue 14: validation on held-out worlds, early stopping with the best epoch, the card's gap
-and loss curve, fit-kbm on all of a dataset, the minutes limit of a dataset."""
+"""Issue 14: validation on held-out worlds, early stopping, the card's gap, minutes.
+
+Also the loss curve and fit-kbm on all of a dataset.
+"""
 
 import dataclasses
 

@@ -98,8 +98,10 @@ class Batch(NamedTuple):
 
 
 def relative(path: Union[str, pathlib.Path]) -> str:
-    """Return ``path`` relative to the working directory when it lies below it (for cards and
-    reports: no absolute path of the build machine), else as given."""
+    """Return ``path`` relative to the working directory when it lies below it, else as given.
+
+    Cards and reports hold no absolute path of the build machine.
+    """
     path = pathlib.Path(path)
     try:
         return path.resolve().relative_to(pathlib.Path.cwd().resolve()).as_posix()

@@ -9,6 +9,8 @@ import json
 import pathlib
 from typing import Dict, List
 
+import numpy as np
+
 from piaug_nav.evaluation import figures, tables
 from piaug_nav.evaluation.evaluate import HorizonResult
 from piaug_nav.fileio import write_text_atomic
@@ -38,15 +40,67 @@ def _claims(domains: List[Dict], groups: List[Dict], names: Dict[str, str]) -> L
     return lines
 
 
+def targets(domains: List[Dict], groups: List[Dict], names: Dict[str, str]) -> List[Dict]:
+    """Return issue 14's targets on position error, each {target, value, met}.
+
+    PIAug <= the (fitted) KBM at V_low and <= 1.1 x it at V_med and V_high; PIAug below
+    Vanilla and PINN at V_med and V_high; no (V, Theta, Psi) subgroup with PIAug above 1.5 x
+    the KBM. ``names`` maps a method to its model (the first model of each method: the
+    fitted KBM is listed before the lab-constant one). A target over no sequence is unmet.
+    """
+    piaug, kbm = names.get('piaug'), names.get('kbm')
+    if not (piaug and kbm):
+        return []
+    rows = {r['domain']: r for r in domains}
+    out = []
+
+    def add(text: str, value: float, bound: float) -> None:
+        out.append({'target': text, 'value': value, 'bound': bound,
+                    'met': bool(np.isfinite(value) and value <= bound)})
+    for domain, factor in (('V_low', 1.0), ('V_med', 1.1), ('V_high', 1.1)):
+        r = rows[domain]
+        add(f'{domain}: PIAug / {kbm} position <= {factor:g}',
+            _ratio(r[piaug]['position'], r[kbm]['position']), factor)
+    for other in ('vanilla', 'pinn'):
+        if names.get(other):
+            for domain in ('V_med', 'V_high'):
+                r = rows[domain]
+                value = _ratio(r[piaug]['position'], r[names[other]]['position'])
+                out.append({'target': f'{domain}: PIAug / {names[other]} position < 1',
+                            'value': value, 'bound': 1.0,
+                            'met': bool(np.isfinite(value) and value < 1.0)})
+    ratios = [(_ratio(g[piaug]['position'], g[kbm]['position']), g) for g in groups if g['n']]
+    worst, group = max(ratios, key=lambda x: x[0] if np.isfinite(x[0]) else -1.0,
+                       default=(float('nan'), None))
+    where = f' (worst: {group["V"]}/{group["Theta"]}/{group["Psi"]}, n = {group["n"]})' \
+        if group else ''
+    add(f'every subgroup: PIAug / {kbm} position <= 1.5{where}', worst, 1.5)
+    return out
+
+
+def _ratio(a: float, b: float) -> float:
+    return float(a / b) if np.isfinite(a) and np.isfinite(b) and b > 0 else float('nan')
+
+
+def targets_markdown(rows: List[Dict]) -> str:
+    """Return the targets as a Markdown table (met / missed with the measured ratio)."""
+    return tables.markdown(['target (position error, mean over T)', 'ratio', 'result'],
+                           [[r['target'], f'{r["value"]:.3f}', 'met' if r['met'] else 'missed']
+                            for r in rows])
+
+
 def write_report(results: List[HorizonResult], data, out: pathlib.Path, command: str,
                  seconds: float) -> Dict:
     """Write every file and return the JSON summary."""
     out.mkdir(parents=True, exist_ok=True)
     label = data.label or 'recorded data'
     summary = {'label': label, 'data': data.describe(), 'command': command, 'horizons': {}}
+    models = ', '.join(f'`{m.name}` ({m.method})' for m in results[0].models) if results else ''
+
     lines = [f'# Dynamics model evaluation ({label})', '',
              f'Produced by `{command}` in {seconds:.0f} s.', '',
-             f'Data: `{data.path}`: bags {", ".join(data.ids)}. Errors are averaged over the '
+             f'Data: `{data.describe()["path"]}`: bags {", ".join(data.ids)} '
+             f'({data.minutes():.1f} min). Models: {models}. Errors are averaged over the '
              'T steps of every sequence (paper V-A): position = L2 norm of the (x, y) error, '
              'yaw = |wrapped yaw error|, speed = |error of the body forward speed|; then '
              'averaged over the sequences of a group. Groups by the mean |v|, |pitch| and '
@@ -55,7 +109,9 @@ def write_report(results: List[HorizonResult], data, out: pathlib.Path, command:
              '(0.05, 0.12], high (0.12, 1.57]).', '']
     for result in results:
         names = [m.name for m in result.models]
-        by_method = {m.method: m.name for m in result.models}
+        by_method: Dict[str, str] = {}
+        for m in result.models:  # the first model of each method (fitted KBM before lab)
+            by_method.setdefault(m.method, m.name)
         domains, groups = tables.domains(result), tables.subgroups(result)
         t = result.horizon
         write_text_atomic(out / f'domains_T{t}.csv', tables.to_csv(domains, ['domain'], names))
@@ -81,8 +137,14 @@ def write_report(results: List[HorizonResult], data, out: pathlib.Path, command:
         claims = _claims(domains, groups, by_method)
         if claims:
             lines += ["### The paper's claims, measured", ''] + claims + ['']
+        goals = targets(domains, groups, by_method)
+        if goals:
+            lines += ['### Targets of issue 14 (position error)', '',
+                      f'The KBM here is `{by_method["kbm"]}` (the first KBM model given).', '',
+                      targets_markdown(goals), '']
         summary['horizons'][str(t)] = {'sequences': len(result.windows), 'domains': domains,
-                                       'subgroups': groups, 'claims': claims}
+                                       'subgroups': groups, 'claims': claims,
+                                       'targets': goals}
     write_text_atomic(out / 'report.md', '\n'.join(lines))
     write_text_atomic(out / 'results.json', json.dumps(summary, indent=1, default=float))
     return summary

@@ -94,8 +94,11 @@ def _primitive(start: Tuple[float, float, float], length: float,
 
 
 class Primitive(NamedTuple):
-    """What ``RouteGenerator.extend`` returns: points (N, 3), target speed, stop seconds at the
-    end (0 = none) and a held pedal (0 = speed control; > 0: open-loop creep at this pedal)."""
+    """What ``RouteGenerator.extend`` returns.
+
+    Points (N, 3), target speed, stop seconds at the end (0 = none) and a held pedal (0 =
+    speed control; > 0: open-loop creep at this pedal).
+    """
 
     points: np.ndarray
     speed: float
