@@ -1,7 +1,8 @@
 """Training vs evaluation coverage (issue 14).
 
-Histograms of speed, pitch, roll, yaw rate, throttle and surface (PNG), a table of percentiles and of the share of each evaluation set's frames outside
-the training data's range (Markdown), and JSON. Example:
+Histograms of speed, pitch, roll, yaw rate, throttle and surface (PNG), a table of
+percentiles and of the share of each evaluation set's frames outside the training data's
+range (Markdown), and JSON. Example:
 
   piaug coverage --train build/models/data/train
       --eval build/models/data/eval_a build/models/data/eval_b --out docs/results/coverage
