@@ -85,7 +85,8 @@ clean:
 #   train  - `low` profile (<= 3 m/s), MODELS_TRAIN_WORLDS worlds x MODELS_TRAIN_SECONDS
 #   val    - `low` profile on MODELS_VAL_WORLDS held-out worlds: early stopping, model choice
 #   eval_a - `balanced` profile on held-out worlds of the training distribution (set a)
-#   eval_b - `balanced` profile on seeds 101-106 (set b, the evaluation set before issue 14)
+#   eval_b - `balanced` profile on seeds 101-106 (set b, the evaluation set before issue 14;
+#            MODELS_EVAL_B_WORLDS of them, the same bags as before for the same duration)
 # Writes models/{kbm,vanilla,pinn,piaug}.{pt,md} (+ loss curves), docs/results/eval/set_a,
 # set_b, docs/results/coverage and the wall time of every step (SIMULATED DATA).
 # MODELS_SETUP= skips `make setup` (a worktree sharing another checkout's venv).
@@ -97,6 +98,7 @@ MODELS_VAL_WORLDS ?= 4
 MODELS_VAL_SECONDS ?= 120
 MODELS_EVAL_A_WORLDS ?= 6
 MODELS_EVAL_A_SECONDS ?= 150
+MODELS_EVAL_B_WORLDS ?= 6
 MODELS_EVAL_B_SECONDS ?= 150
 MODELS_EPOCHS ?= 30
 MODELS_PATIENCE ?= 6
@@ -108,11 +110,11 @@ MODELS_REPORT := docs/results/eval
 MODELS_TRAIN_SEEDS := $(shell seq 1 $(MODELS_TRAIN_WORLDS))
 MODELS_VAL_SEEDS := $(shell seq 61 $$((60 + $(MODELS_VAL_WORLDS))))
 MODELS_EVAL_A_SEEDS := $(shell seq 201 $$((200 + $(MODELS_EVAL_A_WORLDS))))
-MODELS_EVAL_B_SEEDS := 101 102 103 104 105 106
+MODELS_EVAL_B_SEEDS := $(wordlist 1,$(MODELS_EVAL_B_WORLDS),101 102 103 104 105 106)
 MS := $(MODELS_BUILD)/stamps
 MODELS_SIZES := train $(MODELS_TRAIN_WORLDS)x$(MODELS_TRAIN_SECONDS)s, val \
   $(MODELS_VAL_WORLDS)x$(MODELS_VAL_SECONDS)s, eval_a $(MODELS_EVAL_A_WORLDS)x$(MODELS_EVAL_A_SECONDS)s, \
-  eval_b 6x$(MODELS_EVAL_B_SECONDS)s, epochs <= $(MODELS_EPOCHS) (patience $(MODELS_PATIENCE))
+  eval_b $(MODELS_EVAL_B_WORLDS)x$(MODELS_EVAL_B_SECONDS)s, epochs <= $(MODELS_EPOCHS) (patience $(MODELS_PATIENCE))
 # $(call models_step,NAME,COMMAND): a progress line, the command, its wall time, the stamp
 models_step = @mkdir -p $(MS) && echo "[models] $(1): start $$(date -u +%H:%M:%S)" && \
   t0=$$(date +%s) && { $(2); } && echo "$(1): $$(( $$(date +%s) - t0 )) s" >> $(MS)/timing.txt \
@@ -140,16 +142,30 @@ $(MS)/sim-eval_a-%: | $(MODELS_BUILD)/sim.yaml
 $(MS)/sim-eval_b-%: | $(MODELS_BUILD)/sim.yaml
 	$(call models_step,simulate eval_b $*,$(call models_sim,balanced,$*,$(MODELS_EVAL_B_SECONDS),eval_b))
 
-# extract <set>: every bag of the set into $(MODELS_BUILD)/data/<set> (redone whole if killed)
-models_extract = $(call models_step,extract $(1),rm -rf $(MODELS_BUILD)/data/$(1) && \
-  $(PY) -m piaug_nav extract --quiet $(MODELS_BUILD)/bags/$(1)/*.bag --out $(MODELS_BUILD)/data/$(1) >/dev/null)
-$(MS)/extract-train: $(addprefix $(MS)/sim-train-,$(MODELS_TRAIN_SEEDS))
+# extract <set>: every bag on its own (in parallel, a finished bag is kept), then the bags are
+# moved into $(MODELS_BUILD)/data/<set> and indexed (piaug extract skips finished bags)
+models_bag = $(MODELS_BUILD)/bags/$(1)/$(2)_seed$(3).bag
+$(MS)/xbag-train-%: $(MS)/sim-train-%
+	$(call models_step,extract train $*,$(call models_xbag,train,low,$*))
+$(MS)/xbag-val-%: $(MS)/sim-val-%
+	$(call models_step,extract val $*,$(call models_xbag,val,low,$*))
+$(MS)/xbag-eval_a-%: $(MS)/sim-eval_a-%
+	$(call models_step,extract eval_a $*,$(call models_xbag,eval_a,balanced,$*))
+$(MS)/xbag-eval_b-%: $(MS)/sim-eval_b-%
+	$(call models_step,extract eval_b $*,$(call models_xbag,eval_b,balanced,$*))
+models_xbag = rm -rf $(MODELS_BUILD)/parts/$(1)/$(3) && $(PY) -m piaug_nav extract --quiet \
+  $(call models_bag,$(1),$(2),$(3)) --out $(MODELS_BUILD)/parts/$(1)/$(3) >/dev/null
+models_extract = $(call models_step,index $(1),mkdir -p $(MODELS_BUILD)/data/$(1)/bags && \
+  for d in $(MODELS_BUILD)/parts/$(1)/*/bags/*; do [ -d $$d ] && rm -rf $(MODELS_BUILD)/data/$(1)/bags/$$(basename $$d) \
+  && mv $$d $(MODELS_BUILD)/data/$(1)/bags/; done; $(PY) -m piaug_nav extract --quiet \
+  $(MODELS_BUILD)/bags/$(1)/*.bag --out $(MODELS_BUILD)/data/$(1) >/dev/null)
+$(MS)/extract-train: $(addprefix $(MS)/xbag-train-,$(MODELS_TRAIN_SEEDS))
 	$(call models_extract,train)
-$(MS)/extract-val: $(addprefix $(MS)/sim-val-,$(MODELS_VAL_SEEDS))
+$(MS)/extract-val: $(addprefix $(MS)/xbag-val-,$(MODELS_VAL_SEEDS))
 	$(call models_extract,val)
-$(MS)/extract-eval_a: $(addprefix $(MS)/sim-eval_a-,$(MODELS_EVAL_A_SEEDS))
+$(MS)/extract-eval_a: $(addprefix $(MS)/xbag-eval_a-,$(MODELS_EVAL_A_SEEDS))
 	$(call models_extract,eval_a)
-$(MS)/extract-eval_b: $(addprefix $(MS)/sim-eval_b-,$(MODELS_EVAL_B_SEEDS))
+$(MS)/extract-eval_b: $(addprefix $(MS)/xbag-eval_b-,$(MODELS_EVAL_B_SEEDS))
 	$(call models_extract,eval_b)
 
 $(MS)/fit-kbm: $(MS)/extract-train $(MS)/extract-val

@@ -12,8 +12,6 @@ directory and skipped when the study runs again: it is resumable.
 import json
 import math
 import pathlib
-import subprocess
-import sys
 from typing import Callable, Dict, List, Sequence
 
 import numpy as np
@@ -37,7 +35,7 @@ def run_point(minutes: float, args, log: Callable[[str], None]) -> Dict:
         log(f'[scaling] {minutes:g} min: done earlier')
         return json.loads(result_path.read_text())
     folder.mkdir(parents=True, exist_ok=True)
-    py = [sys.executable, '-m', 'piaug_nav']
+    py: List[str] = []  # piaug sub-commands, run in this process (train --nproc > 1: torchrun)
     kbm = folder / 'kbm.pt'
     if not kbm.is_file():
         log(f'[scaling] {minutes:g} min: fit-kbm')
@@ -63,10 +61,11 @@ def run_point(minutes: float, args, log: Callable[[str], None]) -> Dict:
 
 
 def _call(command: List[str]) -> None:
-    code = subprocess.call(command, stdout=subprocess.DEVNULL)
+    from piaug_nav import cli
+    from piaug_nav.errors import UserError
+    code = cli.main(command)
     if code:
-        from piaug_nav.errors import UserError
-        raise UserError(f'{" ".join(command[2:5])} ... failed with exit code {code}')
+        raise UserError(f'piaug {" ".join(command[:3])} ... failed with exit code {code}')
 
 
 def evaluate_point(folder: pathlib.Path, eval_data: str, horizon: int) -> Dict:
