@@ -77,7 +77,10 @@ def run(args: argparse.Namespace) -> int:
         raise UserError(f'{args.data} has no sequence of {max(cfg.horizons)} steps')
     command = ' '.join(['piaug', 'evaluate', '--data', shlex.quote(args.data), '--models']
                        + [shlex.quote(m) for m in args.models] + ['--out', str(args.out)]
-                       + (['--params', str(args.params)] if args.params.is_file() else []))
+                       + (['--params', str(args.params)] if args.params.is_file() else [])
+                       + (['--horizon'] + [str(t) for t in args.horizon] if args.horizon else [])
+                       + (['--stride', str(args.stride)] if args.stride else [])
+                       + (['--split', args.split] if args.split else []))
     start = time.perf_counter()
     with tqdm(total=total * len(models), unit='seq', file=sys.stderr, disable=args.quiet,
               desc='evaluate') as bar:
