@@ -7,6 +7,11 @@ written atomically and the file is validated before it replaces an old one. Exam
 
   piaug export kbm --params params/kbm.yaml --out models/kbm_lab.pt
   piaug export network --params params/network.yaml --method piaug --out /tmp/untrained.pt
+  piaug export network --from models/piaug.pt --precision int8 --out models/piaug_int8.pt
+
+``--from`` re-exports the weights of an existing network file with this package's code (an
+older file is re-exported with the current rollout; same numbers within float rounding);
+``--precision int8`` writes the dynamic int8 variant (GRU and linear layers, CPU).
 """
 
 import argparse
@@ -28,6 +33,10 @@ NOTES = {
     'network': 'The PIAug multimodal network (paper III-B) with an untrained random '
                'initialisation (--seed): for plumbing and benchmarks only, its predictions '
                'mean nothing. Trained networks are exported by the training pipeline.',
+    'network_from': 'The PIAug multimodal network (paper III-B) re-exported from an existing '
+                    'model file (see `source`) with the current code; `precision` int8 = dynamic '
+                    'int8 quantisation of the GRU and the linear layers except the readout '
+                    '(CPU inference only).',
 }
 
 
@@ -42,6 +51,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help='training method recorded for a network (default: piaug)')
     parser.add_argument('--seed', type=int, default=0, help='initialisation seed (network)')
     parser.add_argument('--data', default='', help='where the constants or weights come from')
+    parser.add_argument('--from', dest='source', default='', metavar='PT',
+                        help='network: take the weights, method and metadata of this model file')
+    parser.add_argument('--precision', choices=('fp32', 'int8'), default='fp32',
+                        help='network: int8 = dynamic int8 quantisation of the GRU and linear '
+                             'layers (CPU only; default fp32)')
     parser.add_argument('--no-card', action='store_true', help='do not write the .md card')
 
 
@@ -52,8 +66,12 @@ def _command_line(args: argparse.Namespace) -> str:
     parts += ['--out', args.out]
     if args.name:
         parts += ['--name', args.name]
-    if args.kind == 'network':
+    if args.kind == 'network' and args.source:
+        parts += ['--from', args.source]
+    elif args.kind == 'network':
         parts += ['--method', args.method, '--seed', str(args.seed)]
+    if args.kind == 'network' and args.precision != 'fp32':
+        parts += ['--precision', args.precision]
     if args.data:
         parts += ['--data', args.data]
     return ' '.join(shlex.quote(p) for p in parts)
@@ -77,10 +95,44 @@ def _build_network(args: argparse.Namespace) -> Tuple[Any, float, str, Dict[str,
     from piaug_nav.dynamics.network import NetworkConfig, PIAugNet
     config = load_config(args.params, 'network', NetworkConfig) if args.params else \
         NetworkConfig()
-    torch.manual_seed(args.seed)
-    net = PIAugNet(config)
-    data = args.data or f'untrained: random initialisation, seed {args.seed}'
-    return net, config.dt, args.method, {**net.describe(), 'data': data}
+    if args.source:
+        net, dt, method, metadata = _from_file(args.source)
+    else:
+        torch.manual_seed(args.seed)
+        net, dt, method = PIAugNet(config), config.dt, args.method
+        metadata = {**net.describe(),
+                    'data': args.data or f'untrained: random initialisation, seed {args.seed}'}
+    if args.precision == 'int8':
+        from piaug_nav.dynamics.network import QuantizedPIAugNet
+        net = QuantizedPIAugNet(net.eval())
+    return net, dt, method, {**metadata, 'precision': args.precision}
+
+
+def _from_file(source: str) -> Tuple[Any, float, str, Dict[str, Any]]:
+    """Return (PIAugNet with the weights of network file ``source``, dt, method, metadata)."""
+    import torch
+
+    from piaug_nav.dynamics.modelfile import load_model
+    from piaug_nav.dynamics.network import NetworkConfig, PIAugNet
+    loaded = load_model(source)
+    meta = dict(loaded.metadata)
+    if loaded.method == 'kbm' or not isinstance(meta.get('network'), dict):
+        raise UserError(f'--from {source}: not a network model file (no network sizes)')
+    if meta.get('precision', 'fp32') != 'fp32':
+        raise UserError(f'--from {source}: re-export from the fp32 file, not an int8 one')
+    fields = NetworkConfig.__dataclass_fields__
+    sizes = {k: tuple(v) if isinstance(v, list) else v for k, v in meta['network'].items()
+             if k in fields}
+    net = PIAugNet(NetworkConfig(**sizes))
+    try:
+        net.load_state_dict(loaded.module.state_dict())
+    except RuntimeError as exc:
+        raise UserError(f'--from {source}: weights do not fit PIAugNet '
+                        f'({str(exc).splitlines()[0]})') from None
+    for key in ('context_size', 'dt', 'method', 'model_name', 'precision'):
+        meta.pop(key, None)
+    meta['source'] = f'weights of {source} (model_name {loaded.model_name})'
+    return net.eval(), loaded.dt, loaded.method, meta
 
 
 def _card(name: str, path: pathlib.Path, kind: str, command: str, meta: Dict[str, Any]) -> str:
@@ -109,13 +161,16 @@ def run(args: argparse.Namespace) -> int:
     if out.suffix != '.pt':
         raise UserError(f'--out {out} must end in .pt')
     name = args.name or out.stem
+    if args.kind == 'kbm' and (args.source or args.precision != 'fp32'):
+        raise UserError('--from and --precision are for network files')
     build = _build_kbm if args.kind == 'kbm' else _build_network
     module, dt, method, metadata = build(args)
     try:
         loaded = export_model(module, out, dt=dt, method=method, model_name=name,
                               metadata=metadata)
         if not args.no_card:
-            card = _card(name, out, args.kind, _command_line(args), loaded.metadata)
+            note = 'network_from' if args.kind == 'network' and args.source else args.kind
+            card = _card(name, out, note, _command_line(args), loaded.metadata)
             write_text_atomic(out.with_suffix('.md'), card)
     except OSError as exc:
         raise UserError(f'cannot write {out}: {exc.strerror or exc}') from None

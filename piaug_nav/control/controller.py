@@ -8,15 +8,16 @@ reliability rules). ``Status`` values equal piaug_msgs/MPPIStatus's constants.
 import dataclasses
 import enum
 import math
-from typing import Optional
+from typing import Callable, Optional
 
 import torch
 from torch import Tensor
 
 from piaug_nav.control import config as cc
 from piaug_nav.control.critics import CostGrid, Scene
+from piaug_nav.control.fused import make_mppi
 from piaug_nav.control.mission import Mission
-from piaug_nav.control.mppi import MPPI, Observation, Plan, Validation
+from piaug_nav.control.mppi import Observation, Plan, Validation
 from piaug_nav.dynamics.contract import IMAGE_SHAPE, MAPS_SHAPE
 
 
@@ -92,10 +93,12 @@ class Decision:
 class Controller:
     """Watchdogs + mission + MPPI; ``step`` never raises for bad inputs and never emits NaN."""
 
-    def __init__(self, model, cfg: ControllerConfig, device: str = 'cpu') -> None:
+    def __init__(self, model, cfg: ControllerConfig, device: str = 'cpu',
+                 log: Optional[Callable[[str], None]] = None) -> None:
         self.cfg, self.model = cfg, model
         self.uses_observations = getattr(model, 'method', 'kbm') != 'kbm'
-        self.mppi = MPPI(model, cfg.mppi, cfg.costs, cfg.validation, device)
+        # MPPI, or FusedMPPI with mppi.fused (it logs one line saying which step runs)
+        self.mppi = make_mppi(model, cfg.mppi, cfg.costs, cfg.validation, device, log)
         self.mission: Optional[Mission] = None
         self.last_steer = 0.0
 
@@ -162,7 +165,10 @@ class Controller:
         if not (math.isfinite(throttle) and math.isfinite(steer)):
             return self._stop(Status.NO_PLAN, 'non-finite command', plan)
         self.last_steer = steer
-        return Decision(True, throttle, steer, Status.OK, '', plan)
+        warming = getattr(self.mppi, 'warming_up', False)  # OK, and says so in the status
+        return Decision(True, throttle, steer, Status.OK,
+                        'warming up: fused step compiling, eager step meanwhile' if warming
+                        else '', plan)
 
 
 def _or_zeros(t: Optional[Tensor], shape) -> Tensor:

@@ -173,8 +173,8 @@ class MPPI:
                 flat = eps.permute(1, 2, 0).reshape(2 * t, k)
                 # Williams et al. control cost: gamma * lambda * sum_t u_t^T Sigma^-1 eps_t
                 control = torch.mv(flat.t(), (self.nominal / self.sigma ** 2).reshape(-1))
-                # the primitives are not Gaussian perturbations: no control-cost term
-                control[2:2 + len(self.primitive_steers)] = 0.0
+                # coast and primitives are not Gaussian perturbations: no control-cost term
+                control[1:2 + len(self.primitive_steers)] = 0.0
                 costs = costs + self.cfg.control_cost * self.cfg.temperature * control
                 costs = torch.nan_to_num(costs, nan=math.inf)
                 if not torch.isfinite(costs).any():

@@ -146,20 +146,21 @@ class PIAugNet(nn.Module):
 
     @torch.jit.export
     def rollout(self, context: Tensor, state: Tensor, actions: Tensor) -> Tensor:
-        """Return (K, T, 16) states of context and state (B in {1, K}), actions (K, T, 2)."""
+        """Return (K, T, 16) states of context and state (B in {1, K}), actions (K, T, 2).
+
+        With gradients (training) the GRU runs as ``nn.GRU``; without (inference, every model
+        file call) as :meth:`fast_rollout`, the same numbers at the GEMM floor.
+        """
         k = check_rollout(context, state, actions)
+        if not torch.is_grad_enabled():
+            return self.fast_rollout(context, state, actions)
         _, c, s = heading_frame(state)
         u = (actions.transpose(0, 1) - self.action_mean) / self.action_std  # (T, K, 2)
         h0 = context.expand(k, context.shape[1]).unsqueeze(0).contiguous()
         hidden, _ = self.gru(self.action_encoder(u), h0)  # (T, K, H), one call for all steps
         features = self.decoder(hidden)  # (T, K, F)
-        # delta_world = Rz(yaw0) (readout(f) * std + mean): fold all of it into the readout
-        b = state.shape[0]
-        w_t = (self.readout.weight * self.delta_std[:, None]).t()  # (F, 16)
-        weight = rotate_channels(w_t.expand(b, w_t.shape[0], 16), c[:, None], s[:, None])
-        bias = rotate_channels((self.readout.bias * self.delta_std + self.delta_mean)
-                               .expand(b, 16), c, s)  # (B, 16)
-        if b == 1:  # NN_OPT: one readout matrix for all K samples
+        weight, bias = self._readout(state, c, s)
+        if state.shape[0] == 1:  # NN_OPT: one readout matrix for all K samples
             t, f = features.shape[0], features.shape[2]
             states = torch.addmm(bias[0], features.reshape(t * k, f), weight[0]).view(t, k, 16)
             states[0] += state[0]
@@ -169,6 +170,127 @@ class PIAugNet(nn.Module):
         delta = torch.baddbmm(bias.unsqueeze(1), features.transpose(0, 1), weight)  # (K, T, 16)
         return state.unsqueeze(1) + torch.cumsum(delta, 1)
 
+    def _readout(self, state: Tensor, c: Tensor, s: Tensor) -> Tuple[Tensor, Tensor]:
+        """Return the readout folded with delta_world = Rz(yaw0) (readout(f) * std + mean).
+
+        :return: weight (B, F, 16) and bias (B, 16)
+        """
+        b = state.shape[0]
+        w_t = (self.readout.weight * self.delta_std[:, None]).t()  # (F, 16)
+        weight = rotate_channels(w_t.expand(b, w_t.shape[0], 16), c[:, None], s[:, None])
+        bias = rotate_channels((self.readout.bias * self.delta_std + self.delta_mean)
+                               .expand(b, 16), c, s)  # (B, 16)
+        return weight, bias
+
+    def input_projection(self, x: Tensor) -> Tensor:
+        """Return the GRU's input gates (N, 3H) of encoded actions (N, A), hidden biases folded.
+
+        x W_ih^T + b_ih + [b_hr, b_hz, 0]: the reset and update gates add both biases, so
+        they are added once here for all steps; b_hn (scaled by r) is added per step.
+        """
+        hid = self.gru.weight_hh_l0.shape[1]
+        b_hh = self.gru.bias_hh_l0
+        bias = self.gru.bias_ih_l0 + torch.cat([b_hh[:2 * hid], torch.zeros_like(b_hh[:hid])])
+        return torch.addmm(bias, x, self.gru.weight_ih_l0.t())
+
+    def recurrent_projection(self, h: Tensor, out: Tensor) -> Tensor:
+        """Return h W_hh^T (K, 3H) (no bias), written into ``out`` when the kernel allows."""
+        return torch.mm(h, self.gru.weight_hh_l0.t(), out=out)
+
+    def candidate_bias(self) -> Tensor:
+        """Return b_hn (H,), the hidden bias of the candidate gate (scaled by r per step)."""
+        hid = self.gru.weight_hh_l0.shape[1]
+        return self.gru.bias_hh_l0[2 * hid:]
+
+    @torch.jit.export
+    def fast_rollout(self, context: Tensor, state: Tensor, actions: Tensor) -> Tensor:
+        """
+        ``rollout`` without autograd, at the GEMM floor: nn.GRU's equations step by step.
+
+        The action encoder and the GRU's input projection run once for all T steps (one
+        (T K, 2) -> (T K, 3H) batched product); each step is then one (K, H) x (H, 3H)
+        product plus in-place pointwise passes into buffers allocated once (PyTorch's GRU:
+        r, z = sigmoid(gi + gh), n = tanh(gi_n + r (gh_n + b_hn)), h' = n + z (h - n)), and
+        the readout is accumulated into the output as the steps go.
+        """
+        k = check_rollout(context, state, actions)
+        _, c, s = heading_frame(state)
+        t, hid = actions.shape[1], context.shape[1]
+        u = (actions.transpose(0, 1) - self.action_mean) / self.action_std  # (T, K, 2)
+        gi = self.input_projection(self.action_encoder(u.reshape(t * k, 2))).view(t, k, 3 * hid)
+        b_hn = self.candidate_bias()
+        h = context.expand(k, hid).contiguous()
+        gh = torch.empty(k, 3 * hid, dtype=h.dtype, device=h.device)
+        rz = torch.empty(k, 2 * hid, dtype=h.dtype, device=h.device)
+        n = torch.empty(k, hid, dtype=h.dtype, device=h.device)
+        weight, bias = self._readout(state, c, s)
+        b = state.shape[0]
+        out = torch.empty(t, k, 16, dtype=h.dtype, device=h.device)
+        for i in range(t):
+            gh = self.recurrent_projection(h, gh)
+            torch.add(gi[i, :, :2 * hid], gh[:, :2 * hid], out=rz).sigmoid_()
+            hn = gh[:, 2 * hid:].add_(b_hn)
+            torch.addcmul(gi[i, :, 2 * hid:], rz[:, :hid], hn, out=n).tanh_()
+            torch.lerp(n, h, rz[:, hid:], out=h)  # h' = n + z (h - n)
+            f = self.decoder(h)
+            if b == 1:
+                torch.addmm(state[0] if i == 0 else out[i - 1], f, weight[0], out=out[i])
+            else:
+                torch.add(state if i == 0 else out[i - 1],
+                          torch.bmm(f.unsqueeze(1), weight).squeeze(1), out=out[i])
+        # the readout bias, once per step, summed: step i carries (i + 1) of it
+        steps = torch.arange(1, t + 1, dtype=h.dtype, device=h.device)[:, None, None]
+        out.addcmul_(steps, bias.unsqueeze(0))
+        return out.transpose(0, 1).contiguous()  # (K, T, 16)
+
     def forward(self, state: Tensor, image: Tensor, maps: Tensor, actions: Tensor) -> Tensor:
         """Return ``rollout(encode(state, image, maps), state, actions)``."""
         return self.rollout(self.encode(state, image, maps), state, actions)
+
+
+class QuantizedPIAugNet(PIAugNet):
+    """
+    A PIAugNet with dynamic int8 quantisation of its GRU and linear layers (CPU, fbgemm/x86).
+
+    The GRU becomes two quantised linear layers, the input projection (biases folded as in
+    :meth:`PIAugNet.input_projection`) and the recurrent product, driven by the same
+    :meth:`PIAugNet.fast_rollout`; every other Linear except the readout (folded with the
+    heading rotation, 128 x 16) is quantised too (weights int8 per tensor, activations
+    quantised per call). Convolutions stay float. Same contract, inference only.
+    """
+
+    def __init__(self, net: PIAugNet) -> None:
+        super().__init__(net.config)
+        self.load_state_dict(net.state_dict())
+        gru, hid = self.gru, net.config.gru_hidden
+        ih = nn.Linear(gru.input_size, 3 * hid)
+        hh = nn.Linear(hid, 3 * hid, bias=False)
+        with torch.no_grad():
+            ih.weight.copy_(gru.weight_ih_l0)
+            ih.bias.copy_(gru.bias_ih_l0 + torch.cat([gru.bias_hh_l0[:2 * hid],
+                                                      torch.zeros(hid)]))
+            hh.weight.copy_(gru.weight_hh_l0)
+        self.gru_ih, self.gru_hh = ih, hh
+        self.register_buffer('gru_bias_hn', gru.bias_hh_l0[2 * hid:].detach().clone())
+        del self.gru
+        names = {name for name, m in self.named_modules()
+                 if isinstance(m, nn.Linear) and name != 'readout'}
+        torch.ao.quantization.quantize_dynamic(self.eval(), names, dtype=torch.qint8,
+                                               inplace=True)
+
+    @torch.jit.export
+    def rollout(self, context: Tensor, state: Tensor, actions: Tensor) -> Tensor:
+        """Return (K, T, 16) states, as :meth:`PIAugNet.rollout` (always the fast path)."""
+        return self.fast_rollout(context, state, actions)
+
+    def input_projection(self, x: Tensor) -> Tensor:
+        """Return the int8 input projection (biases folded)."""
+        return self.gru_ih(x)
+
+    def recurrent_projection(self, h: Tensor, out: Tensor) -> Tensor:
+        """Return the int8 h W_hh^T (a new tensor: the quantised kernel has no out=)."""
+        return self.gru_hh(h)
+
+    def candidate_bias(self) -> Tensor:
+        """Return b_hn (H,)."""
+        return self.gru_bias_hn
