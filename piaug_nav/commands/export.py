@@ -110,8 +110,6 @@ def _build_network(args: argparse.Namespace) -> Tuple[Any, float, str, Dict[str,
 
 def _from_file(source: str) -> Tuple[Any, float, str, Dict[str, Any]]:
     """Return (PIAugNet with the weights of network file ``source``, dt, method, metadata)."""
-    import torch
-
     from piaug_nav.dynamics.modelfile import load_model
     from piaug_nav.dynamics.network import NetworkConfig, PIAugNet
     loaded = load_model(source)

@@ -25,7 +25,7 @@ import os
 import pathlib
 import threading
 import time
-from typing import Callable, Dict, List, Optional, Tuple
+from typing import Callable, Dict, Optional, Tuple
 
 import torch
 from torch import Tensor
@@ -80,7 +80,7 @@ class FusedKBMStep:
     throttle and steer changes, control cost, footprint cells, heading cos and sin.
     ``finish`` adds the cost-to-go, weighs the critics (Nav2's ``(weight * cost) ** power``),
     the control cost (Gaussian samples only) and moves the nominal (Williams et al. Eq. 9).
-    Both are compiled separately (``compile``): one step's graph compiles in seconds where
+    Both are compiled separately (``compile_parts``): one step's graph compiles in seconds where
     the T-step unrolled loop took minutes. Configuration values are compile-time constants.
     """
 
@@ -103,7 +103,7 @@ class FusedKBMStep:
         self.body: Callable = self._body
         self.finish: Callable = self._finish
 
-    def compile(self) -> None:
+    def compile_parts(self) -> None:
         """Replace ``body`` and ``finish`` by their torch.compile'd versions (lazy)."""
         self.body = torch.compile(self._body, dynamic=None, fullgraph=True)
         self.finish = torch.compile(self._finish, dynamic=None, fullgraph=True)
@@ -261,7 +261,7 @@ class FusedMPPI(MPPI):
     def __init__(self, model, cfg: cc.MPPIConfig, costs: cc.CostConfig,
                  validation: cc.ValidationConfig = cc.ValidationConfig(),
                  device: str = 'cpu', log: Optional[Log] = None, background: bool = True,
-                 compile: bool = True) -> None:
+                 compiled: bool = True) -> None:
         super().__init__(model, cfg, costs, validation, device)
         self.log = log or (lambda text: None)
         self.kbm = kbm_config(model)
@@ -276,7 +276,7 @@ class FusedMPPI(MPPI):
             self.log(f'MPPI step: eager ({self.reason})')
             return
         self.step_fn = FusedKBMStep(cfg, costs, self.kbm, self.device)
-        if not compile:
+        if not compiled:
             self.state = 'fused'
             self.log('MPPI step: fused, uncompiled (hand-fused loop, eager tensors)')
             return
@@ -306,7 +306,7 @@ class FusedMPPI(MPPI):
         try:
             os.environ.setdefault('TORCHINDUCTOR_CACHE_DIR', str(cache_dir()))
             fn = FusedKBMStep(self.cfg, self.costs, self.kbm, self.device)
-            fn.compile()
+            fn.compile_parts()
             with torch.no_grad():
                 fn(*self._dummy_inputs())
             self.compiled = fn
