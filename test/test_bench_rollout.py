@@ -48,11 +48,12 @@ def test_quick_bench_writes_json_with_all_rows(tmp_path, capsys):
     assert rows[('NN', 64)]['peak_mem_bytes'] >= 64 * 3 * 128 * 128 * 4
     assert rows[('NN_OPT', 64)]['peak_mem_bytes'] < rows[('NN', 64)]['peak_mem_bytes'] / 4
     assert [t['name'] for t in data['targets']] == [
-        'NN_OPT time / GRU time', 'NN_OPT memory / NN memory', 'KBM time / NN_OPT time']
+        'NN_OPT time / GEMM floor time', 'NN_OPT memory / NN memory', 'KBM time / NN_OPT time']
     assert all(t['K'] == 64 and isinstance(t['met'], bool) for t in data['targets'])
     assert data['environment']['threads'] >= 1
     printed = capsys.readouterr().out
-    assert 'NN_OPT_CPU' in printed and 'GRU_CPU (floor)' in printed and 'target' in printed
+    assert 'NN_OPT (cpu)' in printed and 'NN_OPT int8 (cpu)' in printed
+    assert 'GEMM floor (cpu)' in printed and 'target' in printed
 
 
 def test_bad_arguments_exit_2(capsys):

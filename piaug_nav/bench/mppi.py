@@ -5,32 +5,44 @@ after warm-up, the cases of each target called round-robin (``bench.common.media
 ``GROUPS``: the KBM pair apart from the network cases); memory is the
 peak allocated by PyTorch during one call (``bench.common.peak_memory``). T = 50 by default.
 - KBM: our ``MPPI.command`` (1 iteration) over the KBM model file with the lab constants;
+- KBM fused: the same through ``FusedMPPI`` (``control/fused.py``, ``mppi.fused``): the
+  torch.compile'd fused step, compiled before timing (its cold start is the row's
+  ``cold_start_s``; the disk cache makes a rerun's much shorter); off with ``--no-fused``;
 - pytorch_mppi: ``pytorch_mppi.MPPI.command`` over the same compiled KBM step (the KBM file's
   TorchScript ``KinematicBicycle``, called once per horizon step as pytorch_mppi does) and a
   comparable running cost per step (distance to the next waypoint, the same footprint circles
   looked up in the same costmap grid, built once per command as ours is, the same speed
   terms), same K, T, noise, temperature and bounds;
 - PIAug NN_OPT: our ``command`` over the network file, one encoding for all K samples;
+- PIAug NN_OPT int8: NN_OPT over the same network exported with dynamic int8 quantisation
+  (``piaug export --precision int8``; CPU only);
 - PIAug NN: the same with K encodings of repeated inputs (skipped above ``--nn-max-k``);
 - PIAug rollout: the network file's ``rollout`` alone (shared context, K x T actions), the
   floor that NN_OPT's whole step is compared with.
 The network's weights do not change its cost: ``--model`` (default models/piaug.pt when it
 exists) or an untrained PIAugNet with a fixed seed. Targets at K = 2048 (or the largest K run):
-KBM step >= 4 x faster than pytorch_mppi's; PIAug NN_OPT step <= 1.3 x the rollout alone.
+KBM fused step <= 0.25 x pytorch_mppi's; PIAug NN_OPT step <= 1.3 x the rollout alone.
+``--fit-ms`` (default 80: the 100 ms tick less 20 ms for the node) also searches, for KBM
+(fused when on), PIAug NN_OPT and PIAug NN_OPT int8, the largest K (a multiple of 64) whose
+median step fits: doubling from 64, then bisection (``fit`` in the JSON; 0 = off).
 """
 
 import argparse
 import math
+import os
 import sys
 import tempfile
 from typing import Any, Callable, Dict, List
 
-CASES = ('KBM', 'pytorch_mppi', 'PIAug NN_OPT', 'PIAug NN', 'PIAug rollout')
+CASES = ('KBM', 'KBM fused', 'pytorch_mppi', 'PIAug NN_OPT', 'PIAug NN_OPT int8', 'PIAug NN',
+         'PIAug rollout')
 # timed round-robin within a group only: the network cases' ~250 MB working set would
 # otherwise evict the KBM cases' caches before every call (the vehicle runs one model)
-GROUPS = (('KBM', 'pytorch_mppi'), ('PIAug NN_OPT', 'PIAug rollout', 'PIAug NN'))
+GROUPS = (('KBM', 'KBM fused', 'pytorch_mppi'),
+          ('PIAug NN_OPT', 'PIAug NN_OPT int8', 'PIAug rollout', 'PIAug NN'))
 STAGED = ('KBM', 'PIAug NN_OPT')  # cases whose steps --stages breaks down (record_function)
 TARGETS = (  # name, numerator case, denominator case, limit on numerator / denominator
+    ('KBM fused step / pytorch_mppi step', 'KBM fused', 'pytorch_mppi', 0.25),
     ('KBM step / pytorch_mppi step', 'KBM', 'pytorch_mppi', 0.25),
     ('PIAug NN_OPT step / PIAug rollout', 'PIAug NN_OPT', 'PIAug rollout', 1.3),
 )
@@ -54,6 +66,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--stages', type=int, default=10, metavar='N',
                         help='profile N steps of the KBM and NN_OPT cases at the target K and '
                              'report the time of each stage (0 = off; default 10)')
+    parser.add_argument('--no-fused', action='store_true',
+                        help='skip the KBM fused case (it compiles once per process)')
+    parser.add_argument('--fit-ms', type=float, default=80.0, metavar='MS',
+                        help='search the largest K whose step fits MS ms (0 = off; default 80)')
+    parser.add_argument('--fit-max-k', type=int, default=65536,
+                        help='upper end of the --fit-ms search (default 65536)')
     parser.add_argument('--json', default='', metavar='PATH', help='also write the results')
 
 
@@ -71,10 +89,20 @@ def _models(tmp: str, device: str, model_path: str) -> Dict[str, Any]:
         net = load_model(paths.resolve(path), device)
     else:
         torch.manual_seed(0)
-        export_model(PIAugNet(), f'{tmp}/nn.pt', dt=0.1, method='piaug', model_name='untrained',
-                     metadata={})
+        untrained = PIAugNet()
+        export_model(untrained, f'{tmp}/nn.pt', dt=0.1, method='piaug', model_name='untrained',
+                     metadata=untrained.describe())
         net = load_model(f'{tmp}/nn.pt', device)
-    return {'kbm': load_model(f'{tmp}/kbm.pt', device), 'net': net}
+    models = {'kbm': load_model(f'{tmp}/kbm.pt', device), 'net': net}
+    if device == 'cpu':  # dynamic int8: CPU kernels only
+        from piaug_nav.commands.export import _from_file
+        from piaug_nav.dynamics.network import QuantizedPIAugNet
+        fp32 = _from_file(str(net.path))[0]
+        export_model(QuantizedPIAugNet(fp32), f'{tmp}/nn_int8.pt', dt=net.dt,
+                     method=net.method, model_name=f'{net.model_name}_int8',
+                     metadata={'precision': 'int8'})
+        models['net_int8'] = load_model(f'{tmp}/nn_int8.pt', device)
+    return models
 
 
 def _scene(device: str):
@@ -95,11 +123,21 @@ def _observation(device: str):
     return Observation(p['state'][0], p['image'][0], p['maps'][0])
 
 
-def _ours(model, k: int, t: int, scene, obs, device: str, shared: bool = True) -> Callable:
+def _ours(model, k: int, t: int, scene, obs, device: str, shared: bool = True,
+          fused: bool = False) -> Callable:
     from piaug_nav.control import config as cc
+    from piaug_nav.control.fused import FusedMPPI
     from piaug_nav.control.mppi import MPPI
-    mppi = MPPI(model, cc.MPPIConfig(num_samples=k, horizon=t, shared_encoding=shared),
-                cc.CostConfig(), device=device)
+    cfg = cc.MPPIConfig(num_samples=k, horizon=t, shared_encoding=shared)
+    if fused:
+        mppi = FusedMPPI(model, cfg, cc.CostConfig(), device=device, background=False,
+                         log=lambda text: print(f'  K={k} {text}', file=sys.stderr))
+        if mppi.state != 'compiled':
+            raise RuntimeError(f'fused step did not compile: {mppi.reason}')
+        fn = lambda: mppi.command(obs, scene)  # noqa: E731
+        fn.cold_start_s = mppi.compile_s
+        return fn
+    mppi = MPPI(model, cfg, cc.CostConfig(), device=device)
     return lambda: mppi.command(obs, scene)
 
 
@@ -145,7 +183,8 @@ def _pytorch_mppi(k: int, t: int, scene, obs, device: str) -> Callable:
     return lambda: ctrl.command(state)
 
 
-def _cases(models, k: int, t: int, nn_max_k: int, device: str) -> Dict[str, Callable]:
+def _cases(models, k: int, t: int, nn_max_k: int, device: str, fused: bool = True
+           ) -> Dict[str, Callable]:
     import torch
     with torch.inference_mode(False):  # ordinary tensors, as a node builds them per message
         scene, obs = _scene(device), _observation(device)
@@ -158,6 +197,10 @@ def _cases(models, k: int, t: int, nn_max_k: int, device: str) -> Dict[str, Call
              'pytorch_mppi': _pytorch_mppi(k, t, scene, obs, device),
              'PIAug NN_OPT': _ours(net, k, t, scene, obs, device),
              'PIAug rollout': lambda: net.rollout(context, state, actions)}
+    if fused:
+        cases['KBM fused'] = _ours(models['kbm'], k, t, scene, obs, device, fused=True)
+    if 'net_int8' in models:
+        cases['PIAug NN_OPT int8'] = _ours(models['net_int8'], k, t, scene, obs, device)
     if k <= nn_max_k:
         cases['PIAug NN'] = _ours(net, k, t, scene, obs, device, shared=False)
     return cases
@@ -175,7 +218,7 @@ def measure(args: argparse.Namespace) -> List[Dict[str, Any]]:
         for device in _devices(args.device):
             models = _models(tmp, device, args.model)
             for k in args.K:
-                cases = _cases(models, k, args.T, args.nn_max_k, device)
+                cases = _cases(models, k, args.T, args.nn_max_k, device, not args.no_fused)
                 timings = {}
                 for group in GROUPS:  # each target's cases interleaved, the groups apart
                     timings.update(median_times({n: cases[n] for n in group if n in cases},
@@ -186,11 +229,60 @@ def measure(args: argparse.Namespace) -> List[Dict[str, Any]]:
                                  'time_s': timings[name].median_s,
                                  'time_samples_s': timings[name].samples_s,
                                  'peak_mem_bytes': peak_memory(fn, device)})
+                    if hasattr(fn, 'cold_start_s'):
+                        rows[-1]['cold_start_s'] = fn.cold_start_s
                     if args.stages > 0 and k == target_k and name in STAGED:
                         rows[-1]['stages_ms'] = stage_times(fn, args.stages, 'mppi.', device)
                     print(f'  {device} K={k} {name}: {timings[name].median_s:.4f} s',
                           file=sys.stderr)
     return rows
+
+
+FIT_CASES = (('KBM', 'kbm', False), ('KBM fused', 'kbm', True), ('PIAug NN_OPT', 'net', False),
+             ('PIAug NN_OPT int8', 'net_int8', False))
+
+
+def fit(args: argparse.Namespace) -> List[Dict[str, Any]]:
+    """Return, per case of FIT_CASES, the largest K (multiple of 64) whose step fits."""
+    import torch
+
+    from piaug_nav.bench.common import median_time
+    out = []
+    budget = args.fit_ms / 1e3
+    with tempfile.TemporaryDirectory() as tmp, torch.inference_mode():
+        for device in _fit_devices(args.device):
+            models = _models(tmp, device, args.model)
+            with torch.inference_mode(False):
+                scene, obs = _scene(device), _observation(device)
+            for case, key, fused in FIT_CASES:
+                if key not in models or (fused and args.no_fused) or \
+                        (case == 'KBM' and not args.no_fused):
+                    continue
+                probes: Dict[int, float] = {}
+
+                def step_s(k: int) -> float:
+                    if k not in probes:
+                        fn = _ours(models[key], k, args.T, scene, obs, device, fused=fused)
+                        probes[k] = median_time(fn, repeats=3, warmup=1, device=device).median_s
+                        print(f'  fit {device} {case} K={k}: {probes[k] * 1e3:.1f} ms',
+                              file=sys.stderr)
+                    return probes[k]
+                good, bad = 0, 64
+                while bad <= args.fit_max_k and step_s(bad) <= budget:  # doubling
+                    good, bad = bad, bad * 2
+                while good and bad - good > 64:  # bisection on multiples of 64
+                    mid = (good + bad) // 128 * 64
+                    good, bad = (mid, bad) if step_s(mid) <= budget else (good, mid)
+                out.append({'case': case, 'device': device, 'T': args.T, 'budget_ms': args.fit_ms,
+                            'largest_K': good, 'capped': bad > args.fit_max_k,
+                            'probes_ms': {str(k): v * 1e3 for k, v in sorted(probes.items())},
+                            'load_average_1min': round(os.getloadavg()[0], 2)})
+    return out
+
+
+def _fit_devices(choice: str) -> List[str]:
+    from piaug_nav.bench.rollout import _devices
+    return _devices(choice)
 
 
 def targets(rows: List[Dict[str, Any]], device: str) -> List[Dict[str, Any]]:
@@ -200,6 +292,8 @@ def targets(rows: List[Dict[str, Any]], device: str) -> List[Dict[str, Any]]:
     time_s = {r['case']: r['time_s'] for r in rows if r['device'] == device and r['K'] == k}
     out = []
     for name, num, den, limit in TARGETS:
+        if num not in time_s or den not in time_s:
+            continue
         ratio = time_s[num] / time_s[den] if time_s[den] > 0 else math.inf
         out.append({'name': name, 'device': device, 'K': k, 'ratio': ratio, 'limit': limit,
                     'met': ratio <= limit})
@@ -239,16 +333,22 @@ def run(args: argparse.Namespace) -> int:
     from piaug_nav.errors import UserError
     if args.quick:
         args.K, args.T, args.repeats, args.warmup = [64, 128], 10, 2, 1
+        args.fit_max_k = min(args.fit_max_k, 256)
     if min(args.K) < 2 or args.T < 1 or args.repeats < 1 or args.warmup < 0 or args.stages < 0:
         raise UserError('--K must be >= 2, --T >= 1, --repeats >= 1, --warmup >= 0, '
                         '--stages >= 0')
     rows = measure(args)
+    fits = fit(args) if args.fit_ms > 0 else []
     checks = [t for device in dict.fromkeys(r['device'] for r in rows)
               for t in targets(rows, device)]
     print(table(rows))
     staged = [r for r in rows if 'stages_ms' in r]
     if staged:
         print(stages_table(staged))
+    for f in fits:
+        print(f'largest K with a step <= {f["budget_ms"]:g} ms ({f["case"]}, {f["device"]}, '
+              f'T={f["T"]}): {f["largest_K"]}' + (' (search cap)' if f['capped'] else '')
+              + f'; load {f["load_average_1min"]}')
     for t in checks:
         print(f'target {t["name"]} ({t["device"]}, K={t["K"]}): {t["ratio"]:.3f} '
               f'(limit {t["limit"]}) {"met" if t["met"] else "MISSED"}')
@@ -256,5 +356,5 @@ def run(args: argparse.Namespace) -> int:
         write_json(args.json, {'benchmark': 'mppi', 'T': args.T, 'K': args.K,
                                'repeats': args.repeats, 'warmup': args.warmup,
                                'environment': environment(rows[-1]['device']),
-                               'rows': rows, 'targets': checks})
+                               'rows': rows, 'targets': checks, 'fit': fits})
     return 0

@@ -1,19 +1,24 @@
-"""Rollout benchmark (paper Table 2): KBM, NN and NN_OPT against a bare torch.nn.GRU floor.
+"""Rollout benchmark (paper Table 2): KBM, NN, NN_OPT (fp32, int8) against the GEMM floor.
 
 One MPPI rollout stage per row, through the model files exactly as the controller loads them
 (exported to a temporary directory, then ``load_model``), under ``torch.inference_mode``:
 - KBM: ``encode`` + ``rollout`` of the KBM file (lab constants);
 - NN: the state, image and maps repeated K times, ``encode`` (B = K) + ``rollout``;
 - NN_OPT: ``encode`` once (B = 1) + ``rollout`` with the context shared by all K samples;
+- NN_OPT int8: NN_OPT of the same network exported with dynamic int8 quantisation
+  (``QuantizedPIAugNet``, ``piaug export --precision int8``; CPU only);
 - GRU: a bare ``torch.nn.GRU`` with the network's input and hidden sizes, batch K, T steps,
-  time-major (the faster layout on CPU), inputs prepared outside the timed call: the floor.
+  time-major (the faster layout on CPU), inputs prepared outside the timed call;
+- GEMM floor: the GRU's matrix products alone as plain matmuls, the input projection
+  (T K, A) x (A, 3H) for all steps at once and the recurrent (K, H) x (H, 3H) once per step
+  into a preallocated output: the arithmetic floor of any GRU rollout.
 The network is untrained (random weights, fixed seed): time and memory do not depend on the
 weights. Time is the median of the repeats after warm-up, KBM, NN_OPT and GRU called
 round-robin (``bench.common.median_times``) so that load from other processes hits them
 alike; the slow naive NN (seconds, GBs) gets its own ``--nn-repeats`` calls after them.
 Memory is the peak allocated by PyTorch during one call (``bench.common.peak_memory``).
-Targets are ratios at K = 2048 (or the largest K run) from this one run: NN_OPT <= 1.3 x GRU
-time; NN_OPT <= 1/4 of NN memory; KBM >= 10 x faster than NN_OPT.
+Targets are ratios at K = 2048 (or the largest K run) from this one run: NN_OPT <= 1.3 x the
+GEMM floor's time; NN_OPT <= 1/4 of NN memory; KBM >= 10 x faster than NN_OPT.
 """
 
 import argparse
@@ -22,9 +27,9 @@ import sys
 import tempfile
 from typing import Any, Callable, Dict, List
 
-MODELS = ('KBM', 'NN', 'NN_OPT', 'GRU')
+MODELS = ('KBM', 'NN', 'NN_OPT', 'NN_OPT int8', 'GRU', 'GEMM floor')
 TARGETS = (  # name, numerator (model, field), denominator (model, field), limit
-    ('NN_OPT time / GRU time', ('NN_OPT', 'time_s'), ('GRU', 'time_s'), 1.3),
+    ('NN_OPT time / GEMM floor time', ('NN_OPT', 'time_s'), ('GEMM floor', 'time_s'), 1.3),
     ('NN_OPT memory / NN memory', ('NN_OPT', 'peak_mem_bytes'), ('NN', 'peak_mem_bytes'), 0.25),
     ('KBM time / NN_OPT time', ('KBM', 'time_s'), ('NN_OPT', 'time_s'), 0.1),
 )
@@ -59,8 +64,35 @@ def _models(tmp: str, device: str) -> Dict[str, Any]:
                  metadata={})
     export_model(net, f'{tmp}/nn.pt', dt=0.1, method='piaug', model_name='nn', metadata={})
     gru = torch.nn.GRU(net.config.action_hidden, net.config.gru_hidden).to(device).eval()
-    return {'kbm': load_model(f'{tmp}/kbm.pt', device), 'nn': load_model(f'{tmp}/nn.pt', device),
-            'gru': gru, 'sizes': (net.config.action_hidden, net.config.gru_hidden)}
+    models = {'kbm': load_model(f'{tmp}/kbm.pt', device),
+              'nn': load_model(f'{tmp}/nn.pt', device),
+              'gru': gru, 'sizes': (net.config.action_hidden, net.config.gru_hidden)}
+    if device == 'cpu':  # dynamic int8 kernels (fbgemm / x86) are CPU only
+        from piaug_nav.dynamics.network import QuantizedPIAugNet
+        export_model(QuantizedPIAugNet(net.eval()), f'{tmp}/nn_int8.pt', dt=0.1,
+                     method='piaug', model_name='nn_int8', metadata={'precision': 'int8'})
+        models['nn_int8'] = load_model(f'{tmp}/nn_int8.pt', device)
+    return models
+
+
+def gemm_floor(k: int, t: int, inputs: int, hidden: int, device: str, seed: int = 0
+               ) -> Callable:
+    """Return the GRU's GEMMs alone: (T K, A) x (A, 3H) once, (K, H) x (H, 3H) T times."""
+    import torch
+    g = torch.Generator().manual_seed(seed)
+    x = torch.randn(t * k, inputs, generator=g).to(device)
+    h = torch.randn(k, hidden, generator=g).to(device)
+    w_ih = torch.randn(3 * hidden, inputs, generator=g).to(device)
+    w_hh = torch.randn(3 * hidden, hidden, generator=g).to(device)
+    b_ih = torch.randn(3 * hidden, generator=g).to(device)
+    gh = torch.empty(k, 3 * hidden, device=device)
+
+    def run() -> Any:
+        gi = torch.addmm(b_ih, x, w_ih.t())
+        for _ in range(t):
+            torch.mm(h, w_hh.t(), out=gh)
+        return gi, gh
+    return run
 
 
 def _cases(models: Dict[str, Any], k: int, t: int, device: str) -> Dict[str, Callable]:
@@ -81,10 +113,15 @@ def _cases(models: Dict[str, Any], k: int, t: int, device: str) -> Dict[str, Cal
         states = state.repeat(k, 1)
         context = nn.encode(states, image.repeat(k, 1, 1, 1), maps.repeat(k, 1, 1, 1))
         return nn.rollout(context, states, actions)
-    return {'KBM': lambda: kbm.rollout(kbm.encode(state, image, maps), state, actions),
-            'NN': naive,
-            'NN_OPT': lambda: nn.rollout(nn.encode(state, image, maps), state, actions),
-            'GRU': lambda: gru(x, h0)}
+    cases = {'KBM': lambda: kbm.rollout(kbm.encode(state, image, maps), state, actions),
+             'NN': naive,
+             'NN_OPT': lambda: nn.rollout(nn.encode(state, image, maps), state, actions),
+             'GRU': lambda: gru(x, h0),
+             'GEMM floor': gemm_floor(k, t, inputs, hidden, device, seed=k)}
+    if 'nn_int8' in models:
+        q = models['nn_int8']
+        cases['NN_OPT int8'] = lambda: q.rollout(q.encode(state, image, maps), state, actions)
+    return cases
 
 
 def _devices(choice: str) -> List[str]:
@@ -153,7 +190,9 @@ def table(rows: List[Dict[str, Any]]) -> str:
     for device in dict.fromkeys(r['device'] for r in rows):
         for model in MODELS:
             cells = {r['K']: r for r in rows if r['device'] == device and r['model'] == model}
-            label = f'{model}_{device.upper()}' + (' (floor)' if model == 'GRU' else '')
+            if not cells:
+                continue
+            label = f'{model} ({device})'
             body.append([label] + [f'{cells[k][c]:.4f}' if c == 'time_s' else
                                    f'{cells[k][c] / 2 ** 20:.1f}'
                                    for k in ks for c in ('time_s', 'peak_mem_bytes')])

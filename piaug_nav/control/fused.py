@@ -305,6 +305,10 @@ class FusedMPPI(MPPI):
         t0 = time.perf_counter()
         try:
             os.environ.setdefault('TORCHINDUCTOR_CACHE_DIR', str(cache_dir()))
+            dynamo = torch._dynamo.config  # one entry per controller instance and shape
+            for name in ('recompile_limit', 'cache_size_limit'):
+                if hasattr(dynamo, name):
+                    setattr(dynamo, name, max(getattr(dynamo, name), 64))
             fn = FusedKBMStep(self.cfg, self.costs, self.kbm, self.device)
             fn.compile_parts()
             with torch.no_grad():

@@ -57,7 +57,7 @@ class MPPINode(Node):
         self.get_logger().info(f'model {model.model_name} ({model.method}) from {model.path} '
                                f'on {device}; {self.cfg.mppi.num_samples} samples x '
                                f'{self.cfg.mppi.horizon} steps')
-        self.controller = Controller(model, self.cfg, device)
+        self.controller = Controller(model, self.cfg, device, log=self.get_logger().info)
         self.controller.mppi.keep_samples = self.cfg.publish_rollouts
         self.model = model
         self.inputs = Inputs()

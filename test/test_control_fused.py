@@ -1,0 +1,138 @@
+"""The fused KBM MPPI step (control/fused.py) gives the eager step's plans; its fallbacks.
+
+Same seed, same inputs: the fused step draws the same white noise from the controller's
+generator, so plans agree to float rounding. Tolerance: actions 1e-5 (absolute), costs 1e-4
+(relative). The eager KBM file integrates with kbm_scan (matrix products), the fused step
+step by step (kbm_rollout's order): both are paper Eq. 2b, with different rounding.
+"""
+
+import threading
+
+from helpers.toy_model import state_at
+import numpy as np
+import pytest
+import torch
+
+from piaug_nav.control import config as cc
+from piaug_nav.control import fused
+from piaug_nav.control.controller import Controller, ControllerConfig, Inputs, Status
+from piaug_nav.control.critics import CostGrid, Scene
+from piaug_nav.control.mission import Mission
+from piaug_nav.control.mppi import MPPI, Observation
+from piaug_nav.dynamics.kbm import KBMModelFile
+from piaug_nav.dynamics.modelfile import export_model
+from piaug_nav.waypoints import Waypoints
+
+K, T = 64, 10
+
+
+@pytest.fixture(scope='module')
+def kbm_file(tmp_path_factory):
+    path = tmp_path_factory.mktemp('kbm') / 'kbm.pt'
+    return export_model(KBMModelFile(), path, dt=0.1, method='kbm', model_name='kbm',
+                        metadata={})
+
+
+def _scene() -> Scene:
+    """Two waypoints near the start and a costmap with ordinary and lethal cells on the way."""
+    g = torch.Generator().manual_seed(3)
+    cells = torch.randint(0, 60, (40, 50), generator=g).float()
+    cells[18:24, 20:24] = 100.0  # lethal, 2-4 m ahead
+    cells[0:3, :] = -1.0  # unknown
+    grid = CostGrid(cells, torch.tensor([-8.0, -10.0]), 0.4)
+    return Scene(torch.tensor([[3.0, 1.0], [6.0, -2.0], [9.0, 0.0]]), torch.full((3,), 1.0),
+                 grid)
+
+
+def _obs(v: float = 2.0) -> Observation:
+    return Observation(state_at(0.0, 0.0, 0.1, v=v), torch.zeros(3, 128, 128),
+                       torch.zeros(7, 64, 64))
+
+
+def _plans(mppi, steps: int = 3):
+    return [mppi.command(_obs(), _scene()) for _ in range(steps)]
+
+
+def _assert_same(a, b) -> None:
+    for pa, pb in zip(a, b):
+        torch.testing.assert_close(pa.actions, pb.actions, atol=1e-5, rtol=0)
+        assert pa.min_cost == pytest.approx(pb.min_cost, rel=1e-4)
+        assert pa.mean_cost == pytest.approx(pb.mean_cost, rel=1e-4)
+        for name in pa.breakdown:
+            assert pa.breakdown[name] == pytest.approx(pb.breakdown[name], rel=1e-4, abs=1e-5)
+        assert pa.validation == pb.validation
+
+
+CONFIGS = [cc.MPPIConfig(num_samples=K, horizon=T),
+           cc.MPPIConfig(num_samples=K, horizon=T, primitives=True, iterations=2,
+                         max_rate=(0.1, 0.2))]
+COSTS = [cc.CostConfig(),
+         cc.CostConfig(waypoints=cc.WaypointCost(turning_radius=5.0, power=2.0),
+                       critics=('waypoints', 'costmap', 'smoothness'))]
+
+
+@pytest.mark.parametrize('case', [0, 1])
+def test_hand_fused_step_gives_the_eager_plan(kbm_file, case):
+    cfg, costs = CONFIGS[case], COSTS[case]
+    eager = _plans(MPPI(kbm_file, cfg, costs))
+    plans = _plans(fused.FusedMPPI(kbm_file, cfg, costs, compiled=False))
+    assert plans[0].breakdown['costmap'] > 0  # the costmap part is exercised
+    _assert_same(eager, plans)
+
+
+def test_compiled_step_gives_the_eager_plan(kbm_file):
+    log = []
+    mppi = fused.FusedMPPI(kbm_file, CONFIGS[0], COSTS[0], log=log.append, background=False)
+    assert mppi.state == 'compiled', mppi.reason
+    assert len(log) == 1 and 'compiled by torch.compile' in log[0]
+    _assert_same(_plans(MPPI(kbm_file, CONFIGS[0], COSTS[0])), _plans(mppi))
+
+
+def test_failed_compilation_falls_back_to_the_eager_step(kbm_file, monkeypatch):
+    def unavailable(*args, **kwargs):
+        raise RuntimeError('no C++ compiler')
+    monkeypatch.setattr(torch, 'compile', unavailable)
+    log = []
+    mppi = fused.FusedMPPI(kbm_file, CONFIGS[0], COSTS[0], log=log.append, background=False)
+    assert mppi.state == 'failed' and 'no C++ compiler' in mppi.reason
+    assert log == ['MPPI step: eager (fused step compilation failed: RuntimeError: '
+                   'no C++ compiler)']
+    _assert_same(_plans(MPPI(kbm_file, CONFIGS[0], COSTS[0])), _plans(mppi))
+
+
+def test_network_models_and_the_switch_off_use_the_eager_step(kbm_file):
+    class Net:
+        method = 'piaug'
+    log = []
+    assert type(fused.make_mppi(kbm_file, CONFIGS[0], COSTS[0], log=log.append)) is MPPI
+    mppi = fused.FusedMPPI(Net(), CONFIGS[0], COSTS[0], log=log.append)
+    assert mppi.state == 'eager' and mppi.step_fn is None
+    assert log == ['MPPI step: eager (mppi.fused is off)',
+                   "MPPI step: eager (model method 'piaug' is not kbm)"]
+
+
+def test_controller_answers_while_warming_up_and_says_so(kbm_file, monkeypatch):
+    release = threading.Event()
+    monkeypatch.setattr(fused.FusedMPPI, '_warm_up', lambda self: release.wait(30))
+    cfg = ControllerConfig(require_costmap=False, require_steering=False,
+                           mppi=cc.MPPIConfig(num_samples=K, horizon=T, fused=True))
+    controller = Controller(kbm_file, cfg)
+    controller.set_mission(Mission(Waypoints(np.array([[5.0, 0.0, 0.0]]), np.zeros(1),
+                                             np.ones(1))))
+    try:
+        assert controller.mppi.warming_up
+        decision = controller.step(0.0, Inputs(state=state_at(0.0, 0.0, 0.0, v=1.0),
+                                               state_time=0.0))
+        assert decision.status is Status.OK and decision.publish
+        assert decision.reason.startswith('warming up')
+    finally:
+        release.set()
+        controller.mppi.wait(30)
+
+
+def test_cache_dir_is_the_user_cache_not_the_repository(monkeypatch, tmp_path):
+    monkeypatch.delenv('TORCHINDUCTOR_CACHE_DIR', raising=False)
+    monkeypatch.setenv('XDG_CACHE_HOME', str(tmp_path))
+    assert fused.cache_dir() == tmp_path / 'piaug_nav' / 'inductor'
+    monkeypatch.setenv('TORCHINDUCTOR_CACHE_DIR', str(tmp_path / 'x'))
+    assert fused.cache_dir() == tmp_path / 'x'
