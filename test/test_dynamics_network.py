@@ -143,3 +143,71 @@ def test_export_network_command(tmp_path, capsys):
     loaded = modelfile.load_model(out)
     assert loaded.method == 'vanilla' and 'untrained' in loaded.metadata['data']
     assert 'piaug export network --out' in out.with_suffix('.md').read_text()
+
+
+@pytest.mark.parametrize('decoder_hidden', [0, 32])
+def test_fast_rollout_equals_the_nn_gru_rollout(decoder_hidden):
+    """Without autograd the GRU runs step by step at the GEMM floor: nn.GRU's numbers."""
+    net = _net(seed=5, decoder_hidden=decoder_hidden)
+    net.set_normalisation('action', torch.tensor([0.4, 0.1]), torch.tensor([0.3, 0.5]))
+    net.set_normalisation('delta', torch.full((16,), 0.02), torch.full((16,), 0.3))
+    state, (image, maps), actions = _states(5, 2), _obs(5, 2), _actions(5, 12, 2)
+    for b in (1, 5):
+        context = net.encode(state[:b], image[:b], maps[:b]).detach()
+        with torch.enable_grad():
+            reference = net.rollout(context, state[:b], actions)  # nn.GRU path
+        with torch.no_grad():
+            fast = net.rollout(context, state[:b], actions)
+        assert reference.requires_grad and not fast.requires_grad
+        torch.testing.assert_close(fast, reference.detach(), atol=1e-5, rtol=1e-5)
+
+
+def _fp32_file(tmp_path):
+    net = _net(seed=4)
+    net.set_normalisation('delta', torch.full((16,), 0.01), torch.full((16,), 0.2))
+    return modelfile.export_model(net, tmp_path / 'fp32.pt', dt=0.1, method='piaug',
+                                  model_name='fp32', metadata={**net.describe(), 'data': 'x'})
+
+
+def test_int8_file_honours_the_model_file_contract(tmp_path, capsys):
+    fp32 = _fp32_file(tmp_path)
+    out = tmp_path / 'int8.pt'
+    assert cli.main(['export', 'network', '--from', str(fp32.path), '--precision', 'int8',
+                     '--out', str(out)]) == 0
+    q = modelfile.load_model(out)  # validated: interface, attributes, B = 1 equals B = K
+    assert (q.method, q.dt, q.context_size) == ('piaug', 0.1, 128)
+    assert q.metadata['precision'] == 'int8' and q.metadata['data'] == 'x'
+    assert 'fp32.pt' in q.metadata['source'] and '--precision int8' in \
+        out.with_suffix('.md').read_text()
+    assert out.stat().st_size < fp32.path.stat().st_size / 2  # int8 weights
+    assert 'quantized' in str(q.module.gru_hh._c.qualified_name).lower()
+    state, (image, maps), actions = _states(1, 3), _obs(1, 3), _actions(16, 20, 3)
+    with torch.inference_mode():
+        a = fp32.rollout(fp32.encode(state, image, maps), state, actions)
+        b = q.rollout(q.encode(state, image, maps), state, actions)
+    assert b.shape == (16, 20, 16) and b.dtype == torch.float32 and torch.isfinite(b).all()
+    # quantisation error, not a different model: positions within 0.1 m of fp32 over 2 s
+    position_error = (a[..., :2] - b[..., :2]).norm(dim=-1)
+    assert 0 < float(position_error.max()) < 0.1
+
+
+def test_reexport_from_a_file_keeps_its_numbers(tmp_path, capsys):
+    fp32 = _fp32_file(tmp_path)
+    out = tmp_path / 're.pt'
+    assert cli.main(['export', 'network', '--from', str(fp32.path), '--out', str(out)]) == 0
+    again = modelfile.load_model(out)
+    assert again.metadata['precision'] == 'fp32' and again.model_name == 're'
+    state, (image, maps), actions = _states(1, 4), _obs(1, 4), _actions(8, 15, 4)
+    with torch.inference_mode():
+        a = fp32.rollout(fp32.encode(state, image, maps), state, actions)
+        b = again.rollout(again.encode(state, image, maps), state, actions)
+    torch.testing.assert_close(a, b, atol=1e-6, rtol=0)
+    capsys.readouterr()
+    int8 = tmp_path / 'int8.pt'
+    assert cli.main(['export', 'network', '--from', str(fp32.path), '--precision', 'int8',
+                     '--out', str(int8)]) == 0
+    for argv in (['network', '--from', str(int8)], ['kbm', '--precision', 'int8'],
+                 ['network', '--from', str(tmp_path / 'missing.pt')]):
+        assert cli.main(['export', *argv, '--out', str(tmp_path / 'bad.pt')]) == 2
+        assert 'error' in capsys.readouterr().err
+    assert not (tmp_path / 'bad.pt').exists()
