@@ -23,8 +23,9 @@ The network's weights do not change its cost: ``--model`` (default models/piaug.
 exists) or an untrained PIAugNet with a fixed seed. Targets at K = 2048 (or the largest K run):
 KBM fused step <= 0.25 x pytorch_mppi's; PIAug NN_OPT step <= 1.3 x the rollout alone.
 ``--fit-ms`` (default 80: the 100 ms tick less 20 ms for the node) also searches, for KBM
-(fused when on), PIAug NN_OPT and PIAug NN_OPT int8, the largest K (a multiple of 64) whose
-median step fits: doubling from 64, then bisection (``fit`` in the JSON; 0 = off).
+(eager, or fused with ``--fit-fused``), PIAug NN_OPT and PIAug NN_OPT int8, the largest K (a
+multiple of 64) whose median step fits: doubling from 64, then bisection (``fit`` in the
+JSON; 0 = off).
 """
 
 import argparse
@@ -70,6 +71,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help='skip the KBM fused case (it compiles once per process)')
     parser.add_argument('--fit-ms', type=float, default=80.0, metavar='MS',
                         help='search the largest K whose step fits MS ms (0 = off; default 80)')
+    parser.add_argument('--fit-fused', action='store_true',
+                        help='fit the KBM fused step instead of the eager one (it compiles '
+                             'again for the second K: minutes on a loaded CPU)')
     parser.add_argument('--fit-max-k', type=int, default=65536,
                         help='upper end of the --fit-ms search (default 65536)')
     parser.add_argument('--json', default='', metavar='PATH', help='also write the results')
@@ -255,8 +259,7 @@ def fit(args: argparse.Namespace) -> List[Dict[str, Any]]:
             with torch.inference_mode(False):
                 scene, obs = _scene(device), _observation(device)
             for case, key, fused in FIT_CASES:
-                if key not in models or (fused and args.no_fused) or \
-                        (case == 'KBM' and not args.no_fused):
+                if key not in models or (case.startswith('KBM') and fused != args.fit_fused):
                     continue
                 probes: Dict[int, float] = {}
 
