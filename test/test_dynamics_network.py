@@ -157,7 +157,12 @@ def test_fast_rollout_equals_the_nn_gru_rollout(decoder_hidden):
         with torch.enable_grad():
             reference = net.rollout(context, state[:b], actions)  # nn.GRU path
         with torch.no_grad():
+            kept = context.clone()
             fast = net.rollout(context, state[:b], actions)
+            if b == 1:  # K = 1: the expanded context is the tensor itself
+                torch.testing.assert_close(net.rollout(context, state[:1], actions[:1]),
+                                           fast[:1], atol=1e-5, rtol=0)
+            assert torch.equal(context, kept)  # the context is read, never written
         assert reference.requires_grad and not fast.requires_grad
         torch.testing.assert_close(fast, reference.detach(), atol=1e-5, rtol=1e-5)
 

@@ -20,7 +20,8 @@ peak allocated by PyTorch during one call (``bench.common.peak_memory``). T = 50
 - PIAug rollout: the network file's ``rollout`` alone (shared context, K x T actions), the
   floor that NN_OPT's whole step is compared with.
 The network's weights do not change its cost: ``--model`` (default models/piaug.pt when it
-exists) or an untrained PIAugNet with a fixed seed. Targets at K = 2048 (or the largest K run):
+exists; re-exported with the current code first, as ``piaug export --from`` does) or an
+untrained PIAugNet with a fixed seed. Targets at K = 2048 (or the largest K run):
 KBM fused step <= 0.25 x pytorch_mppi's; PIAug NN_OPT step <= 1.3 x the rollout alone.
 ``--fit-ms`` (default 80: the 100 ms tick less 20 ms for the node) also searches, for KBM
 (eager, or fused with ``--fit-fused``), PIAug NN_OPT and PIAug NN_OPT int8, the largest K (a
@@ -63,7 +64,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--repeats', type=int, default=5, help='timed calls per case')
     parser.add_argument('--warmup', type=int, default=2, help='untimed calls per case')
     parser.add_argument('--quick', action='store_true',
-                        help='K 64 128, T 10, 2 repeats, 1 warm-up (for tests)')
+                        help='K 64 128, T 10, 2 repeats, 1 warm-up, no fused case, fit up to '
+                             'K 128 (for tests)')
     parser.add_argument('--stages', type=int, default=10, metavar='N',
                         help='profile N steps of the KBM and NN_OPT cases at the target K and '
                              'report the time of each stage (0 = off; default 10)')
@@ -90,21 +92,22 @@ def _models(tmp: str, device: str, model_path: str) -> Dict[str, Any]:
                  metadata={})
     path = model_path or str(paths.models_dir() / 'piaug.pt')
     if model_path or paths.resolve(path).is_file():
-        net = load_model(paths.resolve(path), device)
+        # re-exported with the current code (piaug export --from): an older file carries
+        # the rollout code it was exported with
+        from piaug_nav.commands.export import _from_file
+        fp32, dt, method, meta = _from_file(str(paths.resolve(path)))
+        name = load_model(paths.resolve(path)).model_name
     else:
         torch.manual_seed(0)
-        untrained = PIAugNet()
-        export_model(untrained, f'{tmp}/nn.pt', dt=0.1, method='piaug', model_name='untrained',
-                     metadata=untrained.describe())
-        net = load_model(f'{tmp}/nn.pt', device)
-    models = {'kbm': load_model(f'{tmp}/kbm.pt', device), 'net': net}
+        fp32, dt, method, name = PIAugNet().eval(), 0.1, 'piaug', 'untrained'
+        meta = fp32.describe()
+    export_model(fp32, f'{tmp}/nn.pt', dt=dt, method=method, model_name=name, metadata=meta)
+    models = {'kbm': load_model(f'{tmp}/kbm.pt', device),
+              'net': load_model(f'{tmp}/nn.pt', device)}
     if device == 'cpu':  # dynamic int8: CPU kernels only
-        from piaug_nav.commands.export import _from_file
         from piaug_nav.dynamics.network import QuantizedPIAugNet
-        fp32 = _from_file(str(net.path))[0]
-        export_model(QuantizedPIAugNet(fp32), f'{tmp}/nn_int8.pt', dt=net.dt,
-                     method=net.method, model_name=f'{net.model_name}_int8',
-                     metadata={'precision': 'int8'})
+        export_model(QuantizedPIAugNet(fp32), f'{tmp}/nn_int8.pt', dt=dt, method=method,
+                     model_name=f'{name}_int8', metadata={**meta, 'precision': 'int8'})
         models['net_int8'] = load_model(f'{tmp}/nn_int8.pt', device)
     return models
 
@@ -336,7 +339,7 @@ def run(args: argparse.Namespace) -> int:
     from piaug_nav.errors import UserError
     if args.quick:
         args.K, args.T, args.repeats, args.warmup = [64, 128], 10, 2, 1
-        args.fit_max_k = min(args.fit_max_k, 256)
+        args.fit_max_k, args.no_fused = min(args.fit_max_k, 128), True  # fused: its own tests
     if min(args.K) < 2 or args.T < 1 or args.repeats < 1 or args.warmup < 0 or args.stages < 0:
         raise UserError('--K must be >= 2, --T >= 1, --repeats >= 1, --warmup >= 0, '
                         '--stages >= 0')
