@@ -305,7 +305,7 @@ class FusedMPPI(MPPI):
         t0 = time.perf_counter()
         try:
             os.environ.setdefault('TORCHINDUCTOR_CACHE_DIR', str(cache_dir()))
-            # compile in this thread, no worker pool (2 shared cores; also safe off the main thread)
+            # compile in this thread, no worker pool (2 shared cores; safe off the main thread)
             os.environ.setdefault('TORCHINDUCTOR_COMPILE_THREADS', '1')
             dynamo = torch._dynamo.config  # one entry per controller instance and shape
             for name in ('recompile_limit', 'cache_size_limit'):
