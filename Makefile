@@ -47,8 +47,24 @@ $(VENV)/.stamp-msgs: $(VENV)/.stamp-deps $(MSG_SOURCES)
 	cmake --install $(BUILD)/piaug_msgs >> $(BUILD)/piaug_msgs.log 2>&1
 	touch $@
 
+# 2b. tf2_msgs (TFMessage only, tools/tf2_msgs) where the installation lacks it (the pip
+# wheels do); with a system tf2_msgs (a real Jazzy install) nothing is built.
+TF2_SOURCES := tools/tf2_msgs/msg/TFMessage.msg tools/tf2_msgs/CMakeLists.txt \
+  tools/tf2_msgs/package.xml
+$(VENV)/.stamp-tf2: $(VENV)/.stamp-msgs $(TF2_SOURCES)
+	mkdir -p $(BUILD)
+	@if $(PY) -c 'import tf2_msgs.msg' 2> /dev/null && [ ! -f $(VENV)/share/tf2_msgs/piaug_stand_in ]; \
+	then echo '[setup] tf2_msgs is installed: not building tools/tf2_msgs'; else \
+	  echo '[setup] building tools/tf2_msgs (TFMessage)' && \
+	  PATH=$(VENV)/bin:$$PATH cmake -S tools/tf2_msgs -B $(BUILD)/tf2_msgs -DBUILD_TESTING=OFF \
+	    -DCMAKE_INSTALL_PREFIX=$(VENV) -DPython3_EXECUTABLE=$(PY) > $(BUILD)/tf2_msgs.log 2>&1 && \
+	  PATH=$(VENV)/bin:$$PATH cmake --build $(BUILD)/tf2_msgs -j2 >> $(BUILD)/tf2_msgs.log 2>&1 && \
+	  cmake --install $(BUILD)/tf2_msgs >> $(BUILD)/tf2_msgs.log 2>&1 && \
+	  touch $(VENV)/share/tf2_msgs/piaug_stand_in || { tail -30 $(BUILD)/tf2_msgs.log; exit 1; }; fi
+	touch $@
+
 # 3. piaug_nav itself, editable, so node executables and `piaug` land in .venv/bin
-$(VENV)/.stamp-package: $(VENV)/.stamp-msgs setup.py setup.cfg
+$(VENV)/.stamp-package: $(VENV)/.stamp-tf2 setup.py setup.cfg
 	@echo '[setup] installing piaug_nav (editable)'
 	$(PY) -m pip install --quiet --disable-pip-version-check --no-deps --no-build-isolation \
 	  -e . 2>&1 | grep -v '^WARNING: Location' || true

@@ -14,6 +14,7 @@ NODES = [
     'bag_replay_node',
     'sim_node',
     'monitor_node',
+    'recorder_node',
 ]
 
 setup(

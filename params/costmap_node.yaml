@@ -49,5 +49,6 @@ costmap_node:
     odom_frame: odom
     vehicle_frame: vehicle
     lidar_frame: ''             # '' = the clouds' frame_id
-    publish_tf: true            # needs tf2_msgs (absent from the pip wheels: then a warning)
+    camera_frame: multisense/left_camera_optical_frame  # vehicle -> camera on /tf_static
+    publish_tf: true            # needs tf2_msgs (make setup builds it where pip lacks it)
     publish_registered_points: false  # kiss/registered_points for map_node

@@ -22,5 +22,6 @@ sim_node:
     stop_on_collision: false
     truth_file: ''              # ground truth of every integration tick (npz) at exit
     publish_ground_truth: true  # ~/ground_truth (nav_msgs/Odometry) every step
+    truth_frame: vehicle_truth  # and on /tf as odom -> truth_frame (needs tf2_msgs)
     republish_clock: 0.2        # s (wall) between /clock repeats while waiting
     odometry_outage: [0.0, 0.0]  # s (sim) window without odometry (fault injection); [0, 0] none

@@ -42,6 +42,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help='MPPI samples (default: params, 512; the paper uses 2048)')
     parser.add_argument('--time-limit', type=float, default=None,
                         help='simulated seconds per run (default: params)')
+    parser.add_argument('--record', action='store_true',
+                        help='write an MCAP ROS 2 bag per run (<run dir>/recording)')
     parser.add_argument('--quiet', action='store_true', help='no progress lines')
 
 
@@ -57,6 +59,8 @@ def config(args: argparse.Namespace):
     changes = {k: v for k, v in (('max_speed', args.max_speed), ('runs', args.runs),
                                  ('waypoints', args.waypoints), ('num_samples', args.samples),
                                  ('time_limit', args.time_limit)) if v is not None}
+    if getattr(args, 'record', False):
+        changes['record'] = True
     if args.goal_radius:
         changes['goal_radius'] = args.goal_radius[0]
     try:
@@ -73,6 +77,8 @@ def command_line(args: argparse.Namespace, cfg, radii) -> str:
              '--out', str(args.out)]
     if cfg.waypoints:
         words += ['--waypoints', str(cfg.waypoints)]
+    if cfg.record:
+        words.append('--record')
     return ' '.join(shlex.quote(w) for w in words)
 
 

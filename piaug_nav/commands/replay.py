@@ -35,6 +35,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help='rad (default: simulator metadata beside the bag, else pi/2)')
     parser.add_argument('--out', type=pathlib.Path, default=pathlib.Path('reports/replay'),
                         help='output directory (default reports/replay)')
+    parser.add_argument('--record', action='store_true',
+                        help='write an MCAP ROS 2 bag of the run (<out>/recording)')
     parser.add_argument('--quiet', action='store_true', help='no progress lines')
 
 
@@ -51,7 +53,8 @@ def run(args: argparse.Namespace) -> int:
         raise UserError('--samples must be 0 (params) or at least 2')
     spec = ReplayRun(bag=args.bag, model=args.model, rate=args.rate, start=args.start,
                      duration=args.duration, waypoints=args.waypoints,
-                     heading_offset=args.heading_offset, num_samples=args.samples)
+                     heading_offset=args.heading_offset, num_samples=args.samples,
+                     record=args.record)
 
     def progress(line: str) -> None:
         if not args.quiet:

@@ -51,6 +51,7 @@ class Plan(NamedTuple):
     solve_ms: float
     breakdown: Dict[str, float]
     samples: Optional[Tensor] = None  # (n, T, 16) lowest-cost sampled rollouts, if kept
+    sample_costs: Optional[Tensor] = None  # (n,) their costs, ascending
 
 
 def importance_weights(costs: Tensor, temperature: float) -> Tensor:
@@ -146,7 +147,8 @@ class MPPI:
         plan = Plan(action, self.nominal.clone(), plan_states, validation,
                     float(costs.min()), float(costs.mean()), _ess(weights),
                     encode_ms, 1e3 * (time.perf_counter() - t0),
-                    {k: float(v.mean()) for k, v in breakdown.items()}, samples)
+                    {k: float(v.mean()) for k, v in breakdown.items()},
+                    *(samples if samples is not None else (None, None)))
         self._shift(action)
         return plan
 
@@ -181,8 +183,10 @@ class MPPI:
                     break
                 weights = importance_weights(costs, self.cfg.temperature)
                 self.nominal = self.nominal + torch.mv(flat, weights).view(t, 2)
-        samples = (states[torch.argsort(costs)[:self.keep_samples]]
-                   if self.keep_samples > 0 else None)
+        samples = None  # (states, costs) of the lowest-cost rollouts, for visualisation
+        if self.keep_samples > 0:
+            order = torch.argsort(costs)[:self.keep_samples]
+            samples = (states[order], costs[order])
         return costs, breakdown, samples
 
     def _sample(self):

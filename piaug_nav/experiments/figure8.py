@@ -17,7 +17,7 @@ from typing import Callable, List, NamedTuple, Sequence, Union
 
 import numpy as np
 
-from piaug_nav import paths
+from piaug_nav import paths, recording
 from piaug_nav.errors import UserError
 from piaug_nav.experiments import metrics as mt, stack
 from piaug_nav.experiments.plot import plot_runs
@@ -52,6 +52,7 @@ class Figure8Config:
     corridor: float = 5.0  # m from the course line that still counts as on the course
     mode: str = 'lockstep'  # sim_node mode
     num_samples: int = 0  # MPPI samples for this experiment; 0 = mppi_node's params (2048)
+    record: bool = False  # an MCAP bag per run in <run dir>/recording (piaug_nav.recording)
 
     def __post_init__(self) -> None:
         if self.goal_radius <= 0 or self.max_speed <= 0 or self.runs < 1:
@@ -145,7 +146,11 @@ def run_once(model_path: str, cfg: Figure8Config, run_dir: pathlib.Path, index: 
             graph = stack.start_monitor(sup, run_dir, MONITORED)
             for name in NODES:
                 stack.start_node(sup, name, extra, node_params[name])
-            if not stack.wait_for_graph(sup, graph, ('monitor_node',) + NODES,
+            if cfg.record:
+                stack.start_recorder(sup, run_dir / recording.BAG_NAME,
+                                     recording.FIGURE8_TOPICS)
+            if not stack.wait_for_graph(sup, graph, ('monitor_node',) + NODES
+                                        + (('recorder_node',) if cfg.record else ()),
                                         cfg.startup_timeout):
                 raise ProcessDied('graph', -1, f'nodes not up in {cfg.startup_timeout:g} s')
             stack.start_node(sup, 'sim_node', extra, node_params['sim_node'])

@@ -67,7 +67,8 @@ def write_report(out_dir: pathlib.Path, results: Sequence[RunResult], cfg: Figur
         'Goal 1 to entering the last goal (acceleration and deceleration phases excluded), '
         'over the successful runs. Max deviation: from the course line until Finish.',
         table(rows), '## Runs', runs_table(results),
-        '## Plots\n\n' + '\n'.join(f'- `{p.name}`' for p in plots)]) + '\n'
+        '## Plots\n\n' + '\n'.join(f'- `{p.name}`' for p in plots)]
+        + [_recordings(out_dir, results)] * bool(cfg.record)) + '\n'
     path = out_dir / 'figure8.md'
     write_text_atomic(path, text)
     data = {'label': 'SIMULATED', 'command': command, 'config': dataclasses.asdict(cfg),
@@ -78,6 +79,18 @@ def write_report(out_dir: pathlib.Path, results: Sequence[RunResult], cfg: Figur
                       'dir': str(r.run_dir)} for r in results]}
     write_text_atomic(out_dir / 'figure8.json', json.dumps(clean(data), indent=1))
     return path
+
+
+def _recordings(out_dir: pathlib.Path, results: Sequence[RunResult]) -> str:
+    """Return the Markdown list of the runs' MCAP bags (paths relative to the report)."""
+    lines = ['## Recordings', '', 'MCAP ROS 2 bags (README "Looking at a run"):', '']
+    for r in results:
+        bag = r.run_dir / 'recording'
+        where = bag.relative_to(out_dir.resolve()) if bag.is_relative_to(out_dir.resolve()) \
+            else bag.name
+        state = 'written' if (bag / 'metadata.yaml').is_file() else 'MISSING'
+        lines.append(f'- `{where}/` ({state})')
+    return '\n'.join(lines)
 
 
 def clean(value):

@@ -41,6 +41,7 @@ class SimNodeConfig:
     stop_on_collision: bool = False
     truth_file: str = ''  # ground truth (npz) written at exit; '' = none
     publish_ground_truth: bool = True  # ~/ground_truth (Odometry) every step
+    truth_frame: str = 'vehicle_truth'  # the same truth on /tf: odom -> this frame (tf2_msgs)
     republish_clock: float = 0.2  # s (wall) between /clock repeats while waiting
     # Fault injection: no odometry published in this window (s of sim time from the start).
     odometry_outage: Tuple[float, float] = (0.0, 0.0)

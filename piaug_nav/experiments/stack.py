@@ -6,10 +6,11 @@ the experiment's file, whose sections override per node (ROS 2: later files win)
 """
 
 import pathlib
+import sys
 from typing import Dict, Iterable, Mapping, Optional, Sequence
 
 from piaug_nav import paths
-from piaug_nav.supervisor import GraphFile, node_command, Supervisor
+from piaug_nav.supervisor import _param_text, GraphFile, node_command, Supervisor
 
 PARAMS = {  # node -> its params files, in order
     'sim_node': ('sim.yaml', 'sim_node.yaml'),
@@ -37,6 +38,16 @@ def start_monitor(sup: Supervisor, run_dir: pathlib.Path, topics: Dict[str, str]
         'record_file': str(run_dir / 'records.npz'), 'graph_file': str(graph),
         'use_sim_time': use_sim_time}))
     return GraphFile(graph)
+
+
+def start_recorder(sup: Supervisor, bag: pathlib.Path, topics: Dict[str, str],
+                   use_sim_time: bool = True) -> None:
+    """Start recorder_node (``python -m``) writing ``topics`` into the MCAP bag ``bag``."""
+    params = {'bag': str(bag), 'topics': [f'{t}:{m}' for t, m in topics.items()],
+              'use_sim_time': use_sim_time}
+    sup.start('recorder_node', [sys.executable, '-m', 'piaug_nav.nodes.recorder_node',
+                                '--ros-args'] + [w for k, v in params.items()
+                                                 for w in ('-p', f'{k}:={_param_text(v)}')])
 
 
 def wait_for_graph(sup: Supervisor, graph: GraphFile, names: Iterable[str],

@@ -51,7 +51,9 @@ class CostmapNodeConfig:
     odom_frame: str = 'odom'
     vehicle_frame: str = 'vehicle'
     lidar_frame: str = ''  # '' = the frame_id of the incoming clouds
-    publish_tf: bool = True  # odom -> vehicle on /tf, vehicle -> lidar on /tf_static
+    # FPV camera's optical frame (the simulator's image frame_id); its pose is rig.CameraConfig
+    camera_frame: str = 'multisense/left_camera_optical_frame'
+    publish_tf: bool = True  # odom -> vehicle on /tf, vehicle -> lidar, camera on /tf_static
     publish_registered_points: bool = False  # kiss/registered_points (odom frame), for map_node
 
     def __post_init__(self) -> None:

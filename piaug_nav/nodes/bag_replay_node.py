@@ -23,7 +23,9 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import String
 
+from piaug_nav import health
 from piaug_nav.fileio import write_text_atomic
+from piaug_nav.nodes import diagnostics
 from piaug_nav.nodes.common import run_node
 from piaug_nav.nodes.monitor_node import message_class
 from piaug_nav.nodes.params import declare_config
@@ -65,6 +67,7 @@ class BagReplayNode(Node):
         self.get_logger().info(
             f'playing {self.source.path} ({self.source.duration:.1f} s, {len(self.pubs)} '
             f'topics) at rate {self.cfg.rate:g}' + (f'; {", ".join(renamed)}' if renamed else ''))
+        self.diagnostics = diagnostics.attach(self)  # /diagnostics at 1 Hz (late messages)
         self.thread = threading.Thread(target=self.run, daemon=True)
         self.thread.start()
 
@@ -117,6 +120,10 @@ class BagReplayNode(Node):
         self.done = self.done or final
         stats = self.stats
         stats.cpu_seconds = time.process_time()
+        self.diagnostics.report(health.WARN if stats.late else health.OK,
+                                f'behind schedule: {stats.late} late' if stats.late else '',
+                                published=stats.published, late=stats.late,
+                                skipped_topics=len(stats.skipped), behind_s=stats.behind)
         if final:
             self.get_logger().info(f'done: {stats.summary()}')
         elif stats.late:

@@ -4,8 +4,9 @@ Subscribes ``velodyne_1/velodyne_points`` (PointCloud2, sensor-data QoS) and, fo
 ``pose_source`` ins or kiss_ins_prior, the INS odometry ``ins.topic`` (default
 ``odometry/filtered_odom``); publishes ``kiss/odometry`` (nav_msgs/Odometry, odom -> vehicle:
 the pose the costmap used), ``local_costmap`` (OccupancyGrid in odom) once per registered
-sweep, TF odom -> vehicle on ``/tf`` and vehicle -> lidar on ``/tf_static`` (when tf2_msgs is
-installed), and optionally ``kiss/registered_points``. A bad cloud or INS message, a missing
+sweep, TF odom -> vehicle on ``/tf`` and vehicle -> lidar, vehicle -> camera (optical frame,
+``piaug_nav.rig``) on ``/tf_static`` (transient local; tf2_msgs: ``make setup``), ``/diagnostics``
+at 1 Hz, and optionally ``kiss/registered_points``. A bad cloud or INS message, a missing
 INS and a fallback each give one throttled warning; the node keeps running.
 """
 
@@ -27,8 +28,10 @@ from piaug_nav.mapping import transforms as tf
 from piaug_nav.mapping.ins import vehicle_sample
 from piaug_nav.mapping.odometry import Skipped
 from piaug_nav.mapping.pipeline import CostmapNodeConfig, CostmapPipeline
+from piaug_nav.nodes import diagnostics
 from piaug_nav.nodes.common import run_node
 from piaug_nav.nodes.params import declare_config
+from piaug_nav.rig import CameraConfig
 
 try:  # tf2_msgs is not among the pip-installed Jazzy wheels; a ROS install has it
     from geometry_msgs.msg import TransformStamped
@@ -79,6 +82,13 @@ def transform_msg(pose: np.ndarray, stamp, parent: str, child: str):
     return out
 
 
+def camera_pose(camera: CameraConfig = CameraConfig()) -> np.ndarray:
+    """Return the 4x4 pose of the camera's optical frame in the vehicle frame (piaug_nav.rig)."""
+    pose = np.eye(4)
+    pose[:3, :3], pose[:3, 3] = camera.rotation_vehicle_from_optical(), camera.position()
+    return pose
+
+
 class CostmapNode(Node):
     """Convert, call :class:`CostmapPipeline`, publish."""
 
@@ -110,8 +120,11 @@ class CostmapNode(Node):
                                f'{self.config.grid.resolution} m, lethal above '
                                f'{self.config.costmap.lethal_height} m, poses from '
                                f'{self.config.pose_source}')
+        self.diagnostics = diagnostics.attach(self, ['velodyne_1/velodyne_points'] + (
+            [self.config.ins.topic] if self.config.pose_source != 'kiss' else []))
 
     def warn(self, kind: str, text: str) -> None:
+        self.diagnostics.warned(text)
         if self.throttle(kind):
             self.get_logger().warning(text)
 
@@ -190,7 +203,8 @@ class CostmapNode(Node):
             transform_msg(pose, stamp, c.odom_frame, c.vehicle_frame)]))
         if not self.static_sent:  # latched: once is enough
             self.static_pub.publish(TFMessage(transforms=[transform_msg(
-                self.pipeline.odometry.mount, stamp, c.vehicle_frame, lidar_frame)]))
+                self.pipeline.odometry.mount, stamp, c.vehicle_frame, lidar_frame),
+                transform_msg(camera_pose(), stamp, c.vehicle_frame, c.camera_frame)]))
             self.static_sent = True
 
 

@@ -5,6 +5,9 @@ registered here with its own KISS-ICP; true ``kiss/registered_points`` (odom fra
 ``kiss/odometry`` from costmap_node, matched by stamp (no second ICP). The image
 ``multisense/left/image_rect_color`` colours the sweep it is closest to, within
 ``max_image_age``. All inputs use sensor-data QoS; a bad message gives one throttled warning.
+Also ``/diagnostics`` at 1 Hz and, while watched, each height layer as an OccupancyGrid on
+``local_maps/<min|max|mean|std>`` and the colour on ``local_maps/rgb``
+(``piaug_nav.nodes.markers.LocalMapGrids``).
 """
 
 import collections
@@ -22,6 +25,7 @@ from piaug_nav import msgs
 from piaug_nav.mapping import transforms as tf
 from piaug_nav.mapping.odometry import Skipped
 from piaug_nav.mapping.pipeline import MapNodeConfig, MapPipeline
+from piaug_nav.nodes import diagnostics, markers
 from piaug_nav.nodes.common import run_node
 from piaug_nav.nodes.costmap_node import read_cloud, Throttle
 from piaug_nav.nodes.params import declare_config
@@ -75,8 +79,13 @@ class MapNode(Node):
         c = self.config.local_maps
         self.get_logger().info(f'local maps {c.width}x{c.height}, x [{c.x_min}, {c.x_max}] '
                                f'y [{c.y_min}, {c.y_max}] m')
+        self.grids = markers.LocalMapGrids(self)  # viewer topics, only while subscribed
+        self.diagnostics = diagnostics.attach(self, ['kiss/registered_points', 'kiss/odometry']
+                                              if self.config.use_registered_points
+                                              else ['velodyne_1/velodyne_points'])
 
     def warn(self, kind: str, text: str) -> None:
+        self.diagnostics.warned(text)
         if self.throttle(kind):
             self.get_logger().warning(text)
 
@@ -138,6 +147,7 @@ class MapNode(Node):
         finite = np.isfinite(points).all(axis=1)
         maps = self.pipeline.add(points[finite], pose, stamp, self.image_for(stamp))
         self.maps_pub.publish(maps_message(maps, self.config.odom_frame))
+        self.grids.publish(maps, self.config.odom_frame)
 
 
 def main(args=None) -> None:

@@ -24,6 +24,7 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 
 from piaug_nav.experiments import records as rec
 from piaug_nav.fileio import atomic_path, write_text_atomic
+from piaug_nav.nodes import diagnostics
 from piaug_nav.nodes.common import run_node
 from piaug_nav.nodes.params import declare_config
 
@@ -99,6 +100,7 @@ class MonitorNode(Node):
             self.create_timer(self.cfg.graph_period, self.write_graph, clock=wall)
         if self.cfg.record_file:
             self.create_timer(self.cfg.flush_period, self.write_record, clock=wall)
+        self.diagnostics = diagnostics.attach(self)  # /diagnostics at 1 Hz
         self.get_logger().info(f'recording {len(self.topics)} topics')
 
     def now(self) -> float:

@@ -1,5 +1,7 @@
 """mppi_node: odometry, steering, maps and waypoints in; throttle/steer out on ``cmd``.
 
+Also ``/diagnostics`` at 1 Hz and ``mppi/markers`` while watched (``piaug_nav.nodes.markers``).
+
 Converts messages, calls ``piaug_nav.control.controller.Controller``, publishes. Topic names
 are parameters (``topics.*``, relative TartanDrive names by default; ``-r`` remaps too): in
 odometry, steering feedback, FPV image and local maps (only for models that use them),
@@ -30,6 +32,7 @@ from piaug_nav.control.mission import Mission
 from piaug_nav.dynamics import observations
 from piaug_nav.dynamics.modelfile import load_model
 from piaug_nav.dynamics.state import odometry_to_state, state_to_pose, talon_to_delta
+from piaug_nav.nodes import diagnostics, markers
 from piaug_nav.nodes.common import run_node
 from piaug_nav.nodes.params import declare_config
 from piaug_nav.waypoints import load_waypoints, Waypoints
@@ -82,12 +85,15 @@ class MPPINode(Node):
         self.rollouts_pub = (self.create_publisher(Path, '~/rollouts', 10)
                              if self.cfg.publish_rollouts > 0 else None)
         self.create_timer(1.0 / self.cfg.control_rate, self.on_timer)
+        self.markers = markers.PlanMarkers(self, self.controller)  # mppi/markers, if watched
+        self.diagnostics = diagnostics.attach(self)  # /diagnostics at 1 Hz
 
     # ------------------------------------------------------------------ inputs
     def now(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9
 
     def warn(self, text: str) -> None:
+        self.diagnostics.warned(text)
         self.get_logger().warning(text, throttle_duration_sec=WARN_PERIOD)
 
     def on_odom(self, msg: Odometry) -> None:
@@ -164,6 +170,7 @@ class MPPINode(Node):
 
     # ------------------------------------------------------------------ control
     def on_timer(self) -> None:
+        self.markers.before_step()
         try:
             decision = self.controller.step(self.now(), self.inputs)
         except Exception as exc:  # never die in the control loop; stop the vehicle instead
@@ -180,6 +187,7 @@ class MPPINode(Node):
             cmd.header.stamp, cmd.header.frame_id = stamp, 'vehicle'
             cmd.twist.linear.x, cmd.twist.angular.z = throttle, steer
             self.cmd_pub.publish(cmd)
+        self.diagnostics.controller(d.status.name, d.reason, d.plan.solve_ms if d.plan else None)
         if d.status is not Status.OK:
             self.get_logger().warning(f'{d.status.name}: {d.reason}',
                                       throttle_duration_sec=WARN_PERIOD)
@@ -187,9 +195,11 @@ class MPPINode(Node):
                                              steer if d.publish else 0.0))
         if d.plan is not None:
             self.plan_pub.publish(self._path(d.plan.states, stamp))
-            if d.plan.samples is not None and self.rollouts_pub.get_subscription_count() > 0:
-                for states in d.plan.samples:
+            if (d.plan.samples is not None and self.rollouts_pub is not None
+                    and self.rollouts_pub.get_subscription_count() > 0):
+                for states in d.plan.samples[:self.cfg.publish_rollouts]:
                     self.rollouts_pub.publish(self._path(states, stamp))
+        self.markers.publish(d, Header(stamp=stamp, frame_id=self.frame_id))
 
     def _status(self, d: Decision, stamp, throttle: float, steer: float) -> MPPIStatus:
         mission = self.controller.mission

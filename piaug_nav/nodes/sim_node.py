@@ -9,7 +9,9 @@ carries the simulated time (this node itself runs on wall time). Modes:
   (``piaug_nav.experiments.lockstep``), so results do not depend on the CPU;
 - ``realtime``: one simulator step per control period of wall time, from the moment a
   subscriber listens to /clock (or ``startup_timeout``).
-Also ``~/ground_truth`` (Odometry of the true vehicle origin), ``~/applied_cmd`` (the command
+Also ``~/ground_truth`` (Odometry of the true vehicle origin; the same on ``/tf`` as odom ->
+``truth_frame``, a frame apart from the estimate's odom -> vehicle), ``/diagnostics`` at 1 Hz
+(WARN while odometry is withheld), ``~/applied_cmd`` (the command
 the vehicle held) and ``~/drop_odometry`` (std_msgs/Bool in: true withholds the odometry, a
 fault to inject; ``odometry_outage`` does the same for a window of sim time). At exit (or
 when ``duration``, ``stop_when_done`` or ``stop_on_collision`` ends the run) the ground
@@ -34,10 +36,17 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu, PointCloud2, PointField
 from std_msgs.msg import Bool, Float32, Header
 
+try:  # tf2_msgs: a ROS install has it; `make setup` builds it where the pip wheels lack it
+    from geometry_msgs.msg import TransformStamped
+    from tf2_msgs.msg import TFMessage
+except ImportError:  # pragma: no cover - depends on the installation
+    TFMessage = None
+
 from piaug_nav import msgs
 from piaug_nav.errors import UserError
 from piaug_nav.experiments import lockstep
 from piaug_nav.fileio import atomic_path
+from piaug_nav.nodes import diagnostics
 from piaug_nav.nodes.common import run_node
 from piaug_nav.nodes.monitor_node import message_class, raw_stamp
 from piaug_nav.nodes.params import declare_config
@@ -98,6 +107,15 @@ def to_ros(m: sm.Message):
     return None
 
 
+def truth_tf(truth: Odometry, child_frame: str):
+    """Return the TFMessage odom -> ``child_frame`` of a ground-truth Odometry."""
+    out = TransformStamped(header=truth.header, child_frame_id=child_frame)
+    p, t = truth.pose.pose.position, out.transform.translation
+    t.x, t.y, t.z = p.x, p.y, p.z
+    out.transform.rotation = truth.pose.pose.orientation
+    return TFMessage(transforms=[out])
+
+
 class SimNode(Node):
     """Convert the simulator's messages, publish them, drive the loop."""
 
@@ -125,6 +143,8 @@ class SimNode(Node):
         self.drop_odometry = False
         self.clock_pub = self.create_publisher(Clock, '/clock', QOS)
         self.truth_pub = self.create_publisher(Odometry, '~/ground_truth', QOS)
+        self.tf_pub = (self.create_publisher(TFMessage, '/tf', 100)
+                       if TFMessage is not None and self.cfg.truth_frame else None)
         barriers = [b for b in self.cfg.barriers if b]
         self.loop = lockstep.SimLoop(self.sim, self.cfg, [b.split(':')[0] for b in barriers],
                                      self.publish_step, self.publish_clock, self.lidar_topic)
@@ -141,6 +161,7 @@ class SimNode(Node):
         self.create_timer(period if self.realtime else 0.005, self.on_timer, clock=wall)
         self.wall0, self.next_wall, self.overruns = time.monotonic(), time.monotonic(), 0
         self.written, self.listened = False, False
+        self.diagnostics = diagnostics.attach(self)  # /diagnostics at 1 Hz
         self.get_logger().info(f'{self.cfg.mode} simulation, seed {self.sim_cfg.seed}, start '
                                f'{list(self.cfg.start_pose)}, barriers {barriers or "none"}')
 
@@ -155,7 +176,10 @@ class SimNode(Node):
             if out is not None:
                 pub.publish(out)
         if self.cfg.publish_ground_truth:
-            self.truth_pub.publish(self.ground_truth())
+            truth = self.ground_truth()
+            self.truth_pub.publish(truth)
+            if self.tf_pub is not None:
+                self.tf_pub.publish(truth_tf(truth, self.cfg.truth_frame))
 
     def ground_truth(self) -> Odometry:
         snap = self.sim.snapshot()
@@ -193,6 +217,8 @@ class SimNode(Node):
 
     def on_drop_odometry(self, msg: Bool) -> None:
         self.drop_odometry = bool(msg.data)
+        self.diagnostics.report(1 if msg.data else 0,
+                                'odometry withheld (fault injection)' if msg.data else '')
         self.get_logger().warning(f'odometry {"withheld" if msg.data else "restored"}')
 
     # ------------------------------------------------------------ loop

@@ -10,6 +10,7 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from piaug_nav import msgs, paths
 from piaug_nav.errors import ConfigError
 from piaug_nav.geometry import yaw_to_quaternion
+from piaug_nav.nodes import diagnostics
 from piaug_nav.nodes.common import run_node
 from piaug_nav.nodes.params import declare_config
 from piaug_nav.waypoints import load_waypoints
@@ -49,6 +50,8 @@ class WaypointPublisher(Node):
                               lambda: self.publisher.publish(self.path))
         self.get_logger().info(f'published {len(waypoints)} waypoints from {path} '
                                f'in frame {waypoints.frame_id!r}')
+        self.diagnostics = diagnostics.attach(self)  # /diagnostics at 1 Hz
+        self.diagnostics.report(0, '', waypoints=len(waypoints), frame=waypoints.frame_id)
 
 
 def main(args=None) -> None:

@@ -25,6 +25,12 @@ def replay_markdown(d: dict) -> str:
            f'`{d["waypoints"]}`.']
     if d.get('error'):
         out += ['', f'**Error:** {d["error"]}']
+    rec = d.get('recording')
+    if rec:
+        out += ['', f'Recording: `{rec["bag"]}/` (MCAP ROS 2 bag, '
+                    f'{rec.get("messages", 0)} messages, {rec.get("bytes", 0) / 1e6:.1f} MB'
+                    f'{"; " + rec["error"] if rec.get("error") else ""}); open it in Foxglove '
+                    'with `config/foxglove_layout.json` (README "Looking at a run").']
     out += ['', '## Topic rates', '',
             '| topic | received | in the bag (per sweep for mapping outputs) | delivered | '
             'Hz (bag time) | Hz (wall) |', '|---|---|---|---|---|---|']

@@ -16,7 +16,7 @@ from typing import Callable, Dict, Optional
 
 import numpy as np
 
-from piaug_nav import paths
+from piaug_nav import paths, recording
 from piaug_nav.errors import UserError
 from piaug_nav.experiments import stack
 from piaug_nav.experiments.figure8_report import clean
@@ -55,6 +55,7 @@ class ReplayRun:
     heading_offset: float = math.nan  # NaN = from the simulator metadata, else pi/2
     num_samples: int = 0  # 0 = mppi_node's params
     startup_timeout: float = 180.0
+    record: bool = False  # an MCAP bag of the run in <out>/recording (piaug_nav.recording)
 
 
 def _yaw(q: np.ndarray) -> np.ndarray:
@@ -119,7 +120,8 @@ def run_replay(run: ReplayRun, out_dir: pathlib.Path,
     pose = _initial_pose(odom, offset)
     node_params = {
         'costmap_node': {'use_sim_time': True, 'initial_pose': pose,
-                         'publish_registered_points': True, 'publish_tf': False},
+                         'publish_registered_points': True,
+                         'publish_tf': '/tf' not in counts},  # the bag's own TF, if any
         'map_node': {'use_sim_time': True, 'initial_pose': pose,
                      'use_registered_points': True},
         'mppi_node': {'use_sim_time': True, 'model_path': str(paths.resolve(run.model)),
@@ -137,6 +139,9 @@ def run_replay(run: ReplayRun, out_dir: pathlib.Path,
             for name in ('costmap_node', 'map_node', 'mppi_node'):
                 stack.start_node(sup, name, (), node_params[name])
             names = ('monitor_node', 'costmap_node', 'map_node', 'mppi_node')
+            if run.record:
+                stack.start_recorder(sup, out_dir / recording.BAG_NAME, recording.REPLAY_TOPICS)
+                names += ('recorder_node',)
             if not stack.wait_for_graph(sup, graph, names, run.startup_timeout):
                 raise ProcessDied('graph', -1, 'nodes not up in time')
             progress(f'nodes up after {time.monotonic() - wall0:.0f} s; playing {window:.1f} '
@@ -194,12 +199,25 @@ def _write(run, out_dir, odom, window, counts, offset, wps_file, cpu, wall, erro
                     if empty is not None and len(empty) else {}),
         'prediction_error': (rp.prediction_error(records['/mppi/plan'], odom)
                              if '/mppi/plan' in records else {}),
-        'replay_node': stats}
+        'replay_node': stats,
+        'recording': _recording(out_dir) if run.record else None}
     write_text_atomic(out_dir / 'replay.json', json.dumps(clean(data), indent=1))
     from piaug_nav.replay.markdown import replay_markdown
     path = out_dir / 'replay.md'
     write_text_atomic(path, replay_markdown(data))
     return path
+
+
+def _recording(out_dir: pathlib.Path) -> dict:
+    """Return where the run's bag is (relative to the report) and its size and counts."""
+    bag = out_dir / recording.BAG_NAME
+    try:
+        counts = recording.read_counts(bag)
+    except UserError as exc:
+        return {'bag': recording.BAG_NAME, 'error': str(exc)}
+    size = sum(f.stat().st_size for f in bag.iterdir() if f.is_file())
+    return {'bag': recording.BAG_NAME, 'bytes': size, 'messages': sum(counts.values()),
+            'counts': counts}
 
 
 def load_report(path: pathlib.Path) -> Optional[dict]:

@@ -1,0 +1,81 @@
+"""recorder_node: topics -> an MCAP ROS 2 bag (``piaug replay/figure8 --record``).
+
+Parameters: ``RecorderConfig`` (``bag`` directory, ``topics`` as 'topic:pkg/msg/Type',
+``latched`` topics subscribed transient local). Every message is taken raw (CDR bytes, no
+deserialising) and written by ``piaug_nav.recording.BagWriter`` at its receive time on the
+node clock (the simulated or bag clock under use_sim_time). Types of piaug_msgs are
+registered from the installed .msg files. The bag gets its final name at exit (SIGINT);
+a topic whose type is not installed is left out with one warning. Run it as
+``python -m piaug_nav.nodes.recorder_node --ros-args -p bag:=... -p topics:=[...]``.
+"""
+
+import pathlib
+import sys
+
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+
+from piaug_nav import recording
+from piaug_nav.errors import UserError
+from piaug_nav.nodes import diagnostics
+from piaug_nav.nodes.common import run_node
+from piaug_nav.nodes.monitor_node import message_class
+from piaug_nav.nodes.params import declare_config
+
+QOS = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE)
+LATCHED = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
+                     durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+def installed_definitions() -> dict:
+    """Return {type: .msg text} of the installed piaug_msgs (the Jazzy store has the rest)."""
+    from ament_index_python.packages import get_package_share_directory
+    share = pathlib.Path(get_package_share_directory('piaug_msgs'))
+    return recording.msg_definitions(share / 'msg', 'piaug_msgs')
+
+
+class RecorderNode(Node):
+    """Subscribe raw, write the bag."""
+
+    def __init__(self) -> None:
+        super().__init__('recorder_node')
+        self.cfg = declare_config(self, recording.RecorderConfig())
+        try:
+            wanted = recording.parse_topics(self.cfg.topics)
+        except ValueError as exc:
+            raise UserError(str(exc)) from None
+        if not self.cfg.bag or not wanted:
+            raise UserError('recorder_node needs bag and topics')
+        topics = {}
+        for topic, msgtype in wanted.items():
+            try:
+                topics[topic] = message_class(msgtype)
+            except ValueError as exc:
+                self.get_logger().warning(f'not recording {topic}: {exc}')
+        self.writer = recording.BagWriter(self.cfg.bag, {t: wanted[t] for t in topics},
+                                          installed_definitions(), self.cfg.latched)
+        for topic, cls in topics.items():
+            self.create_subscription(cls, topic, self._callback(topic),
+                                     LATCHED if topic in self.cfg.latched else QOS, raw=True)
+        self.diagnostics = diagnostics.attach(self)
+        self.get_logger().info(f'recording {len(topics)} topics to {self.cfg.bag}')
+
+    def _callback(self, topic: str):
+        def on_raw(raw: bytes) -> None:
+            self.writer.write(topic, self.get_clock().now().nanoseconds, raw)
+        return on_raw
+
+    def destroy_node(self) -> None:
+        path = self.writer.close()
+        total = sum(self.writer.counts.values())
+        print(f'[recorder_node] wrote {total} messages to {path}', file=sys.stderr)
+        super().destroy_node()
+
+
+def main(args=None) -> None:
+    """Entry point of the recorder_node executable."""
+    sys.exit(run_node(RecorderNode, args))
+
+
+if __name__ == '__main__':
+    main()
