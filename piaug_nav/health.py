@@ -91,6 +91,7 @@ class Health:
         self.dropped: Dict[str, int] = collections.Counter()
         self.warnings: Dict[str, int] = collections.Counter()
         self.verdict: Tuple[int, str] = (OK, '')
+        self.verdict_until = math.inf  # node-clock time after which the verdict is stale
         self.values: Dict[str, str] = {}
         self.lock = threading.Lock()
 
@@ -123,10 +124,16 @@ class Health:
             (self.dropped if kind.lower().startswith(('dropped', 'skipped'))
              else self.warnings)[kind] += 1
 
-    def report(self, level: int, message: str = '', **values) -> None:
-        """Set the node's own verdict (kept until the next report) and extra values."""
+    def report(self, level: int, message: str = '', until: float = math.inf,
+               **values) -> None:
+        """Set the node's own verdict and extra values.
+
+        The verdict holds until the next report; past ``until`` (node clock) without one it
+        turns into WARN 'no report for ... s' (a controller that stopped deciding).
+        """
         with self.lock:
             self.verdict = (int(level), message)
+            self.verdict_until = until
             self.values.update({k: _fmt(v) for k, v in values.items()})
 
     def snapshot(self, now: float) -> Snapshot:
@@ -152,7 +159,11 @@ class Health:
             values += [(f'warning: {k}', str(n)) for k, n in sorted(self.warnings.items())]
             values.append(('dropped total', str(sum(self.dropped.values()))))
             values += sorted(self.values.items())
-            if self.verdict[0] != OK or self.verdict[1]:
+            if now > self.verdict_until:
+                problems.insert(0, (max(WARN, self.verdict[0]), f'no new report for '
+                                    f'{now - self.verdict_until:.1f} s after: '
+                                    f'{self.verdict[1] or "OK"}'))
+            elif self.verdict[0] != OK or self.verdict[1]:
                 problems.insert(0, self.verdict)
         level = max([p[0] for p in problems], default=OK)
         message = '; '.join(m for lv, m in problems if m and (lv > OK or level == OK)) or 'OK'

@@ -108,3 +108,13 @@ def test_height_cells_map_the_range_and_mark_unobserved():
     cells = viz.height_cells(layer, valid, (-2.0, 2.0))
     assert cells.dtype == np.int8
     assert cells.tolist() == [[0, 50], [100, 100], [-1, -1]]
+
+
+def test_a_verdict_without_a_next_report_turns_warn():
+    h = Health(HealthConfig(stale_after=1.0))
+    h.report(health.OK, 'OK', until=11.0)
+    assert h.snapshot(10.5).level == health.OK
+    snap = h.snapshot(11.5)
+    assert snap.level == health.WARN and snap.message == 'no new report for 0.5 s after: OK'
+    h.report(health.ERROR, 'NO_PLAN: x', until=12.0)
+    assert h.snapshot(13.0).level == health.ERROR

@@ -77,12 +77,16 @@ class Diagnostics:
         self.health.report(level, message, **values)
 
     def controller(self, status: str, reason: str, solve_ms: Optional[float]) -> None:
-        """Report one controller decision: its status name, reason and solve time."""
+        """Report one controller decision: its status name, reason and solve time.
+
+        Without a next decision within ``HealthConfig.stale_after`` the status turns WARN.
+        """
         extra = {'controller status': status}
         if solve_ms is not None:
             extra['solve ms'] = float(solve_ms)
         self.health.report(health.controller_level(status, reason),
-                           f'{status}: {reason}' if reason else status, **extra)
+                           f'{status}: {reason}' if reason else status,
+                           until=self.now() + self.health.config.stale_after, **extra)
 
     # ------------------------------------------------------------------ output
     def message(self) -> DiagnosticArray:
