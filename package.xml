@@ -18,6 +18,10 @@
   <depend>nav_msgs</depend>
   <depend>rosgraph_msgs</depend>
   <depend>rcl_interfaces</depend>
+  <depend>tf2_msgs</depend>
+  <depend>diagnostic_msgs</depend>
+  <depend>visualization_msgs</depend>
+  <exec_depend>ament_index_python</exec_depend>
 
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>

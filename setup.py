@@ -27,7 +27,7 @@ setup(
         ('share/' + package_name + '/launch', glob('launch/*.py')),
         ('share/' + package_name + '/params', glob('params/*.yaml')),
         ('share/' + package_name + '/params/waypoints', glob('params/waypoints/*.yaml')),
-        ('share/' + package_name + '/config', glob('config/*.xml')),
+        ('share/' + package_name + '/config', glob('config/*.xml') + glob('config/*.json')),
         ('share/' + package_name + '/models', glob('models/*.pt') + glob('models/*.md')),
     ],
     install_requires=['setuptools'],

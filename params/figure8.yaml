@@ -19,7 +19,7 @@ figure8:
 costmap_node:
   ros__parameters:
     publish_registered_points: true   # map_node reuses costmap_node's registration
-    publish_tf: false
+    publish_tf: true                  # TF for viewers and --record (tf2_msgs: make setup)
     # KISS-ICP poses (the mapping nodes' original pose source; pinned so every run of the
     # experiment maps the same way while the INS pose source is being finished).
     pose_source: kiss

@@ -1,7 +1,7 @@
 """MCAP ROS 2 bags of a run (``--record``), written and read with rosbags; no ROS.
 
 ``BagWriter`` writes raw CDR messages (as recorder_node receives them) into a ROS 2 bag with
-the MCAP storage plugin, under ``<bag>.partial`` until ``close`` renames it (an interrupted
+the MCAP storage plugin, under ``.<bag>.partial/`` until ``close`` moves it (an interrupted
 run leaves no half bag under the final name). ``read_bag`` reopens one (message counts and
 deserialised messages per topic); ``piaug_nav.recording_plot`` draws a recording.
 """
@@ -84,18 +84,21 @@ class BagWriter:
                  latched: Iterable[str] = ()) -> None:
         from rosbags.rosbag2 import StoragePlugin, Writer
         self.path = pathlib.Path(path)
-        self.partial = self.path.with_name(self.path.name + '.partial')
+        self.partial = self.path.parent / f'.{self.path.name}.partial'
         shutil.rmtree(self.partial, ignore_errors=True)
-        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self.partial.mkdir(parents=True)
         store = typestore(definitions)
-        self.writer = Writer(self.partial, version=9, storage_plugin=StoragePlugin.MCAP)
+        for topic, msgtype in topics.items():
+            if msgtype not in store.types:
+                raise ValueError(f'message type {msgtype} of {topic} has no definition')
+        # the bag directory's name names its .mcap file: write it under its final name
+        self.writer = Writer(self.partial / self.path.name, version=9,
+                             storage_plugin=StoragePlugin.MCAP)
         self.writer.open()
         self.connections = {}
         self.counts: Dict[str, int] = {}
         latched = set(latched)
         for topic, msgtype in topics.items():
-            if msgtype not in store.types:
-                raise ValueError(f'message type {msgtype} of {topic} has no definition')
             self.connections[topic] = self.writer.add_connection(
                 topic, msgtype, typestore=store,
                 offered_qos_profiles=[_latched_qos()] if topic in latched else ())
@@ -113,7 +116,8 @@ class BagWriter:
             self.closed = True
             self.writer.close()
             shutil.rmtree(self.path, ignore_errors=True)
-            self.partial.rename(self.path)
+            (self.partial / self.path.name).rename(self.path)
+            self.partial.rmdir()
         return self.path
 
 

@@ -3,7 +3,9 @@
 Parameters: ``RecorderConfig`` (``bag`` directory, ``topics`` as 'topic:pkg/msg/Type',
 ``latched`` topics subscribed transient local). Every message is taken raw (CDR bytes, no
 deserialising) and written by ``piaug_nav.recording.BagWriter`` at its receive time on the
-node clock (the simulated or bag clock under use_sim_time). Types of piaug_msgs are
+node clock (the simulated or bag clock under use_sim_time; what arrives before the first
+/clock is held and written at the first clock time, so a bag has one time base). Types of
+piaug_msgs are
 registered from the installed .msg files. The bag gets its final name at exit (SIGINT);
 a topic whose type is not installed is left out with one warning. Run it as
 ``python -m piaug_nav.nodes.recorder_node --ros-args -p bag:=... -p topics:=[...]``.
@@ -52,6 +54,7 @@ class RecorderNode(Node):
                 topics[topic] = message_class(msgtype)
             except ValueError as exc:
                 self.get_logger().warning(f'not recording {topic}: {exc}')
+        self.held = []  # (topic, raw) received before the clock started
         self.writer = recording.BagWriter(self.cfg.bag, {t: wanted[t] for t in topics},
                                           installed_definitions(), self.cfg.latched)
         for topic, cls in topics.items():
@@ -62,10 +65,19 @@ class RecorderNode(Node):
 
     def _callback(self, topic: str):
         def on_raw(raw: bytes) -> None:
-            self.writer.write(topic, self.get_clock().now().nanoseconds, raw)
+            now = self.get_clock().now().nanoseconds
+            if now == 0:  # use_sim_time before the first /clock: hold it
+                self.held.append((topic, raw))
+                return
+            for held_topic, held_raw in self.held:
+                self.writer.write(held_topic, now, held_raw)
+            self.held.clear()
+            self.writer.write(topic, now, raw)
         return on_raw
 
     def destroy_node(self) -> None:
+        for topic, raw in self.held:  # the clock never started: time 0
+            self.writer.write(topic, 0, raw)
         path = self.writer.close()
         total = sum(self.writer.counts.values())
         print(f'[recorder_node] wrote {total} messages to {path}', file=sys.stderr)
