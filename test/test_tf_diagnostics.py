@@ -145,7 +145,7 @@ def test_mppi_diagnostics_error_while_odometry_is_withheld_then_ok(launch, ros_c
         if ros_client.spin_until(dropped, 2.0):
             break
     values = {kv.key: kv.value for kv in mine()[-1].values}
-    assert 1 <= int(values.get('dropped: dropped odometry', 0)) <= 10, (values, node.output()[-2000:])
+    assert 1 <= int(values.get('dropped: dropped odometry', 0)) <= 10, values
     assert values['dropped: dropped odometry'] == values['dropped total']
     assert node.alive() and 'Traceback' not in node.output()
 
