@@ -150,3 +150,14 @@ def test_the_foxglove_layout_is_whole_and_names_recorded_topics():
     named = set(re.findall(r'"(/[a-z_/]+?)(?:\.[a-z_.]+)?"', text)) - tools
     assert named and named <= recorded, named - recorded
     assert layout['configById']['3D!piaug']['followTf'] == 'vehicle'
+
+
+def test_record_flags_reach_the_runs():
+    from piaug_nav.cli import build_parser
+    from piaug_nav.commands import figure8 as f8_cmd
+    args = build_parser().parse_args(['figure8', '--model', 'models/kbm_lab.pt', '--record'])
+    cfg, _ = f8_cmd.config(args)
+    assert cfg.record and f8_cmd.command_line(args, cfg, [4.0]).endswith('--record')
+    assert not f8_cmd.config(build_parser().parse_args(['figure8']))[0].record
+    args = build_parser().parse_args(['replay', 'x.bag', '--record'])
+    assert args.record is True
