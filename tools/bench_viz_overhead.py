@@ -69,6 +69,40 @@ def one_round(tree: pathlib.Path, label: str, seconds: float, samples: int, watc
         client.close()
 
 
+def hook_costs(repeats: int = 5, calls: int = 20000) -> dict:
+    """Return the best-of-``repeats`` cost (us per call) of each per-tick hook, in process.
+
+    Measured in one process on a real node, so the 2-core load moves it far less than the
+    whole-node rounds: a subscription callback through the diagnostics wrapper vs the bare
+    callback, ``Diagnostics.controller`` and ``PlanMarkers.before_step`` (nobody subscribed).
+    """
+    import timeit
+    import types
+    import rclpy
+    from std_msgs.msg import Float32
+    from piaug_nav.nodes import diagnostics, markers
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    node = rclpy.create_node('hook_bench', context=context)
+    try:
+        sub = node.create_subscription(Float32, 'x', lambda msg: None, 10)
+        bare = sub.callback
+        diag = diagnostics.attach(node)
+        controller = types.SimpleNamespace(mppi=types.SimpleNamespace(keep_samples=0))
+        plan = markers.PlanMarkers(node, controller)
+        msg = Float32(data=1.0)
+        cases = {'bare subscription callback': lambda: bare(msg),
+                 'wrapped subscription callback (diagnostics)': lambda: sub.callback(msg),
+                 'Diagnostics.controller': lambda: diag.controller('OK', '', 12.0),
+                 'PlanMarkers.before_step (unwatched)': plan.before_step,
+                 'PlanMarkers.publish (unwatched)': lambda: plan.publish(None, None)}
+        return {name: 1e6 * min(timeit.repeat(fn, number=calls, repeat=repeats)) / calls
+                for name, fn in cases.items()}
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown(context=context)
+
+
 def markdown(rounds, args) -> str:
     lines = ['# mppi_node with and without the issue-17 viewer hooks', '',
              f'`tools/bench_viz_overhead.py --rounds {args.rounds} --seconds {args.seconds:g} '
@@ -92,6 +126,10 @@ def markdown(rounds, args) -> str:
             med = [r['solve_ms_median'] for r in rs]
             lines.append(f'| {label} | {len(rs)} | {np.median(med):.2f} | {min(med):.2f}..'
                          f'{max(med):.2f} | {np.median([r["cpu_ms_per_tick"] for r in rs]):.1f} |')
+    if args.hooks:
+        lines += ['', 'Per-tick hooks, in process, best of 5 x 20000 calls (us per call):', '',
+                  '| hook | us |', '|---|---|']
+        lines += [f'| {k} | {v:.2f} |' for k, v in args.hooks.items()]
     return '\n'.join(lines) + '\n'
 
 
@@ -106,7 +144,10 @@ def main() -> int:
     args = parser.parse_args()
     ros_harness.configure_environment()
     json_path = args.out.with_suffix('.json')
-    rounds = json.loads(json_path.read_text())['rounds'] if json_path.is_file() else []
+    saved = json.loads(json_path.read_text()) if json_path.is_file() else {}
+    rounds = saved.get('rounds', [])
+    args.hooks = saved.get('hooks') or hook_costs()
+    print(json.dumps(args.hooks), flush=True)
     plan = []
     for k in range(args.rounds):
         plan += [('A', args.before, False), ('B', args.after, False)]
@@ -120,8 +161,11 @@ def main() -> int:
         r['label'], r['tree'] = label, ('before' if label == 'A' else 'after')
         rounds.append(r)
         print(json.dumps(r), flush=True)
-        write_text_atomic(json_path, json.dumps({'rounds': rounds}, indent=1))
+        write_text_atomic(json_path, json.dumps({'rounds': rounds, 'hooks': args.hooks},
+                                                indent=1))
         write_text_atomic(args.out.with_suffix('.md'), markdown(rounds, args))
+    write_text_atomic(json_path, json.dumps({'rounds': rounds, 'hooks': args.hooks}, indent=1))
+    write_text_atomic(args.out.with_suffix('.md'), markdown(rounds, args))
     return 0
 
 
