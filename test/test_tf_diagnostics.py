@@ -134,7 +134,7 @@ def test_mppi_diagnostics_error_while_odometry_is_withheld_then_ok(launch, ros_c
     n = len(mine())
     assert ros_client.spin_until(lambda: any(s.level[0] == OK for s in mine()[n:]), 30.0)
     back = [s for s in mine()[n:] if value(s, ODOM_COUNT) > value(fault[-1], ODOM_COUNT)]
-    assert OK in [s.level[0] for s in back[:3]], [s.message for s in back]
+    assert OK in [s.level[0] for s in back[:3]], [(s.level, s.message) for s in back]
 
     bad = Odometry()
     bad.pose.pose.position.x = float('nan')

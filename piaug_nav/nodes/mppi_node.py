@@ -86,7 +86,9 @@ class MPPINode(Node):
                              if self.cfg.publish_rollouts > 0 else None)
         self.create_timer(1.0 / self.cfg.control_rate, self.on_timer)
         self.markers = markers.PlanMarkers(self, self.controller)  # mppi/markers, if watched
-        self.diagnostics = diagnostics.attach(self)  # /diagnostics at 1 Hz
+        self.diagnostics = diagnostics.attach(self, [topics.odometry] + (  # /diagnostics, 1 Hz
+            [topics.costmap] if self.cfg.require_costmap else []) + (
+            [topics.steering] if self.cfg.require_steering else []))
 
     # ------------------------------------------------------------------ inputs
     def now(self) -> float:
