@@ -200,3 +200,39 @@ def test_dubins_to_point_lengths():
                                   -1.0 + np.sin(yaw) * gx + np.cos(yaw) * gy, r)
     torch.testing.assert_close(rot, got, rtol=1e-4, atol=1e-4)
     assert (got >= torch.hypot(gx, gy) - 1e-4).all()
+
+
+@pytest.mark.parametrize('primitives', [False, True])
+def test_control_cost_exempts_the_coast_sample_and_the_primitives(primitives):
+    """Nominal throttle 0.5 over 50 steps, last command 0 (no rate limit on the coast sample).
+
+    The old term, taken over every sample but the primitives, gave the coast sample
+    gamma * lambda * sum_t u_t Sigma^-1 eps_t = 0.1 * 0.3 * 50 * 0.5 * (-0.5) / 0.5^2 = -1.5
+    (a bonus for coasting in a cost of metres); now it gets none, like the primitives, and
+    the Gaussian samples keep exactly the old term.
+    """
+    mppi = make(horizon=50, primitives=primitives)
+    mppi.nominal[:, 0] = 0.5
+    _, eps = mppi._sample()
+    flat = eps.permute(1, 2, 0).reshape(2 * 50, -1)
+    old = 0.1 * 0.3 * torch.mv(flat.t(), (mppi.nominal / mppi.sigma ** 2).reshape(-1))
+    assert float(old[1]) == pytest.approx(-1.5, abs=1e-5)  # the bias
+    new = mppi.control_cost(flat)
+    fixed = 2 + (4 if primitives else 0)
+    assert mppi.fixed_samples == fixed
+    assert torch.equal(new[1:fixed], torch.zeros(fixed - 1))  # coast (and primitives): none
+    assert torch.allclose(new[0], old[0]) and torch.allclose(new[fixed:], old[fixed:])
+    assert float(new[fixed:].abs().max()) > 0  # Gaussian samples: still a term
+
+
+def test_throttle_floor_bounds_every_sample_and_the_plan():
+    mppi = make()
+    mppi.set_throttle_floor(0.3)
+    actions, _ = mppi._sample()
+    assert float(actions[..., 0].min()) == pytest.approx(0.3)  # the coast sample too
+    plan = mppi.command(Observation(state_at(0, 0, 0), *EMPTY), scene([10.0, 5.0]))
+    assert plan.validation is Validation.OK and float(plan.actions[:, 0].min()) >= 0.3 - 1e-6
+    mppi.set_throttle_floor(5.0)
+    assert mppi.throttle_floor == 1.0  # never above the upper limit
+    mppi.reset()
+    assert mppi.throttle_floor == 0.0

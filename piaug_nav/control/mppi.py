@@ -115,6 +115,8 @@ class MPPI:
         # constant-action samples 2 .. n + 1 (MPPIConfig.primitives)
         self.primitive_steers = torch.tensor(cfg.primitive_steers if cfg.primitives else (),
                                              device=self.device)
+        # samples 1 .. fixed_samples - 1 are not Gaussian: coast, then the primitives
+        self.fixed_samples = 2 + len(self.primitive_steers)
         self.generator = torch.Generator(device=self.device)
         self.keep_samples = 0  # lowest-cost sampled rollouts to return (visualisation)
         self.reset()
@@ -122,6 +124,7 @@ class MPPI:
     def reset(self) -> None:
         """Forget the warm start and the last command (throttle 0, steer 0); reseed."""
         self.generator.manual_seed(self.cfg.seed)
+        self.low[0] = self.cfg.throttle_limits[0]  # no stall floor
         self.nominal = torch.zeros(self.cfg.horizon, 2, device=self.device)
         self.prev_action = torch.zeros(2, device=self.device)
 
@@ -171,11 +174,7 @@ class MPPI:
             with record_function('mppi.update'):
                 # the (T 2, K) view of the time-major noise: GEMVs below, no copies
                 flat = eps.permute(1, 2, 0).reshape(2 * t, k)
-                # Williams et al. control cost: gamma * lambda * sum_t u_t^T Sigma^-1 eps_t
-                control = torch.mv(flat.t(), (self.nominal / self.sigma ** 2).reshape(-1))
-                # the primitives are not Gaussian perturbations: no control-cost term
-                control[2:2 + len(self.primitive_steers)] = 0.0
-                costs = costs + self.cfg.control_cost * self.cfg.temperature * control
+                costs = costs + self.control_cost(flat)
                 costs = torch.nan_to_num(costs, nan=math.inf)
                 if not torch.isfinite(costs).any():
                     break
@@ -184,6 +183,36 @@ class MPPI:
         samples = (states[torch.argsort(costs)[:self.keep_samples]]
                    if self.keep_samples > 0 else None)
         return costs, breakdown, samples
+
+    def control_cost(self, flat: Tensor) -> Tensor:
+        """Return the control-cost term (K,) of the (T 2, K) noise view ``flat``.
+
+        Williams et al. 2017's control cost gamma * lambda * sum_t u_t^T Sigma^-1 eps_t (u the
+        nominal, eps the applied perturbation) for the Gaussian samples (0, the nominal, and
+        ``fixed_samples`` .. K - 1). The samples that are not Gaussian perturbations get no
+        term: the coast sample 1 (its eps_throttle = -u_throttle would make the term
+        -gamma lambda sum_t u_t^2 / sigma^2, a bonus for coasting: -1.5 at throttle 0.5
+        over 50 steps with the defaults) and the constant primitives 2 .. n + 1.
+        """
+        control = torch.mv(flat.t(), (self.nominal / self.sigma ** 2).reshape(-1))
+        control[1:self.fixed_samples] = 0.0
+        return control.mul_(self.cfg.control_cost * self.cfg.temperature)
+
+    def set_throttle_floor(self, floor: float) -> None:
+        """Raise the throttle's lower bound to ``floor`` (the stall watchdog); 0 = the limit.
+
+        Every sample, the coast sample and the primitives included, is clamped to it, and
+        the nominal is lifted to it, so the next plan starts from a throttle that moves.
+        """
+        low = max(float(self.cfg.throttle_limits[0]),
+                  min(float(floor), float(self.cfg.throttle_limits[1])))
+        self.low[0] = low
+        self.nominal[:, 0].clamp_(min=low)
+
+    @property
+    def throttle_floor(self) -> float:
+        """The throttle's current lower bound."""
+        return float(self.low[0])
 
     def _sample(self):
         """Return K action sequences (K, T, 2) within bounds and rate limits, and their noise.
