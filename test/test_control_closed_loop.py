@@ -72,3 +72,55 @@ def test_turns_back_for_a_goal_beside_or_behind_it(kbm, goal):
     assert trace[-1][0].status is Status.DONE, len(trace)
     path = torch.stack([xy for _, xy in trace]).numpy()
     assert np.linalg.norm(path - np.array(goal), axis=1).min() <= 3.0
+
+
+def stuck_controller(**stall):
+    """Return a controller whose vehicle never moves (the plant ignores every command).
+
+    Its model (v = 5 throttle) and a 1 m/s target ask for a throttle near 0.2.
+    """
+    from helpers.toy_model import ToyModel
+    cfg = ControllerConfig(require_costmap=False, require_steering=False,
+                           costs=cc.CostConfig(speed=cc.SpeedCost(target=1.0, limit=1.5)),
+                           mppi=cc.MPPIConfig(num_samples=64, horizon=10),
+                           stall=cc.StallConfig(**stall))
+    controller = Controller(ToyModel(), cfg)
+    wps = Waypoints(np.array([[10.0, 0.0, 0.0]]), np.zeros(1), np.full(1, 2.0))
+    controller.set_mission(Mission(wps))
+    return controller
+
+
+def test_stall_watchdog_reports_and_raises_the_throttle_floor():
+    controller, state = stuck_controller(time=2.95), state_at(0.0, 0.0, 0.0)
+    decisions = [controller.step(0.1 * i, Inputs(state=state, state_time=0.1 * i))
+                 for i in range(100)]
+    stalled = [i for i, d in enumerate(decisions) if d.reason.startswith('stalled')]
+    assert all(d.status is Status.OK for d in decisions)
+    # the first tick starts the clock at 0 s; more than 2.95 s: tick 30, then every 3 s
+    assert stalled == [30, 60, 90] and controller.stalls == 3
+    floor = max(d.throttle for d in decisions[:30]) + 0.1  # above what did not move it
+    assert f'throttle floor {floor:.2f}' in decisions[30].reason
+    assert min(d.throttle for d in decisions[31:60]) >= floor - 1e-6
+    assert controller.mppi.throttle_floor == pytest.approx(  # and again, from the new one
+        max(d.throttle for d in decisions[60:90]) + 0.1)
+
+
+def test_stall_floor_is_released_after_hold_and_not_armed_while_stopped():
+    controller, state = stuck_controller(time=2.95, hold=1.0), state_at(0.0, 0.0, 0.0)
+    for i in range(31):
+        controller.step(0.1 * i, Inputs(state=state, state_time=0.1 * i))
+    assert controller.stalls == 1 and controller.mppi.throttle_floor > 0
+    for i in range(31, 42):  # 1 s later the floor is gone
+        controller.step(0.1 * i, Inputs(state=state, state_time=0.1 * i))
+    assert controller.mppi.throttle_floor == 0.0
+    stale = Inputs(state=state, state_time=0.0)  # odometry stale: stopped, not stalled
+    for i in range(42, 100):
+        assert controller.step(0.1 * i, stale).status is Status.STALE_INPUT
+    assert controller.stalls == 1
+    moving = state_at(0.0, 0.0, 0.0, v=1.0)
+    for i in range(100, 150):
+        assert not controller.step(0.1 * i, Inputs(state=moving, state_time=0.1 * i)).reason
+    off = stuck_controller(enabled=False)
+    for i in range(100):
+        off.step(0.1 * i, Inputs(state=state, state_time=0.1 * i))
+    assert off.stalls == 0 and off.mppi.throttle_floor == 0.0

@@ -98,3 +98,15 @@ def test_plot_is_a_png(tmp_path):
     path = plot_runs(tmp_path / 'p.png', 'test', f8.course_line(cfg), wps.positions,
                      wps.radius, [np.column_stack([truth['x'], truth['y']])], ['run 1'])
     assert path.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n' and path.stat().st_size > 10_000
+
+
+def test_stand_stills_with_goals_left_are_counted_and_a_final_one_is_flagged():
+    t = np.arange(0.0, 20.0, 0.01)
+    speed = np.full(len(t), 3.0)
+    speed[(t >= 2.0) & (t < 4.0)] = 0.1  # 2 s: too short
+    speed[(t >= 6.0) & (t < 10.0)] = 0.0  # 4 s: one
+    assert mt.stand_stills(t, speed, until=np.inf) == (1, False)
+    speed[t >= 15.0] = 0.05  # to the end: 5 s, ends standing still
+    assert mt.stand_stills(t, speed, until=np.inf) == (2, True)
+    assert mt.stand_stills(t, speed, until=8.0) == (0, False)  # goals done at 8 s: none
+    assert mt.stand_stills(t[:0], speed[:0], until=np.inf) == (0, False)

@@ -4,3 +4,7 @@ Symbols used throughout (pytorch_mppi convention, defined once):
 K samples, T horizon steps, nx = 16 network-state dims, nu = 2 action dims
 ([throttle, steer]), N waypoints.
 """
+
+# Prefix of MPPIStatus.reason when the stall watchdog fired (status stays OK: the controller
+# drives on, with a throttle floor); monitor_node records it as the status column 'stalled'.
+STALL_REASON = 'stalled'

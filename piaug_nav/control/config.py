@@ -127,6 +127,31 @@ class ValidationConfig:
 
 
 @dataclasses.dataclass(frozen=True)
+class StallConfig:
+    """Stall watchdog: standing still with goals left is reported and got out of.
+
+    The vehicle is stalled when, with goals left and the controller driving (status OK),
+    its speed stays below ``speed`` for more than ``time`` s. The throttle it was sent over
+    that time did not move it, although the model predicted the plans would (a model that
+    thinks a small throttle moves the vehicle plans to creep and stands still, e.g. on the
+    CVT dead band): the throttle's lower bound is then raised to ``throttle_step`` above the
+    largest of those throttles (and again by ``throttle_step`` at every further ``time`` s
+    of standing still) and held until a waypoint is reached or ``hold`` s have passed since
+    the last stall. Each stall is reported (status reason ``stalled: ...``).
+    """
+
+    enabled: bool = True
+    speed: float = 0.2  # m/s
+    time: float = 3.0  # s
+    throttle_step: float = 0.1
+    hold: float = 10.0  # s
+
+    def __post_init__(self) -> None:
+        if self.speed <= 0 or self.time <= 0 or self.throttle_step <= 0 or self.hold <= 0:
+            raise ValueError('stall speed, time, throttle_step and hold must be positive')
+
+
+@dataclasses.dataclass(frozen=True)
 class TopicsConfig:
     """Topic names of mppi_node (relative; TartanDrive names by default; ``-r`` remaps too)."""
 

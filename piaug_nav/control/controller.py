@@ -2,7 +2,8 @@
 
 It owns the watchdogs and the mission, asks MPPI for a plan only when every required input is
 fresh, and turns every failure into throttle 0 with a status saying why (DESIGN.md
-reliability rules). ``Status`` values equal piaug_msgs/MPPIStatus's constants.
+reliability rules). ``Status`` values equal piaug_msgs/MPPIStatus's constants. A stall
+(``cc.StallConfig``) is reported as status OK with a reason starting ``STALL_REASON``.
 """
 
 import dataclasses
@@ -14,6 +15,7 @@ import torch
 from torch import Tensor
 
 from piaug_nav.control import config as cc
+from piaug_nav.control import STALL_REASON
 from piaug_nav.control.critics import CostGrid, Scene
 from piaug_nav.control.mission import Mission
 from piaug_nav.control.mppi import MPPI, Observation, Plan, Validation
@@ -54,6 +56,7 @@ class ControllerConfig:
     mppi: cc.MPPIConfig = cc.MPPIConfig()
     costs: cc.CostConfig = cc.CostConfig()
     validation: cc.ValidationConfig = cc.ValidationConfig()
+    stall: cc.StallConfig = cc.StallConfig()
 
     def __post_init__(self) -> None:
         if self.control_rate <= 0 or min(self.odom_timeout, self.costmap_timeout,
@@ -98,11 +101,46 @@ class Controller:
         self.mppi = MPPI(model, cfg.mppi, cfg.costs, cfg.validation, device)
         self.mission: Optional[Mission] = None
         self.last_steer = 0.0
+        self.stalls = 0  # stalls detected since the mission started
+        self._still_since: Optional[float] = None  # standing still (driving) since
+        self._still_throttle = 0.0  # largest throttle sent while standing still
+        self._floor_since: Optional[float] = None  # throttle floor held since (last stall)
+        self._floor_index = -1  # pursued waypoint when the floor was raised
 
     def set_mission(self, mission: Mission) -> None:
         """Start (or restart) a mission from its first waypoint."""
         self.mission = mission
         self.mppi.reset()
+        self.stalls, self._still_since, self._floor_since = 0, None, None
+
+    def _watch_stall(self, now: float, state: Tensor) -> str:
+        """Update the stall watchdog before a solve; return the reason of a new stall."""
+        cfg = self.cfg.stall
+        if not cfg.enabled:
+            return ''
+        if self._floor_since is not None and (self.mission.index != self._floor_index
+                                              or now - self._floor_since > cfg.hold):
+            self.mppi.set_throttle_floor(0.0)  # released: a goal reached, or held long enough
+            self._floor_since = None
+        speed = float(torch.hypot(state[9], state[10]))  # v_body x, y
+        if speed >= cfg.speed:
+            self._still_since = None
+            return ''
+        if self._still_since is None:
+            self._still_since, self._still_throttle = now, 0.0
+            return ''
+        if now - self._still_since <= cfg.time:
+            return ''
+        floor = max(self._still_throttle, self.mppi.throttle_floor) + cfg.throttle_step
+        self.mppi.set_throttle_floor(floor)
+        self.stalls += 1
+        self._floor_since, self._floor_index = now, self.mission.index
+        reason = (f'{STALL_REASON}: {speed:.2f} m/s for {now - self._still_since:.1f} s with '
+                  f'{len(self.mission.positions) - self.mission.index} goal(s) left '
+                  f'(largest throttle sent {self._still_throttle:.2f}); throttle floor '
+                  f'{self.mppi.throttle_floor:.2f} (stall {self.stalls})')
+        self._still_since, self._still_throttle = now, 0.0
+        return reason
 
     def _missing(self, x: Inputs) -> str:
         names = [('odometry', x.state is None), ('waypoints', self.mission is None),
@@ -126,6 +164,7 @@ class Controller:
 
     def _stop(self, status: Status, reason: str, plan: Optional[Plan] = None) -> Decision:
         self.mppi.stop()
+        self._still_since = None  # standing still because it was stopped is no stall
         return Decision(True, 0.0, _finite(self.last_steer), status, reason, plan)
 
     def step(self, now: float, x: Inputs) -> Decision:
@@ -135,6 +174,7 @@ class Controller:
             return Decision(False, 0.0, 0.0, Status.STALE_INPUT, f'waiting for {missing}')
         if x.intervention:
             self.mppi.reset()
+            self._still_since = self._floor_since = None
             return Decision(False, 0.0, 0.0, Status.STOPPED, 'human intervention: output paused')
         stale = self._stale(now, x)
         if stale:
@@ -144,9 +184,9 @@ class Controller:
         self.mission.update(x.state[:2].numpy())
         if self.mission.done:
             return self._stop(Status.DONE, 'last waypoint reached')
-        return self._solve(x)
+        return self._solve(x, self._watch_stall(now, x.state))
 
-    def _solve(self, x: Inputs) -> Decision:
+    def _solve(self, x: Inputs, stall: str = '') -> Decision:
         wps, radius = self.mission.upcoming(self.cfg.costs.waypoints.lookahead)
         scene = Scene(torch.as_tensor(wps, dtype=torch.float32),
                       torch.as_tensor(radius, dtype=torch.float32), x.costmap)
@@ -162,7 +202,9 @@ class Controller:
         if not (math.isfinite(throttle) and math.isfinite(steer)):
             return self._stop(Status.NO_PLAN, 'non-finite command', plan)
         self.last_steer = steer
-        return Decision(True, throttle, steer, Status.OK, '', plan)
+        if self._still_since is not None:
+            self._still_throttle = max(self._still_throttle, throttle)
+        return Decision(True, throttle, steer, Status.OK, stall, plan)
 
 
 def _or_zeros(t: Optional[Tensor], shape) -> Tensor:

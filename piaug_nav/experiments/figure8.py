@@ -21,7 +21,7 @@ from piaug_nav import paths
 from piaug_nav.errors import UserError
 from piaug_nav.experiments import metrics as mt, stack
 from piaug_nav.experiments.plot import plot_runs
-from piaug_nav.experiments.records import load_records
+from piaug_nav.experiments.records import load_records, VALUE_FIELDS
 from piaug_nav.supervisor import ProcessDied, Supervisor
 from piaug_nav.waypoints import save_waypoints, Waypoints
 
@@ -203,7 +203,10 @@ def status_counts(run_dir: pathlib.Path) -> dict:
         return {}
     names = ('OK', 'STALE_INPUT', 'NO_PLAN', 'STOPPED', 'DONE')
     codes = rec.column('status').astype(int)
-    return {names[c]: int((codes == c).sum()) for c in np.unique(codes) if c < len(names)}
+    out = {names[c]: int((codes == c).sum()) for c in np.unique(codes) if c < len(names)}
+    if rec.values.shape[1] > VALUE_FIELDS[rec.msgtype].index('stalled'):  # older: no column
+        out['stalls'] = int((rec.column('stalled') > 0).sum())
+    return out
 
 
 def run_experiment(models: Sequence[str], radii: Sequence[float], cfg: Figure8Config,
@@ -255,6 +258,9 @@ def summarise(results: Sequence[RunResult]) -> List[dict]:
             'lap_time': _mean([r.metrics.lap_time for r in ok]),
             'max_speed': _mean([r.metrics.max_speed for r in group]),
             'max_deviation': float(max(r.metrics.max_deviation for r in group)),
+            'stalls': sum(status_counts(r.run_dir).get('stalls', 0) for r in group),
+            'stand_stills': sum(r.metrics.stand_stills for r in group),
+            'ended_still': sum(bool(r.metrics.ends_still) for r in group),
             'wall_per_run': _mean([r.wall_seconds for r in group])})
     return rows
 

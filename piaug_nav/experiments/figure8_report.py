@@ -21,22 +21,26 @@ def _f(value: float, digits: int = 2) -> str:
 def table(rows: Sequence[dict]) -> str:
     """Return the Table III-like Markdown table of ``summarise`` rows."""
     lines = ['| model | goal radius (m) | successes | mean speed (m/s) | lap time G1 to last '
-             'goal (s) | max speed (m/s) | max deviation (m) | wall per run (s) |',
-             '|---|---|---|---|---|---|---|---|']
+             'goal (s) | max speed (m/s) | max deviation (m) | stalls (controller) | '
+             'stand-stills (truth) | ended standing still | wall per run (s) |',
+             '|---|---|---|---|---|---|---|---|---|---|---|']
     for r in rows:
         speed = _f(r['mean_speed'])
         if math.isfinite(r['mean_speed_std']) and r['successes'] > 1:
             speed += f' ± {r["mean_speed_std"]:.2f}'
         lines.append(f'| {r["model"]} | {r["goal_radius"]:g} | {r["successes"]}/{r["runs"]} '
                      f'| {speed} | {_f(r["lap_time"], 1)} | {_f(r["max_speed"])} | '
-                     f'{_f(r["max_deviation"], 1)} | {_f(r["wall_per_run"], 0)} |')
+                     f'{_f(r["max_deviation"], 1)} | {r.get("stalls", 0)} | '
+                     f'{r.get("stand_stills", 0)} | {r.get("ended_still", 0)} | '
+                     f'{_f(r["wall_per_run"], 0)} |')
     return '\n'.join(lines)
 
 
 def runs_table(results: Sequence[RunResult]) -> str:
     """Return one Markdown row per run."""
     lines = ['| model | radius | run | result | goals | mean speed | sim s | wall s | '
-             'controller statuses | lockstep timeouts |', '|---' * 10 + '|']
+             'controller statuses | stand-stills (truth) | lockstep timeouts |',
+             '|---' * 11 + '|']
     for r in results:
         m = r.metrics
         gates = r.info.get('gates', {})
@@ -46,6 +50,7 @@ def runs_table(results: Sequence[RunResult]) -> str:
                      f'{"success" if m.success else "fail: " + m.reason} | '
                      f'{m.goals_reached}/{m.goals_total} | {_f(m.mean_speed)} | '
                      f'{_f(m.sim_time, 1)} | {_f(r.wall_seconds, 0)} | {statuses} | '
+                     f'{m.stand_stills}{" (ends still)" if m.ends_still else ""} | '
                      f'{timeouts or "none"} |')
     return '\n'.join(lines)
 
@@ -65,7 +70,10 @@ def write_report(out_dir: pathlib.Path, results: Sequence[RunResult], cfg: Figur
         'Success: every goal circle entered in order (Start, goals, Finish) within the time '
         'limit, without a collision. Mean speed: true forward speed averaged from entering '
         'Goal 1 to entering the last goal (acceleration and deceleration phases excluded), '
-        'over the successful runs. Max deviation: from the course line until Finish.',
+        'over the successful runs. Max deviation: from the course line until Finish. '
+        'Stalls (controller): the stall watchdog fired (status reason "stalled", '
+        '`control.config.StallConfig`); stand-stills (truth): true speed below 0.2 m/s for '
+        'more than 3 s with goals left; ended standing still: runs that ended in one.',
         table(rows), '## Runs', runs_table(results),
         '## Plots\n\n' + '\n'.join(f'- `{p.name}`' for p in plots)]) + '\n'
     path = out_dir / 'figure8.md'

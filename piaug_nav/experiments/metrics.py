@@ -6,13 +6,18 @@ speed** excludes the acceleration phase (start to Goal 1) and the deceleration p
 last goal to Finish): it is the time average of the true forward speed between entering
 Goal 1 and entering the last goal before Finish. The **deviation** is the distance from the
 course line (the two circles) up to entering Finish, and says whether the vehicle left the
-course.
+course. A **stand-still** is the true speed below 0.2 m/s for more than 3 s with goals left
+(the controller's stall watchdog, ``control.config.StallConfig``, measured on the truth).
 """
 
 import math
 from typing import List, NamedTuple, Sequence
 
 import numpy as np
+
+from piaug_nav.control.config import StallConfig
+
+STILL_SPEED, STILL_TIME = StallConfig.speed, StallConfig.time
 
 
 class RunMetrics(NamedTuple):
@@ -29,6 +34,9 @@ class RunMetrics(NamedTuple):
     max_deviation: float  # m from the course line
     collision: bool
     sim_time: float  # s simulated
+    # stand-stills with goals left (true speed < STILL_SPEED for > STILL_TIME s before Finish)
+    stand_stills: int = 0
+    ends_still: bool = False  # the run ended in one (goals left, standing still)
 
 
 def goal_times(t: np.ndarray, xy: np.ndarray, waypoints: np.ndarray,
@@ -54,6 +62,25 @@ def mean_speed_between(t: np.ndarray, speed: np.ndarray, t0: float, t1: float) -
     tw, sw = t[window], speed[window]
     area = float(((sw[1:] + sw[:-1]) * np.diff(tw)).sum() / 2.0)  # trapezoidal rule
     return area / float(tw[-1] - tw[0])
+
+
+def stand_stills(t: np.ndarray, speed: np.ndarray, until: float,
+                 slow: float = STILL_SPEED, longer: float = STILL_TIME):
+    """Return (count, ends_still) of the spells of ``speed < slow`` longer than ``longer`` s.
+
+    Only times before ``until`` count (goals left); a spell that runs to the end of the data
+    (or to ``until``) is ``ends_still`` when it is longer than ``longer``.
+    """
+    keep = t < until
+    t, still = t[keep], speed[keep] < slow
+    if not len(t):
+        return 0, False
+    edges = np.flatnonzero(np.diff(np.concatenate([[0], still.astype(np.int8), [0]])))
+    starts, ends = edges[::2], edges[1::2] - 1  # inclusive index ranges of the spells
+    lengths = t[ends] - t[starts]
+    count = int((lengths > longer).sum())
+    ends_still = bool(len(ends) and ends[-1] == len(t) - 1 and lengths[-1] > longer)
+    return count, ends_still
 
 
 def course_distance(xy: np.ndarray, course: np.ndarray) -> np.ndarray:
@@ -91,13 +118,16 @@ def run_metrics(truth: dict, waypoints: np.ndarray, radius: Sequence[float],
     if collision:
         reasons.append('collision')
     speed = np.abs(truth['vx'])
+    still, ends_still = stand_stills(t, np.hypot(truth['vx'], truth.get('vy', 0.0 * t)),
+                                     until)
     return RunMetrics(
         success=not reasons, reason='; '.join(reasons), goals_reached=reached,
         goals_total=len(waypoints), goal_times=times,
         mean_speed=mean_speed_between(t, speed, t1, t2),
         lap_time=(t2 - t1) if math.isfinite(t1) and math.isfinite(t2) else math.nan,
         max_speed=float(speed.max(initial=0.0)), max_deviation=deviation,
-        collision=collision, sim_time=float(t[-1]) if len(t) else 0.0)
+        collision=collision, sim_time=float(t[-1]) if len(t) else 0.0,
+        stand_stills=still, ends_still=ends_still)
 
 
 def off_course(metrics: RunMetrics, corridor: float) -> bool:

@@ -22,6 +22,7 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 
+from piaug_nav.control import STALL_REASON
 from piaug_nav.experiments import records as rec
 from piaug_nav.fileio import atomic_path, write_text_atomic
 from piaug_nav.nodes.common import run_node
@@ -56,7 +57,8 @@ def _values(msgtype: str, msg) -> List[float]:
         return [msg.twist.linear.x, msg.twist.angular.z]
     if msgtype == 'piaug_msgs/msg/MPPIStatus':
         return [msg.status, msg.solve_time_ms, msg.waypoint_index, msg.throttle, msg.steer,
-                msg.waypoint_distance, msg.encode_time_ms]
+                msg.waypoint_distance, msg.encode_time_ms,
+                float(msg.reason.startswith(STALL_REASON))]
     p, q, v = msg.pose.pose.position, msg.pose.pose.orientation, msg.twist.twist.linear
     return [p.x, p.y, p.z, q.x, q.y, q.z, q.w, v.x, v.y, v.z]
 

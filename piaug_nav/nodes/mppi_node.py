@@ -180,7 +180,7 @@ class MPPINode(Node):
             cmd.header.stamp, cmd.header.frame_id = stamp, 'vehicle'
             cmd.twist.linear.x, cmd.twist.angular.z = throttle, steer
             self.cmd_pub.publish(cmd)
-        if d.status is not Status.OK:
+        if d.status is not Status.OK or d.reason:  # a reason with OK: a stall (controller.py)
             self.get_logger().warning(f'{d.status.name}: {d.reason}',
                                       throttle_duration_sec=WARN_PERIOD)
         self.status_pub.publish(self._status(d, stamp, throttle if d.publish else 0.0,
