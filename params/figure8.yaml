@@ -11,11 +11,13 @@ figure8:
     spacing: 10.0               # m between waypoints (paper: 10 m)
     waypoints: 0                # first N waypoints only; 0 = the whole course
     time_limit: 60.0            # s (sim) per run
-    wall_limit: 1200.0          # s (wall) per run
-    startup_timeout: 180.0      # s (wall) for the nodes to come up
+    wall_limit: 3600.0          # s (wall) per run (2048 PIAug samples on 2 shared cores)
+    startup_timeout: 600.0      # s (wall) for the nodes to come up
     corridor: 5.0               # m from the course line that counts as on the course
     mode: lockstep
-    num_samples: 512            # MPPI samples (paper: 2048); fewer so a run fits 2 CPU cores
+    # MPPI samples: the paper's 2048 (lockstep: the result does not depend on CPU speed);
+    # `--samples 512` is the variant whose solve fits the 100 ms tick on 2 CPU cores.
+    num_samples: 2048
 costmap_node:
   ros__parameters:
     publish_registered_points: true   # map_node reuses costmap_node's registration
@@ -33,6 +35,11 @@ map_node:
     use_registered_points: true
 sim_node:
   ros__parameters:
+    # Lockstep safety timeouts (wall): a 2048-sample PIAug solve or a sweep's mapping can take
+    # several seconds on busy shared cores; past these the clock would go on without them.
+    controller_timeout: 60.0
+    barrier_timeout: 30.0
+    startup_timeout: 600.0
     imu:
       enabled: false            # no node uses the IMU; the vehicle and other sensors are unchanged
     wheel_rpm:

@@ -1,3 +1,6 @@
+# Since issue 15 these are the controller's defaults (piaug_nav/control/config.py); the file
+# stays so the earlier commands in docs/results/figure8.md reproduce. params/figure8_plain.yaml
+# turns both off (the straight-distance controller of the earlier runs).
 # Add to params/figure8.yaml (`piaug figure8 --params params/figure8.yaml params/figure8_turn.yaml`):
 # the controller turns back for a missed goal instead of standing next to it. The cost-to-go
 # from a rollout's final pose is the shortest forward path of this turning radius to the

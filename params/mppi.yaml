@@ -18,12 +18,19 @@ mppi_node:
       noise_sigma: [0.5, 0.25]       # throttle, steer
       noise_alpha: 0.5
       max_rate: [0.25, 0.3]          # per step
+      primitives: true               # constant full/half turns among the samples
     costs:
       critics: [waypoints, costmap, speed, smoothness]
-      waypoints: {weight: 1.0, lookahead: 4}
+      waypoints: {weight: 1.0, lookahead: 4, turning_radius: 4.0}  # 0 = straight distance
       costmap: {weight: 1.0, lethal_penalty: 10000.0}
       speed: {weight: 1.0, target: 5.0, limit: 5.0}
       smoothness: {weight: 1.0}
+    stall:                           # standing still with goals left (StallConfig)
+      enabled: true
+      speed: 0.2                     # m/s
+      time: 3.0                      # s below speed -> stall: throttle floor raised
+      throttle_step: 0.1             # above the largest throttle that did not move it
+      hold: 10.0                     # s, unless a waypoint is reached first
     topics:
       odometry: odometry/filtered_odom
       steering: ros_talon/current_position

@@ -20,6 +20,9 @@ from typing import List, NamedTuple, Optional
 from piaug_nav import paths
 
 RADII = (4.0, 1.0)
+# The paper's Table III (real Viking, 3 runs each): (goal radius, model) -> (successes, m/s)
+PAPER_TABLE_III = {(4.0, 'KBM'): (3, 3.91), (4.0, 'PIAug'): (3, 4.36),
+                   (1.0, 'KBM'): (0, None), (1.0, 'PIAug'): (3, 3.47)}
 OUT = pathlib.Path('reports/demo')
 
 
@@ -64,6 +67,7 @@ def main(argv: Optional[List[str]] = None) -> int:
     for c in choices:
         print(f'  {c.label}: {c.path or "-"}' + (f'  [{c.note}]' if c.note else ''))
     models = [str(c.path) for c in choices if c.path is not None]
+    args.labels = [c for c in choices if c.path is not None]
     if not models:
         print('No model to run. `make models` produces them.', file=sys.stderr)
         return 1
@@ -97,11 +101,31 @@ def _run(models: List[str], args: argparse.Namespace) -> int:
     print('\nTable III-like comparison (SIMULATED; successes out of runs, mean speed without '
           'the acceleration and deceleration phases):\n')
     print(table(rows))
+    labels = {pathlib.Path(c.path).stem: c.label for c in args.labels}
+    print('\nBeside the paper (Table III: the real Viking; ours: SIMULATED):\n')
+    print(beside_paper(rows, labels))
     print(f'\nreport: {report}')
     for r in rows:
         print(f'plot:   {plot_path(args.out, r["model"], r["goal_radius"])}')
     print(f'wall time: {time.monotonic() - start:.0f} s')
     return 0
+
+
+def beside_paper(rows: List[dict], labels: dict) -> str:
+    """Return the paper's Table III beside ours (successes, mean speed) as Markdown."""
+    lines = ['| goal radius (m) | model | paper: successes (of 3) | paper: mean speed (m/s) '
+             '| ours (SIMULATED): successes | ours: mean speed (m/s) |',
+             '|---|---|---|---|---|---|']
+    for r in rows:
+        label = labels.get(r['model'], r['model'])
+        paper = PAPER_TABLE_III.get((float(r['goal_radius']), label))
+        ok, speed = paper if paper else ('-', None)
+        ours = r['mean_speed']
+        lines.append(f'| {r["goal_radius"]:g} | {label} | {ok} | '
+                     f'{"N/A" if speed is None else f"{speed:.2f}"} | '
+                     f'{r["successes"]}/{r["runs"]} | '
+                     f'{"N/A" if ours != ours else f"{ours:.2f}"} |')
+    return '\n'.join(lines)
 
 
 if __name__ == '__main__':

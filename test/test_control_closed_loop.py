@@ -18,9 +18,11 @@ def kbm():
     return load_model(paths.models_dir() / 'kbm_lab.pt')
 
 
-def run_mission(model, points, steps=400, costs=cc.CostConfig(), **mppi):
+def run_mission(model, points, steps=400, costs=cc.CostConfig(), stall=cc.StallConfig(),
+                **mppi):
     cfg = ControllerConfig(require_costmap=False, require_steering=False, costs=costs,
-                           mppi=cc.MPPIConfig(**{'num_samples': 256, 'horizon': 30, **mppi}))
+                           mppi=cc.MPPIConfig(**{'num_samples': 256, 'horizon': 30, **mppi}),
+                           stall=stall)
     controller = Controller(model, cfg)
     wps = Waypoints(np.array([[x, y, 0.0] for x, y in points]), np.zeros(len(points)),
                     np.full(len(points), 3.0))
@@ -64,7 +66,9 @@ def test_turns_back_for_a_goal_beside_or_behind_it(kbm, goal):
     below does not reach it). The forward-path length of ``turning_radius`` makes the loop
     cheaper, and the constant-turn primitives put it among the samples.
     """
-    plain, trace = run_mission(kbm, [goal], steps=150, horizon=50)
+    straight = cc.CostConfig(waypoints=cc.WaypointCost(turning_radius=0.0))
+    plain, trace = run_mission(kbm, [goal], steps=150, costs=straight, horizon=50,
+                               primitives=False, stall=cc.StallConfig(enabled=False))
     assert trace[-1][0].status is Status.OK  # not reached: the local minimum
     costs = cc.CostConfig(waypoints=cc.WaypointCost(turning_radius=5.5))
     controller, trace = run_mission(kbm, [goal], steps=300, costs=costs, horizon=50,

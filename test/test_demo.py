@@ -37,3 +37,13 @@ def test_make_demo_runs_the_demo_module():
                             capture_output=True, text=True, timeout=60)
     assert result.returncode == 0, result.stderr
     assert 'DEMO_RUNS=2' in result.stdout and '-m piaug_nav.demo' in result.stdout
+
+
+def test_table_iii_of_the_paper_is_printed_beside_ours():
+    from piaug_nav.demo import beside_paper
+    rows = [{'model': 'piaug', 'goal_radius': 1.0, 'successes': 2, 'runs': 3,
+             'mean_speed': 4.25}, {'model': 'kbm', 'goal_radius': 1.0, 'successes': 0,
+                                   'runs': 1, 'mean_speed': float('nan')}]
+    text = beside_paper(rows, {'piaug': 'PIAug', 'kbm': 'KBM'})
+    assert '| 1 | PIAug | 3 | 3.47 | 2/3 | 4.25 |' in text
+    assert '| 1 | KBM | 0 | N/A | 0/1 | N/A |' in text

@@ -42,6 +42,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help='MPPI samples (default: params, 512; the paper uses 2048)')
     parser.add_argument('--time-limit', type=float, default=None,
                         help='simulated seconds per run (default: params)')
+    parser.add_argument('--resume', action='store_true',
+                        help='read back the runs that finished earlier in --out instead of '
+                             'running them again')
     parser.add_argument('--quiet', action='store_true', help='no progress lines')
 
 
@@ -93,7 +96,8 @@ def run(args: argparse.Namespace) -> int:
     def progress(line: str) -> None:
         if not args.quiet:
             print(f'[figure8] {line}', file=sys.stderr, flush=True)
-    results = run_experiment(args.model, radii, cfg, args.out, params, progress)
+    results = run_experiment(args.model, radii, cfg, args.out, params, progress,
+                             resume=args.resume)
     report = write_report(args.out, results, cfg, command)
     print(table(summarise(results)))
     print(f'report: {report}')

@@ -31,8 +31,9 @@ class MPPIConfig:
     # Constant-action samples next to the noisy ones (throttle primitive_throttle with each
     # steer of primitive_steers): a sustained full turn, which time-correlated noise around
     # a slow nominal almost never draws, is always a candidate (with WaypointCost's
-    # turning_radius it is how MPPI turns back for a missed goal).
-    primitives: bool = False
+    # turning_radius it is how MPPI turns back for a missed goal). On by default since the
+    # figure-8 measurements (docs/results/figure8.md): as good or better in every row.
+    primitives: bool = True
     primitive_throttle: float = 0.4
     primitive_steers: Tuple[float, ...] = (-1.0, -0.5, 0.5, 1.0)
     # A bounded number of fresh re-solves when the chosen plan fails validation.
@@ -67,7 +68,8 @@ class WaypointCost:
     # this turning radius (m) to the pursued waypoint (a Dubins path to a point) instead of
     # the straight distance, so that a goal beside or behind the vehicle is far: with the
     # straight distance, stopping next to a missed goal is a local minimum. 0 = straight.
-    turning_radius: float = 0.0
+    # Default 4 m: the simulated Viking's kinematic minimum is 2.1 m / tan(0.52) = 3.7 m.
+    turning_radius: float = 4.0
 
 
 @dataclasses.dataclass(frozen=True)

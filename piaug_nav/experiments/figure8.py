@@ -13,7 +13,7 @@ import json
 import math
 import pathlib
 import time
-from typing import Callable, List, NamedTuple, Sequence, Union
+from typing import Callable, List, NamedTuple, Optional, Sequence, Union
 
 import numpy as np
 
@@ -22,6 +22,7 @@ from piaug_nav.errors import UserError
 from piaug_nav.experiments import metrics as mt, stack
 from piaug_nav.experiments.plot import plot_runs
 from piaug_nav.experiments.records import load_records, VALUE_FIELDS
+from piaug_nav.fileio import write_text_atomic
 from piaug_nav.supervisor import ProcessDied, Supervisor
 from piaug_nav.waypoints import save_waypoints, Waypoints
 
@@ -31,6 +32,7 @@ MONITORED = {'/mppi/status': 'piaug_msgs/msg/MPPIStatus',
              '/local_costmap': 'nav_msgs/msg/OccupancyGrid',
              '/local_maps': 'piaug_msgs/msg/LocalMaps'}
 Progress = Callable[[str], None]
+RESULT_FILE = 'result.json'  # in a run's directory once it finished (wall time, error, info)
 # one params file or several (later ones override), as extra --params-file of every node
 ParamsFiles = Union[None, str, pathlib.Path, Sequence[pathlib.Path]]
 
@@ -174,7 +176,8 @@ def run_once(model_path: str, cfg: Figure8Config, run_dir: pathlib.Path, index: 
     return result
 
 
-def _result(model_path, cfg, run_dir, index, wps, truth_file, wall, error) -> RunResult:
+def _result(model_path, cfg, run_dir, index, wps, truth_file, wall, error,
+            info=None) -> RunResult:
     name = pathlib.Path(model_path).stem
     if not truth_file.is_file():
         empty = {k: np.zeros(0) for k in ('t', 'x', 'y', 'vx', 'collision')}
@@ -183,7 +186,7 @@ def _result(model_path, cfg, run_dir, index, wps, truth_file, wall, error) -> Ru
                          np.zeros((0, 2)), run_dir, wall, {}, error or 'no ground truth')
     with np.load(truth_file) as data:
         truth = {k: data[k] for k in data.files if k != 'info'}
-        info = json.loads(str(data['info']))
+        info = info if info is not None else json.loads(str(data['info']))
     m = mt.run_metrics(truth, wps.positions, wps.radius, course_line(cfg), cfg.time_limit)
     if error:
         m = m._replace(success=False, reason='; '.join(filter(None, [m.reason, error])))
@@ -209,10 +212,25 @@ def status_counts(run_dir: pathlib.Path) -> dict:
     return out
 
 
+def finished(model_path: str, cfg: Figure8Config, run_dir: pathlib.Path,
+             index: int) -> Optional[RunResult]:
+    """Return the result of a run that finished earlier in ``run_dir`` (None: not there)."""
+    done = pathlib.Path(run_dir).resolve() / RESULT_FILE
+    if not done.is_file():
+        return None
+    saved = json.loads(done.read_text())
+    return _result(model_path, cfg, done.parent, index, course(cfg), done.parent / 'truth.npz',
+                   saved['wall_seconds'], saved['error'], saved.get('info'))
+
+
 def run_experiment(models: Sequence[str], radii: Sequence[float], cfg: Figure8Config,
                    out_dir: pathlib.Path, params_file: ParamsFiles = None,
-                   progress: Progress = print) -> List[RunResult]:
-    """Run every (model, radius) ``cfg.runs`` times; plot each pair; return all results."""
+                   progress: Progress = print, resume: bool = False) -> List[RunResult]:
+    """Run every (model, radius) ``cfg.runs`` times; plot each pair; return all results.
+
+    Each finished run leaves ``RESULT_FILE`` in its directory; with ``resume`` such a run is
+    read back instead of run again (an interrupted experiment goes on where it stopped).
+    """
     results = []
     for model in models:
         if not paths.resolve(model).is_file():
@@ -224,9 +242,16 @@ def run_experiment(models: Sequence[str], radii: Sequence[float], cfg: Figure8Co
             group = []
             for k in range(c.runs):
                 label = f'{name} r={radius:g} m run {k + 1}/{c.runs}'
-                progress(f'{label}: starting')
-                r = run_once(model, c, out_dir / f'{name}_r{radius:g}' / f'run{k + 1}', k,
-                             params_file, progress, label)
+                run_dir = out_dir / f'{name}_r{radius:g}' / f'run{k + 1}'
+                r = finished(model, c, run_dir, k) if resume else None
+                if r is None:
+                    progress(f'{label}: starting')
+                    r = run_once(model, c, run_dir, k, params_file, progress, label)
+                    write_text_atomic(r.run_dir / RESULT_FILE, json.dumps(
+                        {'wall_seconds': r.wall_seconds, 'error': r.error, 'info': r.info},
+                        default=str))
+                else:
+                    progress(f'{label}: finished earlier ({run_dir}), not run again')
                 progress(f'{label}: {"success" if r.metrics.success else "FAIL"} '
                          f'({r.metrics.reason or "all goals in order"}), mean speed '
                          f'{r.metrics.mean_speed:.2f} m/s, {r.wall_seconds:.0f} s wall')
