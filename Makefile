@@ -64,10 +64,12 @@ test: setup
 	$(PY) -m pytest -ra
 
 # The closed-loop figure-8 (Table III), PIAug vs KBM, 4 m and 1 m goals; DEMO_RUNS=3 is the
-# paper's protocol (default 1 run each: 6.5 min measured on 2 cores). Output in reports/demo/.
+# paper's protocol (default 1 run each). DEMO_SAMPLES=512: fewer MPPI samples than the paper's
+# 2048 (params/figure8.yaml), for slow machines. Output in reports/demo/.
 DEMO_RUNS ?= 1
+DEMO_SAMPLES ?= 0
 demo: setup
-	@DEMO_RUNS=$(DEMO_RUNS) $(PY) -m piaug_nav.demo
+	@DEMO_RUNS=$(DEMO_RUNS) DEMO_SAMPLES=$(DEMO_SAMPLES) $(PY) -m piaug_nav.demo
 
 lock:
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)

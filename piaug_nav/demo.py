@@ -3,11 +3,12 @@
 The paper's Table III protocol (V-D) on the built-in simulator, through the real node graph
 (sim_node in lockstep, costmap_node, map_node, mppi_node): goal radius 4 m and 1 m, speed up
 to 5 m/s, ``DEMO_RUNS`` runs per model and radius (default 1; the paper uses 3:
-``make demo DEMO_RUNS=3``). Models: the shipped ``models/piaug.pt`` and ``models/kbm.pt``
-(``make models`` produces them); a missing KBM falls back to the lab-constant
-``models/kbm_lab.pt``, a missing PIAug model is skipped, each with a line saying so. Prints
-progress, the Table III-like comparison and where the report and plots are
-(``reports/demo/``). Results are SIMULATED.
+``make demo DEMO_RUNS=3``), the paper's 2048 MPPI samples (``DEMO_SAMPLES=512`` for the
+variant whose solve fits the 100 ms tick on 2 CPU cores). Models: the shipped
+``models/piaug.pt`` and ``models/kbm.pt`` (``make models`` produces them); a missing KBM falls
+back to the lab-constant ``models/kbm_lab.pt``, a missing PIAug model is skipped, each with a
+line saying so. Prints progress, the Table III-like comparison, the paper's Table III beside
+it and where the report and plots are (``reports/demo/``). Results are SIMULATED.
 """
 
 import argparse
@@ -57,6 +58,8 @@ def main(argv: Optional[List[str]] = None) -> int:
     """Run the demo; return the exit code."""
     parser = argparse.ArgumentParser(prog='make demo', description=__doc__.splitlines()[0])
     parser.add_argument('--runs', type=int, default=int(os.environ.get('DEMO_RUNS', '1')))
+    parser.add_argument('--samples', type=int, default=int(os.environ.get('DEMO_SAMPLES', '0')),
+                        help="MPPI samples (default: params/figure8.yaml, the paper's 2048)")
     parser.add_argument('--out', type=pathlib.Path, default=OUT)
     parser.add_argument('--dry-run', action='store_true', help='print the plan, run nothing')
     args = parser.parse_args(argv)
@@ -88,6 +91,8 @@ def _run(models: List[str], args: argparse.Namespace) -> int:
     from piaug_nav.experiments.figure8_report import table, write_report
     params = paths.params_file('figure8.yaml')
     cfg = dataclasses.replace(load_config(params, 'figure8', Figure8Config), runs=args.runs)
+    if args.samples:
+        cfg = dataclasses.replace(cfg, num_samples=args.samples)
     start = time.monotonic()
 
     def progress(line: str) -> None:
@@ -95,7 +100,8 @@ def _run(models: List[str], args: argparse.Namespace) -> int:
     args.out.mkdir(parents=True, exist_ok=True)
     results = run_experiment(models, RADII, cfg, args.out, params, progress)
     command = (f'make demo DEMO_RUNS={args.runs}  (= piaug figure8 --model '
-               f'{" ".join(models)} --goal-radius 4 1 --runs {args.runs} --out {args.out})')
+               f'{" ".join(models)} --goal-radius 4 1 --runs {args.runs} --samples '
+               f'{cfg.num_samples} --out {args.out})')
     report = write_report(args.out, results, cfg, command)
     rows = summarise(results)
     print('\nTable III-like comparison (SIMULATED; successes out of runs, mean speed without '
