@@ -128,3 +128,23 @@ def test_stall_floor_is_released_after_hold_and_not_armed_while_stopped():
     for i in range(100):
         off.step(0.1 * i, Inputs(state=state, state_time=0.1 * i))
     assert off.stalls == 0 and off.mppi.throttle_floor == 0.0
+
+
+@pytest.mark.parametrize('name', ['kbm', 'piaug'])
+def test_from_rest_beside_a_goal_behind_it_reaches_it_within_15_s(name):
+    """The simulator's truth vehicle (CVT dead band, throttle delay) as the plant, from rest.
+
+    The goal lies behind and to the left, 5 m away, radius 1 m. The shipped model files and
+    the default controller (turning-radius cost-to-go, turn primitives, stall watchdog),
+    with 256 samples; blank image and maps for PIAug (``helpers.sim_plant``).
+    """
+    from helpers.sim_plant import drive
+    model = load_model(paths.models_dir() / f'{name}.pt')
+    cfg = ControllerConfig(require_costmap=False, require_steering=False,
+                           mppi=cc.MPPIConfig(num_samples=256))
+    controller, decisions, xy, speed = drive(model, [(-4.0, 3.0)], 1.0, 15.0, cfg)
+    assert decisions[-1].status is Status.DONE, (
+        f'not reached in 15 s: closest {np.linalg.norm(xy - (-4.0, 3.0), axis=1).min():.1f} m,'
+        f' {controller.stalls} stall(s)')
+    assert np.linalg.norm(xy[-1] - (-4.0, 3.0)) < 1.0
+    assert all(d.status in (Status.OK, Status.DONE) for d in decisions)

@@ -110,3 +110,29 @@ def test_stand_stills_with_goals_left_are_counted_and_a_final_one_is_flagged():
     assert mt.stand_stills(t, speed, until=np.inf) == (2, True)
     assert mt.stand_stills(t, speed, until=8.0) == (0, False)  # goals done at 8 s: none
     assert mt.stand_stills(t[:0], speed[:0], until=np.inf) == (0, False)
+
+
+def test_a_finished_run_is_read_back_instead_of_run_again(tmp_path, monkeypatch):
+    import json
+    cfg = f8.Figure8Config(waypoints=3, goal_radius=4.0, runs=1)
+    wps = f8.course(cfg)
+    t = np.linspace(0.0, 10.0, 1001)  # a straight line through the three waypoints
+    p = wps.positions[:, :2]
+    x = np.interp(t, [0.0, 5.0, 10.0], p[:, 0])
+    y = np.interp(t, [0.0, 5.0, 10.0], p[:, 1])
+    run_dir = tmp_path / 'kbm_r4' / 'run1'
+    run_dir.mkdir(parents=True)
+    np.savez(run_dir / 'truth.npz', t=t, x=x, y=y, vx=np.full(len(t), 2.0),
+             collision=np.zeros(len(t)), info=json.dumps({'mode': 'lockstep'}))
+    assert f8.finished('models/kbm.pt', cfg, run_dir, 0) is None  # no result file yet
+    (run_dir / f8.RESULT_FILE).write_text(json.dumps(
+        {'wall_seconds': 12.5, 'error': '', 'info': {'mode': 'lockstep'}}))
+
+    def never(*args, **kwargs):
+        raise AssertionError('a finished run was run again')
+    monkeypatch.setattr(f8, 'run_once', never)
+    monkeypatch.setattr(f8, 'plot_runs', lambda path, *a, **k: path)
+    r, = f8.run_experiment(['models/kbm.pt'], [4.0], cfg, tmp_path, resume=True,
+                           progress=lambda line: None)
+    assert r.metrics.success and r.wall_seconds == 12.5 and r.info == {'mode': 'lockstep'}
+    assert r.run_dir == run_dir.resolve() and r.metrics.goals_reached == 3
