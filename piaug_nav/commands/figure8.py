@@ -45,6 +45,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--resume', action='store_true',
                         help='read back the runs that finished earlier in --out instead of '
                              'running them again')
+    parser.add_argument('--record', action='store_true',
+                        help='write an MCAP ROS 2 bag per run (<run dir>/recording)')
     parser.add_argument('--quiet', action='store_true', help='no progress lines')
 
 
@@ -60,6 +62,8 @@ def config(args: argparse.Namespace):
     changes = {k: v for k, v in (('max_speed', args.max_speed), ('runs', args.runs),
                                  ('waypoints', args.waypoints), ('num_samples', args.samples),
                                  ('time_limit', args.time_limit)) if v is not None}
+    if getattr(args, 'record', False):
+        changes['record'] = True
     if args.goal_radius:
         changes['goal_radius'] = args.goal_radius[0]
     try:
@@ -76,6 +80,8 @@ def command_line(args: argparse.Namespace, cfg, radii) -> str:
              '--out', str(args.out)]
     if cfg.waypoints:
         words += ['--waypoints', str(cfg.waypoints)]
+    if cfg.record:
+        words.append('--record')
     return ' '.join(shlex.quote(w) for w in words)
 
 
