@@ -3,11 +3,12 @@
 The paper's Table III protocol (V-D) on the built-in simulator, through the real node graph
 (sim_node in lockstep, costmap_node, map_node, mppi_node): goal radius 4 m and 1 m, speed up
 to 5 m/s, ``DEMO_RUNS`` runs per model and radius (default 1; the paper uses 3:
-``make demo DEMO_RUNS=3``). Models: the shipped ``models/piaug.pt`` and ``models/kbm.pt``
-(``make models`` produces them); a missing KBM falls back to the lab-constant
-``models/kbm_lab.pt``, a missing PIAug model is skipped, each with a line saying so. Prints
-progress, the Table III-like comparison and where the report and plots are
-(``reports/demo/``). Results are SIMULATED.
+``make demo DEMO_RUNS=3``), the paper's 2048 MPPI samples (``DEMO_SAMPLES=512`` for the
+variant whose solve fits the 100 ms tick on 2 CPU cores). Models: the shipped
+``models/piaug.pt`` and ``models/kbm.pt`` (``make models`` produces them); a missing KBM falls
+back to the lab-constant ``models/kbm_lab.pt``, a missing PIAug model is skipped, each with a
+line saying so. Prints progress, the Table III-like comparison, the paper's Table III beside
+it and where the report and plots are (``reports/demo/``). Results are SIMULATED.
 """
 
 import argparse
@@ -20,6 +21,9 @@ from typing import List, NamedTuple, Optional
 from piaug_nav import paths
 
 RADII = (4.0, 1.0)
+# The paper's Table III (real Viking, 3 runs each): (goal radius, model) -> (successes, m/s)
+PAPER_TABLE_III = {(4.0, 'KBM'): (3, 3.91), (4.0, 'PIAug'): (3, 4.36),
+                   (1.0, 'KBM'): (0, None), (1.0, 'PIAug'): (3, 3.47)}
 OUT = pathlib.Path('reports/demo')
 
 
@@ -54,6 +58,8 @@ def main(argv: Optional[List[str]] = None) -> int:
     """Run the demo; return the exit code."""
     parser = argparse.ArgumentParser(prog='make demo', description=__doc__.splitlines()[0])
     parser.add_argument('--runs', type=int, default=int(os.environ.get('DEMO_RUNS', '1')))
+    parser.add_argument('--samples', type=int, default=int(os.environ.get('DEMO_SAMPLES', '0')),
+                        help="MPPI samples (default: params/figure8.yaml, the paper's 2048)")
     parser.add_argument('--out', type=pathlib.Path, default=OUT)
     parser.add_argument('--dry-run', action='store_true', help='print the plan, run nothing')
     args = parser.parse_args(argv)
@@ -64,6 +70,7 @@ def main(argv: Optional[List[str]] = None) -> int:
     for c in choices:
         print(f'  {c.label}: {c.path or "-"}' + (f'  [{c.note}]' if c.note else ''))
     models = [str(c.path) for c in choices if c.path is not None]
+    args.labels = [c for c in choices if c.path is not None]
     if not models:
         print('No model to run. `make models` produces them.', file=sys.stderr)
         return 1
@@ -84,6 +91,8 @@ def _run(models: List[str], args: argparse.Namespace) -> int:
     from piaug_nav.experiments.figure8_report import table, write_report
     params = paths.params_file('figure8.yaml')
     cfg = dataclasses.replace(load_config(params, 'figure8', Figure8Config), runs=args.runs)
+    if args.samples:
+        cfg = dataclasses.replace(cfg, num_samples=args.samples)
     start = time.monotonic()
 
     def progress(line: str) -> None:
@@ -91,17 +100,38 @@ def _run(models: List[str], args: argparse.Namespace) -> int:
     args.out.mkdir(parents=True, exist_ok=True)
     results = run_experiment(models, RADII, cfg, args.out, params, progress)
     command = (f'make demo DEMO_RUNS={args.runs}  (= piaug figure8 --model '
-               f'{" ".join(models)} --goal-radius 4 1 --runs {args.runs} --out {args.out})')
+               f'{" ".join(models)} --goal-radius 4 1 --runs {args.runs} --samples '
+               f'{cfg.num_samples} --out {args.out})')
     report = write_report(args.out, results, cfg, command)
     rows = summarise(results)
     print('\nTable III-like comparison (SIMULATED; successes out of runs, mean speed without '
           'the acceleration and deceleration phases):\n')
     print(table(rows))
+    labels = {pathlib.Path(c.path).stem: c.label for c in args.labels}
+    print('\nBeside the paper (Table III: the real Viking; ours: SIMULATED):\n')
+    print(beside_paper(rows, labels))
     print(f'\nreport: {report}')
     for r in rows:
         print(f'plot:   {plot_path(args.out, r["model"], r["goal_radius"])}')
     print(f'wall time: {time.monotonic() - start:.0f} s')
     return 0
+
+
+def beside_paper(rows: List[dict], labels: dict) -> str:
+    """Return the paper's Table III beside ours (successes, mean speed) as Markdown."""
+    lines = ['| goal radius (m) | model | paper: successes (of 3) | paper: mean speed (m/s) '
+             '| ours (SIMULATED): successes | ours: mean speed (m/s) |',
+             '|---|---|---|---|---|---|']
+    for r in rows:
+        label = labels.get(r['model'], r['model'])
+        paper = PAPER_TABLE_III.get((float(r['goal_radius']), label))
+        ok, speed = paper if paper else ('-', None)
+        ours = r['mean_speed']
+        lines.append(f'| {r["goal_radius"]:g} | {label} | {ok} | '
+                     f'{"N/A" if speed is None else f"{speed:.2f}"} | '
+                     f'{r["successes"]}/{r["runs"]} | '
+                     f'{"N/A" if ours != ours else f"{ours:.2f}"} |')
+    return '\n'.join(lines)
 
 
 if __name__ == '__main__':

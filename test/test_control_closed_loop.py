@@ -18,9 +18,11 @@ def kbm():
     return load_model(paths.models_dir() / 'kbm_lab.pt')
 
 
-def run_mission(model, points, steps=400, costs=cc.CostConfig(), **mppi):
+def run_mission(model, points, steps=400, costs=cc.CostConfig(), stall=cc.StallConfig(),
+                **mppi):
     cfg = ControllerConfig(require_costmap=False, require_steering=False, costs=costs,
-                           mppi=cc.MPPIConfig(**{'num_samples': 256, 'horizon': 30, **mppi}))
+                           mppi=cc.MPPIConfig(**{'num_samples': 256, 'horizon': 30, **mppi}),
+                           stall=stall)
     controller = Controller(model, cfg)
     wps = Waypoints(np.array([[x, y, 0.0] for x, y in points]), np.zeros(len(points)),
                     np.full(len(points), 3.0))
@@ -64,7 +66,9 @@ def test_turns_back_for_a_goal_beside_or_behind_it(kbm, goal):
     below does not reach it). The forward-path length of ``turning_radius`` makes the loop
     cheaper, and the constant-turn primitives put it among the samples.
     """
-    plain, trace = run_mission(kbm, [goal], steps=150, horizon=50)
+    straight = cc.CostConfig(waypoints=cc.WaypointCost(turning_radius=0.0))
+    plain, trace = run_mission(kbm, [goal], steps=150, costs=straight, horizon=50,
+                               primitives=False, stall=cc.StallConfig(enabled=False))
     assert trace[-1][0].status is Status.OK  # not reached: the local minimum
     costs = cc.CostConfig(waypoints=cc.WaypointCost(turning_radius=5.5))
     controller, trace = run_mission(kbm, [goal], steps=300, costs=costs, horizon=50,
@@ -72,3 +76,81 @@ def test_turns_back_for_a_goal_beside_or_behind_it(kbm, goal):
     assert trace[-1][0].status is Status.DONE, len(trace)
     path = torch.stack([xy for _, xy in trace]).numpy()
     assert np.linalg.norm(path - np.array(goal), axis=1).min() <= 3.0
+
+
+def stuck_controller(**stall):
+    """Return a controller whose vehicle never moves (the plant ignores every command).
+
+    Its model (v = 5 throttle) and a 1 m/s target ask for a throttle near 0.2.
+    """
+    from helpers.toy_model import ToyModel
+    cfg = ControllerConfig(require_costmap=False, require_steering=False,
+                           costs=cc.CostConfig(speed=cc.SpeedCost(target=1.0, limit=1.5)),
+                           mppi=cc.MPPIConfig(num_samples=64, horizon=10),
+                           stall=cc.StallConfig(**stall))
+    controller = Controller(ToyModel(), cfg)
+    wps = Waypoints(np.array([[10.0, 0.0, 0.0]]), np.zeros(1), np.full(1, 2.0))
+    controller.set_mission(Mission(wps))
+    return controller
+
+
+def test_stall_watchdog_reports_and_raises_the_throttle_floor():
+    controller, state = stuck_controller(time=2.95), state_at(0.0, 0.0, 0.0)
+    decisions = [controller.step(0.1 * i, Inputs(state=state, state_time=0.1 * i))
+                 for i in range(100)]
+    stalled = [i for i, d in enumerate(decisions) if d.reason.startswith('stalled')]
+    assert all(d.status is Status.OK for d in decisions)
+    # the first tick starts the clock at 0 s; more than 2.95 s: tick 30, then every 3 s
+    assert stalled == [30, 60, 90] and controller.stalls == 3
+    floor = max(d.throttle for d in decisions[:30]) + 0.1  # above what did not move it
+    assert f'throttle floor {floor:.2f}' in decisions[30].reason
+    assert min(d.throttle for d in decisions[31:60]) >= floor - 1e-6
+    assert controller.mppi.throttle_floor == pytest.approx(  # and again, from the new one
+        max(d.throttle for d in decisions[60:90]) + 0.1)
+
+
+def test_stall_floor_is_released_after_hold_and_not_armed_while_stopped():
+    controller, state = stuck_controller(time=2.95, hold=1.0), state_at(0.0, 0.0, 0.0)
+    for i in range(31):
+        controller.step(0.1 * i, Inputs(state=state, state_time=0.1 * i))
+    assert controller.stalls == 1 and controller.mppi.throttle_floor > 0
+    for i in range(31, 42):  # 1 s later the floor is gone
+        controller.step(0.1 * i, Inputs(state=state, state_time=0.1 * i))
+    assert controller.mppi.throttle_floor == 0.0
+    stale = Inputs(state=state, state_time=0.0)  # odometry stale: stopped, not stalled
+    for i in range(42, 100):
+        assert controller.step(0.1 * i, stale).status is Status.STALE_INPUT
+    assert controller.stalls == 1
+    moving = state_at(0.0, 0.0, 0.0, v=1.0)
+    for i in range(100, 150):
+        assert not controller.step(0.1 * i, Inputs(state=moving, state_time=0.1 * i)).reason
+    off = stuck_controller(enabled=False)
+    for i in range(100):
+        off.step(0.1 * i, Inputs(state=state, state_time=0.1 * i))
+    assert off.stalls == 0 and off.mppi.throttle_floor == 0.0
+
+
+PIAUG_MISS = ('issue 15 target missed (measured): PIAug creeps at a throttle its network '
+              'thinks moves the vehicle, stalls about 7 s in, the watchdog fires 3 s later '
+              'and the loop back takes longer than the 5 s left (within 3 m only at 19 s)')
+
+
+@pytest.mark.parametrize('name', ['kbm', pytest.param(
+    'piaug', marks=pytest.mark.xfail(strict=True, reason=PIAUG_MISS))])
+def test_from_rest_beside_a_goal_behind_it_reaches_it_within_15_s(name):
+    """The simulator's truth vehicle (CVT dead band, throttle delay) as the plant, from rest.
+
+    The goal lies behind and to the left, 5 m away, radius 1 m. The shipped model files and
+    the default controller (turning-radius cost-to-go, turn primitives, stall watchdog),
+    with 256 samples; blank image and maps for PIAug (``helpers.sim_plant``).
+    """
+    from helpers.sim_plant import drive
+    model = load_model(paths.models_dir() / f'{name}.pt')
+    cfg = ControllerConfig(require_costmap=False, require_steering=False,
+                           mppi=cc.MPPIConfig(num_samples=256))
+    controller, decisions, xy, speed = drive(model, [(-4.0, 3.0)], 1.0, 15.0, cfg)
+    assert decisions[-1].status is Status.DONE, (
+        f'not reached in 15 s: closest {np.linalg.norm(xy - (-4.0, 3.0), axis=1).min():.1f} m,'
+        f' {controller.stalls} stall(s)')
+    assert np.linalg.norm(xy[-1] - (-4.0, 3.0)) < 1.0
+    assert all(d.status in (Status.OK, Status.DONE) for d in decisions)

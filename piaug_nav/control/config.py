@@ -31,8 +31,9 @@ class MPPIConfig:
     # Constant-action samples next to the noisy ones (throttle primitive_throttle with each
     # steer of primitive_steers): a sustained full turn, which time-correlated noise around
     # a slow nominal almost never draws, is always a candidate (with WaypointCost's
-    # turning_radius it is how MPPI turns back for a missed goal).
-    primitives: bool = False
+    # turning_radius it is how MPPI turns back for a missed goal). On by default since the
+    # figure-8 measurements (docs/results/figure8.md): as good or better in every row.
+    primitives: bool = True
     primitive_throttle: float = 0.4
     primitive_steers: Tuple[float, ...] = (-1.0, -0.5, 0.5, 1.0)
     # A bounded number of fresh re-solves when the chosen plan fails validation.
@@ -71,7 +72,8 @@ class WaypointCost:
     # this turning radius (m) to the pursued waypoint (a Dubins path to a point) instead of
     # the straight distance, so that a goal beside or behind the vehicle is far: with the
     # straight distance, stopping next to a missed goal is a local minimum. 0 = straight.
-    turning_radius: float = 0.0
+    # Default 4 m: the simulated Viking's kinematic minimum is 2.1 m / tan(0.52) = 3.7 m.
+    turning_radius: float = 4.0
 
 
 @dataclasses.dataclass(frozen=True)
@@ -128,6 +130,31 @@ class ValidationConfig:
 
     # Steps of the plan that must not touch lethal cells (the near future we trust).
     lethal_check_steps: int = 20
+
+
+@dataclasses.dataclass(frozen=True)
+class StallConfig:
+    """Stall watchdog: standing still with goals left is reported and got out of.
+
+    The vehicle is stalled when, with goals left and the controller driving (status OK),
+    its speed stays below ``speed`` for more than ``time`` s. The throttle it was sent over
+    that time did not move it, although the model predicted the plans would (a model that
+    thinks a small throttle moves the vehicle plans to creep and stands still, e.g. on the
+    CVT dead band): the throttle's lower bound is then raised to ``throttle_step`` above the
+    largest of those throttles (and again by ``throttle_step`` at every further ``time`` s
+    of standing still) and held until a waypoint is reached or ``hold`` s have passed since
+    the last stall. Each stall is reported (status reason ``stalled: ...``).
+    """
+
+    enabled: bool = True
+    speed: float = 0.2  # m/s
+    time: float = 3.0  # s
+    throttle_step: float = 0.1
+    hold: float = 10.0  # s
+
+    def __post_init__(self) -> None:
+        if self.speed <= 0 or self.time <= 0 or self.throttle_step <= 0 or self.hold <= 0:
+            raise ValueError('stall speed, time, throttle_step and hold must be positive')
 
 
 @dataclasses.dataclass(frozen=True)

@@ -25,6 +25,7 @@ from std_msgs.msg import Bool, Float32, Header
 import torch
 
 from piaug_nav import msgs, paths
+from piaug_nav.control import STALL_REASON
 from piaug_nav.control.controller import (Controller, ControllerConfig, Decision, Inputs,
                                           Status)
 from piaug_nav.control.critics import CostGrid
@@ -190,7 +191,7 @@ class MPPINode(Node):
             cmd.twist.linear.x, cmd.twist.angular.z = throttle, steer
             self.cmd_pub.publish(cmd)
         self.diagnostics.controller(d.status.name, d.reason, d.plan.solve_ms if d.plan else None)
-        if d.status is not Status.OK:
+        if d.status is not Status.OK or d.reason.startswith(STALL_REASON):
             self.get_logger().warning(f'{d.status.name}: {d.reason}',
                                       throttle_duration_sec=WARN_PERIOD)
         self.status_pub.publish(self._status(d, stamp, throttle if d.publish else 0.0,
