@@ -8,9 +8,11 @@ extract:
     horizon: 20                   # T of the sequence list written (loaders cut any T)
     stride: 1                     # grid steps between sequence starts in that list
     val_fraction: 0.15            # last 15 % of every bag's grid = validation split
-    heading_offset: 1.5707963267948966  # pi/2: TartanDrive bags (vehicle yaw = odom yaw + pi/2)
-    use_sim_metadata: true        # a simulator bag's <stem>.yaml sets it (0 for our sim)
-    twist_frame: child            # odometry twist frame: child (nav_msgs) or world
+    conventions:                  # the dataset's (docs/conventions.md); TartanDrive bags:
+      twist_frame: auto           #   add params/tartandrive.yaml. auto = detected per bag
+      heading_offset: auto        #   (logged with residuals; undecidable bag = refused)
+      talon_to_delta: -0.001261683796622407  # rad per Talon unit, (30/415) * (-pi/180)
+    use_sim_metadata: true        # a simulator bag's <stem>.yaml sets its own (child, 0)
     smooth_position: 0            # lab: 2 (5-tap moving average of x, y, z); 0 = off
     reorder_window: 0.5           # s, images and sweeps are put in stamp order within this
     odometry:

@@ -18,6 +18,9 @@ from piaug_nav.errors import ConfigError
 
 C = TypeVar('C')
 SCALARS = (bool, int, float, str)
+# A str field that also takes a number (kept as its repr): ``'auto'`` or a value, e.g.
+# ``conventions.heading_offset``; nodes declare it with dynamic typing.
+AutoNumber = typing.NewType('AutoNumber', str)
 
 
 def _field_types(cls: type) -> Dict[str, Any]:
@@ -63,6 +66,12 @@ def _coerce(name: str, tp: Any, value: Any) -> Any:
         return tuple(_coerce(name, a, v) for a, v in zip(args, value))
     if tp is Any:
         return value
+    if tp is AutoNumber:
+        if isinstance(value, (int, float)) and not isinstance(value, bool):
+            return repr(float(value))
+        if isinstance(value, str):
+            return value
+        raise ConfigError(f'parameter {name!r} must be auto or a number, got {value!r}')
     if tp is float and isinstance(value, int) and not isinstance(value, bool):
         return float(value)
     if tp in SCALARS and isinstance(value, tp) and not (tp is int and isinstance(value, bool)):
@@ -96,26 +105,35 @@ def _flatten_mapping(data: Mapping[str, Any], prefix: str = '') -> Dict[str, Any
     return out
 
 
-def read_params(path: typing.Union[str, pathlib.Path], node: str,
-                missing_ok: bool = False) -> Dict[str, Any]:
-    """Read the flat parameters of ``node`` from a ROS 2 parameter YAML file.
-
-    A file without a section for ``node`` is an error, or empty with ``missing_ok``.
-    """
-    path = pathlib.Path(path)
+def _sections(path: pathlib.Path, node: str):
+    """Return (the ``/**`` parameters, the node's own or None) of a params file, flat."""
     try:
         data = yaml.safe_load(path.read_text()) or {}
     except OSError as exc:
         raise ConfigError(f'cannot read parameter file {path}: {exc.strerror}') from None
     except yaml.YAMLError as exc:
         raise ConfigError(f'parameter file {path} is not valid YAML: {exc}') from None
-    for key in (node, '/' + node, '/**'):
-        section = data.get(key) if isinstance(data, dict) else None
-        if isinstance(section, dict) and isinstance(section.get('ros__parameters'), dict):
-            return _flatten_mapping(section['ros__parameters'])
-    if missing_ok:
-        return {}
-    raise ConfigError(f'parameter file {path} has no "{node}: ros__parameters:" section')
+    found = []
+    for key in ((node, '/' + node), ('/**',)):
+        sections = [data.get(k) if isinstance(data, dict) else None for k in key]
+        found.append(next((_flatten_mapping(sec['ros__parameters']) for sec in sections
+                           if isinstance(sec, dict)
+                           and isinstance(sec.get('ros__parameters'), dict)), None))
+    return found[1] or {}, found[0]
+
+
+def read_params(path: typing.Union[str, pathlib.Path], node: str,
+                missing_ok: bool = False) -> Dict[str, Any]:
+    """Read the flat parameters of ``node`` from a ROS 2 parameter YAML file.
+
+    As ROS does, the ``/**`` section applies to every node and the node's own section
+    overrides it. A file without either is an error, or empty with ``missing_ok``.
+    """
+    path = pathlib.Path(path)
+    wild, own = _sections(path, node)
+    if own is None and not wild and not missing_ok:
+        raise ConfigError(f'parameter file {path} has no "{node}: ros__parameters:" section')
+    return {**wild, **(own or {})}
 
 
 def _ros_owned(name: str) -> bool:
@@ -128,15 +146,22 @@ def load_config(path: typing.Union[str, pathlib.Path, typing.Sequence[pathlib.Pa
     """Load the ``cls`` config of ``node`` from a params file; unknown names are an error.
 
     Several files: later ones override earlier ones, as several ``--params-file`` do; the
-    first must have the section, a later one may lack it.
+    first must have the section (or a ``/**`` one), a later one may lack it. Names of a
+    ``/**`` section that ``cls`` lacks are ignored (they are other nodes'), as in ROS.
     """
     files = [path] if isinstance(path, (str, pathlib.Path)) else list(path)
     values: Dict[str, Any] = {}
+    known = set(leaf_types(cls))
     for i, one in enumerate(files):
-        read = {k: v for k, v in read_params(one, node, missing_ok=i > 0).items()
-                if not _ros_owned(k)}
-        unknown = sorted(set(read) - set(leaf_types(cls)))
+        wild, own = _sections(pathlib.Path(one), node)
+        if own is None and not wild and i == 0:
+            raise ConfigError(f'parameter file {one} has no "{node}: ros__parameters:" '
+                              'section')
+        own = {k: v for k, v in (own or {}).items() if not _ros_owned(k)}
+        unknown = sorted(set(own) - known)
         if unknown:
             raise ConfigError(f'{one}: unknown parameter(s) for {node}: {", ".join(unknown)}')
-        values.update(read)
+        # a ``/**`` section is for every node: names this node does not have are not its own
+        values.update({k: v for k, v in wild.items() if k in known})
+        values.update(own)
     return build(cls, values)

@@ -4,11 +4,15 @@ Every stream is put on the dt = 0.1 s grid (header stamps; zero-order hold, the 
 converter's rule or interpolation, per stream); the local maps come from map_node's mapping
 core on the lidar and camera (or from the bag's own map topics). Topics, offsets, horizon and
 alignment are read from --params (node ``extract``); the map core's from the file it names
-(params/map_node.yaml). A simulator bag's metadata YAML beside it sets the heading offset.
+(params/map_node.yaml). The conventions (``conventions.twist_frame``, ``heading_offset``:
+``auto`` = detected from each bag's odometry, logged with the residuals; a bag that cannot
+decide them is refused) come from --params; a simulator bag's metadata YAML beside it sets
+its own. For TartanDrive bags add params/tartandrive.yaml (a later --params overrides).
 Extraction resumes: bags already in DATASET are skipped; a bad bag is reported in one line
 and the others are kept. Example:
 
   piaug extract runs/bags/*.bag --out runs/data/train --params params/extract.yaml
+  piaug extract td/*.bag --out runs/data/td --params params/extract.yaml params/tartandrive.yaml
 """
 
 import argparse
@@ -25,8 +29,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('bags', nargs='+', type=pathlib.Path,
                         help='ROS 1 .bag files and/or ROS 2 bag directories')
     parser.add_argument('--out', required=True, type=pathlib.Path, help='dataset directory')
-    parser.add_argument('--params', type=pathlib.Path, default=pathlib.Path(
-        'params/extract.yaml'), help='extraction parameters (default params/extract.yaml)')
+    parser.add_argument('--params', type=pathlib.Path, nargs='+', default=[pathlib.Path(
+        'params/extract.yaml')], help='extraction parameters, later files override earlier '
+        'ones (default params/extract.yaml)')
     parser.add_argument('--quiet', action='store_true', help='no progress bars')
 
 
@@ -34,15 +39,16 @@ def _configs(args: argparse.Namespace):
     from piaug_nav.config import load_config
     from piaug_nav.data.config import ExtractConfig
     from piaug_nav.mapping.pipeline import MapNodeConfig
-    if not args.params.is_file():
-        raise UserError(f'--params {args.params} does not exist')
+    for one in args.params:
+        if not one.is_file():
+            raise UserError(f'--params {one} does not exist')
     config = load_config(args.params, 'extract', ExtractConfig)
     node_params = config.maps.map_node_params
     if not node_params:
         return config, MapNodeConfig()
     path = pathlib.Path(node_params)
     if not path.is_absolute() and not path.exists():
-        path = args.params.parent.parent / node_params  # relative to the repository root
+        path = args.params[0].parent.parent / node_params  # relative to the repository root
     return config, load_config(path, 'map_node', MapNodeConfig)
 
 
@@ -65,12 +71,16 @@ def run(args: argparse.Namespace) -> int:
     def warn(text: str) -> None:
         print(f'piaug extract: warning: {text}', file=sys.stderr)
 
+    def info(text: str) -> None:
+        print(f'piaug extract: {text}', file=sys.stderr)
+
     command = ' '.join(['piaug', 'extract'] + [shlex.quote(str(b)) for b in args.bags]
-                       + ['--out', str(args.out), '--params', str(args.params)])
+                       + ['--out', str(args.out), '--params']
+                       + [str(p) for p in args.params])
     start = time.perf_counter()
     try:
         results, errors = extract(list(args.bags), args.out, config, map_config,
-                                  progress_factory, warn, command)
+                                  progress_factory, warn, command, info)
     finally:
         for bar in bars:
             bar.close()

@@ -1,7 +1,9 @@
 """Extraction parameters (node ``extract`` of ``params/extract.yaml``); defaults live here.
 
-Topic names, time alignment, heading offset and the local-map source are parameters, so the
-same code reads TartanDrive bags and this project's simulator bags (docs/conventions.md).
+Topic names, time alignment, the dataset conventions (``conventions.*``: twist frame, heading
+offset, Talon conversion; ``auto`` = detected from the bag, ``data/conventions.py``) and the
+local-map source are parameters, so the same code reads TartanDrive bags and this project's
+simulator bags (docs/conventions.md).
 Alignment methods (``grid.align``): ``hold`` = latest message at or before the grid time,
 ``lab`` = the TartanDrive converter's rule (first message after the previous grid time,
 forward filled; TARTANDRIVE.md §1.4), ``interpolate`` = linear between the two neighbours
@@ -10,12 +12,12 @@ widest gap an interpolation may bridge; older grid steps are invalid and no sequ
 """
 
 import dataclasses
-import math
+
+from piaug_nav.data.conventions import ConventionsConfig
 
 METHODS = ('hold', 'lab', 'interpolate')
 MAP_SOURCES = ('auto', 'lidar', 'topic', 'none')
 REGISTRATIONS = ('odometry', 'kiss_icp')
-TWIST_FRAMES = ('child', 'world')
 
 
 def _check_stream(stream, name: str) -> None:
@@ -94,11 +96,11 @@ class ExtractConfig:
     horizon: int = 20  # T of the sequence list written with the dataset (any T can be cut)
     stride: int = 1  # grid steps between sequence starts in that list
     val_fraction: float = 0.15  # the last share of every bag's grid is the validation split
-    # rad; vehicle heading = odometry yaw + offset. pi/2 for TartanDrive bags; a simulator
-    # bag's metadata YAML (<stem>.yaml beside it, run.heading_offset) overrides it.
-    heading_offset: float = math.pi / 2
+    # twist frame, heading offset (auto = detected per bag), Talon conversion; a simulator
+    # bag's metadata YAML (<stem>.yaml beside it, run.heading_offset / run.twist_frame)
+    # overrides them when use_sim_metadata
+    conventions: ConventionsConfig = ConventionsConfig()
     use_sim_metadata: bool = True
-    twist_frame: str = 'child'  # frame of the odometry twist: child (nav_msgs) or world
     smooth_position: int = 0  # N of the lab's (2N + 1)-tap moving average on x, y, z; 0 = off
     reorder_window: float = 0.5  # s; images and sweeps are put in stamp order within this
     odometry: OdometryStream = OdometryStream()
@@ -112,8 +114,6 @@ class ExtractConfig:
             raise ValueError('dt must be positive, horizon and stride at least 1')
         if not 0 <= self.val_fraction < 1:
             raise ValueError('val_fraction must be in [0, 1)')
-        if self.twist_frame not in TWIST_FRAMES:
-            raise ValueError(f'twist_frame must be one of {", ".join(TWIST_FRAMES)}')
         if self.smooth_position < 0 or self.reorder_window < 0:
             raise ValueError('smooth_position and reorder_window must be >= 0')
         for name in ('odometry', 'steering', 'cmd', 'image', 'maps'):

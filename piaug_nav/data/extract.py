@@ -1,9 +1,11 @@
 """Bags -> a dataset of sequences {X_k, U_k, Y_k, O_k} on the dt grid (paper III-C, V-A).
 
 One bag at a time, in two passes over it (``streams``, ``observe``):
-1. odometry, steering feedback and /cmd are read and put on the grid (``grid.align``): the
-   16-d network state (``dynamics.state.odometry_to_state``: heading offset, body-frame
-   twist, wheel angle from Talon units) and the action [throttle, steer];
+1. odometry, steering feedback and /cmd are read; the bag's conventions (twist frame,
+   heading offset) are taken from a simulator bag's metadata, the params, or detected from
+   the odometry (``data.conventions``; an undecidable bag is refused in one line); then
+   everything is put on the grid (``grid.align``): the 16-d network state
+   (``dynamics.state.odometry_to_state``) and the action [throttle, steer];
 2. the FPV images and the lidar sweeps (or the bag's own map topics) are replayed in stamp
    order (within ``reorder_window``) through the mapping core (``maps.LidarMaps``), and every
    grid step takes the latest image and local map (zero-order hold, at most ``max_age`` old).
@@ -34,7 +36,7 @@ from typing import Callable, Dict, List, NamedTuple, Optional, Tuple
 
 import numpy as np
 
-from piaug_nav.data import bagread, grid
+from piaug_nav.data import bagread, conventions as conv, grid
 from piaug_nav.data.config import ExtractConfig
 from piaug_nav.data.dataset import FORMAT, sequence_table, VERSION
 from piaug_nav.data.maps import LidarMaps
@@ -86,6 +88,33 @@ def sim_metadata(path: pathlib.Path) -> Optional[dict]:
     return run if isinstance(run, dict) and 'heading_offset' in run else None
 
 
+def sim_conventions(run: Optional[dict]) -> dict:
+    """Return the conventions a simulator bag's metadata sets (twist frame child if unsaid)."""
+    if not run:
+        return {}
+    return {'heading_offset': float(run['heading_offset']),
+            'twist_frame': str(run.get('twist_frame', 'child'))}  # the simulator's, always
+
+
+def bag_conventions(config: conv.ConventionsConfig, odometry, given: dict
+                    ) -> Tuple[conv.Resolved, Optional[conv.Detection]]:
+    """
+    Return the conventions of one bag and the detection (None if nothing was ``auto``).
+
+    :param odometry: (stamps (M,) ns, values (M, 13)) of ``bagread.odometry``
+    :raises bagread.BagError: the data cannot decide a convention left ``auto``
+    """
+    detection = None
+    if conv.needs_detection(config, given):
+        stamps, values = odometry
+        detection = conv.detect(stamps * 1e-9, values[:, :3], values[:, 3:7], values[:, 7:10])
+    resolved, why = conv.resolve(config, detection, given)
+    if resolved is None:
+        raise bagread.BagError(f'conventions undecidable: {why}; set conventions.twist_frame '
+                               '/ conventions.heading_offset in the extract params')
+    return resolved, detection
+
+
 # ---------------------------------------------------------------- one bag
 def _topics(config: ExtractConfig, selection_topics: List[str]) -> Dict[str, str]:
     """Return {stream name: topic} of the observation topics pass 2 reads."""
@@ -121,12 +150,14 @@ def _open_arrays(folder: pathlib.Path, n: int) -> Dict[str, np.ndarray]:
 
 
 def extract_bag(path: pathlib.Path, folder: pathlib.Path, config: ExtractConfig, map_config,
-                progress_factory: Callable[[int, str], Progress], warn: Warn) -> Dict:
+                progress_factory: Callable[[int, str], Progress], warn: Warn,
+                info: Optional[Warn] = None) -> Dict:
     """
     Extract one bag into ``folder`` (created; the caller renames it when this returns).
 
     :param map_config: ``MapNodeConfig`` of the mapping core
     :param progress_factory: (total messages, label) -> progress callback
+    :param info: one line of information (the conventions in force); default ``warn``
     :return: the bag's meta.json content
     """
     start = time.perf_counter()
@@ -146,7 +177,6 @@ def extract_bag(path: pathlib.Path, folder: pathlib.Path, config: ExtractConfig,
             raise bagread.BagError(f'{path.name} has no {", ".join(sel.missing)} (topics are '
                                    'set in the extract params)')
         run = sim_metadata(path) if c.use_sim_metadata else None
-        heading_offset = float(run['heading_offset']) if run else c.heading_offset
         total = sum(con.msgcount for cons in sel.connections.values() for con in cons)
         progress = progress_factory(total, bag_id(path))
         state_cons = [con for t in state_topics.values() for con in sel.connections[t]]
@@ -154,10 +184,14 @@ def extract_bag(path: pathlib.Path, folder: pathlib.Path, config: ExtractConfig,
         for name, (stamps, _) in streams.items():
             if len(stamps) == 0:
                 raise bagread.BagError(f'{path.name}: no readable {state_topics[name]} message')
+        resolved, detection = bag_conventions(c.conventions, streams['odometry'],
+                                              sim_conventions(run))
+        (info or warn)(f'{bag_id(path)}: {conv.log_line(resolved, detection)}')
+        heading_offset = resolved.heading_offset
         dt_ns = int(round(c.dt * grid.NS))
         times = grid.grid_times([s[0] for s, _ in streams.values()],
                                 [s[-1] for s, _ in streams.values()], dt_ns)
-        states, actions, valid = states_on_grid(streams, times, c, heading_offset)
+        states, actions, valid = states_on_grid(streams, times, c, resolved)
         folder.mkdir(parents=True)
         arrays = _open_arrays(folder, len(times))
         lidar = None
@@ -188,7 +222,8 @@ def extract_bag(path: pathlib.Path, folder: pathlib.Path, config: ExtractConfig,
             'format': bagread.bag_format(path), 'frames': int(len(times)),
             'valid_frames': int(valid.sum()), 'sequences': int(len(table)),
             'duration_s': float(len(times) * c.dt), 'heading_offset': heading_offset,
-            'heading_offset_from': 'simulator metadata' if run else 'params',
+            'heading_offset_from': resolved.source, 'twist_frame': resolved.twist_frame,
+            'detection': _detection_meta(detection),
             'label': str(run.get('label', '')) if run else '',
             'profile': str(run.get('profile', '')) if run else '',
             'maps_source': _map_source(observation),
@@ -197,6 +232,17 @@ def extract_bag(path: pathlib.Path, folder: pathlib.Path, config: ExtractConfig,
             'seconds': seconds}
     write_text_atomic(folder / 'meta.json', json.dumps(meta, indent=1))
     return meta
+
+
+def _detection_meta(detection: Optional[conv.Detection]) -> Optional[Dict]:
+    if detection is None:
+        return None
+    tw, hd = detection.twist, detection.heading
+    return {'twist_frame': tw.frame, 'residual_child': tw.residual_child,
+            'residual_world': tw.residual_world, 'twist_samples': tw.samples,
+            'heading_offset': hd.offset, 'travel_minus_yaw': hd.mean,
+            'heading_residual': hd.residual, 'heading_spread': hd.spread,
+            'heading_samples': hd.samples}
 
 
 # ---------------------------------------------------------------- the dataset
@@ -223,7 +269,8 @@ def _write_index(out: pathlib.Path, params: Dict, metas: List[Dict], command: st
     index = {'format': FORMAT, 'version': VERSION, 'label': '; '.join(labels),
              'command': command, 'params': params,
              'bags': [{k: m[k] for k in ('id', 'frames', 'valid_frames', 'sequences',
-                                         'duration_s', 'heading_offset', 'profile',
+                                         'duration_s', 'heading_offset', 'twist_frame',
+                                         'profile',
                                          'maps_source', 'label')} for m in metas]}
     write_text_atomic(out / 'dataset.json', json.dumps(index, indent=1))
 
@@ -242,7 +289,7 @@ def _existing(out: pathlib.Path, ids: List[str]) -> Dict[str, Dict]:
 
 def extract(bags: List[pathlib.Path], out: pathlib.Path, config: ExtractConfig, map_config,
             progress_factory: Callable[[int, str], Progress], warn: Warn,
-            command: str = '') -> Tuple[List[BagResult], List[str]]:
+            command: str = '', info: Optional[Warn] = None) -> Tuple[List[BagResult], List[str]]:
     """
     Extract ``bags`` into the dataset ``out``; return (results, errors).
 
@@ -274,7 +321,7 @@ def extract(bags: List[pathlib.Path], out: pathlib.Path, config: ExtractConfig, 
             continue
         folder = root / f'.partial-{bid}-{os.getpid()}'
         try:
-            meta = extract_bag(path, folder, config, map_config, progress_factory, warn)
+            meta = extract_bag(path, folder, config, map_config, progress_factory, warn, info)
         except UserError as exc:
             shutil.rmtree(folder, ignore_errors=True)
             errors.append(f'{path}: {exc}')

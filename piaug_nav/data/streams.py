@@ -1,7 +1,8 @@
 """Pass 1 of extraction: odometry, steering feedback and /cmd onto the dt grid.
 
-The 16-d network state comes from ``dynamics.state.odometry_to_state`` (heading offset,
-body-frame twist, wheel angle from Talon units); the action is [throttle, steer].
+The 16-d network state comes from ``dynamics.state.odometry_to_state`` with the bag's
+conventions (``data.conventions``: twist frame, heading offset, Talon units to the wheel
+angle); the action is [throttle, steer].
 ``pose_function`` gives the vehicle pose at any time (for placing lidar points).
 """
 
@@ -12,6 +13,7 @@ import numpy as np
 
 from piaug_nav.data import bagread, grid
 from piaug_nav.data.config import ExtractConfig
+from piaug_nav.data.conventions import quaternion_matrices, Resolved, twist_to_child
 
 Warn = Callable[[str], None]
 Progress = Callable[[int], None]  # called with the number of messages just processed
@@ -42,21 +44,12 @@ def read_streams(reader, connections: list, topics: Dict[str, str], progress: Pr
             for name, (s, v) in data.items()}
 
 
-def _quaternion_matrix(q: np.ndarray) -> np.ndarray:
-    """Return (N, 3, 3) rotations of (N, 4) unit quaternions (x, y, z, w)."""
-    x, y, z, w = q.T
-    return np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w),
-                     2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w),
-                     2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
-                    axis=-1).reshape(-1, 3, 3)
-
-
 def states_on_grid(streams, times: np.ndarray, config: ExtractConfig,
-                   heading_offset: float) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+                   conventions: Resolved) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Return (states (N, 16) float64, actions (N, 2), valid (N,)) at the grid times."""
     import torch
 
-    from piaug_nav.dynamics.state import odometry_to_state, talon_to_delta
+    from piaug_nav.dynamics.state import odometry_to_state
     c, ns = config, grid.NS
     odom, ok_o = grid.align(*streams['odometry'], times, c.odometry.method,
                             int(c.odometry.max_age * ns), quaternions=slice(3, 7))
@@ -65,15 +58,13 @@ def states_on_grid(streams, times: np.ndarray, config: ExtractConfig,
     cmd, ok_c = grid.align(*streams['cmd'], times, c.cmd.method, int(c.cmd.max_age * ns))
     odom[:, :3] = grid.moving_average(odom[:, :3], c.smooth_position)
     quat = odom[:, 3:7] / np.linalg.norm(odom[:, 3:7], axis=1, keepdims=True).clip(1e-12)
-    linear, angular = odom[:, 7:10], odom[:, 10:13]
-    if c.twist_frame == 'world':  # to the odometry child frame: v_c = R_wc^T v_w
-        r = _quaternion_matrix(quat)
-        linear = np.einsum('nji,nj->ni', r, linear)
-        angular = np.einsum('nji,nj->ni', r, angular)
+    # to the odometry child frame (v_c = R_wc^T v_w for a world-frame twist)
+    linear, angular = twist_to_child(quat, odom[:, 7:10], odom[:, 10:13],
+                                     conventions.twist_frame)
     as_t = (lambda a: torch.as_tensor(np.ascontiguousarray(a), dtype=torch.float64))
-    delta = talon_to_delta(as_t(steer[:, 0]))
+    delta = as_t(steer[:, 0]) * c.conventions.talon_to_delta
     states = odometry_to_state(as_t(odom[:, :3]), as_t(quat), as_t(linear), as_t(angular),
-                               delta, heading_offset).numpy()
+                               delta, conventions.heading_offset).numpy()
     valid = ok_o & ok_s & ok_c & np.isfinite(states).all(axis=1) & np.isfinite(cmd).all(axis=1)
     return states, cmd.astype(np.float32), valid
 
@@ -91,7 +82,7 @@ def pose_function(odometry: Tuple[np.ndarray, np.ndarray], heading_offset: float
         if not ok.all():
             return None
         poses = np.tile(np.eye(4), (len(t), 1, 1))
-        poses[:, :3, :3] = _quaternion_matrix(v[:, 3:7]) @ rz  # R_wb = R_wc Rz(offset)
+        poses[:, :3, :3] = quaternion_matrices(v[:, 3:7]) @ rz  # R_wb = R_wc Rz(offset)
         poses[:, :3, 3] = v[:, :3]
         return poses
     return pose_at

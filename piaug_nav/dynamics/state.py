@@ -14,6 +14,7 @@ from typing import Tuple
 import torch
 from torch import Tensor
 
+from piaug_nav.data.conventions import TALON_TO_DELTA  # rad per Talon unit (the default)
 from piaug_nav.dynamics import rotations as rot
 
 STATE_DIM = 16
@@ -25,8 +26,6 @@ P, R6, V, W, DELTA = slice(0, 3), slice(3, 9), slice(9, 12), slice(12, 15), 15
 KX, KY, KPSI, KV, KDELTA = 0, 1, 2, 3, 4
 # vehicle heading = odometry yaw + pi/2 on real TartanDrive bags (TARTANDRIVE.md §1.5)
 TARTANDRIVE_HEADING_OFFSET = math.pi / 2
-# Talon SRX steering feedback: 415 units <-> 30 degrees, sign per TARTANDRIVE.md §2
-TALON_TO_DELTA = (30.0 / 415.0) * (-math.pi / 180.0)
 
 
 def talon_to_delta(position: Tensor) -> Tensor:

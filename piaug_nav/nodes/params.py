@@ -40,8 +40,9 @@ def declare_config(node: Node, default: C) -> C:
     types = cfg.leaf_types(type(default))
     values = {}
     for name, value in cfg.flatten(default).items():
-        if types[name] is float:
-            # YAML writes 5 for 5.0; accept it here and let cfg.build coerce and check it.
+        if types[name] is float or types[name] is cfg.AutoNumber:
+            # YAML writes 5 for 5.0 (and auto-or-number fields take either); accept it here
+            # and let cfg.build coerce and check it.
             descriptor = ParameterDescriptor(dynamic_typing=True)
         else:
             descriptor = ParameterDescriptor(type=_parameter_type(types[name]))

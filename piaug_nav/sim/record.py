@@ -107,6 +107,7 @@ def _run_info(config, duration, fmt, files, counts, truth, driver, command) -> d
         'world_seed': config.world_seed, 'duration': float(duration), 'format': fmt,
         'bag': files.bag.name, 'truth': files.truth.name,
         'start_time': config.start_time, 'heading_offset': config.odom.heading_offset,
+        'twist_frame': 'child',  # sim odometry: twist in the child frame (conventions.md)
         'topics': [{'name': tp.name, 'type': tp.msgtype, 'rate_hz': tp.rate_hz,
                     'count': counts[tp.name]} for tp in bag.topics(config)],
         'custom_types': dict(bag.CUSTOM_TYPES),

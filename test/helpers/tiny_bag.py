@@ -164,11 +164,15 @@ def write_tiny_bag(path, fmt='ros1', duration=3.0):
     return path
 
 
-def params_file(path, horizon=5, heading_offset=0.0, **maps):
-    """Write an extract params file for the tiny bags and return its path."""
+def params_file(path, horizon=5, heading_offset=0.0, twist_frame='child', **maps):
+    """Write an extract params file for the tiny bags and return its path.
+
+    The tiny bags' hand-made twist does not match their poses: their conventions are given.
+    """
     root = pathlib.Path(__file__).resolve().parents[2]
-    lines = ['extract:', '  ros__parameters:', f'    horizon: {horizon}',
-             f'    heading_offset: {heading_offset}', '    val_fraction: 0.25', '    maps:',
+    lines = ['extract:', '  ros__parameters:', f'    horizon: {horizon}', '    conventions:',
+             f'      heading_offset: {heading_offset}', f'      twist_frame: {twist_frame}',
+             '    val_fraction: 0.25', '    maps:',
              f'      map_node_params: {root / "params" / "map_node.yaml"}']
     lines += [f'      {k}: {v}' for k, v in maps.items()]
     pathlib.Path(path).write_text('\n'.join(lines) + '\n')

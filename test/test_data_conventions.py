@@ -1,0 +1,150 @@
+"""The conventions detectors (data/conventions.py): hand-computable drives and properties."""
+
+import math
+
+from hypothesis import given, settings, strategies as st
+import numpy as np
+import pytest
+
+from piaug_nav.config import build, load_config
+from piaug_nav.data import conventions as conv
+from piaug_nav.data.config import ExtractConfig
+from piaug_nav.errors import ConfigError
+
+
+def _quat(yaw):
+    yaw = np.asarray(yaw, float)
+    return np.stack([0 * yaw, 0 * yaw, np.sin(yaw / 2), np.cos(yaw / 2)], axis=-1)
+
+
+def circle(offset, frame, speed=3.0, radius=10.0, duration=8.0, rate=50.0, yaw0=0.3):
+    """Return a drive on a circle: heading = travel direction, odometry yaw = heading - offset."""
+    t = np.arange(0, duration, 1 / rate)
+    heading = yaw0 + speed / radius * t
+    centre = np.array([-radius * math.sin(yaw0), radius * math.cos(yaw0)])
+    p = np.stack([centre[0] + radius * np.sin(heading), centre[1] - radius * np.cos(heading),
+                  np.zeros_like(t)], axis=1)
+    v_world = speed * np.stack([np.cos(heading), np.sin(heading), 0 * t], axis=1)
+    yaw_c = heading - offset
+    if frame == 'world':
+        twist = v_world
+    else:  # v_c = Rz(yaw_c)^T v_w
+        c, s = np.cos(yaw_c), np.sin(yaw_c)
+        twist = np.stack([c * v_world[:, 0] + s * v_world[:, 1],
+                          -s * v_world[:, 0] + c * v_world[:, 1], 0 * t], axis=1)
+    return t, p, _quat(yaw_c), twist
+
+
+@pytest.mark.parametrize('offset', [0.0, math.pi / 2, -math.pi / 2, math.pi])
+@pytest.mark.parametrize('frame', ['child', 'world'])
+def test_both_conventions_are_found_on_a_circle(offset, frame):
+    d = conv.detect(*circle(offset, frame))
+    assert d.twist.frame == frame, d.twist.describe()
+    right = d.twist.residual_child if frame == 'child' else d.twist.residual_world
+    wrong = d.twist.residual_world if frame == 'child' else d.twist.residual_child
+    assert right < 0.01 and wrong > 1.0  # chord vs tangent: 3 * (1 - sinc) ~ 1e-4 m/s
+    assert d.heading.offset == pytest.approx(offset if offset != math.pi else math.pi)
+    # the central difference over 0.2 s points along the tangent: no bias, no spread
+    assert d.heading.residual < 1e-6 and d.heading.spread < 1e-6
+
+
+def test_the_world_residual_of_a_child_twist_is_hand_computable():
+    # straight line along world x, odometry yaw 0.5 (offset -0.5): the child twist is
+    # Rz(0.5)^T (2, 0, 0); against the world velocity (2, 0, 0) it misses by 2 |2 sin(0.25)|
+    t = np.arange(0, 4, 0.02)
+    p = np.stack([2 * t, 0 * t, 0 * t], axis=1)
+    q = _quat(np.full_like(t, 0.5))
+    twist = np.tile([2 * math.cos(0.5), -2 * math.sin(0.5), 0.0], (len(t), 1))
+    r = conv.detect_twist_frame(t, p, q, twist)
+    assert r.frame == 'child' and r.residual_child == pytest.approx(0, abs=1e-9)
+    assert r.residual_world == pytest.approx(4 * math.sin(0.25), rel=1e-9)
+    h = conv.detect_heading_offset(t, p, q)
+    assert h.offset is None and h.mean == pytest.approx(-0.5)  # not within 0.2 of a target
+    assert 'not within 0.2 rad' in h.reason
+
+
+def test_standing_still_or_heading_along_world_x_is_undecidable():
+    t = np.arange(0, 5, 0.02)
+    still = conv.detect(t, np.zeros((len(t), 3)), _quat(0 * t + 1.0), np.zeros((len(t), 3)))
+    assert still.twist.frame is None and still.heading.offset is None
+    assert 'only 0 odometry samples while moving' in still.twist.reason
+    # yaw 0 all along: child and world are the same frame
+    p = np.stack([3 * t, 0 * t, 0 * t], axis=1)
+    same = conv.detect_twist_frame(t, p, _quat(0 * t), np.tile([3.0, 0, 0], (len(t), 1)))
+    assert same.frame is None and 'about equally well' in same.reason
+    assert conv.detect_heading_offset(t, p, _quat(0 * t)).offset == 0.0
+
+
+def test_a_gap_is_not_differenced_across():
+    t = np.concatenate([np.arange(0, 1, 0.02), np.arange(3, 4, 0.02)])
+    p = np.stack([2 * t, 0 * t, 0 * t], axis=1)
+    idx, v = conv.travel_velocities(t, p)
+    assert len(idx) and np.allclose(v[:, 0], 2.0)  # no (6 - 2) / 2 jump across the gap
+    assert not ((t[idx] > 0.9) & (t[idx] < 3.1)).any()
+
+
+def test_reversing_for_a_minority_of_the_time_keeps_the_offset():
+    t, p, q, twist = circle(math.pi / 2, 'world', duration=10)
+    n = len(t) // 4  # the first quarter driven backwards along the same path: yaw + pi
+    q[:n] = _quat(np.arctan2(q[:n, 2], q[:n, 3]) * 2 + math.pi)
+    h = conv.detect_heading_offset(t, p, q)
+    assert h.offset == pytest.approx(math.pi / 2) and h.spread > 0.5
+
+
+@settings(max_examples=30, deadline=None)
+@given(offset=st.sampled_from(conv.SNAP_TARGETS), frame=st.sampled_from(['child', 'world']),
+       bias=st.floats(-0.15, 0.15), speed=st.floats(1.5, 8.0), yaw0=st.floats(-3.0, 3.0),
+       noise=st.integers(0, 2 ** 31))
+def test_detection_survives_a_small_bias_and_position_noise(offset, frame, bias, speed, yaw0,
+                                                            noise):
+    t, p, q, twist = circle(offset, frame, speed=speed, yaw0=yaw0)
+    q = _quat(np.arctan2(q[:, 2], q[:, 3]) * 2 - bias)  # yaw off by a small mounting bias
+    if frame == 'child':  # the twist is in the (biased) child frame
+        _, _, _, twist = circle(offset + bias, frame, speed=speed, yaw0=yaw0)
+    p = p + np.random.default_rng(noise).normal(0, 0.005, p.shape)
+    d = conv.detect(t, p, q, twist)
+    assert d.heading.offset == pytest.approx(offset)
+    assert abs(float(conv.wrap(d.heading.mean - offset - bias))) < 0.02
+    assert d.twist.frame == frame or (d.twist.frame is None and 'equally' in d.twist.reason)
+
+
+def test_online_detector_waits_then_decides_once():
+    t, p, q, twist = circle(math.pi / 2, 'world')
+    det = conv.OnlineDetector(conv.ConventionsConfig())
+    assert not det.ready and 'waiting for moving odometry' in det.reason
+    decided_at = [i for i in range(len(t)) if det.add(t[i], p[i], q[i], twist[i])]
+    assert len(decided_at) == 1 and det.ready
+    assert det.resolved == conv.Resolved('world', math.pi / 2, 'detected')
+    assert 'residual child' in conv.log_line(det.resolved, det.detection)
+    # given conventions need no data at all
+    fixed = conv.OnlineDetector(conv.ConventionsConfig(twist_frame='child',
+                                                       heading_offset='0.0'))
+    assert fixed.ready and fixed.resolved == conv.Resolved('child', 0.0, 'params')
+
+
+def test_simulator_metadata_overrides_params_which_override_detection():
+    d = conv.detect(*circle(math.pi / 2, 'world'))
+    cfg = conv.ConventionsConfig(heading_offset='0.25')
+    assert conv.resolve(cfg, d)[0] == conv.Resolved('world', 0.25, 'detected + params')
+    sim = conv.resolve(cfg, d, {'twist_frame': 'child', 'heading_offset': 0.0})[0]
+    assert sim == conv.Resolved('child', 0.0, 'simulator metadata')
+
+
+def test_heading_offset_parameter_takes_auto_or_a_number(tmp_path):
+    f = tmp_path / 'p.yaml'
+    f.write_text('extract:\n  ros__parameters:\n    conventions: {heading_offset: 1.5}\n')
+    assert load_config(f, 'extract', ExtractConfig).conventions.offset == 1.5
+    assert build(ExtractConfig, {}).conventions.offset is None
+    with pytest.raises(ConfigError, match='auto or a number'):
+        build(ExtractConfig, {'conventions.heading_offset': 'left'})
+    with pytest.raises(ConfigError, match='twist_frame must be one of'):
+        build(ExtractConfig, {'conventions.twist_frame': 'body'})
+
+
+def test_a_wildcard_section_applies_to_every_node(tmp_path):
+    f = tmp_path / 'td.yaml'
+    f.write_text('/**:\n  ros__parameters:\n    conventions: {twist_frame: world}\n'
+                 '    topics: {odometry: x}\n'  # another node's names: ignored here
+                 'extract:\n  ros__parameters:\n    odometry: {topic: /odom}\n')
+    c = load_config(f, 'extract', ExtractConfig)
+    assert c.conventions.twist_frame == 'world' and c.odometry.topic == '/odom'
