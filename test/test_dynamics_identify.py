@@ -27,8 +27,9 @@ def _dataset(config, n=32, s=31, seed=0):
                       torch.rand(n, generator=g, dtype=torch.float64) * 7 + 1,
                       torch.rand(n, generator=g, dtype=torch.float64) * 0.4 - 0.2], -1)
     actions = torch.stack([_smooth(g, n, s - 1, 0.0, 1.0), _smooth(g, n, s - 1, -1.0, 1.0)], -1)
-    pitch = (torch.rand(n, 1, generator=g, dtype=torch.float64) * 0.4 - 0.2
-             + torch.linspace(0, 0.1, s, dtype=torch.float64))
+    # One pitch per sequence: the fit holds a window's first pitch (docs/conventions.md).
+    # Within +-0.1 rad no sequence climbs to a stand-still (sign(v) friction chatters there).
+    pitch = (torch.rand(n, 1, generator=g, dtype=torch.float64) * 0.2 - 0.1).repeat(1, s)
     c = torch.tensor(config.constants(), dtype=torch.float64)
     future = kbm_rollout(x0, actions, pitch[:, :-1], c, config.dt, config.gravity,
                          config.max_steer, config.min_speed, config.max_speed)
@@ -66,3 +67,13 @@ def test_fixed_constants_stay_and_bad_inputs_are_rejected():
         make_windows(states, actions, pitch, horizon=40, stride=5)
     with pytest.raises(ValueError, match='need states'):
         make_windows(states[..., :4], actions, pitch, horizon=5, stride=5)
+
+
+def test_a_window_holds_its_first_pitch():
+    # docs/conventions.md: pitch held from X_k over the rollout, in the fit as in the model
+    states, actions, _ = _dataset(TRUE, n=2, s=11)
+    pitch = torch.arange(22, dtype=torch.float64).reshape(2, 11) * 0.01
+    _, _, th, _ = make_windows(states, actions, pitch, horizon=4, stride=3)
+    starts = torch.tensor([0, 3, 6, 0, 3, 6])
+    rows = torch.tensor([0, 0, 0, 1, 1, 1])
+    assert torch.equal(th, pitch[rows, starts].unsqueeze(1).expand(6, 4))

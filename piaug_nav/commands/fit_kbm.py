@@ -3,7 +3,8 @@
 Sequences of the training split (every ``stride`` steps, ``horizon`` long) give measured KBM
 states [x, y, psi, v, delta] (Eq. 2c of the 16-d states), pitch and the /cmd actions;
 ``dynamics.identify.fit_kbm`` fits the constants by multi-step least squares (midpoint
-rollouts, both steering signs). The model file (``KBMModelFile``, the model-file contract)
+rollouts with the first state's pitch held, as the model file, evaluate and MPPI do; both
+steering signs). The model file (``KBMModelFile``, the model-file contract)
 carries the constants and the fit error on the training and validation splits; a card
 (.md) goes beside it. Settings: node ``fit_kbm`` of --config (params/train.yaml). Example:
 
@@ -48,14 +49,18 @@ def kbm_sequences(data, windows):
 
 
 def rmse(config, states, actions, pitch):
-    """Return {state: RMSE over every step} of KBM rollouts from the first states."""
+    """Return {state: RMSE over every step} of KBM rollouts from the first states.
+
+    The first state's pitch is held over the rollout (docs/conventions.md), as in the fit.
+    """
     import torch
 
     from piaug_nav.dynamics.kbm import kbm_rollout
     from piaug_nav.dynamics.rotations import wrap_angle
     c = torch.tensor(config.constants(), dtype=torch.float64)
     with torch.no_grad():
-        predicted = kbm_rollout(states[:, 0], actions, pitch[:, :-1], c, config.dt,
+        held = pitch[:, :1].expand(-1, actions.shape[1])
+        predicted = kbm_rollout(states[:, 0], actions, held, c, config.dt,
                                 config.gravity, config.max_steer, config.min_speed,
                                 config.max_speed)
     error = predicted - states[:, 1:]

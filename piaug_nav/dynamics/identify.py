@@ -1,7 +1,9 @@
 """Identify the extended KBM's constants (Eq. 1) by least squares on multi-step rollouts.
 
 Every sequence is cut into windows of ``horizon`` steps; from each window's first measured
-state the KBM (midpoint method, Eq. 2b, with the measured per-step pitch) predicts the rest,
+state the KBM (midpoint method, Eq. 2b, with the first state's pitch held over the window:
+the rule of the model file, ``evaluate``, MPPI and the L_P labels, docs/conventions.md)
+predicts the rest,
 and the constants minimise the squared error of all predicted states, each state dimension
 scaled by how much it moves over a window (yaw error wrapped). Positive constants are fitted
 as logarithms; the steering gain's sign is not trusted (TARTANDRIVE.md §2): both signs are
@@ -38,6 +40,8 @@ def make_windows(states: Tensor, actions: Tensor, pitch: Tensor, horizon: int, s
     """
     Cut sequences into windows: (x0 (W, 5), actions (W, H, 2), pitch (W, H), targets (W, H, 5)).
 
+    The pitch of a window is its first state's, held over the window (docs/conventions.md).
+
     :param states: (N, S, 5) measured KBM states
     :param actions: (N, S - 1, 2) or (N, S, 2); action i acts from state i to i + 1
     :param pitch: (N, S) or (N, S - 1) pitch at each state (rad, nose up > 0)
@@ -51,7 +55,7 @@ def make_windows(states: Tensor, actions: Tensor, pitch: Tensor, horizon: int, s
     x = states.unfold(1, horizon + 1, stride).permute(0, 1, 3, 2)  # (N, nw, H + 1, 5)
     nw = x.shape[1]
     u = actions[:, :s - 1].unfold(1, horizon, stride)[:, :nw].permute(0, 1, 3, 2)
-    th = pitch[:, :s - 1].unfold(1, horizon, stride)[:, :nw]
+    th = pitch[:, :s - 1].unfold(1, horizon, stride)[:, :nw, :1].expand(-1, -1, horizon)
     return (x[:, :, 0].reshape(-1, 5), u.reshape(-1, horizon, 2), th.reshape(-1, horizon),
             x[:, :, 1:].reshape(-1, horizon, 5))
 

@@ -1,0 +1,109 @@
+"""TartanDrive conventions from the data: extract and fit-kbm on an exact-KBM fixture bag.
+
+The fixture (helpers/tartandrive_bag.py) is a ROS 1 bag whose vehicle is a known KBM (L 2.4 m,
+steer gain -0.40: not the lab's constants) in TartanDrive's conventions (odometry yaw =
+heading - pi/2, world-frame twist). Every convention is left ``auto``.
+"""
+
+import json
+import math
+import subprocess
+import sys
+
+from helpers import tartandrive_bag as td
+import numpy as np
+import pytest
+
+from piaug_nav.data.dataset import Dataset
+
+ROOT = td.pathlib.Path(__file__).resolve().parents[1]
+NO_MAPS = 'extract:\n  ros__parameters:\n    maps: {source: none}\n'
+
+
+def _piaug(*args):
+    return subprocess.run([sys.executable, '-m', 'piaug_nav', *map(str, args)],
+                          capture_output=True, text=True, timeout=600, cwd=ROOT)
+
+
+def _extract(bag, out, *params):
+    return _piaug('extract', '--quiet', bag, '--out', out, '--params',
+                  ROOT / 'params' / 'extract.yaml', *params)
+
+
+@pytest.fixture(scope='module')
+def tartandrive(tmp_path_factory):
+    root = tmp_path_factory.mktemp('td')
+    bag, drive = td.write_tartandrive_bag(root / 'td.bag', duration=40.0)
+    (root / 'no_maps.yaml').write_text(NO_MAPS)
+    result = _extract(bag, root / 'ds', root / 'no_maps.yaml')
+    assert result.returncode == 0, result.stderr
+    return root, drive, result
+
+
+def _truth(ds, drive):
+    stamps = np.load(ds.path / 'bags' / ds.ids[0] / 'stamps.npy')
+    return drive.at((stamps - td.START_NS) * 1e-9)
+
+
+def test_extract_detects_world_twist_and_quarter_turn_and_gives_body_velocities(tartandrive):
+    root, drive, result = tartandrive
+    ds = Dataset(root / 'ds')
+    s, truth = np.asarray(ds.arrays[0]['states']), _truth(ds, drive)
+    assert np.abs(s[:, 9] - truth[:, 3]).max() < 0.05  # body forward speed
+    assert np.abs(s[:, 10]).max() < 0.05  # no sideways speed: the vehicle never slid
+    heading = np.arctan2(s[:, 5], s[:, 3])  # R_wb's first column
+    assert np.abs(np.angle(np.exp(1j * (heading - truth[:, 2])))).max() < 0.02
+    meta = json.loads((root / 'ds' / 'bags' / 'td' / 'meta.json').read_text())
+    assert meta['twist_frame'] == 'world' and meta['heading_offset'] == pytest.approx(math.pi / 2)
+    assert meta['heading_offset_from'] == 'detected'
+    det = meta['detection']
+    assert det['residual_world'] < 0.05 < 1.0 < det['residual_child']
+    assert det['heading_residual'] < 0.02
+    # logged once, with both residuals
+    assert result.stderr.count('residual child') == 1, result.stderr
+    assert 'twist frame world' in result.stderr and 'heading offset +1.5708' in result.stderr
+
+
+def test_fit_kbm_recovers_the_vehicle_constants(tartandrive, tmp_path):
+    root, _, _ = tartandrive
+    cfg = tmp_path / 'fit.yaml'
+    cfg.write_text('fit_kbm:\n  ros__parameters:\n    horizon: 20\n    stride: 10\n'
+                   f'    iterations: 200\n    init_params: {ROOT / "params" / "kbm.yaml"}\n')
+    result = _piaug('fit-kbm', '--data', root / 'ds', '--out', tmp_path / 'kbm.pt', '--config',
+                    cfg)
+    assert result.returncode == 0, result.stderr
+    import torch
+    constants = json.loads(torch.jit.load(str(tmp_path / 'kbm.pt')).metadata)['constants']
+    truth = td.true_kbm()
+    assert constants['wheelbase'] == pytest.approx(truth.wheelbase, rel=0.05)
+    assert constants['steer_gain'] == pytest.approx(truth.steer_gain, rel=0.05)
+
+
+def test_a_simulator_convention_bag_is_detected_as_such(tmp_path):
+    bag, drive = td.write_tartandrive_bag(tmp_path / 'sim.bag', duration=15.0, seed=1,
+                                          convention='simulator')
+    (tmp_path / 'no_maps.yaml').write_text(NO_MAPS)
+    result = _extract(bag, tmp_path / 'ds', tmp_path / 'no_maps.yaml')
+    assert result.returncode == 0, result.stderr
+    meta = json.loads((tmp_path / 'ds' / 'bags' / 'sim' / 'meta.json').read_text())
+    assert meta['twist_frame'] == 'child' and meta['heading_offset'] == 0.0
+    det = meta['detection']
+    assert det['residual_child'] < 0.05 < 1.0 < det['residual_world']
+    ds = Dataset(tmp_path / 'ds')
+    s = np.asarray(ds.arrays[0]['states'])
+    assert np.abs(s[:, 9] - _truth(ds, drive)[:, 3]).max() < 0.05
+
+
+def test_an_undecidable_bag_is_refused_in_one_line_unless_given(tmp_path):
+    bag, _ = td.write_tartandrive_bag(tmp_path / 'still.bag', duration=5.0, standing=True)
+    (tmp_path / 'no_maps.yaml').write_text(NO_MAPS)
+    result = _extract(bag, tmp_path / 'ds', tmp_path / 'no_maps.yaml')
+    assert result.returncode == 2
+    errors = [line for line in result.stderr.splitlines() if 'error' in line]
+    assert len(errors) == 1 and 'conventions undecidable: twist frame undecidable' in errors[0]
+    assert 'only 0 odometry samples while moving' in errors[0]
+    assert 'conventions.twist_frame' in errors[0]
+    (tmp_path / 'child.yaml').write_text('extract:\n  ros__parameters:\n    conventions: '
+                                         '{twist_frame: world, heading_offset: 1.5707963}\n')
+    given = _extract(bag, tmp_path / 'ds2', tmp_path / 'no_maps.yaml', tmp_path / 'child.yaml')
+    assert given.returncode == 0, given.stderr
