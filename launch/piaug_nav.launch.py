@@ -16,6 +16,10 @@ from launch_ros.actions import Node
 NODES = ('waypoint_publisher', 'costmap_node', 'map_node', 'mppi_node')
 # params file of a node when it is not params/<node>.yaml
 PARAMS = {'mppi_node': 'mppi.yaml'}
+# The dataset's conventions (topics, twist frame, heading offset, Talon conversion) for every
+# node; ``auto`` is detected online, and the controller stands still until then: for autonomy
+# from a stand-still set the values ``piaug inspect`` finds on a recorded bag.
+CONVENTIONS = 'tartandrive.yaml'
 
 
 def generate_launch_description():
@@ -24,6 +28,7 @@ def generate_launch_description():
     nodes = [
         Node(package='piaug_nav', executable=name, name=name, output='screen',
              parameters=[os.path.join(share, 'params', PARAMS.get(name, name + '.yaml')),
+                         os.path.join(share, 'params', CONVENTIONS),
                          {'use_sim_time': use_sim_time}])
         for name in NODES
     ]

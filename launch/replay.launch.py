@@ -2,6 +2,10 @@
 
     ros2 launch piaug_nav replay.launch.py bag:=/data/run.bag model_path:=models/piaug.pt
 
+Every node also takes params/tartandrive.yaml (``conventions:=`` another file in the share's
+params/): the dataset's conventions, ``auto`` = detected online from the first moving
+window (the controller reports STALE_INPUT until then; docs/conventions.md).
+
 bag_replay_node plays the bag with /clock (the recorded /cmd goes to /recorded/cmd);
 costmap_node, map_node and mppi_node run on the bag's clock, the controller open loop. On
 these development machines there is no launch system: ``piaug replay`` runs the same graph
@@ -13,14 +17,15 @@ import os
 from ament_index_python.packages import get_package_share_directory
 from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument
-from launch.substitutions import LaunchConfiguration
+from launch.substitutions import LaunchConfiguration, PathJoinSubstitution
 from launch_ros.actions import Node
 from launch_ros.parameter_descriptions import ParameterValue
 
 NODES = ('bag_replay_node', 'costmap_node', 'map_node', 'mppi_node')
 PARAMS = {'mppi_node': 'mppi.yaml'}
-ARGUMENTS = {'bag': '', 'rate': '1.0', 'model_path': 'models/piaug.pt',
-             'heading_offset': '1.5707963', 'waypoint_file': ''}  # pi/2: TartanDrive bags
+CONVENTIONS = 'tartandrive.yaml'  # topics, twist frame, heading offset, Talon conversion
+ARGUMENTS = {'bag': '', 'rate': '1.0', 'model_path': 'models/piaug.pt', 'waypoint_file': '',
+             'conventions': CONVENTIONS}
 
 
 def generate_launch_description():
@@ -32,13 +37,12 @@ def generate_launch_description():
         'costmap_node': {'use_sim_time': True, 'publish_registered_points': True},
         'map_node': {'use_sim_time': True, 'use_registered_points': True},
         'mppi_node': {'use_sim_time': True, 'model_path': arg['model_path'],
-                      'waypoint_file': arg['waypoint_file'],
-                      'heading_offset': ParameterValue(arg['heading_offset'],
-                                                       value_type=float)},
+                      'waypoint_file': arg['waypoint_file']},
     }
+    conventions = PathJoinSubstitution([share, 'params', arg['conventions']])
     nodes = [Node(package='piaug_nav', executable=name, name=name, output='screen',
                   parameters=[os.path.join(share, 'params', PARAMS.get(name, name + '.yaml')),
-                              overrides[name]])
+                              conventions, overrides[name]])
              for name in NODES]
     return LaunchDescription([DeclareLaunchArgument(name, default_value=value)
                               for name, value in ARGUMENTS.items()] + nodes)

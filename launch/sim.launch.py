@@ -18,6 +18,7 @@ from launch_ros.actions import Node
 
 NODES = ('sim_node', 'costmap_node', 'map_node', 'mppi_node', 'waypoint_publisher')
 PARAMS = {'mppi_node': ('mppi.yaml',), 'sim_node': ('sim.yaml', 'sim_node.yaml')}
+CONVENTIONS = 'simulator.yaml'  # the simulator's odometry conventions, for every node
 ARGUMENTS = {'model_path': 'models/piaug.pt', 'mode': 'lockstep'}
 
 
@@ -33,7 +34,8 @@ def generate_launch_description():
     }
     nodes = [Node(package='piaug_nav', executable=name, name=name, output='screen',
                   parameters=[os.path.join(share, 'params', f)
-                              for f in PARAMS.get(name, (name + '.yaml',))] + [overrides[name]])
+                              for f in PARAMS.get(name, (name + '.yaml',)) + (CONVENTIONS,)]
+                  + [overrides[name]])
              for name in NODES]
     return LaunchDescription([DeclareLaunchArgument(name, default_value=value)
                               for name, value in ARGUMENTS.items()] + nodes)

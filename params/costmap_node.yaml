@@ -7,9 +7,10 @@ costmap_node:
     # INS motion as prior, anchored at the first INS pose; kiss: KISS-ICP alone, from
     # initial_pose (docs/results/mapping_accuracy.md)
     pose_source: ins
+    # conventions.{twist_frame, heading_offset} of the INS odometry: auto (the default) =
+    # detected online (no costmap until then); params/tartandrive.yaml / simulator.yaml
     ins:                        # the vehicle's GPS/INS odometry (ins, kiss_ins_prior)
       topic: odometry/filtered_odom
-      heading_offset: 0.0       # rad; 1.5708 on TartanDrive bags (same as mppi_node's)
       max_gap: 0.25             # s; no interpolation across a longer gap
       max_extrapolation: 0.05   # s past the newest INS message
       history: 3.0              # s kept

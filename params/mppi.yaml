@@ -7,7 +7,9 @@ mppi_node:
     control_rate: 10.0               # Hz
     odom_timeout: 0.5                # s; older odometry -> throttle 0, STALE_INPUT
     costmap_timeout: 1.0
-    heading_offset: 0.0              # 1.5707963 for TartanDrive bags
+    # conventions.{twist_frame, heading_offset}: auto (the default) = detected from the first
+    # moving odometry window, STALE_INPUT until then; params/tartandrive.yaml and
+    # params/simulator.yaml set them per dataset (docs/conventions.md)
     waypoint_file: ''                # '' = waypoints from the waypoints topic
     goal_radius: 0.0                 # > 0 overrides every waypoint's radius
     mppi:

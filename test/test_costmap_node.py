@@ -15,6 +15,9 @@ SCENE = ms.Scene(boxes=(POST,) + ms.ring_of_boxes(12, 20.0, top=2.0))
 LIDAR = 'velodyne_1/velodyne_points'
 INS = 'odometry/filtered_odom'
 KISS = ['-p', 'pose_source:=kiss']
+# The INS below is the simulator's (twist in the child frame, offset 0), and it stands still:
+# nothing to detect the conventions from, so they are given (params/simulator.yaml).
+SIM = ['--params-file', 'params/simulator.yaml']
 HERE = ms.pose(20.0, -5.0, 1.0, 0.7)  # where the INS puts the vehicle (odom frame)
 
 
@@ -141,7 +144,8 @@ def _cells_in_vehicle_frame(grid: msgs.GridData, vehicle: np.ndarray):
 
 def test_costmap_in_the_ins_frame(launch, ros_client):
     """pose_source ins (the default): the costmap and kiss/odometry sit where the INS says."""
-    node = launch('costmap_node', 'costmap_node', params='params/costmap_node.yaml')
+    node = launch('costmap_node', 'costmap_node', params='params/costmap_node.yaml',
+                  ros_args=SIM)
     grids = ros_client.subscribe(OccupancyGrid, 'local_costmap')
     odoms = ros_client.subscribe(Odometry, 'kiss/odometry')
     pub, ins_pub = _publisher(ros_client), _publisher(ros_client, Odometry, INS, 10)
@@ -165,7 +169,8 @@ def test_costmap_in_the_ins_frame(launch, ros_client):
 
 
 def test_missing_and_bad_ins_are_logged_and_survived(launch, ros_client):
-    node = launch('costmap_node', 'costmap_node', params='params/costmap_node.yaml')
+    node = launch('costmap_node', 'costmap_node', params='params/costmap_node.yaml',
+                  ros_args=SIM)
     grids = ros_client.subscribe(OccupancyGrid, 'local_costmap')
     pub, ins_pub = _publisher(ros_client), _publisher(ros_client, Odometry, INS, 10)
     pub.publish(sweep_message(300.0))  # no INS yet
@@ -190,7 +195,7 @@ def test_missing_and_bad_ins_are_logged_and_survived(launch, ros_client):
 
 def test_kiss_ins_prior_starts_at_the_ins_pose(launch, ros_client):
     node = launch('costmap_node', 'costmap_node', params='params/costmap_node.yaml',
-                  ros_args=['-p', 'pose_source:=kiss_ins_prior'])
+                  ros_args=SIM + ['-p', 'pose_source:=kiss_ins_prior'])
     grids = ros_client.subscribe(OccupancyGrid, 'local_costmap')
     odoms = ros_client.subscribe(Odometry, 'kiss/odometry')
     pub, ins_pub = _publisher(ros_client), _publisher(ros_client, Odometry, INS, 10)
@@ -209,7 +214,8 @@ def test_kiss_ins_prior_starts_at_the_ins_pose(launch, ros_client):
 
 def test_a_sweep_that_arrives_before_its_ins_waits_for_it(launch, ros_client):
     """The cloud can come before the odometry of the same moment (lockstep, replay)."""
-    node = launch('costmap_node', 'costmap_node', params='params/costmap_node.yaml')
+    node = launch('costmap_node', 'costmap_node', params='params/costmap_node.yaml',
+                  ros_args=SIM)
     grids = ros_client.subscribe(OccupancyGrid, 'local_costmap')
     pub, ins_pub = _publisher(ros_client), _publisher(ros_client, Odometry, INS, 10)
     for t in np.arange(199.9, 200.0, 0.02):  # INS only up to the sweep's start

@@ -17,6 +17,7 @@ from piaug_nav.control import config as cc
 from piaug_nav.control.critics import CostGrid, Scene
 from piaug_nav.control.mission import Mission
 from piaug_nav.control.mppi import MPPI, Observation, Plan, Validation
+from piaug_nav.data.conventions import ConventionsConfig
 from piaug_nav.dynamics.contract import IMAGE_SHAPE, MAPS_SHAPE
 
 
@@ -44,8 +45,9 @@ class ControllerConfig:
     steering_timeout: float = 1.0
     require_costmap: bool = True
     require_steering: bool = True
-    # Vehicle frame = odometry child frame rotated by this (pi/2 on TartanDrive bags).
-    heading_offset: float = 0.0
+    # The odometry's twist frame and heading offset (vehicle frame = child frame rotated by
+    # it), Talon conversion; auto = detected online: STALE_INPUT until decided.
+    conventions: ConventionsConfig = ConventionsConfig()
     waypoint_file: str = ''  # '' = take waypoints from the waypoints topic
     goal_radius: float = 0.0  # > 0 overrides every waypoint's radius
     default_goal_radius: float = 4.0  # for waypoints from a Path (no radius in the message)

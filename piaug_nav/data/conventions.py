@@ -344,6 +344,10 @@ class OnlineDetector:
         """Whether the conventions are known."""
         return self.resolved is not None
 
+    def child_twist(self, quaternion, linear, angular) -> Tuple[np.ndarray, np.ndarray]:
+        """Return one sample's twist in the child frame (the conventions must be ready)."""
+        return twist_to_child(quaternion, linear, angular, self.resolved.twist_frame)
+
     def add(self, stamp: float, position, quaternion, linear) -> bool:
         """Add one odometry sample; return True when this sample decided the conventions."""
         if self.resolved is not None:

@@ -65,7 +65,8 @@ def run_faults(plan: FaultPlan, out_dir: pathlib.Path, params_file: Optional[str
     out_dir.mkdir(parents=True, exist_ok=True)
     cfg = f8.Figure8Config(goal_radius=plan.goal_radius, num_samples=256)
     save_waypoints(out_dir / 'waypoints.yaml', f8.course(cfg))
-    extra = [paths.resolve(params_file or 'params/figure8.yaml').resolve()]
+    extra = [paths.params_file('simulator.yaml'),  # the simulator's odometry conventions
+             paths.resolve(params_file or 'params/figure8.yaml').resolve()]
     common = {'use_sim_time': True}
     mapping = {**common, 'initial_pose': [0.0] * 6}
     mppi = {**common, 'model_path': str(paths.resolve(plan.model)), 'goal_radius':

@@ -124,7 +124,8 @@ def run_once(model_path: str, cfg: Figure8Config, run_dir: pathlib.Path, index: 
     truth_file = run_dir / 'truth.npz'
     truth_file.unlink(missing_ok=True)
     files = [params_file] if isinstance(params_file, (str, pathlib.Path)) else params_file
-    extra = [paths.resolve(str(p)) for p in files or []]  # later files override
+    # the simulator's odometry conventions first (params/simulator.yaml); later files override
+    extra = [paths.params_file('simulator.yaml')] + [paths.resolve(str(p)) for p in files or []]
     start = [float(wps.positions[0, 0]), float(wps.positions[0, 1]), float(wps.yaw[0])]
     pose6 = start[:2] + [0.0, 0.0, 0.0, start[2]]  # x y z roll pitch yaw at the first sweep
     node_params = {

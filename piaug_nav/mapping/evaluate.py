@@ -200,7 +200,7 @@ def evaluate(seed: int, duration: float, speed: float, max_range: float,
             o = msg.data
             pipeline.add_ins(vehicle_sample(o.stamp - start_ns * 1e-9, o.position, o.quaternion,
                                             o.linear, o.angular,
-                                            costmap_cfg.ins.heading_offset))
+                                            sim_config.odom.heading_offset))  # its own
             continue
         k += 1
         pts = msg.data.points

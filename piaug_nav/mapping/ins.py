@@ -25,8 +25,9 @@ from piaug_nav.mapping import transforms as tf
 class InsConfig:
     """Where the INS odometry comes from and how far it may be trusted in time."""
 
-    topic: str = 'odometry/filtered_odom'  # nodes: nav_msgs/Odometry of the vehicle (relative)
-    heading_offset: float = 0.0  # rad, vehicle = child frame rotated by it (pi/2: TartanDrive)
+    # nodes: nav_msgs/Odometry of the vehicle (relative); its twist frame and heading offset
+    # are costmap_node's ``conventions.*`` (data/conventions.py)
+    topic: str = 'odometry/filtered_odom'
     max_gap: float = 0.25  # s; no interpolation across a longer gap between two samples
     max_extrapolation: float = 0.05  # s past the newest sample (its twist, held)
     history: float = 3.0  # s of samples kept

@@ -17,6 +17,7 @@ from typing import NamedTuple, Optional, Tuple, Union
 
 import numpy as np
 
+from piaug_nav.data.conventions import ConventionsConfig
 from piaug_nav.mapping import transforms as tf
 from piaug_nav.mapping.costmap import compute_costmap, CostmapConfig, insert
 from piaug_nav.mapping.gridmap import GridConfig, make_grid
@@ -39,6 +40,9 @@ class CostmapNodeConfig:
     # controller's, and it is the source that meets the accuracy targets on the simulator
     # (docs/results/mapping_accuracy.md); it needs the INS (without it, no costmap update).
     pose_source: str = 'ins'
+    # the INS odometry's twist frame and heading offset (auto: detected online, no costmap
+    # until then; docs/conventions.md); unused by pose_source kiss
+    conventions: ConventionsConfig = ConventionsConfig()
     odometry: OdometryConfig = OdometryConfig()
     ins: InsConfig = InsConfig()
     grid: GridConfig = GridConfig()

@@ -23,6 +23,7 @@ from rclpy.qos import (DurabilityPolicy, qos_profile_sensor_data, QoSProfile,
 from sensor_msgs.msg import PointCloud2
 
 from piaug_nav import msgs
+from piaug_nav.data.conventions import log_line, OnlineDetector
 from piaug_nav.mapping import transforms as tf
 from piaug_nav.mapping.ins import vehicle_sample
 from piaug_nav.mapping.odometry import Skipped
@@ -86,6 +87,7 @@ class CostmapNode(Node):
         super().__init__('costmap_node')
         self.config: CostmapNodeConfig = declare_config(self, CostmapNodeConfig())
         self.pipeline = CostmapPipeline(self.config)
+        self.conventions = OnlineDetector(self.config.conventions)  # of the INS odometry
         self.previous: Optional[tuple] = None  # (stamp, vehicle pose) for the twist
         self.pending: collections.deque = collections.deque()  # sweeps waiting for the INS
         self.throttle = Throttle()
@@ -118,9 +120,15 @@ class CostmapNode(Node):
     def on_ins(self, msg: Odometry) -> None:
         try:
             o = msgs.odometry_to_numpy(msg)
+            if self.conventions.add(o.stamp, o.position, o.quaternion, o.linear):
+                self.get_logger().info(log_line(self.conventions.resolved,
+                                                self.conventions.detection))
+            if not self.conventions.ready:
+                return
+            linear, angular = self.conventions.child_twist(o.quaternion, o.linear, o.angular)
             reason = self.pipeline.add_ins(vehicle_sample(
-                o.stamp, o.position, o.quaternion, o.linear, o.angular,
-                self.config.ins.heading_offset))
+                o.stamp, o.position, o.quaternion, linear, angular,
+                self.conventions.resolved.heading_offset))
         except ValueError as exc:
             reason = str(exc)
         if reason:
@@ -136,6 +144,10 @@ class CostmapNode(Node):
             self.warn(str(exc), f'skipped a malformed cloud: {exc}')
             return
         ins = self.pipeline.ins
+        if ins is not None and not self.conventions.ready:  # auto: the INS frame is unknown
+            self.warn('conventions', f'skipped a cloud at {stamp:.3f}: INS '
+                      f'{self.conventions.reason}')
+            return
         finite = times[np.isfinite(times)] if times is not None else np.zeros(0)
         end = stamp + (float(finite.max()) if finite.size else 0.0)  # the sweep's last point
         if ins is not None and (self.pending or ins.worth_waiting(end)):

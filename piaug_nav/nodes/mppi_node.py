@@ -29,7 +29,8 @@ from piaug_nav.control.critics import CostGrid
 from piaug_nav.control.mission import Mission
 from piaug_nav.dynamics import observations
 from piaug_nav.dynamics.modelfile import load_model
-from piaug_nav.dynamics.state import odometry_to_state, state_to_pose, talon_to_delta
+from piaug_nav.data.conventions import log_line, OnlineDetector
+from piaug_nav.dynamics.state import odometry_to_state, state_to_pose
 from piaug_nav.nodes.common import run_node
 from piaug_nav.nodes.params import declare_config
 from piaug_nav.waypoints import load_waypoints, Waypoints
@@ -62,6 +63,7 @@ class MPPINode(Node):
         self.model = model
         self.inputs = Inputs()
         self.odom: Optional[msgs.OdometryData] = None
+        self.conventions = OnlineDetector(self.cfg.conventions)
         self.delta = 0.0
         self.frame_id = 'odom'
         if self.cfg.waypoint_file:
@@ -96,22 +98,29 @@ class MPPINode(Node):
         except ValueError as exc:
             return self.warn(f'dropped odometry: {exc}')
         self.frame_id = msg.header.frame_id or self.frame_id
+        o = self.odom
+        if self.conventions.add(o.stamp, o.position, o.quaternion, o.linear):
+            self.get_logger().info(log_line(self.conventions.resolved,
+                                            self.conventions.detection))
+        if not self.conventions.ready:
+            return
         self.inputs.state = self._state()
         self.inputs.state_time = self.now()
 
     def _state(self) -> torch.Tensor:
         o = self.odom
+        linear, angular = self.conventions.child_twist(o.quaternion, o.linear, o.angular)
         t = [torch.as_tensor(a, dtype=torch.float32) for a in
-             (o.position, o.quaternion, o.linear, o.angular)]
+             (o.position, o.quaternion, linear, angular)]
         return odometry_to_state(*t, torch.tensor(self.delta),
-                                 heading_offset=self.cfg.heading_offset)
+                                 heading_offset=self.conventions.resolved.heading_offset)
 
     def on_steering(self, msg: Float32) -> None:
         if not math.isfinite(msg.data):
             return self.warn('dropped non-finite steering feedback')
-        self.delta = float(talon_to_delta(torch.tensor(msg.data)))
+        self.delta = float(msg.data) * self.cfg.conventions.talon_to_delta
         self.inputs.steering_time = self.now()
-        if self.odom is not None:
+        if self.odom is not None and self.conventions.ready:
             self.inputs.state = self._state()
 
     def on_image(self, msg: Image) -> None:
@@ -164,6 +173,9 @@ class MPPINode(Node):
 
     # ------------------------------------------------------------------ control
     def on_timer(self) -> None:
+        if not self.conventions.ready:  # auto, not decided yet: stand still and say why
+            return self.publish(Decision(True, 0.0, 0.0, Status.STALE_INPUT,
+                                         self.conventions.reason))
         try:
             decision = self.controller.step(self.now(), self.inputs)
         except Exception as exc:  # never die in the control loop; stop the vehicle instead

@@ -10,3 +10,6 @@ mppi_node:
     mppi:
       num_samples: 128
       horizon: 20
+    conventions:                     # the tests' odometry: simulator conventions, given
+      twist_frame: child
+      heading_offset: 0.0
