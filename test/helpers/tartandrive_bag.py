@@ -61,10 +61,11 @@ class Drive:
         return np.stack([np.interp(t, self.t, self.states[:, k]) for k in range(5)], axis=1)
 
 
-def drive(duration=40.0, seed=0, standing=False):
+def drive(duration=40.0, seed=0, standing=False, steer_scale=1.0):
     """Return the KBM drive: commands held 1-3 s, throttle 0.3-0.8, steer -1..1.
 
-    ``standing``: throttle 0 from stand-still (the vehicle only steers).
+    ``standing``: throttle 0 from stand-still (the vehicle only steers); ``steer_scale``
+    scales the steer commands (gentle curves).
     """
     import torch
 
@@ -74,7 +75,7 @@ def drive(duration=40.0, seed=0, standing=False):
     actions, k = np.zeros((n, 2)), 0
     while k < n:
         hold = int(rng.integers(10, 31))
-        actions[k:k + hold] = [rng.uniform(0.3, 0.8), rng.uniform(-1.0, 1.0)]
+        actions[k:k + hold] = [rng.uniform(0.3, 0.8), steer_scale * rng.uniform(-1.0, 1.0)]
         k += hold
     cfg = true_kbm()
     x0 = torch.tensor([5.0, -3.0, 0.4, 0.0 if standing else 2.5, 0.0], dtype=torch.float64)
@@ -184,13 +185,13 @@ class _Messages:
 
 
 def write_tartandrive_bag(path, duration=40.0, seed=0, convention='tartandrive',
-                          standing=False):
+                          standing=False, steer_scale=1.0):
     """Write the bag at ``path`` (.bag); return (path, the Drive)."""
     from rosbags.rosbag1 import Writer
 
     from piaug_nav.data.conventions import TALON_TO_DELTA
     path = pathlib.Path(path)
-    d = drive(duration, seed, standing)
+    d = drive(duration, seed, standing, steer_scale)
     store = _store()
     make = _Messages(store, true_kbm(), convention)
     end = d.t[-1]
