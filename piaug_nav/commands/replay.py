@@ -12,7 +12,6 @@ keep up with), the node logs and the monitor's records. Example:
 """
 
 import argparse
-import math
 import pathlib
 import sys
 
@@ -31,8 +30,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help='mission file (default: every 10 m along the recorded path)')
     parser.add_argument('--samples', type=int, default=0,
                         help='MPPI samples (default: params/mppi.yaml, 2048)')
-    parser.add_argument('--heading-offset', type=float, default=math.nan,
-                        help='rad (default: simulator metadata beside the bag, else pi/2)')
+    parser.add_argument('--conventions', default='params/tartandrive.yaml',
+                        help='dataset conventions and topics for every node (default '
+                        'params/tartandrive.yaml: twist frame and heading offset auto = '
+                        'detected from the bag; the metadata of a simulator bag sets its own)')
     parser.add_argument('--out', type=pathlib.Path, default=pathlib.Path('reports/replay'),
                         help='output directory (default reports/replay)')
     parser.add_argument('--quiet', action='store_true', help='no progress lines')
@@ -45,13 +46,15 @@ def run(args: argparse.Namespace) -> int:
         raise UserError('--rate must be > 0, --start and --duration >= 0')
     if not paths.resolve(args.model).is_file():
         raise UserError(f'model file {args.model} does not exist')
+    if args.conventions and not paths.resolve(args.conventions).is_file():
+        raise UserError(f'conventions file {args.conventions} does not exist')
     if args.waypoints and not pathlib.Path(args.waypoints).is_file():
         raise UserError(f'waypoint file {args.waypoints} does not exist')
     if args.samples < 0 or args.samples == 1:
         raise UserError('--samples must be 0 (params) or at least 2')
     spec = ReplayRun(bag=args.bag, model=args.model, rate=args.rate, start=args.start,
                      duration=args.duration, waypoints=args.waypoints,
-                     heading_offset=args.heading_offset, num_samples=args.samples)
+                     conventions=args.conventions, num_samples=args.samples)
 
     def progress(line: str) -> None:
         if not args.quiet:

@@ -27,9 +27,9 @@ from piaug_nav.control.controller import (Controller, ControllerConfig, Decision
                                           Status)
 from piaug_nav.control.critics import CostGrid
 from piaug_nav.control.mission import Mission
+from piaug_nav.data.conventions import log_line, OnlineDetector
 from piaug_nav.dynamics import observations
 from piaug_nav.dynamics.modelfile import load_model
-from piaug_nav.data.conventions import log_line, OnlineDetector
 from piaug_nav.dynamics.state import odometry_to_state, state_to_pose
 from piaug_nav.nodes.common import run_node
 from piaug_nav.nodes.params import declare_config

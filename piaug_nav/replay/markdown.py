@@ -21,7 +21,8 @@ def replay_markdown(d: dict) -> str:
     out = [f'# Replay: {d["bag"]}', '',
            f'Model `{d["model"]}`, rate {d["rate"]:g}, start {d["start"]:g} s, '
            f'{_f(d["bag_seconds"], 1)} s of bag in {_f(d["wall_seconds"], 1)} s wall; '
-           f'{d["label"]}. Heading offset {_f(d["heading_offset"])} rad. Waypoints: '
+           f'{d["label"]}. Heading offset {_f(d["heading_offset"])} rad, twist frame '
+           f'{d.get("twist_frame", "child")} ({d.get("conventions_from", "given")}). Waypoints: '
            f'`{d["waypoints"]}`.']
     if d.get('error'):
         out += ['', f'**Error:** {d["error"]}']

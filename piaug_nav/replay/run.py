@@ -3,16 +3,19 @@
 The controller runs open loop on the recorded data (the recording drives the vehicle; the
 controller's /cmd goes nowhere but to the monitor; the recorded one is on /recorded/cmd).
 Waypoints come from a file or, by default, from the recorded path itself (every 10 m), so
-the controller has a mission along the drive. The mapping nodes start at the recorded pose
-of the first played sweep. The report (``replay.report``) is written as Markdown + JSON.
+the controller has a mission along the drive. The bag's conventions (twist frame, heading
+offset) come from a simulator bag's metadata, else from the conventions file (default
+params/tartandrive.yaml, also given to every node for the topics) or, where that says
+``auto``, are detected from the played odometry (``data.conventions``; undecidable = a one-line
+error); the nodes get the values found. The mapping nodes start at the recorded pose of the
+first played sweep. The report (``replay.report``) is written as Markdown + JSON.
 """
 
 import dataclasses
 import json
-import math
 import pathlib
 import time
-from typing import Callable, Dict, Optional
+from typing import Callable, Dict, Optional, Tuple
 
 import numpy as np
 
@@ -52,7 +55,7 @@ class ReplayRun:
     waypoints: str = ''  # '' = every ``spacing`` m along the recorded path
     spacing: float = 10.0
     goal_radius: float = 4.0
-    heading_offset: float = math.nan  # NaN = from the simulator metadata, else pi/2
+    conventions: str = 'params/tartandrive.yaml'  # topics and conventions ('' = none)
     num_samples: int = 0  # 0 = mppi_node's params
     startup_timeout: float = 180.0
 
@@ -62,8 +65,11 @@ def _yaw(q: np.ndarray) -> np.ndarray:
     return np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
 
 
-def read_odometry(source: BagSource) -> rp.RecordedOdometry:
-    """Return the bag's odometry in the played window (header stamps, positions, yaw, v)."""
+def read_odometry(source: BagSource) -> Tuple[rp.RecordedOdometry, np.ndarray]:
+    """Return the bag's odometry in the played window and its quaternions (N, 4) x, y, z, w.
+
+    The velocity is the twist as recorded (its frame is the bag's convention).
+    """
     rows = []
     for plan, _, data in source.messages():
         if plan.name != ODOM or data is None:
@@ -75,7 +81,8 @@ def read_odometry(source: BagSource) -> rp.RecordedOdometry:
     if len(rows) < 2:
         raise UserError(f'bag {source.path} has no {ODOM} odometry in the played window')
     a = np.array(rows)
-    return rp.RecordedOdometry(a[:, 0], a[:, 1:4], _yaw(a[:, 4:8]), a[:, 8:11])
+    a = a[np.argsort(a[:, 0], kind='stable')]
+    return rp.RecordedOdometry(a[:, 0], a[:, 1:4], _yaw(a[:, 4:8]), a[:, 8:11]), a[:, 4:8]
 
 
 def path_waypoints(odom: rp.RecordedOdometry, spacing: float, radius: float) -> Waypoints:
@@ -88,15 +95,31 @@ def path_waypoints(odom: rp.RecordedOdometry, spacing: float, radius: float) -> 
     return Waypoints(pos, odom.yaw[idx], np.full(len(idx), radius), 'odom')
 
 
-def heading_offset(run: ReplayRun, bag: pathlib.Path) -> float:
-    """Return the heading offset: given, from the simulator's metadata, or TartanDrive's."""
-    if math.isfinite(run.heading_offset):
-        return run.heading_offset
+def bag_conventions(run: ReplayRun, bag: pathlib.Path, odom: rp.RecordedOdometry,
+                    quaternions: np.ndarray):
+    """Return (Resolved, Detection or None) of the bag; raise UserError if undecidable."""
+    from piaug_nav.config import build, read_params
+    from piaug_nav.data import conventions as conv
+    given = {}
     meta = bag.with_suffix('.yaml') if bag.suffix == '.bag' else bag.parent / f'{bag.name}.yaml'
     if meta.is_file():
         from piaug_nav.sim.metadata import read_run
-        return float(read_run(meta).get('heading_offset', 0.0))
-    return math.pi / 2
+        info = read_run(meta)
+        if 'heading_offset' in info:
+            given = {'heading_offset': float(info['heading_offset']),
+                     'twist_frame': str(info.get('twist_frame', 'child'))}
+    values = read_params(paths.resolve(run.conventions), 'piaug_replay', missing_ok=True) \
+        if run.conventions else {}
+    config = build(conv.ConventionsConfig, {k[len('conventions.'):]: v for k, v in
+                                            values.items() if k.startswith('conventions.')})
+    detection = None
+    if conv.needs_detection(config, given):
+        detection = conv.detect(odom.stamp, odom.position, quaternions, odom.velocity)
+    resolved, why = conv.resolve(config, detection, given)
+    if resolved is None:
+        raise UserError(f'bag {bag}: conventions undecidable: {why}; give them in a '
+                        '--conventions file (conventions.twist_frame, heading_offset)')
+    return resolved, detection
 
 
 def run_replay(run: ReplayRun, out_dir: pathlib.Path,
@@ -108,23 +131,31 @@ def run_replay(run: ReplayRun, out_dir: pathlib.Path,
                        start_offset=run.start, duration=run.duration)
     source = BagSource(cfg)
     try:
-        odom, window = read_odometry(source), source.duration
+        (odom, quaternions), window = read_odometry(source), source.duration
         counts = _window_counts(source)
     finally:
         source.close()
-    offset = heading_offset(run, pathlib.Path(run.bag))
+    from piaug_nav.data.conventions import log_line, twist_to_child
+    resolved, detection = bag_conventions(run, pathlib.Path(run.bag), odom, quaternions)
+    progress(log_line(resolved, detection))
+    offset = resolved.heading_offset
+    linear, _ = twist_to_child(quaternions, odom.velocity, odom.velocity, resolved.twist_frame)
+    odom = odom._replace(velocity=linear)  # the report's constant-velocity baseline: frame c
+    given = {'conventions.twist_frame': resolved.twist_frame,
+             'conventions.heading_offset': offset}  # the values found reach every node
+    extra = [paths.resolve(run.conventions)] if run.conventions else []
     wps_file = run.waypoints or str(out_dir / 'waypoints.yaml')
     if not run.waypoints:
         save_waypoints(wps_file, path_waypoints(odom, run.spacing, run.goal_radius))
     pose = _initial_pose(odom, offset)
     node_params = {
         'costmap_node': {'use_sim_time': True, 'initial_pose': pose,
-                         'publish_registered_points': True, 'publish_tf': False},
+                         'publish_registered_points': True, 'publish_tf': False, **given},
         'map_node': {'use_sim_time': True, 'initial_pose': pose,
                      'use_registered_points': True},
         'mppi_node': {'use_sim_time': True, 'model_path': str(paths.resolve(run.model)),
                       'waypoint_file': str(pathlib.Path(wps_file).resolve()),
-                      'goal_radius': run.goal_radius, 'heading_offset': offset,
+                      'goal_radius': run.goal_radius, **given,
                       **({'mppi.num_samples': run.num_samples} if run.num_samples else {})},
         'bag_replay_node': {'bag': cfg.bag, 'rate': run.rate, 'start_offset': run.start,
                             'duration': run.duration,
@@ -135,7 +166,7 @@ def run_replay(run: ReplayRun, out_dir: pathlib.Path,
         try:
             graph = stack.start_monitor(sup, out_dir, MONITORED)
             for name in ('costmap_node', 'map_node', 'mppi_node'):
-                stack.start_node(sup, name, (), node_params[name])
+                stack.start_node(sup, name, extra, node_params[name])
             names = ('monitor_node', 'costmap_node', 'map_node', 'mppi_node')
             if not stack.wait_for_graph(sup, graph, names, run.startup_timeout):
                 raise ProcessDied('graph', -1, 'nodes not up in time')
@@ -157,7 +188,7 @@ def run_replay(run: ReplayRun, out_dir: pathlib.Path,
             (out_dir / 'replay_stats.json').read_text())['cpu_seconds'], 1)
     except (OSError, ValueError, KeyError):
         pass
-    return _write(run, out_dir, odom, window, counts, offset, wps_file, cpu,
+    return _write(run, out_dir, odom, window, counts, resolved, wps_file, cpu,
                   time.monotonic() - wall0, error)
 
 
@@ -173,7 +204,7 @@ def _initial_pose(odom: rp.RecordedOdometry, offset: float) -> list:
     return [float(p[0]), float(p[1]), float(p[2]), 0.0, 0.0, float(odom.yaw[0] + offset)]
 
 
-def _write(run, out_dir, odom, window, counts, offset, wps_file, cpu, wall, error):
+def _write(run, out_dir, odom, window, counts, resolved, wps_file, cpu, wall, error):
     records = load_records(out_dir / 'records.npz')
     try:
         stats = json.loads((out_dir / 'replay_stats.json').read_text())
@@ -183,9 +214,11 @@ def _write(run, out_dir, odom, window, counts, offset, wps_file, cpu, wall, erro
     bag_counts = {**counts, **{t: sweeps for t in PER_SWEEP}}
     empty = records.get('/mppi/status')
     data = {
-        'label': 'replay of recorded data' + (' (SIMULATED bag)' if offset == 0.0 else ''),
+        'label': 'replay of recorded data' + (' (SIMULATED bag)' if resolved.source ==
+                                              'simulator metadata' else ''),
         'bag': run.bag, 'model': run.model, 'rate': run.rate, 'start': run.start,
-        'bag_seconds': window, 'wall_seconds': wall, 'heading_offset': offset,
+        'bag_seconds': window, 'wall_seconds': wall, 'heading_offset': resolved.heading_offset,
+        'twist_frame': resolved.twist_frame, 'conventions_from': resolved.source,
         'waypoints': wps_file, 'error': error, 'cpu_seconds': cpu,
         'topics': rp.topic_rates(records, bag_counts, window),
         'latency': rp.latency(records['/cmd'], records.get(ODOM), records.get('/local_costmap'),

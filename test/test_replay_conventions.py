@@ -1,0 +1,41 @@
+"""piaug replay finds a bag's conventions before it starts the nodes (replay/run.py)."""
+
+import math
+
+import numpy as np
+import pytest
+
+from piaug_nav.errors import UserError
+from piaug_nav.replay import report as rp
+from piaug_nav.replay.run import bag_conventions, ReplayRun
+
+
+def _odometry(offset, frame, speed=3.0):
+    t = np.arange(0, 6, 0.02)
+    heading = 0.4 + 0.2 * t
+    p = np.cumsum(speed * 0.02 * np.stack([np.cos(heading), np.sin(heading), 0 * t], 1), 0)
+    yaw = heading - offset
+    q = np.stack([0 * t, 0 * t, np.sin(yaw / 2), np.cos(yaw / 2)], 1)
+    world = speed * np.stack([np.cos(heading), np.sin(heading), 0 * t], 1)
+    child = speed * np.tile([math.cos(offset), math.sin(offset), 0.0], (len(t), 1))
+    return rp.RecordedOdometry(t, p, yaw, world if frame == 'world' else child), q
+
+
+def test_a_tartandrive_bag_is_detected_with_the_default_conventions_file(tmp_path):
+    odom, q = _odometry(math.pi / 2, 'world')
+    run = ReplayRun(bag=str(tmp_path / 'td.bag'), model='m.pt')  # params/tartandrive.yaml
+    resolved, detection = bag_conventions(run, tmp_path / 'td.bag', odom, q)
+    assert (resolved.twist_frame, resolved.source) == ('world', 'detected')
+    assert resolved.heading_offset == pytest.approx(math.pi / 2)
+    assert detection.twist.residual_world < 0.1 < 1.0 < detection.twist.residual_child
+
+
+def test_a_simulator_bag_takes_its_metadata_and_a_still_bag_is_refused(tmp_path):
+    odom, q = _odometry(math.pi / 2, 'world')
+    (tmp_path / 'sim.yaml').write_text('run:\n  heading_offset: 0.0\n')
+    run = ReplayRun(bag=str(tmp_path / 'sim.bag'), model='m.pt')
+    resolved, detection = bag_conventions(run, tmp_path / 'sim.bag', odom, q)
+    assert resolved == ('child', 0.0, 'simulator metadata') and detection is None
+    still = odom._replace(position=np.zeros_like(odom.position))
+    with pytest.raises(UserError, match='conventions undecidable.*--conventions'):
+        bag_conventions(run, tmp_path / 'other.bag', still, q)
