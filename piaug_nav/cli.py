@@ -15,6 +15,7 @@ from piaug_nav.errors import UserError
 # name, module under piaug_nav.commands ('' = not implemented yet), one-line help, issue
 COMMANDS = (
     ('simulate', 'simulate', 'drive the simulator and write TartanDrive-format bags', 4),
+    ('inspect', 'inspect_bags', 'what a bag holds: topics, rates, conventions, extract-ready', 12),
     ('extract', 'extract', 'turn bags into training sequences (X, U, Y, O)', 5),
     ('fit-kbm', 'fit_kbm', 'fit the extended KBM constants to a dataset, export models/kbm.pt', 5),
     ('train', 'train', 'train a Vanilla, PINN or PIAug dynamics network', 5),

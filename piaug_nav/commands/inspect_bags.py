@@ -1,0 +1,53 @@
+"""Inspect bags before extracting them: what a user runs first on a new bag.
+
+Per bag: duration; every topic with its type, count, rate and largest gap (bag receive
+times); image encodings and sizes; point cloud fields; the twist frame and heading offset
+detected from the odometry, with their residuals (docs/conventions.md); whether every stream
+``piaug extract`` needs (its --params) is present; a one-line verdict. Markdown on stdout, or
+JSON with --json. An unreadable bag is one line on stderr and exit code 2. Example:
+
+  piaug inspect td/run.bag
+  piaug inspect runs/bags/*.bag --json > inspect.json
+"""
+
+import argparse
+import json
+import pathlib
+
+from piaug_nav.errors import UserError
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """Add the inspect options."""
+    parser.add_argument('bags', nargs='+', type=pathlib.Path,
+                        help='ROS 1 .bag files and/or ROS 2 bag directories')
+    parser.add_argument('--params', type=pathlib.Path, nargs='+', default=[
+        pathlib.Path('params/extract.yaml'), pathlib.Path('params/tartandrive.yaml')],
+        help='extract parameters: topics and conventions (default params/extract.yaml '
+        'params/tartandrive.yaml)')
+    parser.add_argument('--json', action='store_true', help='JSON instead of Markdown')
+
+
+def run(args: argparse.Namespace) -> int:
+    """Inspect every bag; print the reports."""
+    from piaug_nav import paths
+    from piaug_nav.config import load_config
+    from piaug_nav.data.config import ExtractConfig
+    from piaug_nav.data.baginfo import inspect_bag, markdown
+    files = [p if p.is_file() else paths.resolve(str(p)) for p in args.params]
+    for one in files:
+        if not one.is_file():
+            raise UserError(f'--params {one} does not exist')
+    config = load_config(files, 'extract', ExtractConfig)
+    reports = []
+    for bag in args.bags:
+        try:
+            reports.append(inspect_bag(bag, config))
+        except UserError as exc:
+            text = str(exc)
+            raise UserError(text if str(bag) in text else f'{bag}: {text}') from None
+    if args.json:
+        print(json.dumps(reports if len(reports) > 1 else reports[0], indent=1))
+    else:
+        print('\n'.join(markdown(r) for r in reports))
+    return 0

@@ -1,0 +1,62 @@
+"""piaug inspect on the TartanDrive-convention fixture, a simulator-convention one, bad bags."""
+
+import json
+import subprocess
+import sys
+
+from helpers import tartandrive_bag as td
+import pytest
+
+ROOT = td.pathlib.Path(__file__).resolve().parents[1]
+
+
+def _inspect(*args):
+    return subprocess.run([sys.executable, '-m', 'piaug_nav', 'inspect', *map(str, args)],
+                          capture_output=True, text=True, timeout=300, cwd=ROOT)
+
+
+@pytest.fixture(scope='module')
+def bags(tmp_path_factory):
+    root = tmp_path_factory.mktemp('inspect')
+    return {name: td.write_tartandrive_bag(root / f'{name}.bag', duration=8.0, seed=3,
+                                           convention=name, standing=False)[0]
+            for name in ('tartandrive', 'simulator')}
+
+
+def test_markdown_lists_topics_streams_conventions_and_a_verdict(bags):
+    result = _inspect(bags['tartandrive'])
+    assert result.returncode == 0, result.stderr
+    out = result.stdout
+    assert '| `/odometry/filtered_odom` | nav_msgs/msg/Odometry | 396 | 50.0 | 0.020 |' in out
+    assert 'bgr8 64x34' in out and 'fields x y z intensity ring time' in out
+    assert 'racepak/msg/rp_wheel_encoders' in out
+    assert '- lidar: `/velodyne_1/velodyne_points` present' in out
+    assert 'twist frame detected: world' in out and 'heading offset detected: 1.5708' in out
+    assert out.count('**Verdict:** READY for extract: twist frame world, heading offset '
+                     '+1.5708 rad (detected)') == 1
+
+
+def test_json_of_both_conventions(bags):
+    result = _inspect(bags['tartandrive'], bags['simulator'], '--json')
+    assert result.returncode == 0, result.stderr
+    tdr, sim = json.loads(result.stdout)
+    assert tdr['duration_s'] == pytest.approx(7.9, abs=0.01)
+    assert tdr['topics']['/cmd']['rate_hz'] == pytest.approx(79 / 7.89)  # first at 0, then 0.09
+    d = tdr['conventions']['detection']
+    assert d['residual_world'] < 0.05 and d['residual_child'] > 1.0
+    s = sim['conventions']
+    assert (s['twist_frame'], s['heading_offset'], s['source']) == ('child', 0.0, 'detected')
+    assert s['detection']['residual_child'] < 0.05 < 1.0 < s['detection']['residual_world']
+    assert all(n['present'] for n in sim['extract_needs'].values())
+
+
+def test_not_ready_and_unreadable_bags(tmp_path):
+    still, _ = td.write_tartandrive_bag(tmp_path / 'still.bag', duration=3.0, standing=True)
+    result = _inspect(still)
+    assert result.returncode == 0 and 'NOT READY for extract: twist frame undecidable' in \
+        result.stdout
+    (tmp_path / 'junk.bag').write_bytes(b'not a bag' * 50)
+    for bad in (tmp_path / 'junk.bag', tmp_path / 'missing.bag'):
+        result = _inspect(bad)
+        assert result.returncode == 2 and len(result.stderr.strip().splitlines()) == 1
+        assert result.stderr.startswith('piaug inspect: error: ') and str(bad) in result.stderr
