@@ -107,3 +107,14 @@ def test_an_undecidable_bag_is_refused_in_one_line_unless_given(tmp_path):
                                          '{twist_frame: world, heading_offset: 1.5707963}\n')
     given = _extract(bag, tmp_path / 'ds2', tmp_path / 'no_maps.yaml', tmp_path / 'child.yaml')
     assert given.returncode == 0, given.stderr
+
+
+def test_the_bags_own_map_topics_are_refused_naming_what_differs(tmp_path):
+    (tmp_path / 'topic.yaml').write_text(
+        'extract:\n  ros__parameters:\n    maps: {source: topic}\n')
+    bag = tmp_path / 'any.bag'  # refused before any bag is read
+    result = _extract(bag, tmp_path / 'ds', tmp_path / 'topic.yaml')
+    assert result.returncode == 2 and len(result.stderr.strip().splitlines()) == 1
+    for words in ('maps.source topic is refused', 'std = 0', 'relative to the vehicle origin',
+                  'x [-2, 10] m', 'maps.source lidar'):
+        assert words in result.stderr, words

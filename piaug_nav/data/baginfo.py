@@ -24,13 +24,8 @@ def _needed(config: ExtractConfig, topics: List[str]) -> Dict[str, str]:
            'cmd': c.cmd.topic}
     if c.image.topic:
         out['FPV image'] = c.image.topic
-    source = c.maps.source
-    if source == 'auto':
-        source = 'topic' if c.maps.height_map_topic in topics else 'lidar'
-    if source == 'lidar':
+    if c.maps.source in ('auto', 'lidar'):  # a bag's own map topics are refused
         out['lidar'] = c.maps.lidar_topic
-    elif source == 'topic':
-        out['height map'] = c.maps.height_map_topic
     return out
 
 

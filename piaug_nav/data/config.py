@@ -18,6 +18,14 @@ from piaug_nav.data.conventions import ConventionsConfig
 METHODS = ('hold', 'lab', 'interpolate')
 MAP_SOURCES = ('auto', 'lidar', 'topic', 'none')
 REGISTRATIONS = ('odometry', 'kiss_icp')
+# Why a bag's own map topics (TartanDrive /local_height_map + /local_rgb_map) are refused as
+# observations: a model trained on them would see other inputs than map_node gives it.
+TOPIC_MAPS_DIFFER = (
+    "maps.source topic is refused: the bag's own maps differ from map_node's run-time maps "
+    '(docs/conventions.md): min = max = mean = the one height layer and std = 0 instead of '
+    "four statistics, heights absolute instead of relative to the vehicle origin's z, and the "
+    'window as published instead of x [-2, 10] m, y [-6, 6] m yaw-aligned at 0.1875 m; use '
+    "maps.source lidar (map_node's mapping core on the bag's lidar and camera)")
 
 
 def _check_stream(stream, name: str) -> None:
@@ -71,8 +79,8 @@ class MapsConfig:
     ``map_node_params``) on the lidar and the FPV image, registered with the bag's odometry
     (``odometry``, deskewed per point) or with its own KISS-ICP (``kiss_icp``, as map_node
     does on raw sweeps). ``topic``: the bag's own maps (TartanDrive ``/local_height_map``
-    grid_map_msgs/GridMap + ``/local_rgb_map`` Image). ``auto``: ``topic`` if the bag has
-    both map topics, else ``lidar``. ``none``: no maps (zeros).
+    grid_map_msgs/GridMap + ``/local_rgb_map`` Image) are refused (``TOPIC_MAPS_DIFFER``
+    says what differs from the run-time maps). ``auto``: ``lidar``. ``none``: no maps.
     """
 
     source: str = 'auto'
@@ -120,5 +128,7 @@ class ExtractConfig:
             _check_stream(getattr(self, name), name)
         if self.maps.source not in MAP_SOURCES:
             raise ValueError(f'maps.source must be one of {", ".join(MAP_SOURCES)}')
+        if self.maps.source == 'topic':
+            raise ValueError(TOPIC_MAPS_DIFFER)
         if self.maps.registration not in REGISTRATIONS:
             raise ValueError(f'maps.registration must be one of {", ".join(REGISTRATIONS)}')

@@ -37,7 +37,7 @@ from typing import Callable, Dict, List, NamedTuple, Optional, Tuple
 import numpy as np
 
 from piaug_nav.data import bagread, conventions as conv, grid
-from piaug_nav.data.config import ExtractConfig
+from piaug_nav.data.config import ExtractConfig, TOPIC_MAPS_DIFFER
 from piaug_nav.data.dataset import FORMAT, sequence_table, VERSION
 from piaug_nav.data.maps import LidarMaps
 from piaug_nav.data.observe import observe, Observer
@@ -123,8 +123,11 @@ def _topics(config: ExtractConfig, selection_topics: List[str]) -> Dict[str, str
         out['image'] = c.image.topic
     source = c.maps.source
     if source == 'auto':
-        has_maps = c.maps.height_map_topic in selection_topics
-        source = 'topic' if has_maps else 'lidar'
+        if c.maps.lidar_topic not in selection_topics and \
+                c.maps.height_map_topic in selection_topics:
+            raise bagread.BagError(f'no {c.maps.lidar_topic} for the maps, and '
+                                   + TOPIC_MAPS_DIFFER)
+        source = 'lidar'
     if source == 'lidar':
         out['lidar'] = c.maps.lidar_topic
     elif source == 'topic':
