@@ -36,6 +36,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         'detected from the bag; the metadata of a simulator bag sets its own)')
     parser.add_argument('--out', type=pathlib.Path, default=pathlib.Path('reports/replay'),
                         help='output directory (default reports/replay)')
+    parser.add_argument('--record', action='store_true',
+                        help='write an MCAP ROS 2 bag of the run (<out>/recording)')
     parser.add_argument('--quiet', action='store_true', help='no progress lines')
 
 
@@ -54,7 +56,8 @@ def run(args: argparse.Namespace) -> int:
         raise UserError('--samples must be 0 (params) or at least 2')
     spec = ReplayRun(bag=args.bag, model=args.model, rate=args.rate, start=args.start,
                      duration=args.duration, waypoints=args.waypoints,
-                     conventions=args.conventions, num_samples=args.samples)
+                     conventions=args.conventions, num_samples=args.samples,
+                     record=args.record)
 
     def progress(line: str) -> None:
         if not args.quiet:

@@ -51,6 +51,7 @@ class Plan(NamedTuple):
     solve_ms: float
     breakdown: Dict[str, float]
     samples: Optional[Tensor] = None  # (n, T, 16) lowest-cost sampled rollouts, if kept
+    sample_costs: Optional[Tensor] = None  # (n,) their costs, ascending
 
 
 def importance_weights(costs: Tensor, temperature: float) -> Tensor:
@@ -146,7 +147,8 @@ class MPPI:
         plan = Plan(action, self.nominal.clone(), plan_states, validation,
                     float(costs.min()), float(costs.mean()), _ess(weights),
                     encode_ms, 1e3 * (time.perf_counter() - t0),
-                    {k: float(v.mean()) for k, v in breakdown.items()}, samples)
+                    {k: float(v.mean()) for k, v in breakdown.items()},
+                    *(samples if samples is not None else (None, None)))
         self._shift(action)
         return plan
 
@@ -173,16 +175,18 @@ class MPPI:
                 flat = eps.permute(1, 2, 0).reshape(2 * t, k)
                 # Williams et al. control cost: gamma * lambda * sum_t u_t^T Sigma^-1 eps_t
                 control = torch.mv(flat.t(), (self.nominal / self.sigma ** 2).reshape(-1))
-                # the primitives are not Gaussian perturbations: no control-cost term
-                control[2:2 + len(self.primitive_steers)] = 0.0
+                # coast and primitives are not Gaussian perturbations: no control-cost term
+                control[1:2 + len(self.primitive_steers)] = 0.0
                 costs = costs + self.cfg.control_cost * self.cfg.temperature * control
                 costs = torch.nan_to_num(costs, nan=math.inf)
                 if not torch.isfinite(costs).any():
                     break
                 weights = importance_weights(costs, self.cfg.temperature)
                 self.nominal = self.nominal + torch.mv(flat, weights).view(t, 2)
-        samples = (states[torch.argsort(costs)[:self.keep_samples]]
-                   if self.keep_samples > 0 else None)
+        samples = None  # (states, costs) of the lowest-cost rollouts, for visualisation
+        if self.keep_samples > 0:
+            order = torch.argsort(costs)[:self.keep_samples]
+            samples = (states[order], costs[order])
         return costs, breakdown, samples
 
     def _sample(self):
