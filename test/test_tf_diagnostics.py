@@ -7,7 +7,7 @@ from nav_msgs.msg import OccupancyGrid, Odometry
 import numpy as np
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import PointCloud2
-from test_costmap_node import _feed, _feed_ins, _publisher, HERE, INS, LIDAR
+from test_costmap_node import _feed, _feed_ins, _publisher, HERE, INS, LIDAR, SIM
 from test_mppi_node import Feeder, PARAMS
 from tf2_msgs.msg import TFMessage
 
@@ -52,7 +52,8 @@ def node_status(arrays, name):
 
 
 def test_costmap_node_publishes_tf_and_static_tf(launch, ros_client):
-    node = launch('costmap_node', 'costmap_node', params='params/costmap_node.yaml')
+    node = launch('costmap_node', 'costmap_node', params='params/costmap_node.yaml',
+                  ros_args=SIM)  # the standing INS's conventions are given
     dynamic = ros_client.subscribe(TFMessage, '/tf', 100)
     grids = ros_client.subscribe(OccupancyGrid, 'local_costmap')
     pub, ins_pub = _publisher(ros_client), _publisher(ros_client, Odometry, INS, 10)

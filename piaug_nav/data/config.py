@@ -1,7 +1,9 @@
 """Extraction parameters (node ``extract`` of ``params/extract.yaml``); defaults live here.
 
-Topic names, time alignment, heading offset and the local-map source are parameters, so the
-same code reads TartanDrive bags and this project's simulator bags (docs/conventions.md).
+Topic names, time alignment, the dataset conventions (``conventions.*``: twist frame, heading
+offset, Talon conversion; ``auto`` = detected from the bag, ``data/conventions.py``) and the
+local-map source are parameters, so the same code reads TartanDrive bags and this project's
+simulator bags (docs/conventions.md).
 Alignment methods (``grid.align``): ``hold`` = latest message at or before the grid time,
 ``lab`` = the TartanDrive converter's rule (first message after the previous grid time,
 forward filled; TARTANDRIVE.md §1.4), ``interpolate`` = linear between the two neighbours
@@ -10,12 +12,20 @@ widest gap an interpolation may bridge; older grid steps are invalid and no sequ
 """
 
 import dataclasses
-import math
+
+from piaug_nav.data.conventions import ConventionsConfig
 
 METHODS = ('hold', 'lab', 'interpolate')
 MAP_SOURCES = ('auto', 'lidar', 'topic', 'none')
 REGISTRATIONS = ('odometry', 'kiss_icp')
-TWIST_FRAMES = ('child', 'world')
+# Why a bag's own map topics (TartanDrive /local_height_map + /local_rgb_map) are refused as
+# observations: a model trained on them would see other inputs than map_node gives it.
+TOPIC_MAPS_DIFFER = (
+    "maps.source topic is refused: the bag's own maps differ from map_node's run-time maps "
+    '(docs/conventions.md): min = max = mean = the one height layer and std = 0 instead of '
+    "four statistics, heights absolute instead of relative to the vehicle origin's z, and the "
+    'window as published instead of x [-2, 10] m, y [-6, 6] m yaw-aligned at 0.1875 m; use '
+    "maps.source lidar (map_node's mapping core on the bag's lidar and camera)")
 
 
 def _check_stream(stream, name: str) -> None:
@@ -69,8 +79,8 @@ class MapsConfig:
     ``map_node_params``) on the lidar and the FPV image, registered with the bag's odometry
     (``odometry``, deskewed per point) or with its own KISS-ICP (``kiss_icp``, as map_node
     does on raw sweeps). ``topic``: the bag's own maps (TartanDrive ``/local_height_map``
-    grid_map_msgs/GridMap + ``/local_rgb_map`` Image). ``auto``: ``topic`` if the bag has
-    both map topics, else ``lidar``. ``none``: no maps (zeros).
+    grid_map_msgs/GridMap + ``/local_rgb_map`` Image) are refused (``TOPIC_MAPS_DIFFER``
+    says what differs from the run-time maps). ``auto``: ``lidar``. ``none``: no maps.
     """
 
     source: str = 'auto'
@@ -94,11 +104,11 @@ class ExtractConfig:
     horizon: int = 20  # T of the sequence list written with the dataset (any T can be cut)
     stride: int = 1  # grid steps between sequence starts in that list
     val_fraction: float = 0.15  # the last share of every bag's grid is the validation split
-    # rad; vehicle heading = odometry yaw + offset. pi/2 for TartanDrive bags; a simulator
-    # bag's metadata YAML (<stem>.yaml beside it, run.heading_offset) overrides it.
-    heading_offset: float = math.pi / 2
+    # twist frame, heading offset (auto = detected per bag), Talon conversion; a simulator
+    # bag's metadata YAML (<stem>.yaml beside it, run.heading_offset / run.twist_frame)
+    # overrides them when use_sim_metadata
+    conventions: ConventionsConfig = ConventionsConfig()
     use_sim_metadata: bool = True
-    twist_frame: str = 'child'  # frame of the odometry twist: child (nav_msgs) or world
     smooth_position: int = 0  # N of the lab's (2N + 1)-tap moving average on x, y, z; 0 = off
     reorder_window: float = 0.5  # s; images and sweeps are put in stamp order within this
     odometry: OdometryStream = OdometryStream()
@@ -112,13 +122,13 @@ class ExtractConfig:
             raise ValueError('dt must be positive, horizon and stride at least 1')
         if not 0 <= self.val_fraction < 1:
             raise ValueError('val_fraction must be in [0, 1)')
-        if self.twist_frame not in TWIST_FRAMES:
-            raise ValueError(f'twist_frame must be one of {", ".join(TWIST_FRAMES)}')
         if self.smooth_position < 0 or self.reorder_window < 0:
             raise ValueError('smooth_position and reorder_window must be >= 0')
         for name in ('odometry', 'steering', 'cmd', 'image', 'maps'):
             _check_stream(getattr(self, name), name)
         if self.maps.source not in MAP_SOURCES:
             raise ValueError(f'maps.source must be one of {", ".join(MAP_SOURCES)}')
+        if self.maps.source == 'topic':
+            raise ValueError(TOPIC_MAPS_DIFFER)
         if self.maps.registration not in REGISTRATIONS:
             raise ValueError(f'maps.registration must be one of {", ".join(REGISTRATIONS)}')
