@@ -3,7 +3,10 @@
 Reading a message gives numpy views of its buffers (``np.frombuffer``), so a 1 MiB image or a
 2 MB cloud is not copied element by element; writing fills the buffers with one bulk copy
 (``array.array(typecode, ndarray.tobytes())``; a Python list would be slow). Malformed
-messages raise ``ValueError`` with a one-line reason, which nodes log and skip.
+messages raise ``piaug_nav.validation.InvalidInput`` (a ``ValueError``) with a short reason
+key and a one-line message, which nodes count, log (throttled per reason) and skip: every field
+a node uses is checked here, with the limits of ``validation.InputLimits``, before any array
+is reshaped or resized.
 
 This module imports message packages but never rclpy, so it is testable on in-memory
 messages.
@@ -20,11 +23,14 @@ from piaug_msgs.msg import LocalMaps
 from sensor_msgs.msg import Image, PointCloud2, PointField
 from std_msgs.msg import Header
 
+from piaug_nav import validation
+from piaug_nav.validation import DEFAULT_LIMITS, InputLimits, InvalidInput
+
 __all__ = [
     'LocalMapsData', 'GridData', 'OdometryData',
     'stamp_to_sec', 'sec_to_stamp', 'make_header',
     'local_maps_to_numpy', 'numpy_to_local_maps',
-    'image_to_numpy', 'numpy_to_image',
+    'image_to_numpy', 'image_to_rgb', 'numpy_to_image', 'RGB_ENCODINGS',
     'pointcloud2_to_arrays', 'arrays_to_pointcloud2', 'VELODYNE_FIELDS',
     'odometry_to_numpy', 'numpy_to_odometry',
     'occupancy_grid_to_numpy', 'numpy_to_occupancy_grid',
@@ -78,14 +84,16 @@ class LocalMapsData(NamedTuple):
     stamp: float = 0.0
 
 
-def local_maps_to_numpy(msg: LocalMaps) -> LocalMapsData:
-    """Return views of a LocalMaps message's layers; raise ValueError if sizes disagree."""
+def local_maps_to_numpy(msg: LocalMaps, limits: InputLimits = DEFAULT_LIMITS) -> LocalMapsData:
+    """Return views of a LocalMaps message's layers; raise InvalidInput if a field is bad.
+
+    Sizes (non-empty, under the cell limit, layers matching width x height), resolution and
+    origin (finite, unit planar quaternion, normalised) are checked before anything is read.
+    """
     h, w = msg.height, msg.width
-    if len(msg.rgb) != h * w * 3 or len(msg.heights) != 4 * h * w or len(msg.valid) != h * w:
-        raise ValueError(
-            f'LocalMaps {w}x{h}: layer sizes rgb={len(msg.rgb)} heights={len(msg.heights)} '
-            f'valid={len(msg.valid)} do not match width x height')
     position, quaternion = _pose_arrays(msg.origin)
+    quaternion = validation.local_maps(w, h, (len(msg.rgb), len(msg.heights), len(msg.valid)),
+                                       float(msg.resolution), position, quaternion, limits)
     return LocalMapsData(
         rgb=np.frombuffer(msg.rgb, np.uint8).reshape(h, w, 3),
         heights=np.frombuffer(msg.heights, np.float32).reshape(4, h, w),
@@ -121,19 +129,44 @@ _ENCODINGS = {  # encoding -> (dtype, channels)
 }
 
 
-def image_to_numpy(msg: Image) -> np.ndarray:
-    """Return an (H, W, C) view of an Image (C = 1 is kept); row padding is skipped."""
+RGB_ENCODINGS = ('rgb8', 'bgr8', 'rgba8', 'bgra8', 'mono8', '8UC1', '8UC3')
+
+
+def image_to_numpy(msg: Image, limits: InputLimits = DEFAULT_LIMITS) -> np.ndarray:
+    """Return an (H, W, C) view of an Image (C = 1 is kept); row padding is skipped.
+
+    Any size is read; a 0-sized image or one over ``limits.max_cells`` pixels is rejected.
+    """
     if msg.encoding not in _ENCODINGS:
-        raise ValueError(f'unsupported image encoding {msg.encoding!r}')
+        raise InvalidInput('image encoding unsupported', repr(msg.encoding))
+    validation.image(msg.width, msg.height, limits)
     dtype, channels = _ENCODINGS[msg.encoding]
     dtype = np.dtype(dtype).newbyteorder('>' if msg.is_bigendian else '<')
     row = msg.width * channels * dtype.itemsize
     if msg.step < row or len(msg.data) < msg.step * msg.height:
-        raise ValueError(f'image {msg.width}x{msg.height} {msg.encoding}: step {msg.step} and '
-                         f'{len(msg.data)} bytes are too small')
+        raise InvalidInput('image data too small',
+                           f'{msg.width}x{msg.height} {msg.encoding}: step {msg.step} and '
+                           f'{len(msg.data)} bytes are too small')
     rows = np.frombuffer(msg.data, np.uint8, count=msg.step * msg.height)
     rows = rows.reshape(msg.height, msg.step)[:, :row]
     return rows.view(dtype).reshape(msg.height, msg.width, channels)
+
+
+def image_to_rgb(msg: Image, limits: InputLimits = DEFAULT_LIMITS) -> np.ndarray:
+    """Return an Image of any size in an 8-bit colour or mono encoding as (H, W, 3) RGB uint8.
+
+    Encodings: ``RGB_ENCODINGS`` (README: rgb8, bgr8, rgba8, bgra8, mono8; 8UC1/8UC3 are
+    mono8/rgb8); anything else raises InvalidInput.
+    """
+    if msg.encoding not in RGB_ENCODINGS:
+        raise InvalidInput('image encoding unsupported',
+                           f'{msg.encoding!r} is not one of {", ".join(RGB_ENCODINGS)}')
+    img = image_to_numpy(msg, limits)
+    if msg.encoding in ('bgr8', 'bgra8'):
+        return np.ascontiguousarray(img[:, :, 2::-1])
+    if img.shape[2] == 1:
+        return np.repeat(img, 3, axis=2)
+    return np.ascontiguousarray(img[:, :, :3])
 
 
 def numpy_to_image(img: np.ndarray, encoding: str, header: Optional[Header] = None) -> Image:
@@ -166,29 +199,35 @@ VELODYNE_FIELDS = (('x', np.float32), ('y', np.float32), ('z', np.float32),
                    ('intensity', np.float32), ('ring', np.uint16), ('time', np.float32))
 
 
-def pointcloud2_to_arrays(msg: PointCloud2,
-                          fields: Sequence[str] = ('x', 'y', 'z')) -> Dict[str, np.ndarray]:
+def pointcloud2_to_arrays(msg: PointCloud2, fields: Sequence[str] = ('x', 'y', 'z'),
+                          limits: InputLimits = DEFAULT_LIMITS) -> Dict[str, np.ndarray]:
     """Return {field: (N,) strided view} for the named fields of a PointCloud2.
 
-    Raises ValueError for a missing field, an unknown datatype, a point step too small for
-    the fields, or a data buffer shorter than width x height x point_step.
+    Raises InvalidInput for more than ``limits.max_points`` points (before anything is read),
+    a missing field, an unknown datatype, a point step too small for the fields, or a data
+    buffer shorter than width x height x point_step.
     """
     by_name = {f.name: f for f in msg.fields}
     n = msg.width * msg.height
+    validation.point_count(msg.width, msg.height, limits)
     if len(msg.data) < n * msg.point_step or msg.row_step * msg.height > len(msg.data):
-        raise ValueError(f'PointCloud2 of {n} points x {msg.point_step} B has only '
-                         f'{len(msg.data)} data bytes')
+        raise InvalidInput('point cloud data too small',
+                           f'PointCloud2 of {n} points x {msg.point_step} B has only '
+                           f'{len(msg.data)} data bytes')
     spec = {}
     for name in fields:
         field = by_name.get(name)
         if field is None:
-            raise ValueError(f'PointCloud2 has no field {name!r} (has {sorted(by_name)})')
+            raise InvalidInput('point cloud field missing',
+                               f'PointCloud2 has no field {name!r} (has {sorted(by_name)})')
         if field.datatype not in _FIELD_DTYPES:
-            raise ValueError(f'PointCloud2 field {name!r} has unknown datatype {field.datatype}')
+            raise InvalidInput('point cloud field datatype unknown',
+                               f'PointCloud2 field {name!r} has datatype {field.datatype}')
         dtype = np.dtype(_FIELD_DTYPES[field.datatype])
         if field.offset + dtype.itemsize > msg.point_step:
-            raise ValueError(f'PointCloud2 field {name!r} at offset {field.offset} does not fit '
-                             f'point_step {msg.point_step}')
+            raise InvalidInput('point cloud field outside the point',
+                               f'PointCloud2 field {name!r} at offset {field.offset} does not '
+                               f'fit point_step {msg.point_step}')
         spec[name] = (dtype.newbyteorder('>' if msg.is_bigendian else '<'), field.offset)
     if n == 0:
         return {name: np.zeros(0, dtype) for name, (dtype, _) in spec.items()}
@@ -236,16 +275,18 @@ class OdometryData(NamedTuple):
     child_frame_id: str = 'base_link'
 
 
-def odometry_to_numpy(msg: Odometry) -> OdometryData:
-    """Return an Odometry message as arrays; raise ValueError on non-finite values."""
+def odometry_to_numpy(msg: Odometry, limits: InputLimits = DEFAULT_LIMITS) -> OdometryData:
+    """Return an Odometry message as arrays; raise InvalidInput for values not to be used.
+
+    Position and twist must be finite and plausible (``limits``: max position, speed and
+    angular rate); the quaternion is normalised when its norm is within the tolerance of 1
+    and rejected otherwise.
+    """
     position, quaternion = _pose_arrays(msg.pose.pose)
     t = msg.twist.twist
     linear = np.array([t.linear.x, t.linear.y, t.linear.z])
     angular = np.array([t.angular.x, t.angular.y, t.angular.z])
-    if not all(np.isfinite(a).all() for a in (position, quaternion, linear, angular)):
-        raise ValueError('Odometry holds non-finite values')
-    if not 0.5 < np.linalg.norm(quaternion) < 1.5:
-        raise ValueError(f'Odometry orientation {quaternion} is not a unit quaternion')
+    quaternion = validation.odometry(position, quaternion, linear, angular, limits)
     return OdometryData(stamp_to_sec(msg.header.stamp), position, quaternion, linear, angular,
                         msg.header.frame_id, msg.child_frame_id)
 
@@ -274,12 +315,17 @@ class GridData(NamedTuple):
     stamp: float = 0.0
 
 
-def occupancy_grid_to_numpy(msg: OccupancyGrid) -> GridData:
-    """Return an (H, W) int8 view of an OccupancyGrid; raise ValueError on a size mismatch."""
+def occupancy_grid_to_numpy(msg: OccupancyGrid,
+                            limits: InputLimits = DEFAULT_LIMITS) -> GridData:
+    """Return an (H, W) int8 view of an OccupancyGrid; raise InvalidInput if a field is bad.
+
+    Size (non-empty, width x height = data length, under the cell limit), resolution (finite,
+    within the limits) and origin (finite, unit planar quaternion, normalised) are checked.
+    """
     h, w = msg.info.height, msg.info.width
-    if len(msg.data) != h * w:
-        raise ValueError(f'OccupancyGrid {w}x{h} has {len(msg.data)} cells')
     position, quaternion = _pose_arrays(msg.info.origin)
+    quaternion = validation.costmap(w, h, len(msg.data), float(msg.info.resolution), position,
+                                    quaternion, limits)
     return GridData(np.frombuffer(msg.data, np.int8).reshape(h, w), float(msg.info.resolution),
                     position, quaternion, msg.header.frame_id, stamp_to_sec(msg.header.stamp))
 
@@ -299,14 +345,27 @@ def numpy_to_occupancy_grid(grid: GridData) -> OccupancyGrid:
 
 
 # ---------------------------------------------------------------- nav_msgs/Path
-def path_to_numpy(msg: Path) -> Tuple[np.ndarray, np.ndarray]:
-    """Return a Path's positions (N, 3) and quaternions (N, 4) x, y, z, w."""
+MAX_PATH_POSES = 10_000
+
+
+def path_to_numpy(msg: Path, limits: InputLimits = DEFAULT_LIMITS
+                  ) -> Tuple[np.ndarray, np.ndarray]:
+    """Return a Path's positions (N, 3) and quaternions (N, 4) x, y, z, w.
+
+    Raises InvalidInput for more than ``MAX_PATH_POSES`` poses, non-finite poses or positions
+    beyond ``limits.max_position``.
+    """
+    if len(msg.poses) > MAX_PATH_POSES:
+        raise InvalidInput('path too long', f'{len(msg.poses)} poses > {MAX_PATH_POSES}')
     positions = np.zeros((len(msg.poses), 3))
     quaternions = np.zeros((len(msg.poses), 4))
     for i, pose in enumerate(msg.poses):
         positions[i], quaternions[i] = _pose_arrays(pose.pose)
     if not (np.isfinite(positions).all() and np.isfinite(quaternions).all()):
-        raise ValueError('Path holds non-finite poses')
+        raise InvalidInput('path non-finite', 'Path holds non-finite poses')
+    if len(positions) and np.abs(positions).max() > limits.max_position:
+        raise InvalidInput('path position implausible',
+                           f'beyond {limits.max_position:g} m of the origin')
     return positions, quaternions
 
 

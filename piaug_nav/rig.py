@@ -42,7 +42,14 @@ class CameraConfig:
 
     def intrinsics(self) -> np.ndarray:
         """Return the 3x3 K matrix at the used scale."""
-        s = self.scale
+        return self.intrinsics_at(self.scale)
+
+    def intrinsics_at(self, s: float) -> np.ndarray:
+        """Return the 3x3 K matrix of an image ``s`` times the full resolution (any s > 0).
+
+        A received image may be wider than the rig's full resolution (a 2048 px camera):
+        its intrinsics scale the same way, only the rendering scale is limited to (0, 1].
+        """
         return np.array([[self.fx * s, 0.0, (self.cx + 0.5) * s - 0.5],
                          [0.0, self.fy * s, (self.cy + 0.5) * s - 0.5],
                          [0.0, 0.0, 1.0]])

@@ -18,6 +18,7 @@ from piaug_nav.control.critics import CostGrid, Scene
 from piaug_nav.control.mission import Mission
 from piaug_nav.control.mppi import MPPI, Observation, Plan, Validation
 from piaug_nav.dynamics.contract import IMAGE_SHAPE, MAPS_SHAPE
+from piaug_nav.validation import InputLimits
 
 
 class Status(enum.IntEnum):
@@ -54,11 +55,23 @@ class ControllerConfig:
     mppi: cc.MPPIConfig = cc.MPPIConfig()
     costs: cc.CostConfig = cc.CostConfig()
     validation: cc.ValidationConfig = cc.ValidationConfig()
+    # What the inputs must satisfy to be used (piaug_nav.validation; ROS names limits.*).
+    limits: InputLimits = InputLimits()
+    # Wall-clock seconds a solve may take: a later result is dropped (throttle 0, NO_PLAN),
+    # and while a solve runs longer the watchdog publishes throttle 0. 0 = odom_timeout.
+    solve_budget: float = 0.0
 
     def __post_init__(self) -> None:
         if self.control_rate <= 0 or min(self.odom_timeout, self.costmap_timeout,
                                          self.observation_timeout, self.steering_timeout) <= 0:
             raise ValueError('control_rate and every timeout must be positive')
+        if self.solve_budget < 0:
+            raise ValueError('solve_budget must be >= 0 (0 = odom_timeout)')
+
+    @property
+    def budget(self) -> float:
+        """The solve budget in seconds (``solve_budget``, or ``odom_timeout`` when 0)."""
+        return self.solve_budget or self.odom_timeout
 
 
 @dataclasses.dataclass
@@ -121,8 +134,24 @@ class Controller:
                    self.uses_observations),
                   ('local maps', x.maps_time, self.cfg.observation_timeout,
                    self.uses_observations)]
+        # abs: a clock that jumped back (a restarted simulation) makes every input stale too
         return ', '.join(f'{name} {now - t:.2f} s old' for name, t, limit, needed in checks
-                         if needed and now - t > limit)
+                         if needed and abs(now - t) > limit)
+
+    def check(self, now: float, x: Inputs) -> Optional[Decision]:
+        """Return the stop (or wait) that missing or stale inputs call for, else None.
+
+        Pure (no MPPI state is touched), so that the watchdog may call it from its own thread
+        while a solve runs.
+        """
+        missing = self._missing(x)
+        if missing:
+            return Decision(False, 0.0, 0.0, Status.STALE_INPUT, f'waiting for {missing}')
+        stale = self._stale(now, x)
+        if stale:
+            return Decision(True, 0.0, _finite(self.last_steer), Status.STALE_INPUT,
+                            f'stale input: {stale}')
+        return None
 
     def _stop(self, status: Status, reason: str, plan: Optional[Plan] = None) -> Decision:
         self.mppi.stop()

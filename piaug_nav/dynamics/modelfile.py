@@ -10,6 +10,7 @@ import copy
 import dataclasses
 import io
 import json
+import os
 import pathlib
 from typing import Any, Dict, Mapping, Union
 
@@ -124,8 +125,12 @@ def _validate(module: Any, device: Union[str, torch.device]) -> Dict[str, Any]:
 def load_model(path: PathLike, device: Union[str, torch.device] = 'cpu') -> LoadedModel:
     """Load and validate a model file; raise UserError with a one-line reason if it is bad."""
     path = pathlib.Path(path)
+    if path.is_dir():
+        raise UserError(f'model file {path} is a directory, not a file')
     if not path.is_file():
         raise UserError(f'model file {path} does not exist')
+    if not os.access(path, os.R_OK):
+        raise UserError(f'model file {path} is not readable (permission denied)')
     try:
         module = torch.jit.load(str(path), map_location=device)
     except Exception as exc:  # torch raises RuntimeError, ValueError, ... for foreign bytes

@@ -85,7 +85,7 @@ def colour_points(points_vehicle: np.ndarray, image: np.ndarray,
     behind the camera or outside the image get NaN. Occlusion is not modelled.
     """
     h, w = image.shape[:2]
-    k = dataclasses.replace(camera, scale=w / camera.width).intrinsics()
+    k = camera.intrinsics_at(w / camera.width)
     r_vo = camera.rotation_vehicle_from_optical()
     optical = (np.asarray(points_vehicle, np.float64) - camera.position()) @ r_vo
     colours = np.full((len(optical), 3), np.nan)

@@ -25,6 +25,7 @@ from piaug_nav.mapping.local_maps import LocalMapConfig, LocalMapper, LocalMaps
 from piaug_nav.mapping.odometry import (InsOdometry, LidarOdometry, OdometryConfig, Registered,
                                         Skipped)
 from piaug_nav.rig import CameraConfig, LidarConfig
+from piaug_nav.validation import InputLimits
 
 _MOUNT = tuple(float(v) for v in LidarConfig().position())
 POSE_SOURCES = ('kiss', 'kiss_ins_prior', 'ins')
@@ -53,6 +54,7 @@ class CostmapNodeConfig:
     lidar_frame: str = ''  # '' = the frame_id of the incoming clouds
     publish_tf: bool = True  # odom -> vehicle on /tf, vehicle -> lidar on /tf_static
     publish_registered_points: bool = False  # kiss/registered_points (odom frame), for map_node
+    limits: InputLimits = InputLimits()  # input checks (piaug_nav.validation), limits.*
 
     def __post_init__(self) -> None:
         check_pose_source(self.pose_source)
@@ -72,6 +74,7 @@ class MapNodeConfig:
     use_registered_points: bool = False
     max_image_age: float = 0.2  # s; an older (or newer) FPV image does not colour a sweep
     odom_frame: str = 'odom'
+    limits: InputLimits = InputLimits()  # input checks (piaug_nav.validation), limits.*
 
 
 def check_pose_source(name: str) -> None:

@@ -1,33 +1,171 @@
-"""The Jazzy ``main()`` idiom shared by every node, and small helpers nodes share."""
+"""The Jazzy ``main()`` idiom shared by every node, and small helpers nodes share.
 
+Every node runs through :func:`run_node`: start-up errors that are the user's to fix are one
+line and exit code 2; SIGINT and SIGTERM end the spin with the node's ``on_exit`` hook called
+while the context is still valid (mppi_node publishes its stop there); a callback wrapped in
+:func:`contained` logs and counts an exception and returns instead of ending the node.
+"""
+
+import ctypes
+import functools
+import re
+import signal
 import sys
 from typing import Callable, List, Optional
 
 import rclpy
-from rclpy.executors import ExternalShutdownException
+from rclpy._rclpy_pybind11 import RCLError
+from rclpy.exceptions import NameValidationException, ParameterException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
 
 from piaug_nav.errors import UserError
+from piaug_nav.validation import reason_of, ReasonLog
+
+
+class Terminated(Exception):
+    """SIGINT or SIGTERM arrived: leave the spin, stop, shut down."""
+
+
+def _raise_terminated(signum, _frame) -> None:
+    raise Terminated(signal.Signals(signum).name)
+
+
+def _one_line(exc: BaseException) -> str:
+    text = str(exc).strip().splitlines()
+    return re.sub(r',? at /\S+', '', text[0] if text else type(exc).__name__)
+
+
+def startup_error(exc: BaseException) -> str:
+    """Return the one-line reason of a start-up failure."""
+    if isinstance(exc, RCLError) and 'params file' in str(exc):
+        # "failed to initialize rcl: Couldn't parse params file: '--params-file X'. Error: Y"
+        return 'parameter file: ' + _one_line(exc).replace('failed to initialize rcl: ', '')
+    return _one_line(exc)
+
+
+def trim_memory() -> None:
+    """Give freed heap memory back to the OS (glibc ``malloc_trim``; a no-op elsewhere)."""
+    try:
+        ctypes.CDLL('libc.so.6').malloc_trim(0)
+    except (OSError, AttributeError):  # pragma: no cover - not glibc
+        pass
+
+
+def contained(kind: str) -> Callable:
+    """Decorate a node callback: an exception is counted, logged (throttled) and swallowed.
+
+    The node needs ``self.reasons`` (a ReasonLog) and may define ``on_callback_error(kind,
+    exc)`` (mppi_node stops the vehicle there).
+    """
+    def wrap(fn):
+        @functools.wraps(fn)
+        def callback(self, *args):
+            try:
+                return fn(self, *args)
+            except Exception as exc:  # noqa: B902 - a callback must never end the node
+                reason = f'{kind} callback raised {reason_of(exc)}'
+                if self.reasons(reason):
+                    self.get_logger().error(f'{reason}: {_one_line(exc)} (contained; counted '
+                                            f'{self.reasons.counts()[reason]}x)')
+                handler = getattr(self, 'on_callback_error', None)
+                if handler is not None:
+                    try:
+                        handler(kind, exc)
+                    except Exception:  # noqa: B902 - the stop itself failed: nothing left
+                        pass
+                return None
+        return callback
+    return wrap
+
+
+class ReasonWarnings:
+    """Mixin: ``self.reasons`` and ``warn(reason, text)``, one warning per reason per period."""
+
+    reasons: ReasonLog
+
+    def warn(self, reason: str, text: str) -> None:
+        """Count ``reason``; log ``text`` unless the same reason was logged recently."""
+        if self.reasons(reason):
+            self.get_logger().warning(text)
+
+    def reject(self, what: str, exc: BaseException) -> None:
+        """Count and log a dropped input (its reason is the throttle key)."""
+        reason = reason_of(exc)
+        self.warn(reason, f'dropped {what}: {exc}')
+
+
+def _spin(node: Node, executor) -> str:
+    """Spin until the end; return why it ended. A callback exception is contained here.
+
+    An exception that escaped its callback (one not wrapped in :func:`contained`) is logged
+    (one line per kind per period), handed to the node's ``on_callback_error`` (mppi_node
+    stops the vehicle) and the spin goes on.
+    """
+    errors = ReasonLog(5.0)
+    while True:
+        try:
+            executor.spin()
+            return 'shutdown'
+        except Terminated as exc:
+            return f'{exc} received'
+        except (KeyboardInterrupt, ExternalShutdownException):
+            return 'shutdown'
+        except Exception as exc:  # noqa: B902 - escaped a callback: contain it, keep spinning
+            if not rclpy.ok():
+                return f'uncaught {type(exc).__name__}: {_one_line(exc)}'
+            reason = f'callback raised {type(exc).__name__}'
+            if errors(reason):
+                node.get_logger().error(f'{reason}: {_one_line(exc)} (contained)')
+            handler = getattr(node, 'on_callback_error', None)
+            if handler is not None:
+                try:
+                    handler('executor', exc)
+                except Exception:  # noqa: B902 - the stop itself failed: keep spinning
+                    pass
 
 
 def run_node(make_node: Callable[[], Node], args: Optional[List[str]] = None) -> int:
-    """Init, build the node, spin until Ctrl-C or shutdown; return the exit code.
+    """Init, build the node, spin until Ctrl-C, SIGTERM or shutdown; return the exit code.
 
-    A ``UserError`` while building the node (bad parameter, missing or invalid file) is
-    printed as one line and gives exit code 2, without a traceback.
+    A ``UserError`` while building the node (bad parameter, missing or invalid file), a
+    parameter file rcl cannot parse and a parameter of the wrong type are printed as one line
+    and give exit code 2, without a traceback. A node may define ``make_executor()`` (default
+    single-threaded) and ``on_exit(reason)``, called before the node is destroyed.
     """
-    rclpy.init(args=args)
     try:
-        node = make_node()
-    except UserError as exc:
-        print(f'[FATAL] {exc}', file=sys.stderr)
-        rclpy.try_shutdown()
+        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    except RCLError as exc:
+        print(f'[FATAL] {startup_error(exc)}', file=sys.stderr)
         return 2
+    previous = {s: signal.signal(s, _raise_terminated) for s in (signal.SIGINT, signal.SIGTERM)}
+    node = None
     try:
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
+        try:
+            node = make_node()
+        except (UserError, RCLError, ParameterException, NameValidationException) as exc:
+            print(f'[FATAL] {startup_error(exc)}', file=sys.stderr)
+            return 2
+        executor = (node.make_executor() if hasattr(node, 'make_executor')
+                    else SingleThreadedExecutor())
+        executor.add_node(node)
+        reason, code = _spin(node, executor), 0
+        for s in previous:  # a second Ctrl-C must not interrupt the stop
+            signal.signal(s, signal.SIG_IGN)
+        hook = getattr(node, 'on_exit', None)
+        if hook is not None:
+            try:
+                hook(reason)
+            except Exception as exc:  # noqa: B902 - the context may already be gone
+                print(f'[ERROR] stop on exit failed: {_one_line(exc)}', file=sys.stderr)
+        executor.shutdown(timeout_sec=1.0)
+        return code
+    except Terminated:
+        return 0
     finally:
-        node.destroy_node()
+        for s, handler in previous.items():
+            signal.signal(s, handler)
+        if node is not None:
+            node.destroy_node()
         rclpy.try_shutdown()
-    return 0

@@ -10,9 +10,7 @@ INS and a fallback each give one throttled warning; the node keeps running.
 """
 
 import collections
-import re
 import sys
-import time
 from typing import Optional
 
 from nav_msgs.msg import OccupancyGrid, Odometry
@@ -27,8 +25,9 @@ from piaug_nav.mapping import transforms as tf
 from piaug_nav.mapping.ins import vehicle_sample
 from piaug_nav.mapping.odometry import Skipped
 from piaug_nav.mapping.pipeline import CostmapNodeConfig, CostmapPipeline
-from piaug_nav.nodes.common import run_node
+from piaug_nav.nodes.common import contained, ReasonWarnings, run_node, trim_memory
 from piaug_nav.nodes.params import declare_config
+from piaug_nav.validation import InputLimits, InvalidInput, reason_of, ReasonLog
 
 try:  # tf2_msgs is not among the pip-installed Jazzy wheels; a ROS install has it
     from geometry_msgs.msg import TransformStamped
@@ -44,28 +43,40 @@ LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
 WARN_PERIOD = 5.0  # s between two warnings of the same kind
 
 
-class Throttle:
-    """Say yes once per ``period`` seconds for each kind of message (monotonic clock)."""
-
-    def __init__(self, period: float = WARN_PERIOD) -> None:
-        self.period, self.last = period, {}
-
-    def __call__(self, kind: str) -> bool:
-        kind = re.sub(r'\d+', '#', kind)  # the same message with other numbers: one kind
-        now = time.monotonic()
-        if now - self.last.get(kind, -np.inf) < self.period:
-            return False
-        self.last[kind] = now
-        return True
+TRIM_BYTES = 8 << 20  # a dropped cloud this large: give the freed memory back to the OS
 
 
-def read_cloud(msg: PointCloud2):
-    """Return (points (N, 3), times (N,) or None) of a cloud; raise ValueError if malformed."""
+def read_cloud(msg: PointCloud2, limits: InputLimits = InputLimits()):
+    """Return (points (N, 3), times (N,) or None) of a cloud; raise ValueError if malformed.
+
+    A cloud of more than ``limits.max_points`` points is rejected before it is read.
+    """
     has_time = any(f.name == 'time' for f in msg.fields)
     columns = msgs.pointcloud2_to_arrays(msg, ('x', 'y', 'z', 'time') if has_time
-                                         else ('x', 'y', 'z'))
+                                         else ('x', 'y', 'z'), limits)
     points = np.stack([columns['x'], columns['y'], columns['z']], axis=1)
     return points, columns.get('time')
+
+
+class CloudMemory:
+    """Hand the memory of a large dropped message back to the OS once the callback is over.
+
+    rclpy frees the message after the callback returns, so the trim runs on the node's next
+    ``tick`` (a 1 Hz timer): without it glibc keeps the freed heap (90 MB of a 60 MB cloud).
+    """
+
+    def __init__(self) -> None:
+        self.pending = False
+
+    def dropped(self, msg) -> None:
+        """Note a dropped message; large ones are trimmed on the next tick."""
+        self.pending = self.pending or len(msg.data) >= TRIM_BYTES
+
+    def tick(self) -> None:
+        """Trim the heap if a large message was dropped since the last tick."""
+        if self.pending:
+            self.pending = False
+            trim_memory()
 
 
 def transform_msg(pose: np.ndarray, stamp, parent: str, child: str):
@@ -79,16 +90,18 @@ def transform_msg(pose: np.ndarray, stamp, parent: str, child: str):
     return out
 
 
-class CostmapNode(Node):
+class CostmapNode(ReasonWarnings, Node):
     """Convert, call :class:`CostmapPipeline`, publish."""
 
     def __init__(self) -> None:
         super().__init__('costmap_node')
+        self.reasons = ReasonLog(WARN_PERIOD)  # dropped inputs by reason (for diagnostics)
         self.config: CostmapNodeConfig = declare_config(self, CostmapNodeConfig())
         self.pipeline = CostmapPipeline(self.config)
         self.previous: Optional[tuple] = None  # (stamp, vehicle pose) for the twist
         self.pending: collections.deque = collections.deque()  # sweeps waiting for the INS
-        self.throttle = Throttle()
+        self.memory = CloudMemory()
+        self.create_timer(1.0, self.memory.tick)
         self.odom_pub = self.create_publisher(Odometry, 'kiss/odometry', RELIABLE)
         self.costmap_pub = self.create_publisher(OccupancyGrid, 'local_costmap', RELIABLE)
         self.points_pub = (self.create_publisher(PointCloud2, 'kiss/registered_points',
@@ -111,29 +124,31 @@ class CostmapNode(Node):
                                f'{self.config.costmap.lethal_height} m, poses from '
                                f'{self.config.pose_source}')
 
-    def warn(self, kind: str, text: str) -> None:
-        if self.throttle(kind):
-            self.get_logger().warning(text)
-
+    @contained('INS')
     def on_ins(self, msg: Odometry) -> None:
         try:
-            o = msgs.odometry_to_numpy(msg)
+            o = msgs.odometry_to_numpy(msg, self.config.limits)
+            if not np.isfinite(o.stamp):
+                raise InvalidInput('INS stamp non-finite')
             reason = self.pipeline.add_ins(vehicle_sample(
                 o.stamp, o.position, o.quaternion, o.linear, o.angular,
                 self.config.ins.heading_offset))
+            key = 'INS ' + str(reason)
         except ValueError as exc:
-            reason = str(exc)
+            reason, key = str(exc), 'INS ' + reason_of(exc)
         if reason:
-            self.warn('ins ' + reason, f'skipped an INS odometry message: {reason}')
+            self.warn(key, f'skipped an INS odometry message: {reason}')
         while self.pending and self.pipeline.ins.covers(self.pending[0][0]):
             self.process(*self.pending.popleft()[1:])
 
+    @contained('cloud')
     def on_cloud(self, msg: PointCloud2) -> None:
         stamp = msgs.stamp_to_sec(msg.header.stamp)
         try:
-            points, times = read_cloud(msg)
+            points, times = read_cloud(msg, self.config.limits)
         except ValueError as exc:
-            self.warn(str(exc), f'skipped a malformed cloud: {exc}')
+            self.memory.dropped(msg)
+            self.warn('cloud ' + reason_of(exc), f'skipped a malformed cloud: {exc}')
             return
         ins = self.pipeline.ins
         finite = times[np.isfinite(times)] if times is not None else np.zeros(0)

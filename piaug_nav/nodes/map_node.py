@@ -22,9 +22,10 @@ from piaug_nav import msgs
 from piaug_nav.mapping import transforms as tf
 from piaug_nav.mapping.odometry import Skipped
 from piaug_nav.mapping.pipeline import MapNodeConfig, MapPipeline
-from piaug_nav.nodes.common import run_node
-from piaug_nav.nodes.costmap_node import read_cloud, Throttle
+from piaug_nav.nodes.common import contained, ReasonWarnings, run_node
+from piaug_nav.nodes.costmap_node import CloudMemory, read_cloud, WARN_PERIOD
 from piaug_nav.nodes.params import declare_config
+from piaug_nav.validation import reason_of, ReasonLog
 
 RELIABLE = QoSProfile(depth=5, reliability=ReliabilityPolicy.RELIABLE)
 KEEP = 50  # odometry stamps remembered for matching registered clouds
@@ -32,14 +33,7 @@ KEEP = 50  # odometry stamps remembered for matching registered clouds
 
 def to_rgb(msg: Image) -> np.ndarray:
     """Return an Image as (H, W, 3) uint8 RGB; raise ValueError for other encodings."""
-    img = msgs.image_to_numpy(msg)
-    if img.dtype != np.uint8:
-        raise ValueError(f'image encoding {msg.encoding!r} is not 8-bit colour or mono')
-    if msg.encoding in ('bgr8', 'bgra8'):
-        return np.ascontiguousarray(img[:, :, 2::-1])
-    if img.shape[2] == 1:
-        return np.repeat(img, 3, axis=2)
-    return np.ascontiguousarray(img[:, :, :3])
+    return msgs.image_to_rgb(msg)
 
 
 def maps_message(maps, frame_id: str) -> LocalMaps:
@@ -50,15 +44,17 @@ def maps_message(maps, frame_id: str) -> LocalMaps:
         maps.stamp))
 
 
-class MapNode(Node):
+class MapNode(ReasonWarnings, Node):
     """Convert, call :class:`MapPipeline`, publish."""
 
     def __init__(self) -> None:
         super().__init__('map_node')
+        self.reasons = ReasonLog(WARN_PERIOD)  # dropped inputs by reason (for diagnostics)
         self.config: MapNodeConfig = declare_config(self, MapNodeConfig())
         self.pipeline = MapPipeline(self.config)
         self.image: Optional[Tuple[float, np.ndarray]] = None
-        self.throttle = Throttle()
+        self.memory = CloudMemory()
+        self.create_timer(1.0, self.memory.tick)
         self.poses = collections.OrderedDict()  # stamp ns -> vehicle pose (registered input)
         self.pending = collections.OrderedDict()  # stamp ns -> odom points awaiting a pose
         self.maps_pub = self.create_publisher(LocalMaps, 'local_maps', RELIABLE)
@@ -76,15 +72,14 @@ class MapNode(Node):
         self.get_logger().info(f'local maps {c.width}x{c.height}, x [{c.x_min}, {c.x_max}] '
                                f'y [{c.y_min}, {c.y_max}] m')
 
-    def warn(self, kind: str, text: str) -> None:
-        if self.throttle(kind):
-            self.get_logger().warning(text)
-
+    @contained('image')
     def on_image(self, msg: Image) -> None:
         try:
-            self.image = (msgs.stamp_to_sec(msg.header.stamp), to_rgb(msg))
+            self.image = (msgs.stamp_to_sec(msg.header.stamp),
+                          msgs.image_to_rgb(msg, self.config.limits))
         except ValueError as exc:
-            self.warn(str(exc), f'skipped an image: {exc}')
+            self.memory.dropped(msg)
+            self.warn('image ' + reason_of(exc), f'skipped an image: {exc}')
 
     def image_for(self, stamp: float) -> Optional[np.ndarray]:
         """Return the latest image if it is within ``max_image_age`` of ``stamp``."""
@@ -94,23 +89,28 @@ class MapNode(Node):
             return None
         return self.image[1]
 
+    @contained('cloud')
     def on_cloud(self, msg: PointCloud2) -> None:
         stamp = msgs.stamp_to_sec(msg.header.stamp)
         try:
-            points, times = read_cloud(msg)
+            points, times = read_cloud(msg, self.config.limits)
             registered = self.pipeline.odometry.register(points, times, stamp)
         except ValueError as exc:
-            registered = Skipped(stamp, f'malformed cloud: {exc}', str(exc))
+            self.memory.dropped(msg)
+            registered = Skipped(stamp, f'malformed cloud: {exc}', 'cloud ' + reason_of(exc))
         if isinstance(registered, Skipped):
             self.warn(registered.kind, f'skipped a cloud at {stamp:.3f}: {registered.reason}')
             return
         self.publish(registered.points, registered.vehicle_pose, registered.stamp)
 
+    @contained('registered cloud')
     def on_registered(self, msg: PointCloud2) -> None:
         try:
-            points, _ = read_cloud(msg)
+            points, _ = read_cloud(msg, self.config.limits)
         except ValueError as exc:
-            self.warn(str(exc), f'skipped a malformed registered cloud: {exc}')
+            self.memory.dropped(msg)
+            self.warn('registered cloud ' + reason_of(exc),
+                      f'skipped a malformed registered cloud: {exc}')
             return
         key = msg.header.stamp.sec * 10 ** 9 + msg.header.stamp.nanosec
         self.pending[key] = np.asarray(points, dtype=np.float64)
@@ -118,11 +118,12 @@ class MapNode(Node):
             self.pending.popitem(last=False)
         self.match()
 
+    @contained('odometry')
     def on_odometry(self, msg: Odometry) -> None:
         try:
-            odom = msgs.odometry_to_numpy(msg)
+            odom = msgs.odometry_to_numpy(msg, self.config.limits)
         except ValueError as exc:
-            self.warn(str(exc), f'skipped an odometry message: {exc}')
+            self.warn('odometry ' + reason_of(exc), f'skipped an odometry message: {exc}')
             return
         key = msg.header.stamp.sec * 10 ** 9 + msg.header.stamp.nanosec
         self.poses[key] = tf.arrays_to_pose(odom.position, odom.quaternion)

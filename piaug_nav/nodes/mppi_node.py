@@ -5,16 +5,30 @@ are parameters (``topics.*``, relative TartanDrive names by default; ``-r`` rema
 odometry, steering feedback, FPV image and local maps (only for models that use them),
 costmap, waypoints (latched Path), intervention (Bool); out ``cmd`` (TwistStamped: linear.x
 throttle, angular.z steer), status, plan and, when enabled and subscribed, ``~/rollouts``.
+
+Safety structure (issue 18): every input is validated in ``piaug_nav.msgs`` /
+``piaug_nav.validation`` (one throttled warning per reason, counts in ``self.reasons``) and
+its time is its header stamp (or its arrival, if earlier) on the node clock. Inputs, the
+control solve and the watchdog run in three callback groups of a multi-threaded executor:
+the watchdog publishes throttle 0 when inputs are stale or a solve overruns its budget, even
+while the solve is stuck; a late solve result is dropped. On shutdown, SIGINT/SIGTERM or a
+callback exception the node publishes throttle 0 and STOPPED with the reason.
 """
 
+import copy
 import math
 import sys
+import threading
+import time
 from typing import Optional
 
 from geometry_msgs.msg import TwistStamped
 from nav_msgs.msg import OccupancyGrid, Odometry, Path
 import numpy as np
 from piaug_msgs.msg import LocalMaps, MPPIStatus
+from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
+from rclpy.duration import Duration
+from rclpy.executors import MultiThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import (DurabilityPolicy, qos_profile_sensor_data, QoSProfile,
                        ReliabilityPolicy)
@@ -22,7 +36,7 @@ from sensor_msgs.msg import Image
 from std_msgs.msg import Bool, Float32, Header
 import torch
 
-from piaug_nav import msgs, paths
+from piaug_nav import msgs, paths, validation
 from piaug_nav.control.controller import (Controller, ControllerConfig, Decision, Inputs,
                                           Status)
 from piaug_nav.control.critics import CostGrid
@@ -30,8 +44,9 @@ from piaug_nav.control.mission import Mission
 from piaug_nav.dynamics import observations
 from piaug_nav.dynamics.modelfile import load_model
 from piaug_nav.dynamics.state import odometry_to_state, state_to_pose, talon_to_delta
-from piaug_nav.nodes.common import run_node
+from piaug_nav.nodes.common import contained, ReasonWarnings, run_node
 from piaug_nav.nodes.params import declare_config
+from piaug_nav.validation import ReasonLog
 from piaug_nav.waypoints import load_waypoints, Waypoints
 
 LATCHED = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL,
@@ -46,12 +61,21 @@ def pick_device(name: str) -> str:
     return name
 
 
-class MPPINode(Node):
+class MPPINode(ReasonWarnings, Node):
     """The controller node; every callback survives bad input with a throttled warning."""
 
     def __init__(self) -> None:
         super().__init__('mppi_node')
+        self.reasons = ReasonLog(WARN_PERIOD)  # rejected inputs by reason (for diagnostics)
         self.cfg = declare_config(self, ControllerConfig())
+        self.limits = self.cfg.limits
+        self.lock = threading.RLock()  # inputs, publication and the closing flag
+        self.closing = False
+        self.solve_started: Optional[float] = None  # time.monotonic() of the running solve
+        self.last_cmd: Optional[float] = None  # time.monotonic() of the last /cmd
+        self.last_throttle = 0.0
+        self.odom_frame: Optional[str] = None  # the frame of the first accepted odometry
+        self.jumps = validation.JumpCheck(self.limits)
         device = pick_device(self.cfg.device)
         model = load_model(paths.resolve(self.cfg.model_path), device)
         self.get_logger().info(f'model {model.model_name} ({model.method}) from {model.path} '
@@ -68,36 +92,79 @@ class MPPINode(Node):
             self._set_mission(load_waypoints(paths.resolve(self.cfg.waypoint_file),
                                              self.cfg.default_goal_radius))
         sensor, topics = qos_profile_sensor_data, self.cfg.topics
-        self.create_subscription(Odometry, topics.odometry, self.on_odom, sensor)
-        self.create_subscription(Float32, topics.steering, self.on_steering, sensor)
-        self.create_subscription(OccupancyGrid, topics.costmap, self.on_costmap, sensor)
-        self.create_subscription(Path, topics.waypoints, self.on_waypoints, LATCHED)
-        self.create_subscription(Bool, topics.intervention, self.on_intervention, 10)
+        group = MutuallyExclusiveCallbackGroup()  # inputs; the solve and watchdog have theirs
+        self.create_subscription(Odometry, topics.odometry, self.on_odom, sensor,
+                                 callback_group=group)
+        self.create_subscription(Float32, topics.steering, self.on_steering, sensor,
+                                 callback_group=group)
+        self.create_subscription(OccupancyGrid, topics.costmap, self.on_costmap, sensor,
+                                 callback_group=group)
+        self.create_subscription(Path, topics.waypoints, self.on_waypoints, LATCHED,
+                                 callback_group=group)
+        self.create_subscription(Bool, topics.intervention, self.on_intervention, 10,
+                                 callback_group=group)
         if self.controller.uses_observations:
-            self.create_subscription(Image, topics.image, self.on_image, sensor)
-            self.create_subscription(LocalMaps, topics.maps, self.on_maps, sensor)
+            self.create_subscription(Image, topics.image, self.on_image, sensor,
+                                     callback_group=group)
+            self.create_subscription(LocalMaps, topics.maps, self.on_maps, sensor,
+                                     callback_group=group)
         self.cmd_pub = self.create_publisher(TwistStamped, topics.cmd, 10)
         self.status_pub = self.create_publisher(MPPIStatus, topics.status, 10)
         self.plan_pub = self.create_publisher(Path, topics.plan, 10)
         self.rollouts_pub = (self.create_publisher(Path, '~/rollouts', 10)
                              if self.cfg.publish_rollouts > 0 else None)
-        self.create_timer(1.0 / self.cfg.control_rate, self.on_timer)
+        self.period = 1.0 / self.cfg.control_rate
+        self.create_timer(self.period, self.on_timer,
+                          callback_group=MutuallyExclusiveCallbackGroup())
+        # The watchdog: its own timer and group, so a slow or stuck solve cannot silence it.
+        self.create_timer(self.period, self.on_watchdog,
+                          callback_group=MutuallyExclusiveCallbackGroup())
+
+    def make_executor(self) -> MultiThreadedExecutor:
+        """Return the executor run_node spins: inputs, solve and watchdog each get a thread."""
+        return MultiThreadedExecutor(num_threads=4)
 
     # ------------------------------------------------------------------ inputs
     def now(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9
 
-    def warn(self, text: str) -> None:
-        self.get_logger().warning(text, throttle_duration_sec=WARN_PERIOD)
+    def input_time(self, name: str, header: Header, held: float = -math.inf,
+                   timeout: float = math.inf) -> float:
+        """Return when an input was valid: its stamp, or its arrival if that is earlier.
 
+        A message stamped older than the input's timeout is stale whatever its arrival and
+        is dropped (the input held ages on), as is one stamped beyond
+        ``limits.future_tolerance`` in the future, or older than the ``held`` input's while
+        that is fresh (out of order); each raises InvalidInput.
+        """
+        now = self.now()
+        t = min(validation.stamp(name, msgs.stamp_to_sec(header.stamp), now, self.limits), now)
+        if now - t > timeout:
+            raise validation.InvalidInput(f'{name} stamp stale',
+                                          f'{now - t:.3f} s old > timeout {timeout:g} s')
+        if t < held and abs(now - held) <= timeout:
+            raise validation.InvalidInput(f'{name} stamp older than the last',
+                                          f'{held - t:.3f} s before the one in use')
+        return t
+
+    @contained('odometry')
     def on_odom(self, msg: Odometry) -> None:
         try:
-            self.odom = msgs.odometry_to_numpy(msg)
+            odom = msgs.odometry_to_numpy(msg, self.limits)
+            t = self.input_time('odometry', msg.header, self.inputs.state_time,
+                                self.cfg.odom_timeout)
+            frame = msg.header.frame_id or 'odom'
+            if self.odom_frame is not None and frame != self.odom_frame:
+                raise validation.InvalidInput('odometry frame changed',
+                                              f'{frame!r}, was {self.odom_frame!r}')
+            self.jumps(odom.stamp, odom.position)
         except ValueError as exc:
-            return self.warn(f'dropped odometry: {exc}')
-        self.frame_id = msg.header.frame_id or self.frame_id
-        self.inputs.state = self._state()
-        self.inputs.state_time = self.now()
+            return self.reject('odometry', exc)
+        with self.lock:
+            self.odom, self.odom_frame = odom, frame
+            self.frame_id = frame
+            self.inputs.state = self._state()
+            self.inputs.state_time = t
 
     def _state(self) -> torch.Tensor:
         o = self.odom
@@ -106,72 +173,158 @@ class MPPINode(Node):
         return odometry_to_state(*t, torch.tensor(self.delta),
                                  heading_offset=self.cfg.heading_offset)
 
+    @contained('steering')
     def on_steering(self, msg: Float32) -> None:
-        if not math.isfinite(msg.data):
-            return self.warn('dropped non-finite steering feedback')
-        self.delta = float(talon_to_delta(torch.tensor(msg.data)))
-        self.inputs.steering_time = self.now()
-        if self.odom is not None:
-            self.inputs.state = self._state()
+        try:
+            value = validation.steering(float(msg.data), self.limits)
+        except ValueError as exc:
+            return self.reject('steering feedback', exc)
+        with self.lock:
+            self.delta = float(talon_to_delta(torch.tensor(value)))
+            self.inputs.steering_time = self.now()
+            if self.odom is not None:
+                self.inputs.state = self._state()
 
+    @contained('image')
     def on_image(self, msg: Image) -> None:
         try:
-            self.inputs.image = observations.image_to_tensor(msgs.image_to_numpy(msg),
-                                                             msg.encoding)
+            t = self.input_time('image', msg.header, self.inputs.image_time,
+                                self.cfg.observation_timeout)
+            image = observations.image_to_tensor(msgs.image_to_rgb(msg, self.limits), 'rgb8')
         except ValueError as exc:
-            return self.warn(f'dropped FPV image: {exc}')
-        self.inputs.image_time = self.now()
+            return self.reject('FPV image', exc)
+        with self.lock:
+            self.inputs.image, self.inputs.image_time = image, t
 
+    @contained('local maps')
     def on_maps(self, msg: LocalMaps) -> None:
         try:
-            m = msgs.local_maps_to_numpy(msg)  # heights already relative to the vehicle z
-            self.inputs.maps = observations.maps_to_tensor(m.rgb, m.heights, m.valid)
+            t = self.input_time('local maps', msg.header, self.inputs.maps_time,
+                                self.cfg.observation_timeout)
+            m = msgs.local_maps_to_numpy(msg, self.limits)  # sizes checked before any resize
+            maps = observations.maps_to_tensor(m.rgb, m.heights, m.valid)
         except ValueError as exc:
-            return self.warn(f'dropped local maps: {exc}')
-        self.inputs.maps_time = self.now()
+            return self.reject('local maps', exc)
+        with self.lock:
+            self.inputs.maps, self.inputs.maps_time = maps, t
 
+    @contained('costmap')
     def on_costmap(self, msg: OccupancyGrid) -> None:
         try:
-            grid = msgs.occupancy_grid_to_numpy(msg)
+            t = self.input_time('costmap', msg.header, self.inputs.costmap_time,
+                                self.cfg.costmap_timeout)
+            grid = msgs.occupancy_grid_to_numpy(msg, self.limits)
+            if abs(grid.origin_quaternion[2]) > self.limits.planar_tolerance:
+                raise validation.InvalidInput('costmap origin rotated',
+                                              'its axes must be the world axes')
+            frame = self.odom_frame or 'odom'
+            if grid.frame_id != frame:
+                raise validation.InvalidInput('costmap frame not the odometry frame',
+                                              f'{grid.frame_id!r}, odometry is {frame!r}')
         except ValueError as exc:
-            return self.warn(f'dropped costmap: {exc}')
-        if abs(grid.origin_quaternion[2]) > 1e-3:
-            return self.warn('dropped costmap: its origin must be aligned with the world axes')
-        self.inputs.costmap = CostGrid(torch.from_numpy(grid.cells.astype(np.float32)),
-                                       torch.tensor(grid.origin_position[:2],
-                                                    dtype=torch.float32), grid.resolution)
-        self.inputs.costmap_time = self.now()
+            return self.reject('costmap', exc)
+        costmap = CostGrid(torch.from_numpy(grid.cells.astype(np.float32)),
+                           torch.tensor(grid.origin_position[:2], dtype=torch.float32),
+                           grid.resolution)
+        with self.lock:
+            self.inputs.costmap, self.inputs.costmap_time = costmap, t
 
+    @contained('waypoints')
     def on_waypoints(self, msg: Path) -> None:
         if self.cfg.waypoint_file:
-            return self.warn('ignoring waypoints topic: waypoint_file is set')
+            return self.warn('waypoints ignored', 'ignoring waypoints topic: waypoint_file is set')
         try:
-            positions, _ = msgs.path_to_numpy(msg)
+            positions, _ = msgs.path_to_numpy(msg, self.limits)
         except ValueError as exc:
-            return self.warn(f'dropped waypoints: {exc}')
+            return self.reject('waypoints', exc)
         if len(positions) == 0:
-            return self.warn('dropped waypoints: the path is empty')
+            return self.warn('waypoints empty', 'dropped waypoints: the path is empty')
         self._set_mission(Waypoints(positions, np.zeros(len(positions)),
                                     np.full(len(positions), self.cfg.default_goal_radius),
                                     msg.header.frame_id or 'odom'))
 
     def _set_mission(self, waypoints: Waypoints) -> None:
-        self.controller.set_mission(Mission(waypoints, self.cfg.goal_radius))
+        with self.lock:
+            self.controller.set_mission(Mission(waypoints, self.cfg.goal_radius))
         self.get_logger().info(f'new mission: {len(waypoints)} waypoints')
 
+    @contained('intervention')
     def on_intervention(self, msg: Bool) -> None:
         self.inputs.intervention = bool(msg.data)
 
     # ------------------------------------------------------------------ control
+    @contained('control')
     def on_timer(self) -> None:
+        with self.lock:
+            if self.closing:
+                return
+            now, inputs = self.now(), copy.copy(self.inputs)  # a snapshot: inputs move on
+            self.solve_started = started = time.monotonic()
         try:
-            decision = self.controller.step(self.now(), self.inputs)
-        except Exception as exc:  # never die in the control loop; stop the vehicle instead
-            self.get_logger().error(f'control step failed: {exc}', throttle_duration_sec=1.0)
+            decision = self.controller.step(now, inputs)
+        except Exception as exc:  # noqa: B902 - never die in the control loop; stop instead
+            self.warn('control step failed', f'control step failed: {exc}')
             decision = Decision(True, 0.0, 0.0, Status.NO_PLAN, f'control step failed: {exc}')
-        self.publish(decision)
+        elapsed = time.monotonic() - started
+        with self.lock:
+            self.solve_started = None
+            if decision.publish and decision.status is Status.OK:
+                if elapsed > self.cfg.budget:
+                    self.warn('solve over budget', f'solve took {elapsed * 1e3:.0f} ms, over '
+                                                   f'the {self.cfg.budget * 1e3:.0f} ms budget')
+                    self.controller.mppi.stop()
+                    decision = Decision(True, 0.0, decision.steer, Status.NO_PLAN,
+                                        f'solve over budget ({elapsed * 1e3:.0f} ms > '
+                                        f'{self.cfg.budget * 1e3:.0f} ms): result dropped',
+                                        decision.plan)
+                else:  # the inputs may have gone stale while it solved
+                    decision = self.controller.check(self.now(), self.inputs) or decision
+            self.publish(decision)
 
-    def publish(self, d: Decision) -> None:
+    @contained('watchdog')
+    def on_watchdog(self) -> None:
+        """Stop the vehicle when inputs are stale or a solve runs over budget.
+
+        Publishes only when the control loop does not: the last /cmd asked for throttle, or
+        no /cmd came for more than 1.5 periods (a stuck solve).
+        """
+        with self.lock:
+            if self.closing or self.inputs.intervention or self.last_cmd is None:
+                return
+            mono = time.monotonic()
+            decision = self.controller.check(self.now(), self.inputs)
+            if decision is None and self.solve_started is not None \
+                    and mono - self.solve_started > self.cfg.budget:
+                running = mono - self.solve_started
+                decision = Decision(True, 0.0, self.controller.last_steer, Status.NO_PLAN,
+                                    f'solve running {running * 1e3:.0f} ms, over the '
+                                    f'{self.cfg.budget * 1e3:.0f} ms budget: stopped')
+            if decision is None or not decision.publish:
+                return
+            if self.last_throttle > 0 or mono - self.last_cmd > 1.5 * self.period:
+                self.publish(decision)
+
+    def on_callback_error(self, kind: str, exc: BaseException) -> None:
+        """Stop the vehicle (STOPPED, the reason) after a callback raised; keep running."""
+        if kind != 'watchdog':
+            self.stop(f'{kind} callback raised {type(exc).__name__}: {exc}')
+
+    def stop(self, reason: str) -> None:
+        """Publish throttle 0 and STOPPED with ``reason``."""
+        with self.lock:
+            self.publish(Decision(True, 0.0, 0.0, Status.STOPPED, reason), force=True)
+
+    def on_exit(self, reason: str) -> None:
+        """Say the last word before the node goes: throttle 0, STOPPED, delivered if possible."""
+        with self.lock:
+            self.closing = True
+            self.stop(f'node exiting: {reason}')
+        for pub in (self.cmd_pub, self.status_pub):
+            pub.wait_for_all_acked(Duration(seconds=1.0))
+
+    def publish(self, d: Decision, force: bool = False) -> None:
+        if self.closing and not force:
+            return
         stamp = self.get_clock().now().to_msg()
         throttle = min(max(d.throttle, 0.0), 1.0) if math.isfinite(d.throttle) else 0.0
         steer = min(max(d.steer, -1.0), 1.0) if math.isfinite(d.steer) else 0.0
@@ -180,9 +333,10 @@ class MPPINode(Node):
             cmd.header.stamp, cmd.header.frame_id = stamp, 'vehicle'
             cmd.twist.linear.x, cmd.twist.angular.z = throttle, steer
             self.cmd_pub.publish(cmd)
+            self.last_cmd, self.last_throttle = time.monotonic(), throttle
         if d.status is not Status.OK:
-            self.get_logger().warning(f'{d.status.name}: {d.reason}',
-                                      throttle_duration_sec=WARN_PERIOD)
+            self.warn(f'status {d.status.name} {d.reason.split(":")[0]}',
+                      f'{d.status.name}: {d.reason}')
         self.status_pub.publish(self._status(d, stamp, throttle if d.publish else 0.0,
                                              steer if d.publish else 0.0))
         if d.plan is not None:

@@ -1,0 +1,127 @@
+"""Fuzz mppi_node (KBM and PIAug) with hypothesis-drawn hostile messages on every topic.
+
+A real node process and a real client per module; hypothesis draws batches of invalid
+messages (seeded: ``derandomize``), and ``MppiEnv.starve`` checks that the node survives,
+that every /cmd is finite and in range, that throttle is 0 after the topic's stale timeout
+plus one period (by the node's stamps) and that status is OK again once valid input resumes.
+"""
+
+import time
+
+from hypothesis import HealthCheck, settings, strategies as st
+from hypothesis import given
+from fuzz_env import MppiEnv
+from helpers import hostile
+from piaug_msgs.msg import MPPIStatus
+import pytest
+from std_msgs.msg import Bool
+
+
+def fuzz(examples: int):
+    """Hypothesis settings: few, seeded examples, each a real round trip to the node."""
+    return settings(max_examples=examples, deadline=None, derandomize=True, database=None,
+                    suppress_health_check=list(HealthCheck))
+
+
+@pytest.fixture(scope='module')
+def kbm(tmp_path_factory):
+    env = MppiEnv(tmp_path_factory.mktemp('fuzz_kbm'))
+    yield env
+    code = env.close()
+    assert code == 0, env.node.output()[-2000:]
+    assert 'Traceback' not in env.node.output()
+
+
+@pytest.fixture(scope='module')
+def piaug(tmp_path_factory):
+    env = MppiEnv(tmp_path_factory.mktemp('fuzz_piaug'), model='models/piaug.pt')
+    yield env
+    code = env.close()
+    assert code == 0, env.node.output()[-2000:]
+    assert 'Traceback' not in env.node.output()
+
+
+def batch(strategy):
+    return st.lists(strategy, min_size=1, max_size=4)
+
+
+@fuzz(6)
+@given(data=st.data())
+def test_hostile_odometry_stops_the_vehicle(kbm, data):
+    now = time.time()
+    messages = data.draw(batch(hostile.hostile_odometry(now, 0.5)))
+    kbm.starve('odometry', messages, now)
+
+
+@fuzz(6)
+@given(data=st.data())
+def test_hostile_costmap_stops_the_vehicle(kbm, data):
+    now = time.time()
+    kbm.starve('costmap', data.draw(batch(hostile.hostile_costmap(now, 1.0))), now)
+
+
+@fuzz(3)
+@given(messages=batch(hostile.hostile_steering()))
+def test_hostile_steering_stops_the_vehicle(kbm, messages):
+    kbm.starve('steering', messages, -1.0)
+
+
+@fuzz(3)
+@given(paths=batch(hostile.hostile_path()))
+def test_hostile_waypoints_keep_the_mission(kbm, paths):
+    kbm.wait_ok()
+    index = kbm.statuses[-1].waypoint_index
+    start = len(kbm.cmds)
+    for path in paths:
+        kbm.waypoints.publish(path)
+        kbm.client.spin_for(0.1)
+    kbm.waypoints.publish(hostile.msgs.numpy_to_path(
+        hostile.np.array([[300.0, 0.0], [600.0, 0.0]]),
+        header=hostile.msgs.make_header(0, 'odom')))  # the valid mission, latched again
+    kbm.wait_ok()
+    assert kbm.statuses[-1].waypoint_index == index and kbm.node.alive()
+    kbm.check_commands(start)
+
+
+@fuzz(2)
+@given(flags=st.lists(st.booleans(), min_size=1, max_size=6))
+def test_intervention_toggles_survive(kbm, flags):
+    kbm.wait_ok()
+    start = len(kbm.cmds)
+    for flag in flags + [False]:
+        kbm.pubs['intervention'].publish(Bool(data=flag))
+        kbm.client.spin_for(0.05)
+    kbm.wait_ok()
+    kbm.check_commands(start)
+
+
+@fuzz(4)
+@given(data=st.data())
+def test_hostile_images_stop_the_piaug_vehicle(piaug, data):
+    now = time.time()
+    piaug.starve('image', data.draw(batch(hostile.hostile_image(now, 1.0))), now)
+
+
+@fuzz(4)
+@given(data=st.data())
+def test_hostile_local_maps_stop_the_piaug_vehicle(piaug, data):
+    now = time.time()
+    piaug.starve('maps', data.draw(batch(hostile.hostile_local_maps(now, 1.0))), now)
+
+
+@fuzz(3)
+@given(data=st.data())
+def test_images_of_any_listed_size_and_encoding_are_used(piaug, data):
+    """Only valid images of random size/encoding on the image topic: status stays usable."""
+    piaug.wait_ok()
+    piaug.feeding.discard('image')
+    try:
+        now = time.time()
+        images = data.draw(st.lists(hostile.valid_image(now), min_size=1, max_size=3))
+        start = len(piaug.statuses)
+        piaug.send_until('image', images, now,
+                         lambda: len(piaug.statuses) > start + 15 or not piaug.node.alive())
+        assert piaug.node.alive(), piaug.tail()
+        assert piaug.statuses[-1].status == MPPIStatus.OK, piaug.tail()
+    finally:
+        piaug.feeding.add('image')
