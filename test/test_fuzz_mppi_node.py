@@ -8,10 +8,9 @@ plus one period (by the node's stamps) and that status is OK again once valid in
 
 import time
 
-from hypothesis import HealthCheck, settings, strategies as st
-from hypothesis import given
 from fuzz_env import MppiEnv
 from helpers import hostile
+from hypothesis import given, HealthCheck, settings, strategies as st
 from piaug_msgs.msg import MPPIStatus
 import pytest
 from std_msgs.msg import Bool

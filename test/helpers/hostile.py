@@ -257,8 +257,8 @@ def hostile_cloud(draw, max_points: int) -> PointCloud2:
     elif kind == 'large':
         msg.width, msg.height = max_points + draw(st.integers(1, 1000)), 1
     elif kind == 'values':
-        bad = np.array(draw(st.lists(st.one_of(NONFINITE, HUGE), min_size=3 * n,
-                                     max_size=3 * n)), np.float32).reshape(n, 3)
+        bad = np.array(draw(st.lists(st.one_of(NONFINITE, st.floats(1e6, 3e38)),
+                                     min_size=3 * n, max_size=3 * n)), np.float32).reshape(n, 3)
         msg = msgs.arrays_to_pointcloud2({'x': bad[:, 0], 'y': bad[:, 1], 'z': bad[:, 2]},
                                          msg.header, layout=msgs.VELODYNE_FIELDS[:3])
     else:
