@@ -9,7 +9,7 @@ valid feed resumes, status must become OK again (waited for, not timed).
 import math
 import pathlib
 import time
-from typing import Callable, Dict, List, Optional
+from typing import Callable, Dict, List, Optional, Sequence
 
 from geometry_msgs.msg import TwistStamped
 from helpers import hostile
@@ -46,12 +46,14 @@ def stamp_of(msg) -> float:
 class MppiEnv:
     """An mppi_node process, a real client and a valid feed that can be switched per topic."""
 
-    def __init__(self, log_dir: pathlib.Path, model: str = 'models/kbm_lab.pt') -> None:
+    def __init__(self, log_dir: pathlib.Path, model: str = 'models/kbm_lab.pt',
+                 ros_args: Sequence[str] = ()) -> None:
         self.client = ros_harness.RosClient('fuzz_client')
         self.observations = 'kbm' not in model
         self.node = ros_harness.start_node(self.client, log_dir, 'mppi_node', 'mppi_node',
                                            params=PARAMS,
-                                           ros_args=['-p', f'model_path:={model}'])
+                                           ros_args=['-p', f'model_path:={model}',
+                                                     *ros_args])
         n = self.client.node
         self.cmds: List[TwistStamped] = self.client.subscribe(TwistStamped, 'cmd')
         self.statuses: List[MPPIStatus] = self.client.subscribe(MPPIStatus, 'mppi/status')

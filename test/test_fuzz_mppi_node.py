@@ -13,7 +13,7 @@ from helpers import hostile
 from hypothesis import given, HealthCheck, settings, strategies as st
 from piaug_msgs.msg import MPPIStatus
 import pytest
-from std_msgs.msg import Bool
+from std_msgs.msg import Bool, Float32
 
 
 def fuzz(examples: int):
@@ -124,3 +124,63 @@ def test_images_of_any_listed_size_and_encoding_are_used(piaug, data):
         assert piaug.statuses[-1].status == MPPIStatus.OK, piaug.tail()
     finally:
         piaug.feeding.add('image')
+
+
+# ---------------------------------------------------------------- the issue's cases
+def _odometry_cases():
+    now = time.time()
+    return {'quaternion norm 1.4': hostile.odometry(now, quaternion=(0, 0, 0, 1.4)),
+            'position 1e30': hostile.odometry(now, position=(1e30, 0, 0)),
+            'speed 1e6 m/s': hostile.odometry(now, linear=(1e6, 0, 0)),
+            'stamped 1970': hostile.odometry(1.0)}, now
+
+
+def _costmap_cases():
+    now = time.time()
+    return {'negative resolution': hostile.costmap(now, resolution=-0.5),
+            'infinite resolution': hostile.costmap(now, resolution=float('inf')),
+            'resolution 1e-4': hostile.costmap(now, resolution=1e-4),
+            'non-finite origin': hostile.costmap(now, origin=(float('nan'), 0, 0)),
+            'NaN orientation': hostile.costmap(now, quaternion=(0, 0, 0, float('nan'))),
+            'zero orientation': hostile.costmap(now, quaternion=(0, 0, 0, 0)),
+            'another frame': hostile.costmap(now, frame='map'),
+            'stamped 1970': hostile.costmap(1.0)}, now
+
+
+@pytest.mark.parametrize('case', sorted(_odometry_cases()[0]))
+def test_issue_odometry_cases_stop_the_vehicle(kbm, case):
+    cases, now = _odometry_cases()
+    kbm.starve('odometry', [cases[case]], now)
+
+
+@pytest.mark.parametrize('case', sorted(_costmap_cases()[0]))
+def test_issue_costmap_cases_stop_the_vehicle(kbm, case):
+    cases, now = _costmap_cases()
+    kbm.starve('costmap', [cases[case]], now)
+
+
+def test_issue_steering_1e30_stops_the_vehicle(kbm):
+    kbm.starve('steering', [Float32(data=1e30)], -1.0)
+
+
+def test_issue_0x0_image_and_local_maps_do_not_crash_piaug(piaug):
+    now = time.time()
+    piaug.starve('image', [hostile.image(now, 0, 0)], now)
+    empty = hostile.local_maps(now, size=1)
+    empty.width = empty.height = 0
+    empty.rgb, empty.heights, empty.valid = [], [], []
+    piaug.starve('maps', [empty], now)
+    assert 'local maps empty' in piaug.node.output() and 'image empty' in piaug.node.output()
+
+
+def test_a_slightly_denormalised_quaternion_is_normalised_and_used(kbm):
+    kbm.wait_ok()
+    kbm.feeding.discard('odometry')
+    try:
+        start = len(kbm.statuses)
+        now = time.time()
+        kbm.send_until('odometry', [hostile.odometry(now, quaternion=(0, 0, 0, 1.02))], now,
+                       lambda: len(kbm.statuses) > start + 15 or not kbm.node.alive())
+        assert kbm.ok(), kbm.tail()  # 2 % off: normalised, not rejected
+    finally:
+        kbm.feeding.add('odometry')

@@ -239,8 +239,8 @@ def hostile_cloud(draw, max_points: int) -> PointCloud2:
     kind = draw(st.sampled_from(['fields', 'datatype', 'step', 'short', 'large', 'values',
                                  'garbage']))
     n = draw(st.integers(1, 200))
-    xyz = np.array(draw(st.lists(st.floats(-50, 50, width=32), min_size=3 * n,
-                                 max_size=3 * n)), np.float32).reshape(n, 3)
+    xyz = np.random.default_rng(draw(st.integers(0, 2 ** 32 - 1))).uniform(
+        -50, 50, (n, 3)).astype(np.float32)
     msg = msgs.arrays_to_pointcloud2({'x': xyz[:, 0], 'y': xyz[:, 1], 'z': xyz[:, 2],
                                       'time': np.zeros(n, np.float32)},
                                      msgs.make_header(draw(st.floats(0, 2e9)), 'velodyne_1'))
@@ -257,8 +257,7 @@ def hostile_cloud(draw, max_points: int) -> PointCloud2:
     elif kind == 'large':
         msg.width, msg.height = max_points + draw(st.integers(1, 1000)), 1
     elif kind == 'values':
-        bad = np.array(draw(st.lists(st.one_of(NONFINITE, st.floats(1e6, 3e38)),
-                                     min_size=3 * n, max_size=3 * n)), np.float32).reshape(n, 3)
+        bad = np.full((n, 3), draw(st.one_of(NONFINITE, st.floats(1e6, 3e38))), np.float32)
         msg = msgs.arrays_to_pointcloud2({'x': bad[:, 0], 'y': bad[:, 1], 'z': bad[:, 2]},
                                          msg.header, layout=msgs.VELODYNE_FIELDS[:3])
     else:

@@ -1,0 +1,78 @@
+"""Start-up errors of every node are one line on stderr and exit code 2, never a traceback.
+
+Cases: a missing and a malformed parameter file (every node), a parameter of the wrong type
+(int, float, bool, string, array), a model path that is a directory or not a model, a
+waypoint file that is a directory. The processes run concurrently (bounded time).
+"""
+
+import concurrent.futures
+import os
+import subprocess
+
+import pytest
+import ros_harness
+
+NODES = ['mppi_node', 'costmap_node', 'map_node', 'sim_node', 'bag_replay_node',
+         'monitor_node', 'waypoint_publisher']
+
+
+def _cases(tmp_path):
+    bad_yaml = tmp_path / 'bad.yaml'
+    bad_yaml.write_text('a: [1, b\n  - ]: {\n')
+    garbage = tmp_path / 'garbage.pt'
+    garbage.write_bytes(b'\x00not a model\xff' * 10)
+    cases = {}
+    for node in NODES:
+        cases[f'{node} malformed params'] = (node, ['--params-file', str(bad_yaml)],
+                                             'parameter file')
+    for node in NODES[:3]:
+        cases[f'{node} missing params'] = (node, ['--params-file', str(tmp_path / 'no.yaml')],
+                                           'parameter file')
+    mppi = [('int', 'mppi.num_samples:=abc'), ('float', 'control_rate:=abc'),
+            ('bool', 'require_costmap:=maybe'), ('string', 'model_path:=5'),
+            ('array', 'mppi.noise_sigma:=abc')]
+    for kind, arg in mppi:
+        cases[f'mppi_node wrong {kind}'] = ('mppi_node', ['-p', arg], arg.split(':=')[0])
+    cases['costmap_node wrong int'] = ('costmap_node', ['-p', 'limits.max_points:=abc'],
+                                       'limits.max_points')
+    cases['map_node wrong int'] = ('map_node', ['-p', 'local_maps.width:=abc'],
+                                   'local_maps.width')
+    cases['model path a directory'] = ('mppi_node', ['-p', f'model_path:={tmp_path}'],
+                                       'is a directory')
+    cases['model file not a model'] = ('mppi_node', ['-p', f'model_path:={garbage}'],
+                                       'not a TorchScript')
+    cases['waypoint file a directory'] = ('mppi_node', ['-p', 'model_path:=models/kbm_lab.pt',
+                                                        '-p', f'waypoint_file:={tmp_path}'],
+                                          'waypoint file')
+    return cases
+
+
+@pytest.fixture(scope='module')
+def results(tmp_path_factory):
+    tmp_path = tmp_path_factory.mktemp('startup')
+    cases = _cases(tmp_path)
+
+    def run(name):
+        node, args, words = cases[name]
+        cmd = ros_harness.executable(node) + ['--ros-args'] + args
+        try:
+            done = subprocess.run(cmd, capture_output=True, text=True, cwd=ros_harness.REPO,
+                                  env=dict(os.environ), timeout=240)
+            return name, (done.returncode, done.stdout, done.stderr, words)
+        except subprocess.TimeoutExpired as exc:  # a node that started instead of failing
+            return name, (None, str(exc.stdout), str(exc.stderr), words)
+
+    with concurrent.futures.ThreadPoolExecutor(max_workers=4) as pool:
+        return dict(pool.map(run, cases))
+
+
+@pytest.mark.timeout(900)
+def test_every_startup_error_is_one_line_and_exit_2(results):
+    bad = {}
+    for name, (code, stdout, stderr, words) in results.items():
+        fatal = [line for line in stderr.splitlines() if line.startswith('[FATAL]')]
+        if code != 2 or 'Traceback' in stderr + stdout or len(fatal) != 1 \
+                or words not in fatal[0]:
+            bad[name] = (code, (stderr + stdout)[-600:])
+    assert not bad, bad
+    assert len(results) == len(NODES) + 3 + 10

@@ -1,0 +1,229 @@
+"""Measure issue 18's two targets on real node processes; write a Markdown table and JSON.
+
+1. ``/cmd`` rate of mppi_node (KBM, params/mppi.yaml, cpu) at rest and during a burst of
+   2000 odometry messages sent as fast as the client can (target >= 9 Hz).
+2. Resident memory of map_node and costmap_node before and 3 s after one 60 MB point cloud
+   (target: within 10 % of before).
+
+Each measurement runs on this branch's code and, as the baseline of the same run, on the
+code of another checkout (``--baseline-root``, e.g. the integration checkout) when given.
+Usage (from the repository root, DDS on loopback as in the Makefile):
+    python tools/bench_hostile.py [--baseline-root ../main] [--out docs/results/hostile_bench]
+"""
+
+import argparse
+import json
+import os
+import pathlib
+import signal
+import subprocess
+import sys
+import time
+
+from geometry_msgs.msg import TwistStamped
+from nav_msgs.msg import OccupancyGrid, Odometry, Path
+import numpy as np
+import rclpy
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.qos import (DurabilityPolicy, qos_profile_sensor_data, QoSProfile,
+                       ReliabilityPolicy)
+from sensor_msgs.msg import PointCloud2
+from std_msgs.msg import Float32
+
+REPO = pathlib.Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(REPO))
+
+from piaug_nav import msgs  # noqa: E402
+from piaug_nav.fileio import write_text_atomic  # noqa: E402
+
+BIN = pathlib.Path(sys.executable).parent
+BURST = 2000
+CLOUD_BYTES = 60_000_000
+
+
+class Client:
+    def __init__(self) -> None:
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context)
+        self.node = rclpy.create_node('bench_hostile', context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+
+    def spin_for(self, seconds: float) -> None:
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            self.executor.spin_once(timeout_sec=0.01)
+
+    def spin_until(self, predicate, timeout: float) -> bool:
+        end = time.monotonic() + timeout
+        while not predicate() and time.monotonic() < end:
+            self.executor.spin_once(timeout_sec=0.02)
+        return predicate()
+
+    def close(self) -> None:
+        self.executor.shutdown()
+        self.node.destroy_node()
+        rclpy.try_shutdown(context=self.context)
+
+
+def start(root: pathlib.Path, exe: str, args, log: pathlib.Path) -> subprocess.Popen:
+    env = dict(os.environ, PYTHONPATH=str(root), PYTHONUNBUFFERED='1')
+    return subprocess.Popen([str(BIN / exe), '--ros-args', *args], cwd=root, env=env,
+                            stdout=open(log, 'w'), stderr=subprocess.STDOUT,
+                            start_new_session=True)
+
+
+def stop(proc: subprocess.Popen) -> None:
+    if proc.poll() is None:
+        os.killpg(proc.pid, signal.SIGINT)
+        try:
+            proc.wait(15)
+        except subprocess.TimeoutExpired:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait(5)
+
+
+def rss_mb(pid: int) -> float:
+    for line in pathlib.Path(f'/proc/{pid}/status').read_text().splitlines():
+        if line.startswith('VmRSS:'):
+            return int(line.split()[1]) / 1024.0
+    return float('nan')
+
+
+def odometry(t: float) -> Odometry:
+    return msgs.numpy_to_odometry(msgs.OdometryData(
+        t, np.zeros(3), np.array([0.0, 0, 0, 1]), np.array([1.0, 0, 0]), np.zeros(3), 'odom',
+        'vehicle'))
+
+
+def bench_burst(root: pathlib.Path, logs: pathlib.Path) -> dict:
+    """Return /cmd rates (node stamps) at rest and during the 2000-message burst."""
+    proc = start(root, 'mppi_node', ['--params-file', str(REPO / 'params/mppi.yaml'), '-p',
+                                     'device:=cpu'], logs / f'mppi_{root.name}.log')
+    c = Client()
+    try:
+        n = c.node
+        cmds = []
+        n.create_subscription(TwistStamped, 'cmd', cmds.append, 10)
+        odom = n.create_publisher(Odometry, 'odometry/filtered_odom', 10)
+        steer = n.create_publisher(Float32, 'ros_talon/current_position', 10)
+        grid_pub = n.create_publisher(OccupancyGrid, 'local_costmap', 10)
+        latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL,
+                             reliability=ReliabilityPolicy.RELIABLE)
+        wps = n.create_publisher(Path, 'waypoints', latched)
+        wps.publish(msgs.numpy_to_path(np.array([[300.0, 0], [600.0, 0]]),
+                                       header=msgs.make_header(0, 'odom')))
+        grid = msgs.GridData(np.zeros((200, 200), np.int8), 0.5, np.array([-50.0, -50, 0]),
+                             np.array([0.0, 0, 0, 1]), 'odom', 0.0)
+
+        def feed():
+            t = time.time()
+            odom.publish(odometry(t))
+            steer.publish(Float32(data=0.0))
+
+        def feed_grid():
+            grid_pub.publish(msgs.numpy_to_occupancy_grid(grid._replace(stamp=time.time())))
+        n.create_timer(0.05, feed)
+        n.create_timer(0.2, feed_grid)
+        if not c.spin_until(lambda: len(cmds) >= 20, 120):
+            raise RuntimeError(f'mppi_node ({root}) gave no commands')
+
+        def rate(t0, t1):
+            stamps = [msgs.stamp_to_sec(m.header.stamp) for m in cmds]
+            inside = [s for s in stamps if t0 <= s <= t1]
+            return len(inside) / (t1 - t0), len(inside)
+        t0 = time.time()
+        c.spin_for(5.0)
+        rest = rate(t0, time.time())
+        b0 = time.time()
+        for _ in range(BURST):
+            odom.publish(odometry(time.time()))
+            c.executor.spin_once(timeout_sec=0.0)
+        b1 = time.time()
+        c.spin_for(1.0)
+        burst = rate(b0, b1)
+        burst_1s = rate(b0, max(b1, b0 + 1.0))
+        return {'rest_hz': rest[0], 'rest_cmds': rest[1], 'burst_s': b1 - b0,
+                'burst_hz': burst[0], 'burst_cmds': burst[1], 'burst_window_1s_hz': burst_1s[0]}
+    finally:
+        c.close()
+        stop(proc)
+
+
+def big_cloud(stamp: float) -> PointCloud2:
+    n = CLOUD_BYTES // 22  # velodyne layout: 22 bytes per point
+    rng = np.random.default_rng(0)
+    xyz = rng.uniform(-50, 50, (n, 3)).astype(np.float32)
+    return msgs.arrays_to_pointcloud2({'x': xyz[:, 0], 'y': xyz[:, 1], 'z': xyz[:, 2],
+                                       'time': np.zeros(n, np.float32)},
+                                      msgs.make_header(stamp, 'velodyne_1'))
+
+
+def bench_memory(root: pathlib.Path, exe: str, logs: pathlib.Path, cloud: PointCloud2) -> dict:
+    """Return the node's RSS (MB) before, 3 s and 8 s after one 60 MB cloud."""
+    proc = start(root, exe, ['--params-file', str(REPO / f'params/{exe}.yaml'), '-p',
+                             'pose_source:=kiss'] if exe == 'costmap_node' else
+                 ['--params-file', str(REPO / f'params/{exe}.yaml')],
+                 logs / f'{exe}_{root.name}.log')
+    c = Client()
+    try:
+        pub = c.node.create_publisher(PointCloud2, 'velodyne_1/velodyne_points',
+                                      qos_profile_sensor_data)
+        if not c.spin_until(lambda: pub.get_subscription_count() > 0, 60):
+            raise RuntimeError(f'{exe} ({root}) did not subscribe')
+        c.spin_for(3.0)
+        before = rss_mb(proc.pid)
+        pub.publish(cloud)
+        c.spin_for(3.0)
+        after3 = rss_mb(proc.pid)
+        c.spin_for(5.0)
+        after8 = rss_mb(proc.pid)
+        alive = proc.poll() is None
+        return {'before_mb': before, 'after_3s_mb': after3, 'after_8s_mb': after8,
+                'ratio_3s': after3 / before, 'ratio_8s': after8 / before, 'alive': alive}
+    finally:
+        c.close()
+        stop(proc)
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument('--baseline-root', type=pathlib.Path, default=None)
+    ap.add_argument('--out', default='docs/results/hostile_bench')
+    ap.add_argument('--logs', type=pathlib.Path, default=pathlib.Path('/tmp/bench_hostile'))
+    args = ap.parse_args()
+    args.logs.mkdir(parents=True, exist_ok=True)
+    roots = [('this branch', REPO)]
+    if args.baseline_root:
+        roots.append(('baseline', args.baseline_root.resolve()))
+    cloud = big_cloud(100.0)
+    result = {'burst_messages': BURST, 'cloud_bytes': len(cloud.data), 'runs': {}}
+    for name, root in roots:
+        run = {'burst': bench_burst(root, args.logs)}
+        for exe in ('map_node', 'costmap_node'):
+            run[exe] = bench_memory(root, exe, args.logs, cloud)
+        result['runs'][name] = run
+        print(name, json.dumps(run, indent=1), flush=True)
+    baseline = ' --baseline-root ...' if args.baseline_root else ''
+    lines = ['# Hostile input: /cmd rate under an odometry burst, memory after a 60 MB cloud',
+             '', f'`python tools/bench_hostile.py{baseline}` ({os.cpu_count()} cores, load '
+             f'{os.getloadavg()[0]:.1f} at the end; mppi_node: '
+             'params/mppi.yaml, KBM on cpu; clouds: pose_source kiss for costmap_node).', '',
+             '| code | /cmd at rest | /cmd during the 2000-message burst (s) | '
+             'map_node RSS before -> 3 s / 8 s after (ratio) | costmap_node RSS before -> '
+             '3 s / 8 s after (ratio) | alive |', '|---|---|---|---|---|---|']
+    for name, run in result['runs'].items():
+        b, m, k = run['burst'], run['map_node'], run['costmap_node']
+        lines.append(
+            f'| {name} | {b["rest_hz"]:.1f} Hz | {b["burst_hz"]:.1f} Hz ({b["burst_s"]:.2f} s, '
+            f'{b["burst_cmds"]} cmds; 1 s window {b["burst_window_1s_hz"]:.1f} Hz) | '
+            f'{m["before_mb"]:.0f} -> {m["after_3s_mb"]:.0f} / {m["after_8s_mb"]:.0f} MB '
+            f'({m["ratio_8s"]:.2f}) | {k["before_mb"]:.0f} -> {k["after_3s_mb"]:.0f} / '
+            f'{k["after_8s_mb"]:.0f} MB ({k["ratio_8s"]:.2f}) | {m["alive"] and k["alive"]} |')
+    write_text_atomic(REPO / f'{args.out}.md', '\n'.join(lines) + '\n')
+    write_text_atomic(REPO / f'{args.out}.json', json.dumps(result, indent=1) + '\n')
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
