@@ -12,6 +12,7 @@ Usage (from the repository root, DDS on loopback as in the Makefile):
 """
 
 import argparse
+import fcntl
 import json
 import os
 import pathlib
@@ -186,12 +187,28 @@ def bench_memory(root: pathlib.Path, exe: str, logs: pathlib.Path, cloud: PointC
         stop(proc)
 
 
+def claim_domain() -> None:
+    """Hold a free ROS_DOMAIN_ID (the lock files test/ros_harness.py uses) for this run."""
+    for domain in range(100, 0, -1):
+        f = open(f'/tmp/piaug_nav_ros_domain_{domain}.lock', 'w')
+        try:
+            fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            f.close()
+            continue
+        globals()['_DOMAIN_LOCK'] = f
+        os.environ['ROS_DOMAIN_ID'] = str(domain)
+        return
+    raise RuntimeError('no free ROS_DOMAIN_ID')
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument('--baseline-root', type=pathlib.Path, default=None)
     ap.add_argument('--out', default='docs/results/hostile_bench')
     ap.add_argument('--logs', type=pathlib.Path, default=pathlib.Path('/tmp/bench_hostile'))
     args = ap.parse_args()
+    claim_domain()
     args.logs.mkdir(parents=True, exist_ok=True)
     roots = [('this branch', REPO)]
     if args.baseline_root:
