@@ -53,7 +53,7 @@ class MppiEnv:
         self.node = ros_harness.start_node(self.client, log_dir, 'mppi_node', 'mppi_node',
                                            params=PARAMS,
                                            ros_args=['-p', f'model_path:={model}',
-                                                     *ros_args])
+                                                     *ros_args], timeout=120.0)
         n = self.client.node
         self.cmds: List[TwistStamped] = self.client.subscribe(TwistStamped, 'cmd')
         self.statuses: List[MPPIStatus] = self.client.subscribe(MPPIStatus, 'mppi/status')

@@ -37,7 +37,7 @@ class Env:
     def __init__(self, log_dir, exe, params, ros_args, inputs, output):
         self.client = ros_harness.RosClient('fuzz_mapping_client')
         self.node = ros_harness.start_node(self.client, log_dir, exe, exe, params=params,
-                                           ros_args=ros_args)
+                                           ros_args=ros_args, timeout=120.0)
         self.got = self.client.subscribe(*output)
         self.pubs = {topic: self.client.node.create_publisher(tp, topic, qos)
                      for topic, (tp, qos) in inputs.items()}

@@ -24,8 +24,8 @@ from piaug_nav.errors import UserError
 from piaug_nav.validation import reason_of, ReasonLog
 
 
-class Terminated(Exception):
-    """SIGINT or SIGTERM arrived: leave the spin, stop, shut down."""
+class Terminated(BaseException):
+    """SIGINT or SIGTERM arrived: leave the spin, stop, shut down (like KeyboardInterrupt)."""
 
 
 def _raise_terminated(signum, _frame) -> None:
