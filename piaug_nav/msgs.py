@@ -221,8 +221,9 @@ def pointcloud2_to_arrays(msg: PointCloud2, fields: Sequence[str] = ('x', 'y', '
             raise InvalidInput('point cloud field missing',
                                f'PointCloud2 has no field {name!r} (has {sorted(by_name)})')
         if field.datatype not in _FIELD_DTYPES:
-            raise InvalidInput('point cloud field datatype unknown',
-                               f'PointCloud2 field {name!r} has datatype {field.datatype}')
+            raise InvalidInput('point cloud field of unknown datatype',
+                               f'PointCloud2 field {name!r} has unknown datatype '
+                               f'{field.datatype}')
         dtype = np.dtype(_FIELD_DTYPES[field.datatype])
         if field.offset + dtype.itemsize > msg.point_step:
             raise InvalidInput('point cloud field outside the point',

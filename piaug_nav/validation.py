@@ -73,7 +73,7 @@ def unit_quaternion(name: str, q: Sequence[float], tolerance: float) -> np.ndarr
     finite(f'{name} orientation', q)
     norm = float(np.linalg.norm(q))
     if abs(norm - 1.0) > tolerance:
-        raise InvalidInput(f'{name} orientation not a unit quaternion', f'norm {norm:.3g}')
+        raise InvalidInput(f'{name} orientation is not a unit quaternion', f'norm {norm:.3g}')
     return q / norm
 
 

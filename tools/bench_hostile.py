@@ -97,15 +97,16 @@ def odometry(t: float) -> Odometry:
         'vehicle'))
 
 
-def bench_burst(root: pathlib.Path, logs: pathlib.Path) -> dict:
+def bench_burst(root: pathlib.Path, logs: pathlib.Path, samples: int) -> dict:
     """Return /cmd rates (node stamps) at rest and during the 2000-message burst."""
     proc = start(root, 'mppi_node', ['--params-file', str(REPO / 'params/mppi.yaml'), '-p',
-                                     'device:=cpu'], logs / f'mppi_{root.name}.log')
+                                     'device:=cpu', '-p', f'mppi.num_samples:={samples}'],
+                 logs / f'mppi_{root.name}.log')
     c = Client()
     try:
         n = c.node
         cmds = []
-        n.create_subscription(TwistStamped, 'cmd', cmds.append, 10)
+        n.create_subscription(TwistStamped, 'cmd', cmds.append, 1000)  # none lost in the burst
         odom = n.create_publisher(Odometry, 'odometry/filtered_odom', 10)
         steer = n.create_publisher(Float32, 'ros_talon/current_position', 10)
         grid_pub = n.create_publisher(OccupancyGrid, 'local_costmap', 10)
@@ -126,7 +127,7 @@ def bench_burst(root: pathlib.Path, logs: pathlib.Path) -> dict:
             grid_pub.publish(msgs.numpy_to_occupancy_grid(grid._replace(stamp=time.time())))
         n.create_timer(0.05, feed)
         n.create_timer(0.2, feed_grid)
-        if not c.spin_until(lambda: len(cmds) >= 20, 120):
+        if not c.spin_until(lambda: len(cmds) >= 20, 300):
             raise RuntimeError(f'mppi_node ({root}) gave no commands')
 
         def rate(t0, t1):
@@ -137,9 +138,8 @@ def bench_burst(root: pathlib.Path, logs: pathlib.Path) -> dict:
         c.spin_for(5.0)
         rest = rate(t0, time.time())
         b0 = time.time()
-        for _ in range(BURST):
+        for _ in range(BURST):  # as fast as this client can; /cmd is read afterwards
             odom.publish(odometry(time.time()))
-            c.executor.spin_once(timeout_sec=0.0)
         b1 = time.time()
         c.spin_for(1.0)
         burst = rate(b0, b1)
@@ -207,6 +207,8 @@ def main() -> int:
     ap.add_argument('--baseline-root', type=pathlib.Path, default=None)
     ap.add_argument('--out', default='docs/results/hostile_bench')
     ap.add_argument('--logs', type=pathlib.Path, default=pathlib.Path('/tmp/bench_hostile'))
+    ap.add_argument('--samples', type=int, default=512,
+                    help='MPPI samples (figure-8 setting: 2048 do not fit 10 Hz on 2 cores)')
     args = ap.parse_args()
     claim_domain()
     args.logs.mkdir(parents=True, exist_ok=True)
@@ -214,9 +216,10 @@ def main() -> int:
     if args.baseline_root:
         roots.append(('baseline', args.baseline_root.resolve()))
     cloud = big_cloud(100.0)
-    result = {'burst_messages': BURST, 'cloud_bytes': len(cloud.data), 'runs': {}}
+    result = {'burst_messages': BURST, 'samples': args.samples,
+              'load_start': os.getloadavg()[0], 'cloud_bytes': len(cloud.data), 'runs': {}}
     for name, root in roots:
-        run = {'burst': bench_burst(root, args.logs)}
+        run = {'burst': bench_burst(root, args.logs, args.samples)}
         for exe in ('map_node', 'costmap_node'):
             run[exe] = bench_memory(root, exe, args.logs, cloud)
         result['runs'][name] = run
@@ -224,8 +227,9 @@ def main() -> int:
     baseline = ' --baseline-root ...' if args.baseline_root else ''
     lines = ['# Hostile input: /cmd rate under an odometry burst, memory after a 60 MB cloud',
              '', f'`python tools/bench_hostile.py{baseline}` ({os.cpu_count()} cores, load '
-             f'{os.getloadavg()[0]:.1f} at the end; mppi_node: '
-             'params/mppi.yaml, KBM on cpu; clouds: pose_source kiss for costmap_node).', '',
+             f'{result["load_start"]:.1f} at the start, {os.getloadavg()[0]:.1f} at the end; '
+             f'mppi_node: params/mppi.yaml, KBM on cpu, {args.samples} samples; clouds: '
+             'pose_source kiss for costmap_node).', '',
              '| code | /cmd at rest | /cmd during the 2000-message burst (s) | '
              'map_node RSS before -> 3 s / 8 s after (ratio) | costmap_node RSS before -> '
              '3 s / 8 s after (ratio) | alive |', '|---|---|---|---|---|---|']
