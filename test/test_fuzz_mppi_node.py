@@ -1,5 +1,6 @@
-"""Fuzz mppi_node (KBM and PIAug) with hypothesis-drawn hostile messages on every topic.
+"""Fuzz mppi_node (KBM) with hypothesis-drawn hostile messages on every topic it subscribes.
 
+PIAug's image and local maps topics: test_fuzz_mppi_piaug.py.
 A real node process and a real client per module; hypothesis draws batches of invalid
 messages (seeded: ``derandomize``), and ``MppiEnv.starve`` checks that the node survives,
 that every /cmd is finite and in range, that throttle is 0 after the topic's stale timeout
@@ -11,7 +12,6 @@ import time
 from fuzz_env import MppiEnv
 from helpers import hostile
 from hypothesis import given, HealthCheck, settings, strategies as st
-from piaug_msgs.msg import MPPIStatus
 import pytest
 from std_msgs.msg import Bool, Float32
 
@@ -25,15 +25,6 @@ def fuzz(examples: int):
 @pytest.fixture(scope='module')
 def kbm(tmp_path_factory):
     env = MppiEnv(tmp_path_factory.mktemp('fuzz_kbm'))
-    yield env
-    code = env.close()
-    assert code == 0, env.node.output()[-2000:]
-    assert 'Traceback' not in env.node.output()
-
-
-@pytest.fixture(scope='module')
-def piaug(tmp_path_factory):
-    env = MppiEnv(tmp_path_factory.mktemp('fuzz_piaug'), model='models/piaug.pt')
     yield env
     code = env.close()
     assert code == 0, env.node.output()[-2000:]
@@ -94,38 +85,6 @@ def test_intervention_toggles_survive(kbm, flags):
     kbm.check_commands(start)
 
 
-@fuzz(4)
-@given(data=st.data())
-def test_hostile_images_stop_the_piaug_vehicle(piaug, data):
-    now = time.time()
-    piaug.starve('image', data.draw(batch(hostile.hostile_image(now, 1.0))), now)
-
-
-@fuzz(4)
-@given(data=st.data())
-def test_hostile_local_maps_stop_the_piaug_vehicle(piaug, data):
-    now = time.time()
-    piaug.starve('maps', data.draw(batch(hostile.hostile_local_maps(now, 1.0))), now)
-
-
-@fuzz(3)
-@given(data=st.data())
-def test_images_of_any_listed_size_and_encoding_are_used(piaug, data):
-    """Only valid images of random size/encoding on the image topic: status stays usable."""
-    piaug.wait_ok()
-    piaug.feeding.discard('image')
-    try:
-        now = time.time()
-        images = data.draw(st.lists(hostile.valid_image(now), min_size=1, max_size=3))
-        start = len(piaug.statuses)
-        piaug.send_until('image', images, now,
-                         lambda: len(piaug.statuses) > start + 15 or not piaug.node.alive())
-        assert piaug.node.alive(), piaug.tail()
-        assert piaug.statuses[-1].status == MPPIStatus.OK, piaug.tail()
-    finally:
-        piaug.feeding.add('image')
-
-
 # ---------------------------------------------------------------- the issue's cases
 def _odometry_cases():
     now = time.time()
@@ -161,16 +120,6 @@ def test_issue_costmap_cases_stop_the_vehicle(kbm, case):
 
 def test_issue_steering_1e30_stops_the_vehicle(kbm):
     kbm.starve('steering', [Float32(data=1e30)], -1.0)
-
-
-def test_issue_0x0_image_and_local_maps_do_not_crash_piaug(piaug):
-    now = time.time()
-    piaug.starve('image', [hostile.image(now, 0, 0)], now)
-    empty = hostile.local_maps(now, size=1)
-    empty.width = empty.height = 0
-    empty.rgb, empty.heights, empty.valid = [], [], []
-    piaug.starve('maps', [empty], now)
-    assert 'local maps empty' in piaug.node.output() and 'image empty' in piaug.node.output()
 
 
 def test_a_slightly_denormalised_quaternion_is_normalised_and_used(kbm):
