@@ -114,6 +114,8 @@ class MppiEnv:
         OK again.
         """
         self.wait_ok()
+        since = time.time()  # the bound counts from a valid message of the feed itself
+        assert self.client.spin_until(lambda: self.last.get(topic, 0.0) > since, 20.0)
         self.feeding.discard(topic)
         bound = self.last[topic] + TIMEOUTS[topic] + PERIOD + ARRIVAL_SLACK.get(topic, 0.0)
         first_cmd, first_status = len(self.cmds), len(self.statuses)
