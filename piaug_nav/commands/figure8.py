@@ -42,6 +42,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help='MPPI samples (default: params, 512; the paper uses 2048)')
     parser.add_argument('--time-limit', type=float, default=None,
                         help='simulated seconds per run (default: params)')
+    parser.add_argument('--resume', action='store_true',
+                        help='read back the runs that finished earlier in --out instead of '
+                             'running them again')
+    parser.add_argument('--record', action='store_true',
+                        help='write an MCAP ROS 2 bag per run (<run dir>/recording)')
     parser.add_argument('--quiet', action='store_true', help='no progress lines')
 
 
@@ -57,6 +62,8 @@ def config(args: argparse.Namespace):
     changes = {k: v for k, v in (('max_speed', args.max_speed), ('runs', args.runs),
                                  ('waypoints', args.waypoints), ('num_samples', args.samples),
                                  ('time_limit', args.time_limit)) if v is not None}
+    if getattr(args, 'record', False):
+        changes['record'] = True
     if args.goal_radius:
         changes['goal_radius'] = args.goal_radius[0]
     try:
@@ -73,6 +80,8 @@ def command_line(args: argparse.Namespace, cfg, radii) -> str:
              '--out', str(args.out)]
     if cfg.waypoints:
         words += ['--waypoints', str(cfg.waypoints)]
+    if cfg.record:
+        words.append('--record')
     return ' '.join(shlex.quote(w) for w in words)
 
 
@@ -93,7 +102,8 @@ def run(args: argparse.Namespace) -> int:
     def progress(line: str) -> None:
         if not args.quiet:
             print(f'[figure8] {line}', file=sys.stderr, flush=True)
-    results = run_experiment(args.model, radii, cfg, args.out, params, progress)
+    results = run_experiment(args.model, radii, cfg, args.out, params, progress,
+                             resume=args.resume)
     report = write_report(args.out, results, cfg, command)
     print(table(summarise(results)))
     print(f'report: {report}')

@@ -13,15 +13,16 @@ import json
 import math
 import pathlib
 import time
-from typing import Callable, List, NamedTuple, Sequence, Union
+from typing import Callable, List, NamedTuple, Optional, Sequence, Union
 
 import numpy as np
 
-from piaug_nav import paths
+from piaug_nav import paths, recording
 from piaug_nav.errors import UserError
 from piaug_nav.experiments import metrics as mt, stack
 from piaug_nav.experiments.plot import plot_runs
-from piaug_nav.experiments.records import load_records
+from piaug_nav.experiments.records import load_records, VALUE_FIELDS
+from piaug_nav.fileio import write_text_atomic
 from piaug_nav.supervisor import ProcessDied, Supervisor
 from piaug_nav.waypoints import save_waypoints, Waypoints
 
@@ -31,6 +32,7 @@ MONITORED = {'/mppi/status': 'piaug_msgs/msg/MPPIStatus',
              '/local_costmap': 'nav_msgs/msg/OccupancyGrid',
              '/local_maps': 'piaug_msgs/msg/LocalMaps'}
 Progress = Callable[[str], None]
+RESULT_FILE = 'result.json'  # in a run's directory once it finished (wall time, error, info)
 # one params file or several (later ones override), as extra --params-file of every node
 ParamsFiles = Union[None, str, pathlib.Path, Sequence[pathlib.Path]]
 
@@ -52,6 +54,7 @@ class Figure8Config:
     corridor: float = 5.0  # m from the course line that still counts as on the course
     mode: str = 'lockstep'  # sim_node mode
     num_samples: int = 0  # MPPI samples for this experiment; 0 = mppi_node's params (2048)
+    record: bool = False  # an MCAP bag per run in <run dir>/recording (piaug_nav.recording)
 
     def __post_init__(self) -> None:
         if self.goal_radius <= 0 or self.max_speed <= 0 or self.runs < 1:
@@ -145,7 +148,11 @@ def run_once(model_path: str, cfg: Figure8Config, run_dir: pathlib.Path, index: 
             graph = stack.start_monitor(sup, run_dir, MONITORED)
             for name in NODES:
                 stack.start_node(sup, name, extra, node_params[name])
-            if not stack.wait_for_graph(sup, graph, ('monitor_node',) + NODES,
+            if cfg.record:
+                stack.start_recorder(sup, run_dir / recording.BAG_NAME,
+                                     recording.FIGURE8_TOPICS)
+            if not stack.wait_for_graph(sup, graph, ('monitor_node',) + NODES
+                                        + (('recorder_node',) if cfg.record else ()),
                                         cfg.startup_timeout):
                 raise ProcessDied('graph', -1, f'nodes not up in {cfg.startup_timeout:g} s')
             stack.start_node(sup, 'sim_node', extra, node_params['sim_node'])
@@ -174,7 +181,8 @@ def run_once(model_path: str, cfg: Figure8Config, run_dir: pathlib.Path, index: 
     return result
 
 
-def _result(model_path, cfg, run_dir, index, wps, truth_file, wall, error) -> RunResult:
+def _result(model_path, cfg, run_dir, index, wps, truth_file, wall, error,
+            info=None) -> RunResult:
     name = pathlib.Path(model_path).stem
     if not truth_file.is_file():
         empty = {k: np.zeros(0) for k in ('t', 'x', 'y', 'vx', 'collision')}
@@ -183,7 +191,7 @@ def _result(model_path, cfg, run_dir, index, wps, truth_file, wall, error) -> Ru
                          np.zeros((0, 2)), run_dir, wall, {}, error or 'no ground truth')
     with np.load(truth_file) as data:
         truth = {k: data[k] for k in data.files if k != 'info'}
-        info = json.loads(str(data['info']))
+        info = info if info is not None else json.loads(str(data['info']))
     m = mt.run_metrics(truth, wps.positions, wps.radius, course_line(cfg), cfg.time_limit)
     if error:
         m = m._replace(success=False, reason='; '.join(filter(None, [m.reason, error])))
@@ -203,13 +211,31 @@ def status_counts(run_dir: pathlib.Path) -> dict:
         return {}
     names = ('OK', 'STALE_INPUT', 'NO_PLAN', 'STOPPED', 'DONE')
     codes = rec.column('status').astype(int)
-    return {names[c]: int((codes == c).sum()) for c in np.unique(codes) if c < len(names)}
+    out = {names[c]: int((codes == c).sum()) for c in np.unique(codes) if c < len(names)}
+    if rec.values.shape[1] > VALUE_FIELDS[rec.msgtype].index('stalled'):  # older: no column
+        out['stalls'] = int((rec.column('stalled') > 0).sum())
+    return out
+
+
+def finished(model_path: str, cfg: Figure8Config, run_dir: pathlib.Path,
+             index: int) -> Optional[RunResult]:
+    """Return the result of a run that finished earlier in ``run_dir`` (None: not there)."""
+    done = pathlib.Path(run_dir).resolve() / RESULT_FILE
+    if not done.is_file():
+        return None
+    saved = json.loads(done.read_text())
+    return _result(model_path, cfg, done.parent, index, course(cfg), done.parent / 'truth.npz',
+                   saved['wall_seconds'], saved['error'], saved.get('info'))
 
 
 def run_experiment(models: Sequence[str], radii: Sequence[float], cfg: Figure8Config,
                    out_dir: pathlib.Path, params_file: ParamsFiles = None,
-                   progress: Progress = print) -> List[RunResult]:
-    """Run every (model, radius) ``cfg.runs`` times; plot each pair; return all results."""
+                   progress: Progress = print, resume: bool = False) -> List[RunResult]:
+    """Run every (model, radius) ``cfg.runs`` times; plot each pair; return all results.
+
+    Each finished run leaves ``RESULT_FILE`` in its directory; with ``resume`` such a run is
+    read back instead of run again (an interrupted experiment goes on where it stopped).
+    """
     results = []
     for model in models:
         if not paths.resolve(model).is_file():
@@ -221,9 +247,16 @@ def run_experiment(models: Sequence[str], radii: Sequence[float], cfg: Figure8Co
             group = []
             for k in range(c.runs):
                 label = f'{name} r={radius:g} m run {k + 1}/{c.runs}'
-                progress(f'{label}: starting')
-                r = run_once(model, c, out_dir / f'{name}_r{radius:g}' / f'run{k + 1}', k,
-                             params_file, progress, label)
+                run_dir = out_dir / f'{name}_r{radius:g}' / f'run{k + 1}'
+                r = finished(model, c, run_dir, k) if resume else None
+                if r is None:
+                    progress(f'{label}: starting')
+                    r = run_once(model, c, run_dir, k, params_file, progress, label)
+                    write_text_atomic(r.run_dir / RESULT_FILE, json.dumps(
+                        {'wall_seconds': r.wall_seconds, 'error': r.error, 'info': r.info},
+                        default=str))
+                else:
+                    progress(f'{label}: finished earlier ({run_dir}), not run again')
                 progress(f'{label}: {"success" if r.metrics.success else "FAIL"} '
                          f'({r.metrics.reason or "all goals in order"}), mean speed '
                          f'{r.metrics.mean_speed:.2f} m/s, {r.wall_seconds:.0f} s wall')
@@ -255,6 +288,9 @@ def summarise(results: Sequence[RunResult]) -> List[dict]:
             'lap_time': _mean([r.metrics.lap_time for r in ok]),
             'max_speed': _mean([r.metrics.max_speed for r in group]),
             'max_deviation': float(max(r.metrics.max_deviation for r in group)),
+            'stalls': sum(status_counts(r.run_dir).get('stalls', 0) for r in group),
+            'stand_stills': sum(r.metrics.stand_stills for r in group),
+            'ended_still': sum(bool(r.metrics.ends_still) for r in group),
             'wall_per_run': _mean([r.wall_seconds for r in group])})
     return rows
 

@@ -1,5 +1,7 @@
 """mppi_node: odometry, steering, maps and waypoints in; throttle/steer out on ``cmd``.
 
+Also ``/diagnostics`` at 1 Hz and ``mppi/markers`` while watched (``piaug_nav.nodes.markers``).
+
 Converts messages, calls ``piaug_nav.control.controller.Controller``, publishes. Topic names
 are parameters (``topics.*``, relative TartanDrive names by default; ``-r`` remaps too): in
 odometry, steering feedback, FPV image and local maps (only for models that use them),
@@ -37,6 +39,7 @@ from std_msgs.msg import Bool, Float32, Header
 import torch
 
 from piaug_nav import msgs, paths, validation
+from piaug_nav.control import STALL_REASON
 from piaug_nav.control.controller import (Controller, ControllerConfig, Decision, Inputs,
                                           Status)
 from piaug_nav.control.critics import CostGrid
@@ -44,6 +47,7 @@ from piaug_nav.control.mission import Mission
 from piaug_nav.dynamics import observations
 from piaug_nav.dynamics.modelfile import load_model
 from piaug_nav.dynamics.state import odometry_to_state, state_to_pose, talon_to_delta
+from piaug_nav.nodes import diagnostics, markers
 from piaug_nav.nodes.common import contained, ReasonWarnings, run_node
 from piaug_nav.nodes.params import declare_config
 from piaug_nav.validation import ReasonLog
@@ -81,7 +85,7 @@ class MPPINode(ReasonWarnings, Node):
         self.get_logger().info(f'model {model.model_name} ({model.method}) from {model.path} '
                                f'on {device}; {self.cfg.mppi.num_samples} samples x '
                                f'{self.cfg.mppi.horizon} steps')
-        self.controller = Controller(model, self.cfg, device)
+        self.controller = Controller(model, self.cfg, device, log=self.get_logger().info)
         self.controller.mppi.keep_samples = self.cfg.publish_rollouts
         self.model = model
         self.inputs = Inputs()
@@ -119,6 +123,10 @@ class MPPINode(ReasonWarnings, Node):
         # The watchdog: its own timer and group, so a slow or stuck solve cannot silence it.
         self.create_timer(self.period, self.on_watchdog,
                           callback_group=MutuallyExclusiveCallbackGroup())
+        self.markers = markers.PlanMarkers(self, self.controller)  # mppi/markers, if watched
+        self.diagnostics = diagnostics.attach(self, [topics.odometry] + (  # /diagnostics, 1 Hz
+            [topics.costmap] if self.cfg.require_costmap else []) + (
+            [topics.steering] if self.cfg.require_steering else []))
 
     def make_executor(self) -> MultiThreadedExecutor:
         """Return the executor run_node spins: inputs, solve and watchdog each get a thread."""
@@ -127,6 +135,13 @@ class MPPINode(ReasonWarnings, Node):
     # ------------------------------------------------------------------ inputs
     def now(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9
+
+    def warn(self, reason: str, text: Optional[str] = None) -> None:
+        """Count ``reason``; log ``text`` (default: the reason) once per reason per period."""
+        text = reason if text is None else text
+        self.diagnostics.warned(text)
+        if self.reasons(reason):
+            self.get_logger().warning(text)
 
     def input_time(self, name: str, header: Header, held: float = -math.inf,
                    timeout: float = math.inf) -> float:
@@ -260,6 +275,7 @@ class MPPINode(ReasonWarnings, Node):
                 return
             now, inputs = self.now(), copy.copy(self.inputs)  # a snapshot: inputs move on
             self.solve_started = started = time.monotonic()
+        self.markers.before_step()
         try:
             decision = self.controller.step(now, inputs)
         except Exception as exc:  # noqa: B902 - never die in the control loop; stop instead
@@ -334,16 +350,19 @@ class MPPINode(ReasonWarnings, Node):
             cmd.twist.linear.x, cmd.twist.angular.z = throttle, steer
             self.cmd_pub.publish(cmd)
             self.last_cmd, self.last_throttle = time.monotonic(), throttle
-        if d.status is not Status.OK:
+        self.diagnostics.controller(d.status.name, d.reason, d.plan.solve_ms if d.plan else None)
+        if d.status is not Status.OK or d.reason.startswith(STALL_REASON):
             self.warn(f'status {d.status.name} {d.reason.split(":")[0]}',
                       f'{d.status.name}: {d.reason}')
         self.status_pub.publish(self._status(d, stamp, throttle if d.publish else 0.0,
                                              steer if d.publish else 0.0))
         if d.plan is not None:
             self.plan_pub.publish(self._path(d.plan.states, stamp))
-            if d.plan.samples is not None and self.rollouts_pub.get_subscription_count() > 0:
-                for states in d.plan.samples:
+            if (d.plan.samples is not None and self.rollouts_pub is not None
+                    and self.rollouts_pub.get_subscription_count() > 0):
+                for states in d.plan.samples[:self.cfg.publish_rollouts]:
                     self.rollouts_pub.publish(self._path(states, stamp))
+        self.markers.publish(d, Header(stamp=stamp, frame_id=self.frame_id))
 
     def _status(self, d: Decision, stamp, throttle: float, steer: float) -> MPPIStatus:
         mission = self.controller.mission
