@@ -11,9 +11,7 @@ INS and a fallback each give one throttled warning; the node keeps running.
 """
 
 import collections
-import re
 import sys
-import time
 from typing import Optional
 
 from nav_msgs.msg import OccupancyGrid, Odometry
@@ -30,9 +28,10 @@ from piaug_nav.mapping.ins import vehicle_sample
 from piaug_nav.mapping.odometry import Skipped
 from piaug_nav.mapping.pipeline import CostmapNodeConfig, CostmapPipeline
 from piaug_nav.nodes import diagnostics
-from piaug_nav.nodes.common import run_node
+from piaug_nav.nodes.common import contained, ReasonWarnings, run_node, trim_memory
 from piaug_nav.nodes.params import declare_config
 from piaug_nav.rig import CameraConfig
+from piaug_nav.validation import InputLimits, InvalidInput, reason_of, ReasonLog
 
 try:  # tf2_msgs is not among the pip-installed Jazzy wheels; a ROS install has it
     from geometry_msgs.msg import TransformStamped
@@ -48,28 +47,40 @@ LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
 WARN_PERIOD = 5.0  # s between two warnings of the same kind
 
 
-class Throttle:
-    """Say yes once per ``period`` seconds for each kind of message (monotonic clock)."""
-
-    def __init__(self, period: float = WARN_PERIOD) -> None:
-        self.period, self.last = period, {}
-
-    def __call__(self, kind: str) -> bool:
-        kind = re.sub(r'\d+', '#', kind)  # the same message with other numbers: one kind
-        now = time.monotonic()
-        if now - self.last.get(kind, -np.inf) < self.period:
-            return False
-        self.last[kind] = now
-        return True
+TRIM_BYTES = 8 << 20  # a dropped cloud this large: give the freed memory back to the OS
 
 
-def read_cloud(msg: PointCloud2):
-    """Return (points (N, 3), times (N,) or None) of a cloud; raise ValueError if malformed."""
+def read_cloud(msg: PointCloud2, limits: InputLimits = InputLimits()):
+    """Return (points (N, 3), times (N,) or None) of a cloud; raise ValueError if malformed.
+
+    A cloud of more than ``limits.max_points`` points is rejected before it is read.
+    """
     has_time = any(f.name == 'time' for f in msg.fields)
     columns = msgs.pointcloud2_to_arrays(msg, ('x', 'y', 'z', 'time') if has_time
-                                         else ('x', 'y', 'z'))
+                                         else ('x', 'y', 'z'), limits)
     points = np.stack([columns['x'], columns['y'], columns['z']], axis=1)
     return points, columns.get('time')
+
+
+class CloudMemory:
+    """Hand the memory of a large dropped message back to the OS once the callback is over.
+
+    rclpy frees the message after the callback returns, so the trim runs on the node's next
+    ``tick`` (a 1 Hz timer): without it glibc keeps the freed heap (90 MB of a 60 MB cloud).
+    """
+
+    def __init__(self) -> None:
+        self.pending = False
+
+    def dropped(self, msg) -> None:
+        """Note a dropped message; large ones are trimmed on the next tick."""
+        self.pending = self.pending or len(msg.data) >= TRIM_BYTES
+
+    def tick(self) -> None:
+        """Trim the heap if a large message was dropped since the last tick."""
+        if self.pending:
+            self.pending = False
+            trim_memory()
 
 
 def transform_msg(pose: np.ndarray, stamp, parent: str, child: str):
@@ -90,17 +101,19 @@ def camera_pose(camera: CameraConfig = CameraConfig()) -> np.ndarray:
     return pose
 
 
-class CostmapNode(Node):
+class CostmapNode(ReasonWarnings, Node):
     """Convert, call :class:`CostmapPipeline`, publish."""
 
     def __init__(self) -> None:
         super().__init__('costmap_node')
+        self.reasons = ReasonLog(WARN_PERIOD)  # dropped inputs by reason (for diagnostics)
         self.config: CostmapNodeConfig = declare_config(self, CostmapNodeConfig())
         self.pipeline = CostmapPipeline(self.config)
         self.conventions = OnlineDetector(self.config.conventions)  # of the INS odometry
         self.previous: Optional[tuple] = None  # (stamp, vehicle pose) for the twist
         self.pending: collections.deque = collections.deque()  # sweeps waiting for the INS
-        self.throttle = Throttle()
+        self.memory = CloudMemory()
+        self.create_timer(1.0, self.memory.tick)
         self.odom_pub = self.create_publisher(Odometry, 'kiss/odometry', RELIABLE)
         self.costmap_pub = self.create_publisher(OccupancyGrid, 'local_costmap', RELIABLE)
         self.points_pub = (self.create_publisher(PointCloud2, 'kiss/registered_points',
@@ -127,12 +140,15 @@ class CostmapNode(Node):
 
     def warn(self, kind: str, text: str) -> None:
         self.diagnostics.warned(text)
-        if self.throttle(kind):
+        if self.reasons(kind):
             self.get_logger().warning(text)
 
+    @contained('INS')
     def on_ins(self, msg: Odometry) -> None:
         try:
-            o = msgs.odometry_to_numpy(msg)
+            o = msgs.odometry_to_numpy(msg, self.config.limits)
+            if not np.isfinite(o.stamp):
+                raise InvalidInput('INS stamp non-finite')
             if self.conventions.add(o.stamp, o.position, o.quaternion, o.linear):
                 self.get_logger().info(log_line(self.conventions.resolved,
                                                 self.conventions.detection))
@@ -142,19 +158,22 @@ class CostmapNode(Node):
             reason = self.pipeline.add_ins(vehicle_sample(
                 o.stamp, o.position, o.quaternion, linear, angular,
                 self.conventions.resolved.heading_offset))
+            key = 'INS ' + str(reason)
         except ValueError as exc:
-            reason = str(exc)
+            reason, key = str(exc), 'INS ' + reason_of(exc)
         if reason:
-            self.warn('ins ' + reason, f'skipped an INS odometry message: {reason}')
+            self.warn(key, f'skipped an INS odometry message: {reason}')
         while self.pending and self.pipeline.ins.covers(self.pending[0][0]):
             self.process(*self.pending.popleft()[1:])
 
+    @contained('cloud')
     def on_cloud(self, msg: PointCloud2) -> None:
         stamp = msgs.stamp_to_sec(msg.header.stamp)
         try:
-            points, times = read_cloud(msg)
+            points, times = read_cloud(msg, self.config.limits)
         except ValueError as exc:
-            self.warn(str(exc), f'skipped a malformed cloud: {exc}')
+            self.memory.dropped(msg)
+            self.warn('cloud ' + reason_of(exc), f'skipped a malformed cloud: {exc}')
             return
         ins = self.pipeline.ins
         if ins is not None and not self.conventions.ready:  # auto: the INS frame is unknown
