@@ -12,25 +12,18 @@ from typing import List, Optional
 from piaug_nav import __version__
 from piaug_nav.errors import UserError
 
-# name, module under piaug_nav.commands ('' = not implemented yet), one-line help, issue
+# name, module under piaug_nav.commands, one-line help
 COMMANDS = (
-    ('simulate', 'simulate', 'drive the simulator and write TartanDrive-format bags', 4),
-    ('extract', 'extract', 'turn bags into training sequences (X, U, Y, O)', 5),
-    ('fit-kbm', 'fit_kbm', 'fit the extended KBM constants to a dataset, export models/kbm.pt', 5),
-    ('train', 'train', 'train a Vanilla, PINN or PIAug dynamics network', 5),
-    ('evaluate', 'evaluate', 'compare dynamics models per velocity domain and maneuver group', 5),
-    ('export', 'export', 'export a dynamics model to a TorchScript model file', 3),
-    ('bench', 'bench', 'benchmarks (rollout, sim, mapping, mppi): table + JSON', 3),
-    ('figure8', 'figure8', 'closed-loop figure-8 experiment through the nodes (Table III)', 8),
-    ('replay', 'replay', 'replay a bag through the nodes and report rates, latency, errors', 8),
+    ('simulate', 'simulate', 'drive the simulator and write TartanDrive-format bags'),
+    ('extract', 'extract', 'turn bags into training sequences (X, U, Y, O)'),
+    ('fit-kbm', 'fit_kbm', 'fit the extended KBM constants to a dataset, export models/kbm.pt'),
+    ('train', 'train', 'train a Vanilla, PINN or PIAug dynamics network'),
+    ('evaluate', 'evaluate', 'compare dynamics models per velocity domain and maneuver group'),
+    ('export', 'export', 'export a dynamics model to a TorchScript model file'),
+    ('bench', 'bench', 'benchmarks (rollout, sim, mapping, mppi): table + JSON'),
+    ('figure8', 'figure8', 'closed-loop figure-8 experiment through the nodes (Table III)'),
+    ('replay', 'replay', 'replay a bag through the nodes and report rates, latency, errors'),
 )
-
-
-def _not_implemented(name: str, issue: int):
-    def run(args: argparse.Namespace) -> int:
-        print(f'piaug {name}: not implemented yet (issue #{issue})', file=sys.stderr)
-        return 1
-    return run
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -40,25 +33,18 @@ def build_parser() -> argparse.ArgumentParser:
         'evaluation, benchmarks and closed-loop experiments.')
     parser.add_argument('--version', action='version', version=f'piaug_nav {__version__}')
     sub = parser.add_subparsers(dest='command', metavar='COMMAND', required=True)
-    for name, module, help_text, issue in COMMANDS:
-        if module:
-            mod = importlib.import_module(f'piaug_nav.commands.{module}')
-            p = sub.add_parser(name, help=help_text, description=mod.__doc__)
-            mod.add_arguments(p)
-            p.set_defaults(func=mod.run)
-        else:
-            p = sub.add_parser(name, help=f'{help_text} [not implemented yet]',
-                               description=f'{help_text}. Not implemented yet (issue #{issue}).')
-            p.set_defaults(func=_not_implemented(name, issue), takes_any_arguments=True)
+    for name, module, help_text in COMMANDS:
+        mod = importlib.import_module(f'piaug_nav.commands.{module}')
+        p = sub.add_parser(name, help=help_text, description=mod.__doc__)
+        mod.add_arguments(p)
+        p.set_defaults(func=mod.run)
     return parser
 
 
 def main(argv: Optional[List[str]] = None) -> int:
     """Run the CLI; return the exit code."""
     parser = build_parser()
-    args, extra = parser.parse_known_args(argv)
-    if extra and not getattr(args, 'takes_any_arguments', False):
-        parser.error(f'unrecognized arguments: {" ".join(extra)}')
+    args = parser.parse_args(argv)
     try:
         return int(args.func(args) or 0)
     except UserError as exc:

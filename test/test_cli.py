@@ -1,9 +1,9 @@
-"""The piaug CLI: subcommands listed, honest about what is not implemented, exit codes."""
+"""The piaug CLI: subcommands listed, exit codes, a user mistake in one line."""
 
 import subprocess
 import sys
 
-import pytest
+from helpers.checks import assert_one_error_line
 
 from piaug_nav import cli
 
@@ -29,16 +29,17 @@ def test_console_script_is_installed():
     assert result.returncode == 0 and 'piaug_nav' in result.stdout
 
 
-@pytest.mark.parametrize('name', [n for n, module, _, _ in cli.COMMANDS if not module])
-def test_unimplemented_commands_say_so(name, capsys):
-    assert cli.main([name, '--anything']) == 1
-    assert 'not implemented yet' in capsys.readouterr().err
-
-
 def test_unknown_command_is_a_usage_error():
     result = run('fly')
     assert result.returncode == 2
     assert 'invalid choice' in result.stderr and 'Traceback' not in result.stderr
+
+
+def test_a_user_error_is_one_line_and_exit_2(tmp_path):
+    result = run('evaluate', '--data', str(tmp_path / 'none'), '--models', 'models/kbm_lab.pt',
+                 '--out', str(tmp_path / 'out'))
+    line = assert_one_error_line(result.returncode, result.stderr, 'piaug evaluate: error:')
+    assert 'Traceback' not in line
 
 
 def test_bench_lists_its_benchmarks_and_is_honest_about_missing_ones(capsys):

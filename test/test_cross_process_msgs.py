@@ -23,7 +23,7 @@ def test_each_piaug_msgs_message_crosses_processes(launch, ros_client):
     assert got.resolution == pytest.approx(want.resolution)
     np.testing.assert_allclose(got.origin_position, want.origin_position)
     assert got.frame_id == 'vehicle'
-    assert got.stamp == pytest.approx(want.stamp)
+    assert got.stamp == pytest.approx(want.stamp, abs=1e-6)
 
     for field, value in samples.status_fields(seed=7).items():
         assert getattr(status[0], field) == pytest.approx(value), field

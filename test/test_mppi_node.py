@@ -2,16 +2,20 @@
 
 import time
 
+from builtin_interfaces.msg import Time
 from geometry_msgs.msg import TwistStamped
+from helpers.checks import assert_one_error_line
 from nav_msgs.msg import OccupancyGrid, Odometry, Path
 import numpy as np
 from piaug_msgs.msg import MPPIStatus
 import pytest
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 import ros_harness
+from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float32
 
 from piaug_nav import msgs
+from piaug_nav.experiments.lockstep import status_announces_cmd
 
 LATCHED = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL,
                      reliability=ReliabilityPolicy.RELIABLE)
@@ -53,40 +57,114 @@ def last_status(statuses):
     return statuses[-1] if statuses else None
 
 
-def test_commands_at_rate_then_stale_input_then_resume(launch, ros_client):
-    node = launch('mppi_node', 'mppi_node', params=PARAMS)
-    cmds = ros_client.subscribe(TwistStamped, 'cmd')
-    statuses = ros_client.subscribe(MPPIStatus, 'mppi/status')
-    ros_client.spin_until(lambda: len(statuses) >= 5, 20)
-    assert not cmds, 'a command before all required inputs arrived'
-    assert statuses[-1].status == MPPIStatus.STALE_INPUT and 'waiting for' in statuses[-1].reason
+class SimClock:
+    """The test is the clock source (``use_sim_time``), so nothing depends on the CPU's speed.
 
-    feeder = Feeder(ros_client)
-    assert ros_client.spin_until(lambda: len(cmds) >= 3, 20), node.output()
-    start = len(cmds)
-    t0 = time.monotonic()
-    ros_client.spin_for(3.0)
-    rate = (len(cmds) - start) / (time.monotonic() - t0)
-    assert 5.0 <= rate <= 15.0, f'{rate:.1f} Hz at a configured 10 Hz'
-    values = np.array([(c.twist.linear.x, c.twist.angular.z) for c in cmds])
+    /clock moves in 50 ms steps and every control tick (a multiple of 100 ms) is waited for:
+    its status and, when the status announces one, its command.
+
+    Feeds odometry + steering every step and the costmap every 4th while ``odometry`` /
+    ``inputs`` are on; records each tick's status and the commands by their stamps (ns).
+    """
+
+    STEP_NS, TICK_NS = 50_000_000, 100_000_000
+
+    def __init__(self, client) -> None:
+        self.client, node = client, client.node
+        self.clock = node.create_publisher(Clock, '/clock', 10)
+        self.odom = node.create_publisher(Odometry, 'odometry/filtered_odom', 10)
+        self.steer = node.create_publisher(Float32, 'ros_talon/current_position', 10)
+        self.costmap = node.create_publisher(OccupancyGrid, 'local_costmap', 10)
+        self.waypoints = node.create_publisher(Path, 'waypoints', LATCHED)
+        self.statuses = {}  # stamp ns -> MPPIStatus
+        self.cmds = {}  # stamp ns -> TwistStamped
+        node.create_subscription(MPPIStatus, 'mppi/status', lambda m: self.statuses.setdefault(
+            _ns(m.header.stamp), m), 50)
+        node.create_subscription(TwistStamped, 'cmd', lambda m: self.cmds.setdefault(
+            _ns(m.header.stamp), m), 50)
+        self.t_ns, self.inputs, self.odometry, self.last_odom_ns = 100 * 10**9, False, False, None
+
+    def start_inputs(self) -> None:
+        self.waypoints.publish(msgs.numpy_to_path(WAYPOINTS, header=msgs.make_header(0, 'odom')))
+        self.inputs = self.odometry = True
+
+    def step(self) -> int:
+        """Advance the clock by one step, publish the inputs; at a tick wait for its status."""
+        self.t_ns += self.STEP_NS
+        t = self.t_ns * 1e-9
+        self.clock.publish(Clock(clock=Time(sec=self.t_ns // 10**9, nanosec=self.t_ns % 10**9)))
+        if self.inputs:
+            if self.odometry:
+                data = msgs.OdometryData(t, np.zeros(3), np.array([0.0, 0.0, 0.0, 1.0]),
+                                         np.array([1.0, 0, 0]), np.zeros(3), 'odom', 'vehicle')
+                self.odom.publish(msgs.numpy_to_odometry(data))
+                self.last_odom_ns = self.t_ns
+            self.steer.publish(Float32(data=0.0))
+            if self.t_ns % (4 * self.STEP_NS) == 0:
+                grid = msgs.GridData(np.zeros((200, 200), np.int8), 0.5,
+                                     np.array([-50.0, -50, 0]), np.array([0.0, 0, 0, 1]), 'odom',
+                                     t)
+                self.costmap.publish(msgs.numpy_to_occupancy_grid(grid))
+        if self.t_ns % self.TICK_NS == 0:
+            assert self.client.spin_until(lambda: self.t_ns in self.statuses, 30), \
+                f'no status for the tick at {t:.2f} s'
+            status = self.statuses[self.t_ns]
+            if status_announces_cmd(status.status, status.reason):
+                assert self.client.spin_until(lambda: self.t_ns in self.cmds, 30), \
+                    f'no command for the tick at {t:.2f} s'
+        else:
+            self.client.spin_for(0.01)
+        return self.t_ns
+
+    def ticks(self, n: int):
+        """Step through ``n`` ticks; return their times (ns)."""
+        out = []
+        while len(out) < n:
+            if self.step() % self.TICK_NS == 0:
+                out.append(self.t_ns)
+        return out
+
+
+def _ns(stamp) -> int:
+    return stamp.sec * 10**9 + stamp.nanosec
+
+
+def test_commands_at_rate_then_stale_input_then_resume(launch, ros_client):
+    node = launch('mppi_node', 'mppi_node', params=PARAMS, ros_args=['-p', 'use_sim_time:=true'])
+    sim = SimClock(ros_client)
+    waiting = sim.ticks(5)
+    assert not sim.cmds, 'a command before all required inputs arrived'
+    last = sim.statuses[waiting[-1]]
+    assert last.status == MPPIStatus.STALE_INPUT and 'waiting for' in last.reason
+
+    sim.start_inputs()
+    sim.ticks(3)  # the waypoints and the first inputs arrive
+    ticks = sim.ticks(30)  # 3 s of simulated time
+    assert all(sim.statuses[t].status == MPPIStatus.OK for t in ticks), node.output()
+    # the configured 10 Hz on the node's own clock: one command per tick, stamped at the tick
+    assert [t for t in sim.cmds if ticks[0] <= t <= ticks[-1]] == ticks
+    values = np.array([(sim.cmds[t].twist.linear.x, sim.cmds[t].twist.angular.z)
+                       for t in ticks])
     assert np.isfinite(values).all()
     assert values[:, 0].min() >= 0 and values[:, 0].max() <= 1 and np.abs(values[:, 1]).max() <= 1
     assert values[-5:, 0].max() > 0, 'never asked for throttle towards a waypoint 15 m ahead'
-    assert statuses[-1].status == MPPIStatus.OK and statuses[-1].num_samples == 128
+    assert sim.statuses[ticks[-1]].num_samples == 128
 
-    feeder.stop_odometry()
-    stopped = time.monotonic()
-    assert ros_client.spin_until(
-        lambda: statuses[-1].status == MPPIStatus.STALE_INPUT and 'stale' in statuses[-1].reason,
-        10)
-    elapsed = time.monotonic() - stopped
-    assert elapsed < 0.5 + 0.1 + 0.5, f'STALE_INPUT {elapsed:.2f} s after odometry stopped'
-    n = len(cmds)
-    ros_client.spin_until(lambda: len(cmds) > n, 5)
-    assert cmds[-1].twist.linear.x == 0.0
+    sim.odometry = False  # odometry stops; odom_timeout is 0.5 s (test/params/mppi_test.yaml)
+    stopped_ns = sim.last_odom_ns
+    after = sim.ticks(10)
+    stale = [t for t in after if sim.statuses[t].status == MPPIStatus.STALE_INPUT]
+    assert stale and 'stale' in sim.statuses[stale[0]].reason, node.output()
+    assert all(sim.statuses[t].status == MPPIStatus.OK for t in after if t < stale[0])
+    # the first tick past the timeout, in simulated time: age > 0.5 s at most one tick plus
+    # one clock step (the last odometry may be read before its clock step) later
+    age = (stale[0] - stopped_ns) * 1e-9
+    assert 0.5 < age <= 0.5 + 0.1 + 0.05 + 1e-9, f'STALE_INPUT {age:.2f} s after odometry stopped'
+    assert all(sim.cmds[t].twist.linear.x == 0.0 for t in stale), 'throttle 0 while stale'
 
-    feeder.timers[0].reset()  # odometry comes back: the controller resumes
-    assert ros_client.spin_until(lambda: statuses[-1].status == MPPIStatus.OK, 10)
+    sim.odometry = True  # odometry comes back: the controller resumes on the next tick
+    back = sim.ticks(3)
+    assert sim.statuses[back[-1]].status == MPPIStatus.OK, sim.statuses[back[-1]].reason
     assert node.alive()
 
 
@@ -101,16 +179,22 @@ def test_done_at_the_last_waypoint(launch, ros_client):
     assert all(c.twist.linear.x == 0.0 for c in cmds[-3:])
 
 
+def _truncated_model() -> bytes:
+    data = (ros_harness.REPO / 'models/kbm_lab.pt').read_bytes()
+    return data[:len(data) // 2]
+
+
 @pytest.mark.parametrize('content,match', [
     (None, 'does not exist'),
     (b'not a model', 'is not a TorchScript model file'),
+    (_truncated_model, 'is not a TorchScript model file'),  # a corrupt (cut) model file
 ])
 def test_bad_model_file_stops_at_start_up_with_one_line(tmp_path, ros_client, content, match):
     path = tmp_path / 'model.pt'
     if content is not None:
-        path.write_bytes(content)
+        path.write_bytes(content() if callable(content) else content)
     proc = ros_harness.start_node(ros_client, tmp_path, 'mppi_node', 'mppi_node', wait=False,
                                   params=PARAMS, ros_args=['-p', f'model_path:={path}'])
-    assert proc.wait(timeout=60) == 2
-    out = proc.output()
-    assert match in out and 'Traceback' not in out, out
+    code = proc.wait(timeout=60)
+    line = assert_one_error_line(code, proc.output(), match)
+    assert line.startswith('[FATAL]') and 'Traceback' not in line

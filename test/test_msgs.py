@@ -28,7 +28,7 @@ def test_local_maps_round_trip_and_views_share_memory():
     assert back.heights.shape == (4, 8, 5) and back.rgb.shape == (8, 5, 3)
     assert back.heights[LocalMaps.LAYER_STD, 2, 1] == data.heights[3, 2, 1]
     assert np.shares_memory(back.heights, np.frombuffer(msg.heights, np.float32))
-    assert back.frame_id == 'vehicle' and back.stamp == pytest.approx(data.stamp)
+    assert back.frame_id == 'vehicle' and back.stamp == pytest.approx(data.stamp, abs=1e-6)
 
 
 def test_local_maps_size_mismatch_is_a_clear_error():

@@ -45,7 +45,7 @@ def test_topics_are_remapped_and_messages_are_jazzy_cdr(bags, fmt):
             seen.setdefault(plan.out, []).append((t, data))
         odom = deserialize_message(seen['/odometry/filtered_odom'][0][1], Odometry)
         assert odom.child_frame_id == 'vehicle' and odom.header.frame_id == 'odom'
-        assert msgs.stamp_to_sec(odom.header.stamp) == pytest.approx(1.7e9 + 0.02)
+        assert msgs.stamp_to_sec(odom.header.stamp) == pytest.approx(1.7e9 + 0.02, abs=1e-6)
         cloud = deserialize_message(seen['/velodyne_1/velodyne_points'][0][1], PointCloud2)
         pts = msgs.pointcloud2_to_arrays(cloud, ('x', 'y', 'z', 'ring', 'time'))
         assert cloud.width > 1000 and np.isfinite(pts['x']).all()

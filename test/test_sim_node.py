@@ -202,15 +202,21 @@ def test_lockstep_node_waits_for_the_controller_and_publishes_tartandrive_topics
 def test_realtime_mode_runs_without_a_controller(launch, ros_client, tmp_path):
     clocks = []
     ros_client.node.create_subscription(Clock, '/clock', lambda m: clocks.append(
-        (time.monotonic(), msgs.stamp_to_sec(m.clock))), 50)
+        msgs.stamp_to_sec(m.clock)), 50)
+    truth = tmp_path / 'truth.npz'
     proc = launch('sim_node', 'sim_node', params=SIM_PARAMS, wait=False,  # may end first
-                  ros_args=sim_args(mode='realtime', duration=3.0,
+                  ros_args=sim_args(mode='realtime', duration=3.0, truth_file=truth,
                                     **{'lidar.enabled': False, 'camera.enabled': False}))
     assert ros_client.spin_until(lambda: not proc.alive(), 60), proc.output()
     ros_client.spin_for(0.5)
     assert proc.wait(10) == 0 and clocks, proc.output()
-    wall = clocks[-1][0] - clocks[0][0]
-    sim = clocks[-1][1] - clocks[0][1]
-    assert clocks[-1][1] == pytest.approx(1.7e9 + 3.0), 'ran for its duration'
-    assert sim > 2.0, 'real time starts once /clock has a subscriber'
-    assert wall >= 0.85 * sim, 'real time: the clock may not run faster than the wall'
+    assert clocks[-1] == pytest.approx(1.7e9 + 3.0, abs=1e-6), 'ran for its duration'
+    assert clocks == sorted(clocks) and clocks[-1] - clocks[0] > 2.0, \
+        'real time starts once /clock has a subscriber; the clock never goes back'
+    with np.load(truth) as data:
+        info = json.loads(str(data['info']))
+    # The node's own accounting, not the client's receipt times: a step is taken at most once
+    # per control period of wall time, so however slow the machine, wall >= simulated time
+    # (a machine that is too slow only makes the wall time longer: this cannot fail of load).
+    assert info['mode'] == 'realtime' and info['sim_seconds'] == pytest.approx(3.0, abs=1e-6)
+    assert info['wall_seconds'] >= info['sim_seconds'], info

@@ -1,5 +1,6 @@
 """waypoint_publisher as a real process: latched Path out; a bad file stops it cleanly."""
 
+from helpers.checks import assert_one_error_line
 from nav_msgs.msg import Path
 import numpy as np
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
@@ -32,6 +33,6 @@ def test_bad_waypoint_file_exits_2_with_one_line(tmp_path, ros_client):
     proc = ros_harness.start_node(
         ros_client, tmp_path, 'waypoint_publisher', 'waypoint_publisher', wait=False,
         ros_args=['-p', f'waypoint_file:={bad}'])
-    assert proc.wait(timeout=30) == 2
-    out = proc.output()
-    assert 'needs pose.x and pose.y' in out and 'Traceback' not in out, out
+    code = proc.wait(timeout=30)
+    line = assert_one_error_line(code, proc.output(), 'needs pose.x and pose.y')
+    assert line.startswith('[FATAL]') and 'Traceback' not in line

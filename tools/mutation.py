@@ -1,0 +1,205 @@
+"""Mutation testing of the modules that carry the paper's equations (``make mutation``).
+
+mutmut 2 (pinned in ``requirements-mutation.txt``, installed into its own venv by the
+Makefile) changes one operator, number or name of a module at a time and runs the module's
+fast unit tests; a mutant whose tests still pass survives. mutmut works on a copy of the
+tracked (and new, not ignored) files in ``build/mutation/tree``, never on the work tree.
+
+Each test run would spend ~5 s importing torch and pytest, far more than the tests take, so
+the runner is a fork server: one process imports torch, numpy, scipy, hypothesis and pytest
+(never piaug_nav) and forks a child per mutant, which imports the mutated module afresh from
+the copy (no bytecode is written, so no stale ``.pyc`` can stand in for a mutant) and runs
+``pytest -x`` on the module's tests. The result is what ``python -m pytest`` would give.
+
+Usage::
+
+    python tools/mutation.py run MODULE [MODULE ...]   # resumable: mutmut keeps its cache
+    python tools/mutation.py report                    # docs/results/mutation.md + .json
+
+MODULE is a key of ``MODULES`` (kbm, losses, mppi, critics, state, rotations).
+"""
+
+import argparse
+import json
+import os
+import pathlib
+import re
+import shutil
+import signal
+import socket
+import subprocess
+import sys
+import time
+
+ROOT = pathlib.Path(__file__).resolve().parent.parent
+WORK = ROOT / 'build' / 'mutation'
+TREE = WORK / 'tree'
+MUTMUT = WORK / 'venv' / 'bin' / 'mutmut'
+REPORT = ROOT / 'docs' / 'results' / 'mutation.md'
+
+# module -> (file mutated, the fast unit tests that cover it)
+MODULES = {
+    'kbm': ('piaug_nav/dynamics/kbm.py', ['test/test_dynamics_kbm.py']),
+    'losses': ('piaug_nav/training/losses.py', ['test/test_training_losses.py']),
+    'mppi': ('piaug_nav/control/mppi.py', ['test/test_control_mppi.py']),
+    'critics': ('piaug_nav/control/critics.py', ['test/test_control_mppi.py']),
+    'state': ('piaug_nav/dynamics/state.py', ['test/test_dynamics_state.py']),
+    'rotations': ('piaug_nav/dynamics/rotations.py', ['test/test_dynamics_rotations.py']),
+}
+CHILD_TIMEOUT = 120.0  # s, a mutant that makes the tests loop is killed (mutmut: timeout)
+
+
+def _sync_tree():
+    """Copy the tracked and new (not ignored) files of the work tree into TREE."""
+    files = subprocess.run(['git', 'ls-files', '-co', '--exclude-standard', '-z'], cwd=ROOT,
+                           check=True, capture_output=True).stdout.decode().split('\0')
+    for name in filter(None, files):
+        src = ROOT / name
+        if src.is_file() and not name.startswith(('models/', 'docs/')):
+            dst = TREE / name
+            dst.parent.mkdir(parents=True, exist_ok=True)
+            shutil.copy2(src, dst)
+    for cache in TREE.rglob('__pycache__'):
+        shutil.rmtree(cache, ignore_errors=True)
+
+
+def serve(sock_path):
+    """Import the heavy dependencies once, then fork one pytest run per request."""
+    sys.dont_write_bytecode = True
+    os.chdir(TREE)
+    sys.path.insert(0, str(TREE))
+    import hypothesis  # noqa: F401
+    import numpy  # noqa: F401
+    import pytest
+    import rclpy  # noqa: F401  (the test harness imports it)
+    import scipy  # noqa: F401
+    import torch  # noqa: F401
+    assert not any(m.startswith('piaug_nav') for m in sys.modules), 'piaug_nav preloaded'
+    server = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
+    if os.path.exists(sock_path):
+        os.unlink(sock_path)
+    server.bind(sock_path)
+    server.listen(1)
+    while True:
+        conn, _ = server.accept()
+        with conn:
+            args = json.loads(conn.makefile().readline())
+            pid = os.fork()
+            if pid == 0:
+                server.close()
+                devnull = os.open(os.devnull, os.O_WRONLY)
+                os.dup2(devnull, 1)
+                os.dup2(devnull, 2)
+                code = 3
+                try:
+                    code = int(pytest.main(args))
+                finally:
+                    os._exit(code)
+            deadline = time.monotonic() + CHILD_TIMEOUT
+            while True:
+                done, status = os.waitpid(pid, os.WNOHANG)
+                if done:
+                    code = os.waitstatus_to_exitcode(status)
+                    break
+                if time.monotonic() > deadline:
+                    os.kill(pid, signal.SIGKILL)
+                    os.waitpid(pid, 0)
+                    code = 124
+                    break
+                time.sleep(0.02)
+            try:
+                conn.sendall(b'%d\n' % code)
+            except OSError:
+                pass  # mutmut gave up on this run (its own timeout)
+
+
+def client(sock_path, args):
+    """Run pytest ``args`` in the fork server; exit with pytest's exit code."""
+    conn = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
+    conn.connect(sock_path)
+    conn.sendall(json.dumps(args).encode() + b'\n')
+    reply = conn.makefile().readline().strip()
+    sys.exit(int(reply) if reply else 3)
+
+
+def run(modules, log):
+    """Run mutmut over ``modules`` one after another (resumable: mutmut's cache is kept)."""
+    TREE.mkdir(parents=True, exist_ok=True)
+    for name in modules:
+        path, tests = MODULES[name]
+        _sync_tree()
+        sock = str(WORK / f'{name}.sock')
+        env = dict(os.environ, PYTHONPATH=str(TREE), PYTHONDONTWRITEBYTECODE='1',
+                   OMP_NUM_THREADS='1', MKL_NUM_THREADS='1')
+        server = subprocess.Popen([sys.executable, __file__, 'serve', sock], env=env)
+        try:
+            for _ in range(600):
+                if os.path.exists(sock):
+                    break
+                time.sleep(0.1)
+            pytest_args = ['-x', '-q', '-p', 'no:cacheprovider', '--assert=plain'] + tests
+            runner = ' '.join([sys.executable, __file__, 'client', sock, '--'] + pytest_args)
+            cache = WORK / f'{name}.mutmut-cache'
+            if cache.exists():
+                shutil.copy2(cache, TREE / '.mutmut-cache')
+            elif (TREE / '.mutmut-cache').exists():
+                (TREE / '.mutmut-cache').unlink()
+            print(f'[mutation] {name}: {path} with {" ".join(tests)}', file=log, flush=True)
+            start = time.time()
+            # mutmut exits with a bit mask of its outcomes (survivors -> non-zero): not an error
+            subprocess.run([str(MUTMUT), 'run', '--paths-to-mutate', path, '--tests-dir',
+                            'test', '--runner', runner, '--no-progress', '--simple-output',
+                            '--test-time-base', '60'], cwd=TREE, env=env, stdout=log,
+                           stderr=subprocess.STDOUT)
+            shutil.copy2(TREE / '.mutmut-cache', cache)
+            _dump(name, path, cache)
+            print(f'[mutation] {name}: done in {time.time() - start:.0f} s', file=log,
+                  flush=True)
+        finally:
+            server.terminate()
+            server.wait()
+
+
+def _dump(name, path, cache):
+    """Write WORK/NAME.json: status and diff of every mutant of ``path`` (from ``cache``)."""
+    shutil.copy2(cache, TREE / '.mutmut-cache')
+    ids = subprocess.run([str(MUTMUT), 'result-ids', 'survived'], cwd=TREE,
+                         capture_output=True, text=True).stdout.split()
+    out = {'module': name, 'path': path, 'counts': {}, 'survived': []}
+    for status in ('killed', 'survived', 'timeout', 'suspicious', 'untested', 'skipped'):
+        found = subprocess.run([str(MUTMUT), 'result-ids', status], cwd=TREE,
+                               capture_output=True, text=True).stdout.split()
+        out['counts'][status] = len(found)
+    for mutant in ids:
+        diff = subprocess.run([str(MUTMUT), 'show', mutant], cwd=TREE, capture_output=True,
+                              text=True).stdout
+        lines = [ln for ln in diff.splitlines() if re.match(r'^[-+@]', ln)
+                 and not ln.startswith(('---', '+++'))]
+        out['survived'].append({'id': int(mutant), 'diff': lines})
+    (WORK / f'{name}.json').write_text(json.dumps(out, indent=1))
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__.split('\n')[0])
+    sub = parser.add_subparsers(dest='cmd', required=True)
+    p = sub.add_parser('run')
+    p.add_argument('modules', nargs='*', default=list(MODULES))
+    p = sub.add_parser('serve')
+    p.add_argument('sock')
+    p = sub.add_parser('client')
+    p.add_argument('sock')
+    p.add_argument('pytest_args', nargs=argparse.REMAINDER)
+    args = parser.parse_args(argv)
+    if args.cmd == 'serve':
+        serve(args.sock)
+    elif args.cmd == 'client':
+        client(args.sock, [a for a in args.pytest_args if a != '--'])
+    else:
+        unknown = set(args.modules) - set(MODULES)
+        if unknown:
+            parser.error(f'unknown module(s): {", ".join(sorted(unknown))}')
+        run(args.modules, sys.stdout)
+
+
+if __name__ == '__main__':
+    main()
