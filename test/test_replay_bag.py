@@ -160,9 +160,45 @@ def test_late_messages_are_counted_or_dropped_never_silently_lost(bags):
         assert s.published + s.dropped == 40
         if drop:
             assert s.dropped > 20 and s.late == 0
+            assert f'{s.dropped} dropped late (/recorded/cmd {s.dropped})' in stats.summary()
         else:
             assert s.late > 30 and s.max_late > 1.0 and s.published == 40
             assert 'late' in stats.summary() and '/recorded/cmd' in stats.summary()
+
+
+def test_every_dropped_or_unconvertible_message_is_logged_and_summarised(bags):
+    cfg = ReplayConfig(bag=str(bags['ros1']), rate=4.0,
+                       include=('/cmd', '/ros_talon/current_position'), late_tolerance=0.01,
+                       drop_late=True)
+    source = BagSource(cfg)
+    cmd = next(p for p in source.topics if p.out == '/recorded/cmd')
+    calls = []
+
+    def broken(raw):  # every /cmd message fails to convert, as a malformed record would
+        calls.append(raw)
+        raise ValueError(f'bad record {len(calls)}')
+
+    source.converters[cmd.msgtype] = broken
+    fake, lines = FakeTime(publish_cost=0.05), []  # late: steering messages are dropped
+    try:
+        stats = play(source, cfg, fake.publish, None, now=fake.now, sleep=fake.sleep,
+                     warn=lines.append)
+    finally:
+        source.close()
+    bad, steer = stats.topics['/recorded/cmd'], stats.topics['/ros_talon/current_position']
+    assert bad.bad == len(calls) == 40 and bad.published == 0
+    assert bad.error == 'ValueError: bad record 1', 'the first failure is kept'
+    assert source.errors['/recorded/cmd'] == 'ValueError: bad record 40'
+    assert steer.dropped > 0 and steer.published + steer.dropped == 40
+    # one warning per message, each naming its topic: none is lost silently
+    assert len(lines) == bad.bad + steer.dropped
+    assert sum('/recorded/cmd' in ln and 'did not convert' in ln for ln in lines) == 40
+    assert sum('/ros_talon/current_position' in ln and 'dropped' in ln for ln in lines) == \
+        steer.dropped
+    summary = stats.summary()
+    assert '40 did not convert (/recorded/cmd 40: ValueError: bad record 1)' in summary
+    assert f'dropped late (/ros_talon/current_position {steer.dropped})' in summary
+    assert stats.as_dict()['topics']['/recorded/cmd']['bad'] == 40
 
 
 def test_loop_plays_again_until_stopped(bags):

@@ -20,6 +20,7 @@ MODULE is a key of ``MODULES`` (kbm, losses, mppi, critics, state, rotations).
 """
 
 import argparse
+import gc
 import json
 import os
 import pathlib
@@ -33,8 +34,8 @@ import time
 
 ROOT = pathlib.Path(__file__).resolve().parent.parent
 WORK = ROOT / 'build' / 'mutation'
-TREE = WORK / 'tree'
 MUTMUT = WORK / 'venv' / 'bin' / 'mutmut'
+CLIENT_PY = WORK / 'venv' / 'bin' / 'python'  # starts in 0.1 s (-S: no site, stdlib only)
 REPORT = ROOT / 'docs' / 'results' / 'mutation.md'
 
 # module -> (file mutated, the fast unit tests that cover it)
@@ -49,25 +50,30 @@ MODULES = {
 CHILD_TIMEOUT = 120.0  # s, a mutant that makes the tests loop is killed (mutmut: timeout)
 
 
-def _sync_tree():
-    """Copy the tracked and new (not ignored) files of the work tree into TREE."""
+def _tree(name):
+    """Return the copy of the work tree for module ``name`` (it keeps mutmut's cache)."""
+    return WORK / f'tree-{name}'
+
+
+def _sync_tree(tree):
+    """Copy the tracked and new (not ignored) files of the work tree into ``tree``."""
     files = subprocess.run(['git', 'ls-files', '-co', '--exclude-standard', '-z'], cwd=ROOT,
                            check=True, capture_output=True).stdout.decode().split('\0')
     for name in filter(None, files):
         src = ROOT / name
         if src.is_file() and not name.startswith(('models/', 'docs/')):
-            dst = TREE / name
+            dst = tree / name
             dst.parent.mkdir(parents=True, exist_ok=True)
             shutil.copy2(src, dst)
-    for cache in TREE.rglob('__pycache__'):
+    for cache in tree.rglob('__pycache__'):
         shutil.rmtree(cache, ignore_errors=True)
 
 
-def serve(sock_path):
+def serve(sock_path, tree):
     """Import the heavy dependencies once, then fork one pytest run per request."""
     sys.dont_write_bytecode = True
-    os.chdir(TREE)
-    sys.path.insert(0, str(TREE))
+    os.chdir(tree)
+    sys.path.insert(0, str(tree))
     import hypothesis  # noqa: F401
     import numpy  # noqa: F401
     import pytest
@@ -75,11 +81,11 @@ def serve(sock_path):
     import scipy  # noqa: F401
     import torch  # noqa: F401
     assert not any(m.startswith('piaug_nav') for m in sys.modules), 'piaug_nav preloaded'
+    gc.freeze()  # the children's collections (pytest runs several) skip the preloaded heap
     server = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
-    if os.path.exists(sock_path):
-        os.unlink(sock_path)
-    server.bind(sock_path)
+    server.bind(sock_path + '.tmp')
     server.listen(1)
+    os.replace(sock_path + '.tmp', sock_path)  # appears only once it listens
     while True:
         conn, _ = server.accept()
         with conn:
@@ -124,35 +130,34 @@ def client(sock_path, args):
 
 def run(modules, log):
     """Run mutmut over ``modules`` one after another (resumable: mutmut's cache is kept)."""
-    TREE.mkdir(parents=True, exist_ok=True)
     for name in modules:
         path, tests = MODULES[name]
-        _sync_tree()
+        tree = _tree(name)
+        _sync_tree(tree)
         sock = str(WORK / f'{name}.sock')
-        env = dict(os.environ, PYTHONPATH=str(TREE), PYTHONDONTWRITEBYTECODE='1',
-                   OMP_NUM_THREADS='1', MKL_NUM_THREADS='1')
-        server = subprocess.Popen([sys.executable, __file__, 'serve', sock], env=env)
+        # no plugin discovery (a second per run in this venv): hypothesis' plugin named below
+        env = dict(os.environ, PYTHONPATH=str(tree), PYTHONDONTWRITEBYTECODE='1',
+                   OMP_NUM_THREADS='1', MKL_NUM_THREADS='1', PYTEST_DISABLE_PLUGIN_AUTOLOAD='1')
+        if os.path.exists(sock):
+            os.unlink(sock)
+        server = subprocess.Popen([sys.executable, __file__, 'serve', sock, str(tree)], env=env)
         try:
-            for _ in range(600):
-                if os.path.exists(sock):
-                    break
+            while not os.path.exists(sock):
+                if server.poll() is not None:
+                    raise SystemExit(f'mutation: the test server for {name} did not start')
                 time.sleep(0.1)
-            pytest_args = ['-x', '-q', '-p', 'no:cacheprovider', '--assert=plain'] + tests
-            runner = ' '.join([sys.executable, __file__, 'client', sock, '--'] + pytest_args)
-            cache = WORK / f'{name}.mutmut-cache'
-            if cache.exists():
-                shutil.copy2(cache, TREE / '.mutmut-cache')
-            elif (TREE / '.mutmut-cache').exists():
-                (TREE / '.mutmut-cache').unlink()
+            pytest_args = ['-x', '-q', '-p', 'no:cacheprovider', '-p', '_hypothesis_pytestplugin',
+                           '--assert=plain'] + tests
+            runner = ' '.join([str(CLIENT_PY), '-S', __file__, 'client', sock, '--']
+                              + pytest_args)
             print(f'[mutation] {name}: {path} with {" ".join(tests)}', file=log, flush=True)
             start = time.time()
             # mutmut exits with a bit mask of its outcomes (survivors -> non-zero): not an error
             subprocess.run([str(MUTMUT), 'run', '--paths-to-mutate', path, '--tests-dir',
                             'test', '--runner', runner, '--no-progress', '--simple-output',
-                            '--test-time-base', '60'], cwd=TREE, env=env, stdout=log,
+                            '--test-time-base', '60'], cwd=tree, env=env, stdout=log,
                            stderr=subprocess.STDOUT)
-            shutil.copy2(TREE / '.mutmut-cache', cache)
-            _dump(name, path, cache)
+            _dump(name, path, tree)
             print(f'[mutation] {name}: done in {time.time() - start:.0f} s', file=log,
                   flush=True)
         finally:
@@ -160,18 +165,17 @@ def run(modules, log):
             server.wait()
 
 
-def _dump(name, path, cache):
-    """Write WORK/NAME.json: status and diff of every mutant of ``path`` (from ``cache``)."""
-    shutil.copy2(cache, TREE / '.mutmut-cache')
-    ids = subprocess.run([str(MUTMUT), 'result-ids', 'survived'], cwd=TREE,
+def _dump(name, path, tree):
+    """Write WORK/NAME.json: the counts and the diff of every survivor (mutmut's cache)."""
+    ids = subprocess.run([str(MUTMUT), 'result-ids', 'survived'], cwd=tree,
                          capture_output=True, text=True).stdout.split()
     out = {'module': name, 'path': path, 'counts': {}, 'survived': []}
     for status in ('killed', 'survived', 'timeout', 'suspicious', 'untested', 'skipped'):
-        found = subprocess.run([str(MUTMUT), 'result-ids', status], cwd=TREE,
+        found = subprocess.run([str(MUTMUT), 'result-ids', status], cwd=tree,
                                capture_output=True, text=True).stdout.split()
         out['counts'][status] = len(found)
     for mutant in ids:
-        diff = subprocess.run([str(MUTMUT), 'show', mutant], cwd=TREE, capture_output=True,
+        diff = subprocess.run([str(MUTMUT), 'show', mutant], cwd=tree, capture_output=True,
                               text=True).stdout
         lines = [ln for ln in diff.splitlines() if re.match(r'^[-+@]', ln)
                  and not ln.startswith(('---', '+++'))]
@@ -186,12 +190,13 @@ def main(argv=None):
     p.add_argument('modules', nargs='*', default=list(MODULES))
     p = sub.add_parser('serve')
     p.add_argument('sock')
+    p.add_argument('tree')
     p = sub.add_parser('client')
     p.add_argument('sock')
     p.add_argument('pytest_args', nargs=argparse.REMAINDER)
     args = parser.parse_args(argv)
     if args.cmd == 'serve':
-        serve(args.sock)
+        serve(args.sock, args.tree)
     elif args.cmd == 'client':
         client(args.sock, [a for a in args.pytest_args if a != '--'])
     else:

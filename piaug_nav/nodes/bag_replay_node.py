@@ -73,6 +73,10 @@ class BagReplayNode(Node):
         self.stats.skipped[topic] = f'{msgtype}: {why}'
         self.get_logger().warning(f'skipping {topic} ({msgtype}): {why}')
 
+    def warn(self, line: str) -> None:
+        """Log a dropped or unconvertible message, throttled (the summary counts them all)."""
+        self.get_logger().warning(line, throttle_duration_sec=5.0)
+
     def publish(self, topic: str, data: bytes) -> None:
         self.pubs[topic].publish(data)
 
@@ -90,7 +94,7 @@ class BagReplayNode(Node):
             self._wait_for_subscribers()
             play(self.source, self.cfg, self.publish,
                  self.publish_clock if self.clock_pub else None, self.should_stop,
-                 skip=self.skip, stats=self.stats)
+                 skip=self.skip, stats=self.stats, warn=self.warn)
         except BagError as exc:
             self.get_logger().error(str(exc))
             exit_code = 2

@@ -98,6 +98,7 @@ class BagSource:
             raise BagError('no bag given (parameter "bag")')
         self.path = pathlib.Path(cfg.bag).expanduser()
         self.cfg = cfg
+        self.errors: Dict[str, str] = {}  # output topic -> why its latest message did not convert
         self.reader = _open_reader(self.path)
         try:
             self._plan(cfg)
@@ -178,8 +179,9 @@ class BagSource:
                  ) -> Iterator[Tuple[TopicPlan, int, Optional[bytes]]]:
         """Yield (plan, bag time ns, CDR bytes) in time order; ``skip``: output names to leave.
 
-        A message that does not convert gives ``None`` bytes (the caller counts it); a bag that
-        cannot be read further raises BagError.
+        A message that does not convert gives ``None`` bytes (the caller counts it; why is in
+        ``errors[plan.out]``, the latest failure per output topic); a bag that cannot be read
+        further raises BagError.
         """
         skip = skip or set()
         conns = [c for c in self.reader.connections
@@ -195,7 +197,8 @@ class BagSource:
     def _convert(self, plan: TopicPlan, raw) -> Optional[bytes]:
         try:
             return bytes(self.converters[plan.msgtype](raw))
-        except Exception:  # noqa: B902 - one malformed message must not end the playback
+        except Exception as exc:  # noqa: B902 - one malformed message must not end the playback
+            self.errors[plan.out] = f'{type(exc).__name__}: {_one_line(exc)}'
             return None
 
     def close(self) -> None:

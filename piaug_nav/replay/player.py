@@ -4,8 +4,10 @@ A message recorded at bag time ``t`` is due at wall time ``w0 + (t - start) / ra
 loop sleeps until then, publishes, and when it publishes more than ``late_tolerance`` after
 the due time it counts the message as late (per topic, with the worst and the total
 lateness), so a replay that cannot keep up says so instead of silently falling behind;
-``drop_late`` drops such messages instead (counted as dropped). ``/clock`` follows the bag
-time every ``clock_period`` of bag time, also through gaps between messages.
+``drop_late`` drops such messages instead (counted as dropped). A message that does not
+convert is counted as bad with the reason. Every dropped or bad message is also reported
+through ``warn`` (the node's throttled log) and named, per topic, in ``summary()``. ``/clock``
+follows the bag time every ``clock_period`` of bag time, also through gaps between messages.
 """
 
 import dataclasses
@@ -23,6 +25,7 @@ class TopicStats:
     late: int = 0
     dropped: int = 0
     bad: int = 0  # messages that did not convert
+    error: str = ''  # why the first bad message did not convert
     max_late: float = 0.0  # s
     total_late: float = 0.0  # s, summed over late messages
 
@@ -57,13 +60,18 @@ class ReplayStats:
         return out
 
     def summary(self) -> str:
-        """One line: published, late, dropped, worst topics."""
+        """One line: published, late, dropped and bad (each with its topics), worst topics."""
         worst = sorted(((s.late, t) for t, s in self.topics.items() if s.late), reverse=True)
         text = (f'{self.published} messages, {self.bag_seconds:.1f} s of bag in '
                 f'{self.wall_seconds:.1f} s at rate {self.rate:g}: {self.late} late')
-        dropped = sum(s.dropped for s in self.topics.values())
+        dropped = {t: s.dropped for t, s in self.topics.items() if s.dropped}
         if dropped:
-            text += f', {dropped} dropped'
+            text += (f', {sum(dropped.values())} dropped late ('
+                     + ', '.join(f'{t} {n}' for t, n in dropped.items()) + ')')
+        bad = {t: s for t, s in self.topics.items() if s.bad}
+        if bad:
+            text += (f', {sum(s.bad for s in bad.values())} did not convert ('
+                     + ', '.join(f'{t} {s.bad}: {s.error}' for t, s in bad.items()) + ')')
         if worst:
             text += ' (' + ', '.join(
                 f'{t} {n}/{self.topics[t].published + self.topics[t].dropped} late, '
@@ -80,12 +88,14 @@ def play(source: BagSource, cfg: ReplayConfig, publish: Publish,
          now: Callable[[], float] = time.monotonic,
          sleep: Callable[[float], None] = time.sleep, skip: Optional[set] = None,
          stats: Optional[ReplayStats] = None,
-         on_progress: Optional[Callable[[ReplayStats], None]] = None) -> ReplayStats:
+         on_progress: Optional[Callable[[ReplayStats], None]] = None,
+         warn: Callable[[str], None] = lambda line: None) -> ReplayStats:
     """Play ``source`` once (or forever with ``cfg.loop``); return the stats.
 
     :param publish: called with (output topic, CDR bytes) for each message due
     :param publish_clock: called with the bag time (ns) for /clock, or None for no clock
     :param skip: output topics not to publish (e.g. types that are not installed)
+    :param warn: called with one line for each message dropped late or that did not convert
     """
     stats = stats or ReplayStats(str(source.path), cfg.rate)
     for plan in source.topics:
@@ -109,10 +119,15 @@ def play(source: BagSource, cfg: ReplayConfig, publish: Publish,
             stats.behind = max(0.0, late)
             if data is None:
                 s.bad += 1
+                s.error = s.error or source.errors.get(plan.out, 'did not convert')
+                warn(f'{plan.out}: message at bag time {(t - source.start) / NS:.3f} s did not '
+                     f'convert ({source.errors.get(plan.out, "unknown error")}); '
+                     f'{s.bad} so far')
                 continue
             if late > cfg.late_tolerance:
                 if cfg.drop_late:
                     s.dropped += 1
+                    warn(f'{plan.out}: dropped a message {late:.3f} s late; {s.dropped} so far')
                     continue
                 s.late += 1
                 s.total_late += late
