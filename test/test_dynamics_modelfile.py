@@ -94,6 +94,41 @@ def _bad_files(tmp_path):
             'no_attributes.pt': 'lacks the attribute'}
 
 
+class _BrokenSharedEncoding(nn.Module):
+    """The KBM file, except that a shared (B = 1) state's rollout is off by ``error``."""
+
+    def __init__(self, error: float) -> None:
+        super().__init__()
+        self.kbm = KBMModelFile()
+        self.error = error
+        self.dt, self.method, self.model_name, self.metadata = 0.1, 'kbm', 'broken', '{}'
+
+    @torch.jit.export
+    def encode(self, state: torch.Tensor, image: torch.Tensor, maps: torch.Tensor):
+        return self.kbm.encode(state, image, maps)
+
+    @torch.jit.export
+    def rollout(self, context: torch.Tensor, state: torch.Tensor, actions: torch.Tensor):
+        out = self.kbm.rollout(context, state, actions)
+        return out + self.error if state.shape[0] == 1 else out
+
+
+@pytest.mark.parametrize('error', [1e-1, 1e-4])
+def test_probe_rejects_a_file_whose_b1_rollout_differs_from_bk(tmp_path, error):
+    # 1e-4 passed the former 1e-3 tolerance; on CPU the bound is 1e-5 (probe_tolerance)
+    torch.jit.script(_BrokenSharedEncoding(error)).save(str(tmp_path / 'm.pt'))
+    with pytest.raises(UserError, match='differs from B = K .* broken NN_OPT') as info:
+        modelfile.load_model(tmp_path / 'm.pt')
+    assert '\n' not in str(info.value)
+    assert modelfile.probe_tolerance('cpu') == 1e-5 < error
+    assert modelfile.probe_tolerance(torch.device('cuda', 0)) == 1e-3
+
+
+def test_probe_accepts_every_shipped_model_on_cpu():
+    for path in sorted(models_dir().glob('*.pt')):  # max |B = 1 - B = K| measured: 2.4e-7
+        assert modelfile.load_model(path).path == path
+
+
 def test_load_model_rejects_bad_files_with_one_line(tmp_path):
     cases = _bad_files(tmp_path)
     for name, reason in cases.items():

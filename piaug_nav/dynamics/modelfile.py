@@ -89,9 +89,23 @@ def _probe(module: Any, device: Union[str, torch.device]) -> int:
         per_sample = module.rollout(context.expand(k, z), p['state'].expand(k, STATE_DIM),
                                     p['actions'])
         _check_tensor('rollout (B = K)', per_sample, (k, t, STATE_DIM))
-    if not torch.allclose(shared, per_sample, rtol=1e-3, atol=1e-3):  # loose: GPU kernels
-        raise UserError('rollout with B = 1 differs from B = K on the probe (broken NN_OPT)')
+    tol = probe_tolerance(shared.device)
+    if not torch.allclose(shared, per_sample, rtol=tol, atol=tol):
+        diff = float((shared - per_sample).abs().max())
+        raise UserError(f'rollout with B = 1 differs from B = K on the probe by {diff:.2g} '
+                        f'(> {tol:g} on {shared.device.type}): broken NN_OPT')
     return int(z)
+
+
+def probe_tolerance(device: Union[str, torch.device]) -> float:
+    """Return the B = 1 vs B = K tolerance (rtol = atol) of the load-time probe on ``device``.
+
+    CPU: 1e-5, 40x the largest difference measured on the shipped models (2.4e-7: vanilla,
+    pinn, piaug; 0 for the KBM files), so a file whose shared-encoding path is wrong by more
+    than float32 rounding is rejected. CUDA: 1e-3, for TF32 and batch-size-dependent GPU
+    kernels (not measured on this project's CPU-only machines).
+    """
+    return 1e-3 if torch.device(device).type == 'cuda' else 1e-5
 
 
 def _validate(module: Any, device: Union[str, torch.device]) -> Dict[str, Any]:
