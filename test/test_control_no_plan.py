@@ -1,0 +1,83 @@
+"""NO_PLAN means throttle 0: each of the controller's three ways to have no usable plan."""
+
+import math
+
+from helpers.toy_model import state_at, ToyModel
+import numpy as np
+import pytest
+import torch
+
+from piaug_nav.control import config as cc
+from piaug_nav.control.controller import Controller, ControllerConfig, Inputs, Status
+from piaug_nav.control.critics import CostGrid
+from piaug_nav.control.mission import Mission
+from piaug_nav.control.mppi import Validation
+from piaug_nav.waypoints import Waypoints
+
+
+def _driving(model, **cfg):
+    """Return a controller that has just sent an OK command with throttle > 0 (and steer)."""
+    config = ControllerConfig(require_costmap=False, require_steering=False,
+                              mppi=cc.MPPIConfig(num_samples=64, horizon=15), **cfg)
+    controller = Controller(model, config)
+    controller.set_mission(Mission(Waypoints(np.array([[12.0, 4.0, 0.0]]), np.zeros(1),
+                                             np.full(1, 3.0))))
+    ok = None
+    for i in range(5):
+        ok = controller.step(0.1 * i, Inputs(state=state_at(0.0, 0.0, 0.0, 2.0),
+                                             state_time=0.1 * i))
+        assert ok.status is Status.OK, ok.reason
+    assert ok.throttle > 0.0 and ok.steer != 0.0, 'the set-up must be driving and steering'
+    return controller, ok
+
+
+def _assert_stopped(decision, ok, controller, reason):
+    assert decision.status is Status.NO_PLAN and reason in decision.reason, decision.reason
+    assert decision.publish and decision.throttle == 0.0, 'NO_PLAN publishes throttle 0'
+    assert decision.steer == ok.steer and math.isfinite(decision.steer), 'steer is held'
+    # MPPI is told: the next solve starts from a stopped vehicle, not from the old throttle
+    assert float(controller.mppi.prev_action[0]) == 0.0
+    assert (controller.mppi.nominal[:, 0] == 0.0).all()
+
+
+def test_solve_failed_is_no_plan_with_throttle_0():
+    model = ToyModel()
+    controller, ok = _driving(model)
+
+    def fails(context, state, actions):
+        raise RuntimeError('the model broke at run time\nsecond line of the trace')
+
+    model.rollout = fails
+    d = controller.step(0.5, Inputs(state=state_at(0.0, 0.0, 0.0, 2.0), state_time=0.5))
+    _assert_stopped(d, ok, controller, 'solve failed: the model broke at run time')
+    assert '\n' not in d.reason and d.plan is None
+
+
+@pytest.mark.parametrize('cause', ['non_finite', 'lethal'])
+def test_plan_failing_validation_is_no_plan_with_throttle_0(cause):
+    model = ToyModel()
+    controller, ok = _driving(model)
+    x = Inputs(state=state_at(0.0, 0.0, 0.0, 2.0), state_time=0.5)
+    if cause == 'non_finite':
+        model.nan = True  # every predicted state is NaN
+    else:  # a wall of lethal cells all around the vehicle: no plan clears it
+        x.costmap = CostGrid(torch.full((80, 80), 100.0), torch.tensor([-20.0, -20.0]), 0.5)
+        x.costmap_time = 0.5
+    d = controller.step(0.5, x)
+    _assert_stopped(d, ok, controller, f'plan failed validation: {cause}')
+    assert d.plan is not None and d.plan.validation is Validation[cause.upper()]
+
+
+def test_non_finite_command_is_no_plan_with_throttle_0():
+    controller, ok = _driving(ToyModel())
+    real = controller.mppi.command
+
+    def nan_action(obs, scene):  # a valid plan whose action is not finite (defence in depth)
+        plan = real(obs, scene)
+        return plan._replace(action=torch.tensor([math.nan, 0.2]),
+                             validation=Validation.OK)
+
+    controller.mppi.command = nan_action
+    d = controller.step(0.5, Inputs(state=state_at(0.0, 0.0, 0.0, 2.0), state_time=0.5))
+    _assert_stopped(d, ok, controller, 'non-finite command')
+    assert controller.last_steer == ok.steer, 'the NaN steer is not remembered'
