@@ -146,3 +146,42 @@ def test_learning_rate_warms_up_then_decays_to_min_lr():
     assert get_lr(9, 100, cfg) == pytest.approx(1e-3)
     assert get_lr(100, 100, cfg) == pytest.approx(1e-4)
     assert get_lr(55, 100, cfg) == pytest.approx(5.5e-4)
+
+
+class _KBMOracle:
+    """A 'network' that predicts the KBM rollout of whatever B_P state it is given."""
+
+    def __init__(self, config):
+        self.kbm, self.seen = KBMModelFile(config).double(), {}
+
+    def __call__(self, state, state_p, image, maps, actions):
+        self.seen['state_p'] = state_p
+        zeros = torch.zeros(len(state), 1, dtype=torch.float64)
+        predicted = self.kbm.rollout(zeros, state, actions)
+        return predicted, None if state_p is None else self.kbm.rollout(zeros, state_p, actions)
+
+
+@pytest.mark.parametrize('method', ['piaug', 'pinn'])
+def test_batch_loss_labels_b_p_with_the_kbm_of_the_state_the_network_saw(method):
+    # Eq. 2b-2d wiring: the network's B_P input and the KBM labels come from the same state,
+    # X_AUG for PIAug (III-D), the raw X for PINN. With the KBM as the network, L_P is then
+    # 0; labelling the raw state instead of X_AUG (or the reverse) makes it large.
+    config = KBMConfig()
+    b = _Batch()
+    b.state, b.actions, b.targets = b.state.double(), b.actions.double(), b.targets.double()
+    scales = torch.tensor([2.5, 3.0, 3.5, 4.0], dtype=torch.float64)
+    cfg = TrainConfig(method=method, network=SMALL, lambda_pi=0.5)
+    stats = Statistics({}, torch.ones(16, dtype=torch.float64),
+                       torch.ones(5, dtype=torch.float64), 0)
+    constants = torch.tensor(config.constants(), dtype=torch.float64)
+    oracle = _KBMOracle(config)
+    loss, l_d, l_p = batch_loss(oracle, b, scales, cfg, stats, constants, config)
+    want_p = losses.augment(b.state, scales) if method == 'piaug' else b.state
+    assert torch.equal(oracle.seen['state_p'], want_p), 'B_P is X_AUG (PIAug) / X (PINN)'
+    assert l_p.item() < 1e-20, 'the labels are the KBM of another state than B_P'
+    assert loss.item() == pytest.approx(l_d.item() + 0.5 * l_p.item(), rel=1e-12)
+    # the wrong wiring is visible: the other state's labels give a large L_P
+    other = b.state if method == 'piaug' else losses.augment(b.state, scales)
+    wrong = losses.kbm_labels(other, b.actions, constants, config)
+    predicted_p = oracle(b.state, want_p, None, None, b.actions)[1]
+    assert losses.physics_loss(predicted_p, wrong, stats.kbm_scale).item() > 1e-2
