@@ -12,13 +12,14 @@ export FASTRTPS_DEFAULT_PROFILES_FILE := $(CURDIR)/config/fastdds_loopback.xml
 export AMENT_PREFIX_PATH := $(VENV)
 export CMAKE_PREFIX_PATH := $(VENV)
 
-.PHONY: setup test lint demo lock colcon clean help
+.PHONY: setup test lint demo lock colcon clean help mutation
 
 help:
 	@echo 'make setup  - .venv with pinned wheels, piaug_msgs built, piaug_nav installed'
 	@echo 'make test   - set-up if needed, then lint and the whole test suite'
 	@echo 'make demo   - set-up if needed, then the main job'
 	@echo 'make lock   - re-resolve requirements.txt into requirements.lock'
+	@echo 'make mutation - mutation score of the equation modules (not CI; hours on 2 cores)'
 
 setup: $(VENV)/.stamp-package
 
@@ -59,9 +60,25 @@ $(VENV)/.stamp-package: $(VENV)/.stamp-msgs setup.py setup.cfg
 lint: setup
 	$(PY) -m flake8 piaug_nav test tools launch setup.py
 
+# every test is bounded by pytest-timeout (setup.cfg: timeout); the 10 slowest are listed
 test: setup
 	$(PY) -m flake8 piaug_nav test tools launch setup.py
-	$(PY) -m pytest -ra
+	$(PY) -m pytest -ra --durations=10
+
+# Mutation testing (mutmut 2, its own venv) of the modules that carry the paper's equations,
+# one after another, each against its fast unit tests (tools/mutation.py MODULES). Resumable:
+# run it again to go on. Writes build/mutation/<module>.json and docs/results/mutation.md.
+MUTATION_VENV := $(BUILD)/mutation/venv
+MUTATION_MODULES ?= rotations losses state mppi critics kbm
+$(MUTATION_VENV)/.stamp: requirements-mutation.txt
+	test -x $(MUTATION_VENV)/bin/python || $(PYTHON) -m venv $(MUTATION_VENV)
+	$(MUTATION_VENV)/bin/python -m pip install --quiet --disable-pip-version-check \
+	  -r requirements-mutation.txt
+	touch $@
+
+mutation: setup $(MUTATION_VENV)/.stamp
+	$(PY) tools/mutation.py run $(MUTATION_MODULES)
+	$(PY) tools/mutation.py report
 
 # The closed-loop figure-8 (Table III), PIAug vs KBM, 4 m and 1 m goals; DEMO_RUNS=3 is the
 # paper's protocol (default 1 run each: 6.5 min measured on 2 cores). Output in reports/demo/.

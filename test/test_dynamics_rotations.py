@@ -95,3 +95,54 @@ def test_torchscript_equals_eager():
         assert torch.allclose(torch.jit.script(fn)(m), fn(m), atol=1e-6)
     r6 = rot.matrix_to_r6(m)
     assert torch.allclose(torch.jit.script(rot.r6_to_matrix)(r6), m, atol=1e-6)
+
+
+def test_quaternions_are_normalised_first():
+    q = _quaternions(16)
+    m = rot.quaternion_to_matrix(q)
+    assert torch.allclose(rot.quaternion_to_matrix(2.5 * q), m, atol=1e-12)
+    assert torch.allclose(rot.quaternion_to_matrix(0.1 * q), m, atol=1e-12)
+
+
+def test_matrix_to_quaternion_is_unit_for_a_slightly_scaled_matrix():
+    # a rotation matrix with rounding noise (here scaled by 1 + 1e-3) still gives a unit
+    # quaternion of the same rotation: the final normalisation is not a no-op
+    q = _quaternions(16)
+    back = rot.matrix_to_quaternion(rot.quaternion_to_matrix(q) * 1.001)
+    assert torch.allclose(back.norm(dim=-1), torch.ones(len(q), dtype=torch.float64),
+                          atol=1e-12)
+    assert _same_rotation(back, q).max() < 1e-3
+
+
+@pytest.mark.parametrize('sign', [1.0, -1.0])
+def test_pitch_of_a_matrix_just_past_90_degrees_is_clamped_not_nan(sign):
+    # |R[2, 0]| slightly above 1 by rounding (pitch -/+ 90 deg): asin must see +-1
+    m = rot.euler_to_matrix(torch.tensor(0.3, dtype=torch.float64),
+                            torch.tensor(sign * math.pi / 2, dtype=torch.float64),
+                            torch.tensor(0.0, dtype=torch.float64)).clone()
+    m[2, 0] = -sign * (1.0 + 1e-9)
+    _, pitch, _ = rot.matrix_to_euler(m)
+    assert pitch.item() == sign * math.pi / 2
+
+
+def test_euler_to_matrix_and_rot_z_keep_any_batch_shape():
+    g = torch.Generator().manual_seed(4)
+    yaw, pitch, roll = (torch.rand(2, 3, generator=g, dtype=torch.float64) for _ in range(3))
+    m = rot.euler_to_matrix(yaw, pitch, roll)
+    assert m.shape == (2, 3, 3, 3)
+    for i in range(2):
+        for j in range(3):
+            assert torch.equal(m[i, j], rot.euler_to_matrix(yaw[i, j], pitch[i, j], roll[i, j]))
+    z = rot.rot_z(yaw)
+    assert z.shape == (2, 3, 3, 3)
+    c, s = math.cos(yaw[1, 2].item()), math.sin(yaw[1, 2].item())
+    want = torch.tensor([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]], dtype=torch.float64)
+    assert torch.allclose(z[1, 2], want, atol=1e-15)
+
+
+def test_rotate_inverse_of_a_known_rotation_in_a_flat_batch():
+    m = rot.rot_z(torch.tensor([math.pi / 2, math.pi], dtype=torch.float64))  # (2, 3, 3)
+    v = torch.tensor([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0]], dtype=torch.float64)
+    want = torch.tensor([[1.0, 0.0, 0.0], [-1.0, 0.0, 0.0]], dtype=torch.float64)
+    assert torch.allclose(rot.rotate_inverse(m, v), want, atol=1e-15)
+    assert torch.allclose(rot.rotate(m, want), v, atol=1e-15)

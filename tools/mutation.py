@@ -15,6 +15,7 @@ Usage::
 
     python tools/mutation.py run MODULE [MODULE ...]   # resumable: mutmut keeps its cache
     python tools/mutation.py report                    # docs/results/mutation.md + .json
+    python tools/mutation.py dump MODULE               # build/mutation/MODULE.json now
 
 MODULE is a key of ``MODULES`` (kbm, losses, mppi, critics, state, rotations).
 """
@@ -183,11 +184,96 @@ def _dump(name, path, tree):
     (WORK / f'{name}.json').write_text(json.dumps(out, indent=1))
 
 
+# Surviving mutants judged equivalent (no test can tell them apart) or out of the equations'
+# scope: (module, the mutated line as mutmut writes it, stripped) -> why.
+_NORMALISED = ('equivalent: each candidate row is scaled by one positive factor, which the '
+               'normalisation two lines below removes')
+EXPLAINED = {
+    ('rotations', 'q_abs = torch.sqrt(torch.clamp(four_sq, min=2e-12))  # 2|w|, 2|x|, 2|y|, '
+     '2|z|'): 'equivalent: the floor only keeps the never-chosen candidates (the largest '
+    '|component| is >= 1/2) finite; 1e-12 or 2e-12 gives the same result',
+    ('rotations', '], dim=-2) * (2.0 * q_abs.unsqueeze(-1))'): _NORMALISED,
+    ('rotations', '], dim=-2) / (3.0 * q_abs.unsqueeze(-1))'): _NORMALISED,
+    ('rotations', '], dim=-2) / (2.0 / q_abs.unsqueeze(-1))'): _NORMALISED,
+    ('rotations', 'best = torch.argmax(q_abs, dim=-1, keepdim=True).unsqueeze(-2).expand('
+     'm.shape[:-2] + (1, 4))'): 'equivalent: the keepdim argmax ends in a dim of size 1, so '
+    'unsqueeze(-1) and unsqueeze(-2) give the same (..., 1, 1) shape',
+    ('rotations', 'wxyz = torch.where(wxyz[..., :1] <= 0, -wxyz, wxyz)'): 'equivalent: it only '
+    'differs when w == 0 exactly (180 degree rotations), where q and -q are the same rotation '
+    'and both satisfy the documented w >= 0',
+}
+
+
+def _score(counts):
+    """Return (killed incl. timeouts, mutants tested) of a module's counts."""
+    killed = counts['killed'] + counts['timeout']
+    return killed, killed + counts['survived'] + counts['suspicious']
+
+
+def report(out=REPORT):
+    """Write docs/results/mutation.md (and .json) from build/mutation/<module>.json."""
+    results = {}
+    for name in MODULES:
+        path = WORK / f'{name}.json'
+        if path.exists():
+            results[name] = json.loads(path.read_text())
+    lines = ['# Mutation score of the equation modules', '',
+             'Command (repository root; mutmut 2.5.1 in its own venv, '
+             '`requirements-mutation.txt`):',
+             '', '```bash', 'make mutation                      # all modules, one after another',
+             'make mutation MUTATION_MODULES=kbm # one module', '```', '',
+             'Each module is mutated against the fast unit tests that cover it '
+             '(`tools/mutation.py` `MODULES`). Killed counts the mutants whose tests failed '
+             '(timeouts included: a mutant that makes the tests hang is detected); the score '
+             'is killed / tested. Untested mutants are those the run had not reached.', '',
+             '| module | file | tests | mutants | killed | timeout | survived | untested | '
+             'score | explained survivors | score without them |',
+             '|---|---|---|---|---|---|---|---|---|---|---|']
+    for name, r in results.items():
+        c = r['counts']
+        killed, tested = _score(c)
+        explained = sum(1 for m in r['survived'] if _explanation(name, m))
+        total = sum(c[k] for k in ('killed', 'timeout', 'survived', 'suspicious', 'untested'))
+        score = f'{100.0 * killed / tested:.1f} %' if tested else '-'
+        rest = tested - explained
+        without = f'{100.0 * killed / rest:.1f} %' if rest else '-'
+        tests = ', '.join(f'`{t}`' for t in MODULES[name][1])
+        lines.append(f'| {name} | `{r["path"]}` | {tests} | {total} | {c["killed"]} | '
+                     f'{c["timeout"]} | {c["survived"]} | {c["untested"]} | {score} | '
+                     f'{explained} | {without} |')
+    missing = [name for name in MODULES if name not in results]
+    if missing:
+        lines += ['', f'Not run yet: {", ".join(missing)}.']
+    for name, r in results.items():
+        if not r['survived']:
+            continue
+        lines += ['', f'## Surviving mutants of {name} (`{r["path"]}`)', '']
+        for m in r['survived']:
+            why = _explanation(name, m)
+            lines += [f'Mutant {m["id"]}' + (f': {why}' if why else ': not explained yet'),
+                      '', '```diff', *m['diff'], '```', '']
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = out.with_suffix('.md.tmp')
+    tmp.write_text('\n'.join(lines).rstrip() + '\n')
+    os.replace(tmp, out)
+    tmp = out.with_suffix('.json.tmp')
+    tmp.write_text(json.dumps(results, indent=1) + '\n')
+    os.replace(tmp, out.with_suffix('.json'))
+
+
+def _explanation(module, mutant):
+    added = [ln[1:].strip() for ln in mutant['diff'] if ln.startswith('+')]
+    return next((EXPLAINED[(module, a)] for a in added if (module, a) in EXPLAINED), '')
+
+
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.split('\n')[0])
     sub = parser.add_subparsers(dest='cmd', required=True)
     p = sub.add_parser('run')
     p.add_argument('modules', nargs='*', default=list(MODULES))
+    sub.add_parser('report')
+    p = sub.add_parser('dump')
+    p.add_argument('modules', nargs='+', choices=list(MODULES))
     p = sub.add_parser('serve')
     p.add_argument('sock')
     p.add_argument('tree')
@@ -199,6 +285,11 @@ def main(argv=None):
         serve(args.sock, args.tree)
     elif args.cmd == 'client':
         client(args.sock, [a for a in args.pytest_args if a != '--'])
+    elif args.cmd == 'report':
+        report()
+    elif args.cmd == 'dump':
+        for name in args.modules:
+            _dump(name, MODULES[name][0], _tree(name))
     else:
         unknown = set(args.modules) - set(MODULES)
         if unknown:
