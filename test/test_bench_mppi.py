@@ -4,6 +4,7 @@ import json
 import subprocess
 import sys
 
+from helpers.checks import assert_one_error_line
 from helpers.toy_model import state_at
 import pytest
 import torch
@@ -60,4 +61,4 @@ def test_quick_benchmark_writes_all_cases_and_targets(tmp_path):
 def test_bad_arguments_exit_2():
     result = subprocess.run([sys.executable, '-m', 'piaug_nav', 'bench', 'mppi', '--K', '1'],
                             capture_output=True, text=True, timeout=120)
-    assert result.returncode == 2 and 'Traceback' not in result.stderr
+    assert_one_error_line(result.returncode, result.stderr, 'piaug bench: error: --K must be')

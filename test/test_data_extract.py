@@ -6,6 +6,7 @@ import subprocess
 import sys
 
 from helpers import tiny_bag
+from helpers.checks import assert_one_error_line
 import numpy as np
 import pytest
 import torch
@@ -149,17 +150,19 @@ def test_truncated_and_foreign_bags_fail_in_one_line_and_keep_the_rest(tiny, tmp
 def test_user_mistakes_exit_2_without_traceback(tiny, tmp_path):
     params = tiny_bag.params_file(tmp_path / 'params.yaml')
     missing = _extract(tmp_path / 'nothing.bag', '--out', tmp_path / 'ds', '--params', params)
-    assert missing.returncode == 2 and 'does not exist' in missing.stderr
+    assert_one_error_line(missing.returncode, missing.stderr, 'does not exist')
     bad = params.read_text().replace('horizon: 5', 'horizon: 0')
     (tmp_path / 'bad.yaml').write_text(bad)
     result = _extract(tiny / 'tiny.bag', '--out', tmp_path / 'ds', '--params',
                       tmp_path / 'bad.yaml')
-    assert result.returncode == 2 and 'horizon' in result.stderr
+    assert_one_error_line(result.returncode, result.stderr, 'horizon')
     other = params.read_text() + '    cmd:\n      topic: /nope\n'
     (tmp_path / 'other.yaml').write_text(other)
     result = _extract(tiny / 'tiny.bag', '--out', tmp_path / 'ds2', '--params',
                       tmp_path / 'other.yaml')
-    assert result.returncode == 2 and 'has no /nope' in result.stderr
+    # the unused-topic warning comes first (a warning, not the error): one error line
+    errors = [line for line in result.stderr.splitlines() if 'error:' in line]
+    assert result.returncode == 2 and len(errors) == 1 and 'has no /nope' in errors[0]
     for r in (missing, result):
         assert 'Traceback' not in r.stderr
 

@@ -5,6 +5,7 @@ import subprocess
 import sys
 
 from helpers import tiny_bag
+from helpers.checks import assert_one_error_line
 import pytest
 
 from piaug_nav import cli
@@ -53,5 +54,5 @@ def test_user_mistakes_exit_2_without_traceback(setup, tmp_path):
                                  str(data_dir), '--models', *models, '--out',
                                  str(tmp_path / 'r'), '--quiet'], capture_output=True,
                                 text=True, timeout=120)
-        assert result.returncode == 2 and message in result.stderr, result.stderr
+        assert_one_error_line(result.returncode, result.stderr, message)  # corrupt model too
         assert 'Traceback' not in result.stderr
