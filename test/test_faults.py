@@ -26,13 +26,27 @@ def test_no_other_process_died(result):
     assert result['error'] == '' and result['deaths'] == [], result
 
 
-@pytest.mark.parametrize('fault, timeout', [('costmap_node killed', 1.0),
-                                            ('odometry outage', 0.5)])
-def test_throttle_zero_while_stale_then_ok_again(result, fault, timeout):
-    f = result['faults'][fault]
-    assert f['stale_after'] <= timeout + 0.3, f  # the watchdog of that input
+# Per fault, in simulated time (lockstep), each bound = the measured value + a stated margin.
+# Measured: docs/results/faults.md (two committed runs) and this test's plan on the issue 19
+# branch at load ~15 on 2 cores (stale after 1.00 s / 0.50 s, OK again 3.9 s / 0.0 s).
+BOUNDS = {
+    # watchdog 1.0 s + one control tick 0.1 s (the watchdog is checked per tick; measured
+    # 1.10, 1.10, 1.00) + 0.05 s margin (one simulator step). OK again: measured 1.1, 3.6,
+    # 3.9 s; it is the restarted costmap_node's start-up (imports, DDS discovery, KISS-ICP)
+    # in wall time, during which the lockstep clock runs because the controller only answers
+    # STALE_INPUT, so it grows with the machine's load: margin 6 s over the worst measured.
+    'costmap_node killed': {'stale_after': 1.0 + 0.1 + 0.05, 'ok_after_recovery': 3.9 + 6.0},
+    # watchdog 0.5 s + one tick 0.1 s (measured 0.50 in all three runs) + 0.05 s margin. The
+    # simulator sends odometry again at the window's end, in simulated time: OK on the next
+    # tick (measured 0.00 in all three runs); margin one more tick.
+    'odometry outage': {'stale_after': 0.5 + 0.1 + 0.05, 'ok_after_recovery': 0.1 + 0.1},
+}
+
+
+@pytest.mark.parametrize('fault', sorted(BOUNDS))
+def test_throttle_zero_while_stale_then_ok_again(result, fault):
+    f, bound = result['faults'][fault], BOUNDS[fault]
+    assert f['stale_after'] <= bound['stale_after'], f  # the watchdog of that input
     assert f['commands_while_stale'] > 0 and f['max_throttle_while_stale'] == 0.0, f
-    # OK again after the input is back. The bound is loose: after a restart it includes the
-    # new costmap_node's start-up (above), which depends on the machine's load, not on the
-    # controller, which resumes on the first fresh costmap.
-    assert math.isfinite(f['ok_after_recovery']) and f['ok_after_recovery'] < 20.0, f
+    assert math.isfinite(f['ok_after_recovery']), f
+    assert f['ok_after_recovery'] <= bound['ok_after_recovery'], f

@@ -115,12 +115,6 @@ def run_faults(plan: FaultPlan, out_dir: pathlib.Path, params_file: Optional[str
     return result
 
 
-def _first(times, after: float) -> float:
-    """Return the first of the sorted ``times`` at or after ``after`` (NaN if none)."""
-    later = times[times >= after] if math.isfinite(after) else times[:0]
-    return float(later[0]) if len(later) else math.nan
-
-
 def _window(stamp, values, t0, t1):
     sel = (stamp >= t0) & (stamp < t1)
     return values[sel]
@@ -139,12 +133,6 @@ def analyse(out_dir: pathlib.Path, plan: FaultPlan, events: Dict[str, float],
     faults = {'costmap_node killed': (events.get('kill', math.nan),
                                       events.get('restart', math.nan)),
               'odometry outage': plan.outage}
-    # when the input is back: the restarted costmap_node's first costmap (its start-up takes
-    # wall time, during which the lockstep clock runs); sim_node's odometry at the outage end
-    costmaps = rec.get('/local_costmap')
-    cm = costmaps.stamp - clock0 if costmaps is not None else np.zeros(0)
-    restart = faults['costmap_node killed'][1]
-    back = {'costmap_node killed': _first(cm, restart), 'odometry outage': plan.outage[1]}
     for name, (start, end) in faults.items():
         stale = st[(st >= start) & (code == STALE)]
         t_stale = float(stale[0]) if len(stale) else math.nan
@@ -161,8 +149,6 @@ def analyse(out_dir: pathlib.Path, plan: FaultPlan, events: Dict[str, float],
             'commands_while_stale': int(len(stale_thr)),
             'mean_throttle_before': float(before.mean()) if len(before) else math.nan,
             'ok_after_recovery': t_ok - end,
-            'input_back': back[name] - end,  # s after ``end`` the input arrived again
-            'ok_after_input': _first(st[code == OK], back[name]) - back[name],
             'max_throttle_after_recovery': float(after.max()) if len(after) else math.nan}
     with np.load(out_dir / 'truth.npz') as truth:
         t, vx = truth['t'], truth['vx']
