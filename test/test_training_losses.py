@@ -185,3 +185,19 @@ def test_batch_loss_labels_b_p_with_the_kbm_of_the_state_the_network_saw(method)
     wrong = losses.kbm_labels(other, b.actions, constants, config)
     predicted_p = oracle(b.state, want_p, None, None, b.actions)[1]
     assert losses.physics_loss(predicted_p, wrong, stats.kbm_scale).item() > 1e-2
+
+
+def test_physics_path_is_x_p_then_its_kbm_rollout_as_network_states():
+    # B_P's path for the statistics: X_P, then Eq. 2b's KBM rollout mapped back to 16-d with
+    # pitch, roll and z held (the KBM model file maps its rollout the same way)
+    config = KBMConfig(wheelbase=2.4)
+    state, actions = _states(4, seed=5), _actions(4, 6, seed=6)
+    state[:, 2] = torch.tensor([0.5, -1.0, 2.0, 3.0], dtype=torch.float64)  # distinct z
+    constants = torch.tensor(config.constants(), dtype=torch.float64)
+    path = losses.physics_path(state, actions, constants, config)
+    assert path.shape == (4, 7, 16) and path.dtype == torch.float64
+    assert torch.equal(path[:, 0], state)
+    want = KBMModelFile(config).double().rollout(torch.zeros(4, 1, dtype=torch.float64),
+                                                 state, actions)
+    torch.testing.assert_close(path[:, 1:], want, atol=1e-9, rtol=0)
+    assert torch.equal(path[:, 1:, 2], state[:, 2:3].expand(4, 6)), 'z is held'
