@@ -237,3 +237,22 @@ def test_one_step_equals_the_rollout_of_one_step():
     assert torch.allclose(step, model.rollout(states, actions[:, None], pitch)[:, 0], atol=1e-12)
     shared = model(states[:1], actions, pitch)  # one state, K actions
     assert shared.shape == (40, 5)
+
+
+@pytest.mark.parametrize('bad', [{'wheelbase': 0.0}, {'dt': 0.0}, {'max_steer': 0.0},
+                                 {'wheelbase': -1.0}, {'k_throttle': -1e-9},
+                                 {'k_brake': -1e-9}, {'k_friction': -1e-9},
+                                 {'k_gravity': -1e-9}, {'k_steer': -1e-9},
+                                 {'min_speed': 5.0, 'max_speed': 5.0},
+                                 {'min_speed': 6.0, 'max_speed': 5.0}])
+def test_config_rejects_non_physical_constants(bad):
+    with pytest.raises(ValueError):
+        dataclasses.replace(KBMConfig(), **bad)
+
+
+def test_config_accepts_the_boundary_values():
+    # zero gains are physical (no friction, no gravity term ...); small positive sizes too
+    edge = dataclasses.replace(KBMConfig(), wheelbase=1e-3, dt=1e-3, max_steer=1e-3,
+                               min_speed=-1e-3, max_speed=0.0, **PHYSICS_OFF, k_steer=0.0)
+    assert edge.constants() == [1e-3, 0.0, 0.0, 0.0, 0.0, 0.0, -0.52]
+    assert KBMConfig().constants() == [3.0, 1.7621, 0.1234, 0.2230, 0.4521, 0.9570, -0.52]
