@@ -94,3 +94,13 @@ def test_kbm_network_round_trip_eq_2c():
 def test_talon_feedback_to_wheel_angle():
     assert st.talon_to_delta(_t(415.0)).item() == pytest.approx(-math.radians(30))
     assert st.talon_to_delta(_t(-100.0)).item() > 0
+
+
+def test_layouts_are_the_binding_ones_of_docs_conventions():
+    # network state [p (3), r6 (6), v (3), w (3), delta]; KBM [x, y, psi, v, delta]; U (2)
+    assert (st.STATE_DIM, st.KBM_DIM, st.ACTION_DIM) == (16, 5, 2)
+    assert (st.P, st.R6, st.V, st.W, st.DELTA) == (slice(0, 3), slice(3, 9), slice(9, 12),
+                                                   slice(12, 15), 15)
+    assert (st.KX, st.KY, st.KPSI, st.KV, st.KDELTA) == (0, 1, 2, 3, 4)
+    assert st.TARTANDRIVE_HEADING_OFFSET == math.pi / 2
+    assert st.TALON_TO_DELTA == pytest.approx(-math.radians(30.0) / 415.0, rel=1e-15)
