@@ -201,6 +201,9 @@ EXPLAINED = {
     ('rotations', 'wxyz = torch.where(wxyz[..., :1] <= 0, -wxyz, wxyz)'): 'equivalent: it only '
     'differs when w == 0 exactly (180 degree rotations), where q and -q are the same rotation '
     'and both satisfy the documented w >= 0',
+    ('losses', 'return kbm_rollout(x0, actions, pitch.unsqueeze(+1), constants.to(state.dtype), '
+     'kbm.dt,'): 'equivalent: the pitch of a (B, 16) state is (B,), for which unsqueeze(1) and '
+    'unsqueeze(-1) are the same',
 }
 
 
@@ -210,7 +213,7 @@ def _score(counts):
     return killed, killed + counts['survived'] + counts['suspicious']
 
 
-def report(out=REPORT):
+def report(out=REPORT, note=''):
     """Write docs/results/mutation.md (and .json) from build/mutation/<module>.json."""
     results = {}
     for name in MODULES:
@@ -244,6 +247,12 @@ def report(out=REPORT):
     missing = [name for name in MODULES if name not in results]
     if missing:
         lines += ['', f'Not run yet: {", ".join(missing)}.']
+    partial = [name for name, r in results.items() if r['counts']['untested']]
+    if partial:
+        lines += ['', f'Not finished (mutants left untested, the score is of those tested): '
+                  f'{", ".join(partial)}.']
+    if note:
+        lines += ['', note]
     for name, r in results.items():
         if not r['survived']:
             continue
@@ -271,7 +280,8 @@ def main(argv=None):
     sub = parser.add_subparsers(dest='cmd', required=True)
     p = sub.add_parser('run')
     p.add_argument('modules', nargs='*', default=list(MODULES))
-    sub.add_parser('report')
+    p = sub.add_parser('report')
+    p.add_argument('--note', default='', help='a paragraph added after the table')
     p = sub.add_parser('dump')
     p.add_argument('modules', nargs='+', choices=list(MODULES))
     p = sub.add_parser('serve')
@@ -286,7 +296,7 @@ def main(argv=None):
     elif args.cmd == 'client':
         client(args.sock, [a for a in args.pytest_args if a != '--'])
     elif args.cmd == 'report':
-        report()
+        report(note=args.note)
     elif args.cmd == 'dump':
         for name in args.modules:
             _dump(name, MODULES[name][0], _tree(name))
