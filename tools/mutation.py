@@ -43,7 +43,8 @@ REPORT = ROOT / 'docs' / 'results' / 'mutation.md'
 MODULES = {
     'kbm': ('piaug_nav/dynamics/kbm.py', ['test/test_dynamics_kbm.py']),
     'losses': ('piaug_nav/training/losses.py', ['test/test_training_losses.py']),
-    'mppi': ('piaug_nav/control/mppi.py', ['test/test_control_mppi.py']),
+    'mppi': ('piaug_nav/control/mppi.py', ['test/test_control_mppi.py',
+                                           'test/test_control_mppi_update.py']),
     'critics': ('piaug_nav/control/critics.py', ['test/test_control_critics.py',
                                                  'test/test_control_mppi.py']),
     'state': ('piaug_nav/dynamics/state.py', ['test/test_dynamics_state.py']),
