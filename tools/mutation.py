@@ -51,6 +51,7 @@ MODULES = {
     'rotations': ('piaug_nav/dynamics/rotations.py', ['test/test_dynamics_rotations.py']),
 }
 CHILD_TIMEOUT = 120.0  # s, a mutant that makes the tests loop is killed (mutmut: timeout)
+CHILD_TIMEOUT_CODE = 124
 
 
 def _tree(name):
@@ -113,7 +114,7 @@ def serve(sock_path, tree):
                 if time.monotonic() > deadline:
                     os.kill(pid, signal.SIGKILL)
                     os.waitpid(pid, 0)
-                    code = 124
+                    code = CHILD_TIMEOUT_CODE
                     break
                 time.sleep(0.02)
             try:
@@ -123,12 +124,19 @@ def serve(sock_path, tree):
 
 
 def client(sock_path, args):
-    """Run pytest ``args`` in the fork server; exit with pytest's exit code."""
+    """Run pytest ``args`` in the fork server; exit 1 when the mutant is caught, else 0 or 3+.
+
+    mutmut 2 counts only exit code 1 as killed. pytest exits 2 when a test module cannot be
+    imported (a mutant that breaks the module at import) and the server 124 when the tests
+    hang: both are the tests failing, so they become 1. Anything else (no reply, a usage
+    error, no tests) stays as it is and shows up as a survivor to look at.
+    """
     conn = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
     conn.connect(sock_path)
     conn.sendall(json.dumps(args).encode() + b'\n')
     reply = conn.makefile().readline().strip()
-    sys.exit(int(reply) if reply else 3)
+    code = int(reply) if reply else 3
+    sys.exit(1 if code in (1, 2, CHILD_TIMEOUT_CODE) else code)
 
 
 def run(modules, log):
