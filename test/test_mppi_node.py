@@ -49,9 +49,6 @@ class Feeder:
                              np.array([0.0, 0, 0, 1]), 'odom', time.time())
         self.costmap.publish(msgs.numpy_to_occupancy_grid(grid))
 
-    def stop_odometry(self) -> None:
-        self.timers[0].cancel()
-
 
 def last_status(statuses):
     return statuses[-1] if statuses else None
