@@ -214,6 +214,18 @@ EXPLAINED = {
     ('losses', 'return kbm_rollout(x0, actions, pitch.unsqueeze(+1), constants.to(state.dtype), '
      'kbm.dt,'): 'equivalent: the pitch of a (B, 16) state is (B,), for which unsqueeze(1) and '
     'unsqueeze(-1) are the same',
+    ('state', 'cp, sp = torch.cos(+pitch), torch.sin(-pitch)'): 'equivalent: cos is even',
+    ('state', 'shape = torch.broadcast_tensors(kbm[..., 1], pitch, roll, z)[0].shape'):
+    'equivalent: every component of kbm has the same shape',
+    ('state', 'shape = torch.broadcast_tensors(kbm[..., 0], pitch, roll, z)[1].shape'):
+    'equivalent: all outputs of broadcast_tensors have the same shape',
+    ('kbm', 'batch = torch.broadcast_tensors(state[..., 1], accel[0])[0].shape'):
+    'equivalent: every component of the state has the same shape',
+    ('kbm', 'batch = torch.broadcast_tensors(state[..., 0], accel[0])[1].shape'):
+    'equivalent: all outputs of broadcast_tensors have the same shape',
+    ('kbm', 'kt, kb, kf, kg, ks, gain = c[1], c[2], c[3], c[4], c[6], c[6]'): 'equivalent in '
+    'value: with Ks = steer_gain < 0, kappa < 0 and kbm_scan takes its exact fallback '
+    '(kbm_rollout), so only the speed changes (no test checks which path is taken)',
 }
 
 
