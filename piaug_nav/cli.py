@@ -19,6 +19,8 @@ COMMANDS = (
     ('fit-kbm', 'fit_kbm', 'fit the extended KBM constants to a dataset, export models/kbm.pt'),
     ('train', 'train', 'train a Vanilla, PINN or PIAug dynamics network'),
     ('evaluate', 'evaluate', 'compare dynamics models per velocity domain and maneuver group'),
+    ('coverage', 'coverage', 'training vs evaluation coverage: histograms and table'),
+    ('study', 'study', 'studies: scaling (error against minutes of training data)'),
     ('export', 'export', 'export a dynamics model to a TorchScript model file'),
     ('bench', 'bench', 'benchmarks (rollout, sim, mapping, mppi): table + JSON'),
     ('figure8', 'figure8', 'closed-loop figure-8 experiment through the nodes (Table III)'),
@@ -44,7 +46,9 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: Optional[List[str]] = None) -> int:
     """Run the CLI; return the exit code."""
     parser = build_parser()
-    args = parser.parse_args(argv)
+    args, extra = parser.parse_known_args(argv)
+    if extra and not getattr(args, 'takes_any_arguments', False):  # e.g. a missing bench
+        parser.error(f'unrecognized arguments: {" ".join(extra)}')
     try:
         return int(args.func(args) or 0)
     except UserError as exc:
