@@ -1,0 +1,333 @@
+"""Mutation testing of the modules that carry the paper's equations (``make mutation``).
+
+mutmut 2 (pinned in ``requirements-mutation.txt``, installed into its own venv by the
+Makefile) changes one operator, number or name of a module at a time and runs the module's
+fast unit tests; a mutant whose tests still pass survives. mutmut works on a copy of the
+tracked (and new, not ignored) files in ``build/mutation/tree``, never on the work tree.
+
+Each test run would spend ~5 s importing torch and pytest, far more than the tests take, so
+the runner is a fork server: one process imports torch, numpy, scipy, hypothesis and pytest
+(never piaug_nav) and forks a child per mutant, which imports the mutated module afresh from
+the copy (no bytecode is written, so no stale ``.pyc`` can stand in for a mutant) and runs
+``pytest -x`` on the module's tests. The result is what ``python -m pytest`` would give.
+
+Usage::
+
+    python tools/mutation.py run MODULE [MODULE ...]   # resumable: mutmut keeps its cache
+    python tools/mutation.py report                    # docs/results/mutation.md + .json
+    python tools/mutation.py dump MODULE               # build/mutation/MODULE.json now
+
+MODULE is a key of ``MODULES`` (kbm, losses, mppi, critics, state, rotations).
+"""
+
+import argparse
+import gc
+import json
+import os
+import pathlib
+import re
+import shutil
+import signal
+import socket
+import subprocess
+import sys
+import time
+
+ROOT = pathlib.Path(__file__).resolve().parent.parent
+WORK = ROOT / 'build' / 'mutation'
+MUTMUT = WORK / 'venv' / 'bin' / 'mutmut'
+CLIENT_PY = WORK / 'venv' / 'bin' / 'python'  # starts in 0.1 s (-S: no site, stdlib only)
+REPORT = ROOT / 'docs' / 'results' / 'mutation.md'
+
+# module -> (file mutated, the fast unit tests that cover it)
+MODULES = {
+    'kbm': ('piaug_nav/dynamics/kbm.py', ['test/test_dynamics_kbm.py']),
+    'losses': ('piaug_nav/training/losses.py', ['test/test_training_losses.py']),
+    'mppi': ('piaug_nav/control/mppi.py', ['test/test_control_mppi.py',
+                                           'test/test_control_mppi_update.py']),
+    'critics': ('piaug_nav/control/critics.py', ['test/test_control_critics.py',
+                                                 'test/test_control_mppi.py']),
+    'state': ('piaug_nav/dynamics/state.py', ['test/test_dynamics_state.py']),
+    'rotations': ('piaug_nav/dynamics/rotations.py', ['test/test_dynamics_rotations.py']),
+}
+CHILD_TIMEOUT = 120.0  # s, a mutant that makes the tests loop is killed (mutmut: timeout)
+CHILD_TIMEOUT_CODE = 124
+
+
+def _tree(name):
+    """Return the copy of the work tree for module ``name`` (it keeps mutmut's cache)."""
+    return WORK / f'tree-{name}'
+
+
+def _sync_tree(tree):
+    """Copy the tracked and new (not ignored) files of the work tree into ``tree``."""
+    files = subprocess.run(['git', 'ls-files', '-co', '--exclude-standard', '-z'], cwd=ROOT,
+                           check=True, capture_output=True).stdout.decode().split('\0')
+    for name in filter(None, files):
+        src = ROOT / name
+        if src.is_file() and not name.startswith(('models/', 'docs/')):
+            dst = tree / name
+            dst.parent.mkdir(parents=True, exist_ok=True)
+            shutil.copy2(src, dst)
+    for cache in tree.rglob('__pycache__'):
+        shutil.rmtree(cache, ignore_errors=True)
+
+
+def serve(sock_path, tree):
+    """Import the heavy dependencies once, then fork one pytest run per request."""
+    sys.dont_write_bytecode = True
+    os.chdir(tree)
+    sys.path.insert(0, str(tree))
+    import hypothesis  # noqa: F401
+    import numpy  # noqa: F401
+    import pytest
+    import rclpy  # noqa: F401  (the test harness imports it)
+    import scipy  # noqa: F401
+    import torch  # noqa: F401
+    assert not any(m.startswith('piaug_nav') for m in sys.modules), 'piaug_nav preloaded'
+    gc.freeze()  # the children's collections (pytest runs several) skip the preloaded heap
+    server = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
+    server.bind(sock_path + '.tmp')
+    server.listen(1)
+    os.replace(sock_path + '.tmp', sock_path)  # appears only once it listens
+    while True:
+        conn, _ = server.accept()
+        with conn:
+            args = json.loads(conn.makefile().readline())
+            pid = os.fork()
+            if pid == 0:
+                server.close()
+                devnull = os.open(os.devnull, os.O_WRONLY)
+                os.dup2(devnull, 1)
+                os.dup2(devnull, 2)
+                code = 3
+                try:
+                    code = int(pytest.main(args))
+                finally:
+                    os._exit(code)
+            deadline = time.monotonic() + CHILD_TIMEOUT
+            while True:
+                done, status = os.waitpid(pid, os.WNOHANG)
+                if done:
+                    code = os.waitstatus_to_exitcode(status)
+                    break
+                if time.monotonic() > deadline:
+                    os.kill(pid, signal.SIGKILL)
+                    os.waitpid(pid, 0)
+                    code = CHILD_TIMEOUT_CODE
+                    break
+                time.sleep(0.02)
+            try:
+                conn.sendall(b'%d\n' % code)
+            except OSError:
+                pass  # mutmut gave up on this run (its own timeout)
+
+
+def client(sock_path, args):
+    """Run pytest ``args`` in the fork server; exit 1 when the mutant is caught, else 0 or 3+.
+
+    mutmut 2 counts only exit code 1 as killed. pytest exits 2 when a test module cannot be
+    imported (a mutant that breaks the module at import) and the server 124 when the tests
+    hang: both are the tests failing, so they become 1. Anything else (no reply, a usage
+    error, no tests) stays as it is and shows up as a survivor to look at.
+    """
+    conn = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
+    conn.connect(sock_path)
+    conn.sendall(json.dumps(args).encode() + b'\n')
+    reply = conn.makefile().readline().strip()
+    code = int(reply) if reply else 3
+    sys.exit(1 if code in (1, 2, CHILD_TIMEOUT_CODE) else code)
+
+
+def run(modules, log):
+    """Run mutmut over ``modules`` one after another (resumable: mutmut's cache is kept)."""
+    for name in modules:
+        path, tests = MODULES[name]
+        tree = _tree(name)
+        _sync_tree(tree)
+        sock = str(WORK / f'{name}.sock')
+        # no plugin discovery (a second per run in this venv): hypothesis' plugin named below
+        env = dict(os.environ, PYTHONPATH=str(tree), PYTHONDONTWRITEBYTECODE='1',
+                   OMP_NUM_THREADS='1', MKL_NUM_THREADS='1', PYTEST_DISABLE_PLUGIN_AUTOLOAD='1')
+        if os.path.exists(sock):
+            os.unlink(sock)
+        server = subprocess.Popen([sys.executable, __file__, 'serve', sock, str(tree)], env=env)
+        try:
+            while not os.path.exists(sock):
+                if server.poll() is not None:
+                    raise SystemExit(f'mutation: the test server for {name} did not start')
+                time.sleep(0.1)
+            pytest_args = ['-x', '-q', '-p', 'no:cacheprovider', '-p', '_hypothesis_pytestplugin',
+                           '--assert=plain'] + tests
+            runner = ' '.join([str(CLIENT_PY), '-S', __file__, 'client', sock, '--']
+                              + pytest_args)
+            print(f'[mutation] {name}: {path} with {" ".join(tests)}', file=log, flush=True)
+            start = time.time()
+            # mutmut exits with a bit mask of its outcomes (survivors -> non-zero): not an error
+            subprocess.run([str(MUTMUT), 'run', '--paths-to-mutate', path, '--tests-dir',
+                            'test', '--runner', runner, '--no-progress', '--simple-output',
+                            '--test-time-base', '60'], cwd=tree, env=env, stdout=log,
+                           stderr=subprocess.STDOUT)
+            _dump(name, path, tree)
+            print(f'[mutation] {name}: done in {time.time() - start:.0f} s', file=log,
+                  flush=True)
+        finally:
+            server.terminate()
+            server.wait()
+
+
+def _dump(name, path, tree):
+    """Write WORK/NAME.json: the counts and the diff of every survivor (mutmut's cache)."""
+    ids = subprocess.run([str(MUTMUT), 'result-ids', 'survived'], cwd=tree,
+                         capture_output=True, text=True).stdout.split()
+    out = {'module': name, 'path': path, 'counts': {}, 'survived': []}
+    for status in ('killed', 'survived', 'timeout', 'suspicious', 'untested', 'skipped'):
+        found = subprocess.run([str(MUTMUT), 'result-ids', status], cwd=tree,
+                               capture_output=True, text=True).stdout.split()
+        out['counts'][status] = len(found)
+    for mutant in ids:
+        diff = subprocess.run([str(MUTMUT), 'show', mutant], cwd=tree, capture_output=True,
+                              text=True).stdout
+        lines = [ln for ln in diff.splitlines() if re.match(r'^[-+@]', ln)
+                 and not ln.startswith(('---', '+++'))]
+        out['survived'].append({'id': int(mutant), 'diff': lines})
+    (WORK / f'{name}.json').write_text(json.dumps(out, indent=1))
+
+
+# Surviving mutants judged equivalent (no test can tell them apart) or out of the equations'
+# scope: (module, the mutated line as mutmut writes it, stripped) -> why.
+_NORMALISED = ('equivalent: each candidate row is scaled by one positive factor, which the '
+               'normalisation two lines below removes')
+EXPLAINED = {
+    ('rotations', 'q_abs = torch.sqrt(torch.clamp(four_sq, min=2e-12))  # 2|w|, 2|x|, 2|y|, '
+     '2|z|'): 'equivalent: the floor only keeps the never-chosen candidates (the largest '
+    '|component| is >= 1/2) finite; 1e-12 or 2e-12 gives the same result',
+    ('rotations', '], dim=-2) * (2.0 * q_abs.unsqueeze(-1))'): _NORMALISED,
+    ('rotations', '], dim=-2) / (3.0 * q_abs.unsqueeze(-1))'): _NORMALISED,
+    ('rotations', '], dim=-2) / (2.0 / q_abs.unsqueeze(-1))'): _NORMALISED,
+    ('rotations', 'best = torch.argmax(q_abs, dim=-1, keepdim=True).unsqueeze(-2).expand('
+     'm.shape[:-2] + (1, 4))'): 'equivalent: the keepdim argmax ends in a dim of size 1, so '
+    'unsqueeze(-1) and unsqueeze(-2) give the same (..., 1, 1) shape',
+    ('rotations', 'wxyz = torch.where(wxyz[..., :1] <= 0, -wxyz, wxyz)'): 'equivalent: it only '
+    'differs when w == 0 exactly (180 degree rotations), where q and -q are the same rotation '
+    'and both satisfy the documented w >= 0',
+    ('losses', 'return kbm_rollout(x0, actions, pitch.unsqueeze(+1), constants.to(state.dtype), '
+     'kbm.dt,'): 'equivalent: the pitch of a (B, 16) state is (B,), for which unsqueeze(1) and '
+    'unsqueeze(-1) are the same',
+    ('state', 'cp, sp = torch.cos(+pitch), torch.sin(-pitch)'): 'equivalent: cos is even',
+    ('state', 'shape = torch.broadcast_tensors(kbm[..., 1], pitch, roll, z)[0].shape'):
+    'equivalent: every component of kbm has the same shape',
+    ('state', 'shape = torch.broadcast_tensors(kbm[..., 0], pitch, roll, z)[1].shape'):
+    'equivalent: all outputs of broadcast_tensors have the same shape',
+    ('kbm', 'batch = torch.broadcast_tensors(state[..., 1], accel[0])[0].shape'):
+    'equivalent: every component of the state has the same shape',
+    ('kbm', 'batch = torch.broadcast_tensors(state[..., 0], accel[0])[1].shape'):
+    'equivalent: all outputs of broadcast_tensors have the same shape',
+    ('kbm', 'kt, kb, kf, kg, ks, gain = c[1], c[2], c[3], c[4], c[6], c[6]'): 'equivalent in '
+    'value: with Ks = steer_gain < 0, kappa < 0 and kbm_scan takes its exact fallback '
+    '(kbm_rollout), so only the speed changes (no test checks which path is taken)',
+}
+
+
+def _score(counts):
+    """Return (killed incl. timeouts, mutants tested) of a module's counts."""
+    killed = counts['killed'] + counts['timeout']
+    return killed, killed + counts['survived'] + counts['suspicious']
+
+
+def report(out=REPORT, note=''):
+    """Write docs/results/mutation.md (and .json) from build/mutation/<module>.json."""
+    results = {}
+    for name in MODULES:
+        path = WORK / f'{name}.json'
+        if path.exists():
+            results[name] = json.loads(path.read_text())
+    lines = ['# Mutation score of the equation modules', '',
+             'Command (repository root; mutmut 2.5.1 in its own venv, '
+             '`requirements-mutation.txt`):',
+             '', '```bash', 'make mutation                      # all modules, one after another',
+             'make mutation MUTATION_MODULES=kbm # one module', '```', '',
+             'Each module is mutated against the fast unit tests that cover it '
+             '(`tools/mutation.py` `MODULES`). Killed counts the mutants whose tests failed '
+             '(timeouts included: a mutant that makes the tests hang is detected); the score '
+             'is killed / tested. Untested mutants are those the run had not reached.', '',
+             '| module | file | tests | mutants | killed | timeout | survived | untested | '
+             'score | explained survivors | score without them |',
+             '|---|---|---|---|---|---|---|---|---|---|---|']
+    for name, r in results.items():
+        c = r['counts']
+        killed, tested = _score(c)
+        explained = sum(1 for m in r['survived'] if _explanation(name, m))
+        total = sum(c[k] for k in ('killed', 'timeout', 'survived', 'suspicious', 'untested'))
+        score = f'{100.0 * killed / tested:.1f} %' if tested else '-'
+        rest = tested - explained
+        without = f'{100.0 * killed / rest:.1f} %' if rest else '-'
+        tests = ', '.join(f'`{t}`' for t in MODULES[name][1])
+        lines.append(f'| {name} | `{r["path"]}` | {tests} | {total} | {c["killed"]} | '
+                     f'{c["timeout"]} | {c["survived"]} | {c["untested"]} | {score} | '
+                     f'{explained} | {without} |')
+    missing = [name for name in MODULES if name not in results]
+    if missing:
+        lines += ['', f'Not run yet: {", ".join(missing)}.']
+    partial = [name for name, r in results.items() if r['counts']['untested']]
+    if partial:
+        lines += ['', f'Not finished (mutants left untested, the score is of those tested): '
+                  f'{", ".join(partial)}.']
+    if note:
+        lines += ['', note]
+    for name, r in results.items():
+        if not r['survived']:
+            continue
+        lines += ['', f'## Surviving mutants of {name} (`{r["path"]}`)', '']
+        for m in r['survived']:
+            why = _explanation(name, m)
+            lines += [f'Mutant {m["id"]}' + (f': {why}' if why else ': not explained yet'),
+                      '', '```diff', *m['diff'], '```', '']
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = out.with_suffix('.md.tmp')
+    tmp.write_text('\n'.join(lines).rstrip() + '\n')
+    os.replace(tmp, out)
+    tmp = out.with_suffix('.json.tmp')
+    tmp.write_text(json.dumps(results, indent=1) + '\n')
+    os.replace(tmp, out.with_suffix('.json'))
+
+
+def _explanation(module, mutant):
+    added = [ln[1:].strip() for ln in mutant['diff'] if ln.startswith('+')]
+    return next((EXPLAINED[(module, a)] for a in added if (module, a) in EXPLAINED), '')
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__.split('\n')[0])
+    sub = parser.add_subparsers(dest='cmd', required=True)
+    p = sub.add_parser('run')
+    p.add_argument('modules', nargs='*', default=list(MODULES))
+    p = sub.add_parser('report')
+    p.add_argument('--note', default='', help='a paragraph added after the table')
+    p = sub.add_parser('dump')
+    p.add_argument('modules', nargs='+', choices=list(MODULES))
+    p = sub.add_parser('serve')
+    p.add_argument('sock')
+    p.add_argument('tree')
+    p = sub.add_parser('client')
+    p.add_argument('sock')
+    p.add_argument('pytest_args', nargs=argparse.REMAINDER)
+    args = parser.parse_args(argv)
+    if args.cmd == 'serve':
+        serve(args.sock, args.tree)
+    elif args.cmd == 'client':
+        client(args.sock, [a for a in args.pytest_args if a != '--'])
+    elif args.cmd == 'report':
+        report(note=args.note)
+    elif args.cmd == 'dump':
+        for name in args.modules:
+            _dump(name, MODULES[name][0], _tree(name))
+    else:
+        unknown = set(args.modules) - set(MODULES)
+        if unknown:
+            parser.error(f'unknown module(s): {", ".join(sorted(unknown))}')
+        run(args.modules, sys.stdout)
+
+
+if __name__ == '__main__':
+    main()
