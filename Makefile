@@ -67,7 +67,7 @@ test: setup
 # paper's protocol (default 1 run each: 6.5 min measured on 2 cores). Output in reports/demo/.
 DEMO_RUNS ?= 1
 demo: setup
-	@DEMO_RUNS=$(DEMO_RUNS) $(PY) -m piaug_nav.demo
+	@DEMO_RUNS=$(DEMO_RUNS) $(PY) -m piaug_nav.tools.demo
 
 lock:
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -95,7 +95,7 @@ models: setup
 	rm -rf $(MODELS_BUILD) $(addprefix runs/train/,vanilla pinn piaug)
 	mkdir -p $(MODELS_BUILD) $(MODELS_REPORT)
 	date +%s > $(MODELS_BUILD)/start
-	$(PY) -m piaug_nav.data.sim_params --out $(MODELS_BUILD)/sim.yaml
+	$(PY) -m piaug_nav.core.data.sim_params --out $(MODELS_BUILD)/sim.yaml
 	@echo '[models] simulating $(words $(MODELS_TRAIN_SEEDS)) low and $(words $(MODELS_EVAL_SEEDS)) balanced runs of $(MODELS_SIM_SECONDS) s'
 	(for s in $(MODELS_TRAIN_SEEDS); do $(PY) -m piaug_nav simulate --quiet --profile low \
 	  --seed $$s --duration $(MODELS_SIM_SECONDS) --params $(MODELS_BUILD)/sim.yaml \

@@ -36,8 +36,8 @@ setup(
     description='PIAug navigation stack for an off-road ATV (ROS 2 Jazzy).',
     license='Apache-2.0',
     entry_points={
-        'console_scripts': [f'{n} = piaug_nav.nodes.{n}:main' for n in NODES] + [
-            'piaug = piaug_nav.cli:main',
+        'console_scripts': [f'{n} = piaug_nav.ros.{n}:main' for n in NODES] + [
+            'piaug = piaug_nav.tools.cli:main',
         ],
     },
 )

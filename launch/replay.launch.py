@@ -5,7 +5,7 @@
 bag_replay_node plays the bag with /clock (the recorded /cmd goes to /recorded/cmd);
 costmap_node, map_node and mppi_node run on the bag's clock, the controller open loop. On
 these development machines there is no launch system: ``piaug replay`` runs the same graph
-through piaug_nav.supervisor (and writes the report). A test parses this file.
+through piaug_nav.tools.supervisor (and writes the report). A test parses this file.
 """
 
 import os

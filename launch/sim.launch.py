@@ -5,7 +5,7 @@
 sim_node (params/sim.yaml + params/sim_node.yaml) publishes the TartanDrive sensors and
 /clock and consumes /cmd; costmap_node, map_node and mppi_node run on its clock;
 waypoint_publisher sends the mission. ``piaug figure8`` runs the same graph through
-piaug_nav.supervisor on machines without a launch system. A test parses this file.
+piaug_nav.tools.supervisor on machines without a launch system. A test parses this file.
 """
 
 import os

@@ -1,5 +1,5 @@
 # bag_replay_node: a ROS 1 (TartanDrive) or ROS 2 bag onto ROS 2 topics, with /clock.
-# Defaults live in piaug_nav/replay/bag.py (ReplayConfig).
+# Defaults live in piaug_nav/core/replay/bag.py (ReplayConfig).
 bag_replay_node:
   ros__parameters:
     bag: ''                     # ROS 1 .bag file or ROS 2 bag directory (required)

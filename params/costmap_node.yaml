@@ -1,6 +1,6 @@
 # costmap_node: vehicle poses (INS / KISS-ICP) -> rolling height grid -> lethal-height costmap.
-# Defaults live in piaug_nav/mapping/pipeline.py (CostmapNodeConfig); offline tools read this
-# file too (piaug bench mapping, python -m piaug_nav.mapping.evaluate).
+# Defaults live in piaug_nav/core/mapping/pipeline.py (CostmapNodeConfig); offline tools read this
+# file too (piaug bench mapping, python -m piaug_nav.tools.harness.mapping_evaluate).
 costmap_node:
   ros__parameters:
     # ins: INS poses, costmap in the INS (controller's) frame; kiss_ins_prior: KISS-ICP with the
@@ -44,7 +44,7 @@ costmap_node:
       overhang_height: 2.5      # m above ground; higher points are ignored (0 = keep all)
       min_points: 1             # fewer points in a cell: unknown (-1)
       max_point_range: 0.0      # m from the lidar; farther points stay out of the grid (0 = all)
-    lidar_mount: [1.2, 0.0, 2.0]        # lidar in the vehicle frame (piaug_nav/rig.py)
+    lidar_mount: [1.2, 0.0, 2.0]        # lidar in the vehicle frame (piaug_nav/core/rig.py)
     initial_pose: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]  # pose_source kiss: x y z roll pitch yaw, 1st sweep
     odom_frame: odom
     vehicle_frame: vehicle

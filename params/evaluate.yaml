@@ -1,4 +1,4 @@
-# piaug evaluate (defaults in piaug_nav/evaluation/evaluate.py, EvaluateConfig).
+# piaug evaluate (defaults in piaug_nav/core/evaluation/evaluate.py, EvaluateConfig).
 evaluate:
   ros__parameters:
     horizons: [20, 50]    # T = 2 s (the training horizon) and 5 s (the controller's)

@@ -1,4 +1,4 @@
-# piaug extract: bags -> sequences (piaug_nav/data/config.py holds the defaults and says what
+# piaug extract: bags -> sequences (piaug_nav/core/data/config.py holds the defaults and says what
 # each means). Alignment per stream: hold (latest at or before the grid time), lab (the
 # TartanDrive converter: first message after the previous grid time, forward filled) or
 # interpolate; max_age (s) is the oldest a held value may be / the widest gap interpolated.

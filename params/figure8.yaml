@@ -1,5 +1,5 @@
 # The closed-loop figure-8 experiment (paper V-D, Table III) on the simulator.
-# Section figure8: the experiment (piaug_nav/experiments/figure8.py, Figure8Config).
+# Section figure8: the experiment (piaug_nav/tools/experiments/figure8.py, Figure8Config).
 # The other sections override the nodes' own params files for this experiment only.
 figure8:
   ros__parameters:
@@ -38,7 +38,7 @@ sim_node:
     wheel_rpm:
       enabled: false            # custom type, not published by sim_node anyway
     # The sensor resolution the shipped models were trained with (make models:
-    # piaug_nav/data/sim_params.py): same vehicle, world and noise; 16 x 360 lidar rays and a
+    # piaug_nav/core/data/sim_params.py): same vehicle, world and noise; 16 x 360 lidar rays and a
     # 128 x 68 camera instead of 32 x 1800 and 256 x 136. It also halves a run's wall time.
     lidar_rig:
       beams: 16

@@ -2,7 +2,7 @@
 # the controller turns back for a missed goal instead of standing next to it. The cost-to-go
 # from a rollout's final pose is the shortest forward path of this turning radius to the
 # pursued waypoint (the simulated Viking's kinematic minimum is 2.1 m / tan(0.52) = 3.7 m),
-# and constant full and half turns are among the samples (piaug_nav/control/config.py).
+# and constant full and half turns are among the samples (piaug_nav/core/control/config.py).
 mppi_node:
   ros__parameters:
     mppi:

@@ -1,5 +1,5 @@
 # Extended KBM (paper Eq. 1) constants for the offline tools (piaug export, fit-kbm).
-# Defaults live in piaug_nav/dynamics/kbm.py (KBMConfig): the lab's fitted torch_mpc
+# Defaults live in piaug_nav/core/dynamics/kbm.py (KBMConfig): the lab's fitted torch_mpc
 # configs/old/kbm_50.yaml gravity-throttle KBM, a_i = exp(p_i) (TARTANDRIVE.md §3.2).
 kbm:
   ros__parameters:

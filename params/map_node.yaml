@@ -1,5 +1,5 @@
 # map_node: registered lidar points + FPV image -> local RGB and 4-channel height maps.
-# Defaults live in piaug_nav/mapping/pipeline.py (MapNodeConfig).
+# Defaults live in piaug_nav/core/mapping/pipeline.py (MapNodeConfig).
 map_node:
   ros__parameters:
     odometry:                   # KISS-ICP, used unless use_registered_points

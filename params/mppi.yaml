@@ -1,4 +1,4 @@
-# mppi_node parameters (defaults live in piaug_nav/control/{controller,config}.py; this file
+# mppi_node parameters (defaults live in piaug_nav/core/control/{controller,config}.py; this file
 # names the ones a user changes). Swap the dynamics model by changing model_path only.
 mppi_node:
   ros__parameters:

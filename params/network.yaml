@@ -1,4 +1,4 @@
-# Sizes of the PIAug dynamics network (piaug_nav/dynamics/network.py, NetworkConfig holds the
+# Sizes of the PIAug dynamics network (piaug_nav/core/dynamics/network.py, NetworkConfig holds the
 # defaults; TartanDrive: latent 128, GRU hidden 128, action MLP 2 -> 16 -> 16).
 network:
   ros__parameters:

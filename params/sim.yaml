@@ -1,4 +1,4 @@
-# Simulator parameters (node sim_node), the defaults of piaug_nav/sim/config.py,
+# Simulator parameters (node sim_node), the defaults of piaug_nav/core/sim/config.py,
 # which says where each value comes from; docs/simulator.md describes the model.
 sim_node:
   ros__parameters:

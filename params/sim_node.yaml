@@ -1,5 +1,5 @@
 # sim_node: what the node needs beyond the simulator's parameters (params/sim.yaml, which
-# holds SimConfig for the same node). Defaults live in piaug_nav/experiments/lockstep.py
+# holds SimConfig for the same node). Defaults live in piaug_nav/core/sim/lockstep.py
 # (SimNodeConfig). Start it with both files:
 #   sim_node --ros-args --params-file params/sim.yaml --params-file params/sim_node.yaml
 sim_node:

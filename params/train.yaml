@@ -1,5 +1,5 @@
-# piaug train / piaug fit-kbm. Defaults live in piaug_nav/training/config.py (TrainConfig,
-# FitKBMConfig); network sizes in piaug_nav/dynamics/network.py (see params/network.yaml).
+# piaug train / piaug fit-kbm. Defaults live in piaug_nav/core/training/config.py (TrainConfig,
+# FitKBMConfig); network sizes in piaug_nav/core/dynamics/network.py (see params/network.yaml).
 # Sized for `make models` on 2 shared CPU cores (README "Training and evaluation").
 train:
   ros__parameters:

@@ -2,6 +2,6 @@
 
 import sys
 
-from piaug_nav.cli import main
+from piaug_nav.tools.cli import main
 
 sys.exit(main())

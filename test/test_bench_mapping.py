@@ -3,7 +3,7 @@
 import argparse
 import json
 
-from piaug_nav.bench import mapping
+from piaug_nav.tools.bench import mapping
 
 
 def test_bench_mapping_writes_table_and_json(tmp_path, capsys):

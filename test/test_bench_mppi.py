@@ -8,11 +8,11 @@ from helpers.toy_model import state_at
 import pytest
 import torch
 
-from piaug_nav.control import config as cc
-from piaug_nav.control.critics import Scene
-from piaug_nav.control.mppi import MPPI, Observation
-from piaug_nav.dynamics.modelfile import export_model
-from piaug_nav.dynamics.network import NetworkConfig, PIAugNet
+from piaug_nav.core.control import config as cc
+from piaug_nav.core.control.critics import Scene
+from piaug_nav.core.control.mppi import MPPI, Observation
+from piaug_nav.core.dynamics.modelfile import export_model
+from piaug_nav.core.dynamics.network import NetworkConfig, PIAugNet
 
 
 @pytest.fixture(scope='module')

@@ -4,9 +4,9 @@ import json
 
 import torch
 
-from piaug_nav import cli
-from piaug_nav.bench import common
-from piaug_nav.bench.rollout import MODELS
+from piaug_nav.tools import cli
+from piaug_nav.tools.bench import common
+from piaug_nav.tools.bench.rollout import MODELS
 
 
 def test_peak_memory_counts_a_known_cpu_allocation():

@@ -2,8 +2,8 @@
 
 import json
 
-from piaug_nav import cli
-from piaug_nav.bench import sim
+from piaug_nav.tools import cli
+from piaug_nav.tools.bench import sim
 
 
 def test_bench_sim_prints_a_table_and_writes_json(tmp_path, capsys):

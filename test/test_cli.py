@@ -5,7 +5,7 @@ import sys
 
 import pytest
 
-from piaug_nav import cli
+from piaug_nav.tools import cli
 
 DESIGN_COMMANDS = ['simulate', 'extract', 'fit-kbm', 'train', 'evaluate', 'bench', 'figure8',
                    'replay']
@@ -46,7 +46,7 @@ def test_bench_lists_its_benchmarks_and_is_honest_about_missing_ones(capsys):
     assert result.returncode == 0
     for name in ('rollout', 'sim', 'mapping', 'mppi'):
         assert name in result.stdout
-    from piaug_nav.commands import bench
+    from piaug_nav.tools.commands import bench
     missing = [name for name, _, _ in bench.BENCHES if not bench._available(name)]
     for name in missing:
         assert cli.main(['bench', name]) == 1

@@ -5,8 +5,8 @@ from typing import Tuple
 
 import pytest
 
-from piaug_nav import config as cfg
-from piaug_nav.errors import ConfigError
+from piaug_nav.core import config as cfg
+from piaug_nav.core.errors import ConfigError
 
 
 @dataclasses.dataclass(frozen=True)
@@ -87,8 +87,8 @@ def test_load_config_from_several_files_later_ones_override(tmp_path):
 
 
 def test_figure8_turn_params_add_to_the_experiment_params():
-    from piaug_nav.control.controller import ControllerConfig
-    from piaug_nav.paths import params_file
+    from piaug_nav.core.control.controller import ControllerConfig
+    from piaug_nav.core.paths import params_file
     got = cfg.load_config([params_file('mppi.yaml'), params_file('figure8_turn.yaml')],
                           'mppi_node', ControllerConfig)
     assert got.mppi.primitives and got.costs.waypoints.turning_radius == 4.0

@@ -5,12 +5,12 @@ import numpy as np
 import pytest
 import torch
 
-from piaug_nav import paths
-from piaug_nav.control import config as cc
-from piaug_nav.control.controller import Controller, ControllerConfig, Inputs, Status
-from piaug_nav.control.mission import Mission
-from piaug_nav.dynamics.modelfile import load_model
-from piaug_nav.waypoints import Waypoints
+from piaug_nav.core import paths
+from piaug_nav.core.control import config as cc
+from piaug_nav.core.control.controller import Controller, ControllerConfig, Inputs, Status
+from piaug_nav.core.control.mission import Mission
+from piaug_nav.core.dynamics.modelfile import load_model
+from piaug_nav.core.waypoints import Waypoints
 
 
 @pytest.fixture(scope='module')

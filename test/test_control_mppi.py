@@ -5,11 +5,10 @@ import numpy as np
 import pytest
 import torch
 
-from piaug_nav.control import config as cc
-from piaug_nav.control import critics
-from piaug_nav.control.mission import Mission
-from piaug_nav.control.mppi import importance_weights, MPPI, Observation, Validation
-from piaug_nav.waypoints import Waypoints
+from piaug_nav.core.control import config as cc, critics
+from piaug_nav.core.control.mission import Mission
+from piaug_nav.core.control.mppi import importance_weights, MPPI, Observation, Validation
+from piaug_nav.core.waypoints import Waypoints
 
 EMPTY = (torch.zeros(3, 8, 8), torch.zeros(7, 8, 8))
 
@@ -138,7 +137,7 @@ def test_warm_start_shifts_the_plan_by_one_step():
 
 
 def test_ar1_filter_equals_the_recursion():
-    from piaug_nav.control.mppi import ar1_filter
+    from piaug_nav.core.control.mppi import ar1_filter
     a, n = 0.7, torch.randn(5, 12, 2, generator=torch.Generator().manual_seed(0))
     x = n.clone()
     for i in range(1, 12):

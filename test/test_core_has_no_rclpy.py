@@ -1,4 +1,4 @@
-"""The core never imports rclpy: only piaug_nav/nodes/ may (STYLE.md principle 1)."""
+"""The core never imports rclpy: only piaug_nav/ros/ may (STYLE.md principle 1)."""
 
 import ast
 import pathlib
@@ -24,7 +24,7 @@ def test_rclpy_only_under_nodes():
                  for p in sorted(PACKAGE.rglob('*.py'))
                  if 'nodes' not in p.relative_to(PACKAGE).parts[:1]
                  for line in rclpy_imports(p)]
-    assert not offenders, f'rclpy imported outside piaug_nav/nodes/: {offenders}'
+    assert not offenders, f'rclpy imported outside piaug_nav/ros/: {offenders}'
 
 
 def test_checker_finds_an_import(tmp_path):

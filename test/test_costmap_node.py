@@ -6,8 +6,8 @@ import numpy as np
 from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import PointCloud2, PointField
 
-from piaug_nav import msgs
-from piaug_nav.mapping import transforms as tf
+from piaug_nav.core.mapping import transforms as tf
+from piaug_nav.ros import msgs
 
 MOUNT = ms.pose(1.2, 0.0, 2.0)  # rig.py lidar mount; the vehicle stands at the odom origin
 POST = ms.Box(6.0, 7.0, -1.0, 1.0, 1.2)  # 1.2 m tall, 6..7 m ahead

@@ -5,7 +5,7 @@ import numpy as np
 from piaug_msgs.msg import LocalMaps, MPPIStatus
 import pytest
 
-from piaug_nav import msgs
+from piaug_nav.ros import msgs
 
 
 def test_each_piaug_msgs_message_crosses_processes(launch, ros_client):

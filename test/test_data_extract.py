@@ -10,11 +10,11 @@ import numpy as np
 import pytest
 import torch
 
-from piaug_nav import cli
-from piaug_nav.data.bagread import bag_format
-from piaug_nav.data.dataset import Dataset
-from piaug_nav.dynamics.state import talon_to_delta
-from piaug_nav.errors import UserError
+from piaug_nav.core.data.bagread import bag_format
+from piaug_nav.core.data.dataset import Dataset
+from piaug_nav.core.dynamics.state import talon_to_delta
+from piaug_nav.core.errors import UserError
+from piaug_nav.tools import cli
 
 GRID_T = 0.1 * np.arange(1, 30)  # s after START: latest first stamp 0.037 -> 0.1, last 2.937
 

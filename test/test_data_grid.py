@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from piaug_nav.data import grid
+from piaug_nav.core.data import grid
 
 MS = 1_000_000  # ns
 

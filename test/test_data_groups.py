@@ -4,7 +4,7 @@ import math
 
 import numpy as np
 
-from piaug_nav.data.groups import BOUNDS, level, window_groups, window_stats
+from piaug_nav.core.data.groups import BOUNDS, level, window_groups, window_stats
 
 
 def test_levels_include_their_upper_bound_and_name_values_beyond():

@@ -3,7 +3,7 @@
 import pathlib
 import subprocess
 
-from piaug_nav import demo
+from piaug_nav.tools import demo
 
 REPO = pathlib.Path(__file__).resolve().parent.parent
 
@@ -36,4 +36,4 @@ def test_make_demo_runs_the_demo_module():
     result = subprocess.run(['make', '-n', 'demo', 'DEMO_RUNS=2'], cwd=REPO,
                             capture_output=True, text=True, timeout=60)
     assert result.returncode == 0, result.stderr
-    assert 'DEMO_RUNS=2' in result.stdout and '-m piaug_nav.demo' in result.stdout
+    assert 'DEMO_RUNS=2' in result.stdout and '-m piaug_nav.tools.demo' in result.stdout

@@ -5,8 +5,8 @@ import sys
 
 import torch
 
-from piaug_nav import cli
-from piaug_nav.dynamics.modelfile import load_model
+from piaug_nav.core.dynamics.modelfile import load_model
+from piaug_nav.tools import cli
 
 
 def test_export_kbm_writes_file_and_card(tmp_path, capsys):

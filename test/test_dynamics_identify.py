@@ -5,8 +5,8 @@ import dataclasses
 import pytest
 import torch
 
-from piaug_nav.dynamics.identify import fit_kbm, make_windows
-from piaug_nav.dynamics.kbm import CONSTANT_NAMES, kbm_rollout, KBMConfig
+from piaug_nav.core.dynamics.identify import fit_kbm, make_windows
+from piaug_nav.core.dynamics.kbm import CONSTANT_NAMES, kbm_rollout, KBMConfig
 
 TRUE = KBMConfig(wheelbase=2.6, k_throttle=2.1, k_brake=0.2, k_friction=0.35, k_gravity=0.8,
                  k_steer=1.6, steer_gain=-0.45)

@@ -6,11 +6,11 @@ import math
 import pytest
 import torch
 
-from piaug_nav.config import load_config
-from piaug_nav.dynamics import kbm as kbm_mod
-from piaug_nav.dynamics.kbm import KBMConfig, KinematicBicycle
-from piaug_nav.errors import ConfigError
-from piaug_nav.paths import params_file
+from piaug_nav.core.config import load_config
+from piaug_nav.core.dynamics import kbm as kbm_mod
+from piaug_nav.core.dynamics.kbm import KBMConfig, KinematicBicycle
+from piaug_nav.core.errors import ConfigError
+from piaug_nav.core.paths import params_file
 
 F64 = torch.float64
 PHYSICS_OFF = {'k_throttle': 0.0, 'k_brake': 0.0, 'k_friction': 0.0, 'k_gravity': 0.0}

@@ -6,12 +6,12 @@ import pytest
 import torch
 from torch import nn
 
-from piaug_nav.config import flatten
-from piaug_nav.dynamics import modelfile
-from piaug_nav.dynamics.kbm import KBMConfig, KBMModelFile, KinematicBicycle
-from piaug_nav.dynamics.state import network_to_kbm
-from piaug_nav.errors import UserError
-from piaug_nav.paths import models_dir
+from piaug_nav.core.config import flatten
+from piaug_nav.core.dynamics import modelfile
+from piaug_nav.core.dynamics.kbm import KBMConfig, KBMModelFile, KinematicBicycle
+from piaug_nav.core.dynamics.state import network_to_kbm
+from piaug_nav.core.errors import UserError
+from piaug_nav.core.paths import models_dir
 
 
 def _inputs(k=5, t=12, seed=0):

@@ -5,14 +5,14 @@ import math
 import pytest
 import torch
 
-from piaug_nav import cli
-from piaug_nav.config import load_config
-from piaug_nav.dynamics import modelfile
-from piaug_nav.dynamics.kbm import KinematicBicycle
-from piaug_nav.dynamics.network import NetworkConfig, PIAugNet
-from piaug_nav.dynamics.rotations import euler_to_matrix, matrix_to_r6
-from piaug_nav.dynamics.state import network_to_kbm
-from piaug_nav.paths import params_file
+from piaug_nav.core.config import load_config
+from piaug_nav.core.dynamics import modelfile
+from piaug_nav.core.dynamics.kbm import KinematicBicycle
+from piaug_nav.core.dynamics.network import NetworkConfig, PIAugNet
+from piaug_nav.core.dynamics.rotations import euler_to_matrix, matrix_to_r6
+from piaug_nav.core.dynamics.state import network_to_kbm
+from piaug_nav.core.paths import params_file
+from piaug_nav.tools import cli
 
 
 def _states(b, seed=0):

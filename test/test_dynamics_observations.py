@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 import torch
 
-from piaug_nav.dynamics.observations import image_to_tensor, maps_to_tensor
+from piaug_nav.core.dynamics.observations import image_to_tensor, maps_to_tensor
 
 
 def test_image_is_resized_scaled_and_channel_ordered():

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 import torch
 
-from piaug_nav import geometry
-from piaug_nav.dynamics import rotations as rot
+from piaug_nav.core import geometry
+from piaug_nav.core.dynamics import rotations as rot
 
 
 def _quaternions(n=64, seed=0):

@@ -6,9 +6,8 @@ import numpy as np
 import pytest
 import torch
 
-from piaug_nav import geometry
-from piaug_nav.dynamics import rotations as rot
-from piaug_nav.dynamics import state as st
+from piaug_nav.core import geometry
+from piaug_nav.core.dynamics import rotations as rot, state as st
 
 F64 = torch.float64
 

@@ -7,7 +7,7 @@ import sys
 from helpers import tiny_bag
 import pytest
 
-from piaug_nav import cli
+from piaug_nav.tools import cli
 
 
 @pytest.fixture(scope='module')

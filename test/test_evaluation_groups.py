@@ -4,10 +4,10 @@ import math
 
 import numpy as np
 
-from piaug_nav.data.dataset import Windows
-from piaug_nav.data.groups import window_groups, window_stats
-from piaug_nav.evaluation import tables
-from piaug_nav.evaluation.evaluate import HorizonResult, ModelErrors
+from piaug_nav.core.data.dataset import Windows
+from piaug_nav.core.data.groups import window_groups, window_stats
+from piaug_nav.core.evaluation import tables
+from piaug_nav.core.evaluation.evaluate import HorizonResult, ModelErrors
 
 DT, T = 0.1, 20
 

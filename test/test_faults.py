@@ -9,7 +9,7 @@ import math
 
 import pytest
 
-from piaug_nav.experiments.faults import FaultPlan, run_faults
+from piaug_nav.tools.experiments.faults import FaultPlan, run_faults
 
 
 @pytest.fixture(scope='module')

@@ -1,13 +1,13 @@
 """End to end: the real processes in lockstep drive the first figure-8 waypoints (KBM).
 
 sim_node, costmap_node, map_node, mppi_node and monitor_node run as supervised processes
-(``piaug_nav.experiments.figure8.run_once``); the shortened course is Start, Goal 1, Goal 2,
+(``piaug_nav.tools.experiments.figure8.run_once``); the shortened course is Start, Goal 1, Goal 2,
 Goal 3 (10 m apart). About a minute on two cores.
 """
 
 import pytest
 
-from piaug_nav.experiments import figure8 as f8
+from piaug_nav.tools.experiments import figure8 as f8
 
 
 @pytest.fixture(scope='module')

@@ -5,8 +5,8 @@ import math
 import numpy as np
 import pytest
 
-from piaug_nav.experiments import figure8 as f8, metrics as mt
-from piaug_nav.experiments.plot import plot_runs
+from piaug_nav.tools.experiments import figure8 as f8, metrics as mt
+from piaug_nav.tools.experiments.plot import plot_runs
 
 
 def circle_drive(speed=4.0, radius=10.0, dt=0.01, laps=1.0, collision_at=None):

@@ -5,7 +5,7 @@ import stat
 
 import pytest
 
-from piaug_nav.fileio import atomic_path, write_text_atomic
+from piaug_nav.core.fileio import atomic_path, write_text_atomic
 
 
 def test_write_replaces_atomically_and_uses_the_umask_mode(tmp_path):

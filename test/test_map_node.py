@@ -8,9 +8,9 @@ from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import Image, PointCloud2
 from test_costmap_node import bad_clouds, MOUNT, POST, SCENE, sweep_message
 
-from piaug_nav import msgs
-from piaug_nav.mapping import transforms as tf
-from piaug_nav.mapping.local_maps import LocalMapConfig
+from piaug_nav.core.mapping import transforms as tf
+from piaug_nav.core.mapping.local_maps import LocalMapConfig
+from piaug_nav.ros import msgs
 
 WINDOW = LocalMapConfig()
 

@@ -1,6 +1,6 @@
 """The accuracy report: one table per (world, pose source), targets judged per run."""
 
-from piaug_nav.mapping import evaluate as ev
+from piaug_nav.tools.harness import mapping_evaluate as ev
 
 
 def _run(seed, source, world='default', **values):
@@ -17,8 +17,8 @@ def test_report_groups_runs_and_judges_each_target():
     runs = [_run(0, 'ins', drift_final_pct=0.5, obstacle_recall_observed_pct=95.0),
             _run(1, 'ins', drift_final_pct=1.0, obstacle_recall_observed_pct=94.99),
             _run(0, 'kiss', world='features', free_lethal_pct=2.0, ground_rms_m=0.1)]
-    text = ev.report(runs, 'python -m piaug_nav.mapping.evaluate --seed 0 1')
-    assert '`python -m piaug_nav.mapping.evaluate --seed 0 1`' in text
+    text = ev.report(runs, 'python -m piaug_nav.tools.harness.mapping_evaluate --seed 0 1')
+    assert '`python -m piaug_nav.tools.harness.mapping_evaluate --seed 0 1`' in text
     ins, kiss = text.split('## world default, pose_source ins')[1].split('## world features')
     assert '| seed 0 | seed 1 |' in ins and 'obstacles from 10.0 m), pose_source kiss' in kiss
     assert '| drift_final_pct | < 1.0 | 0.5 met | 1.0 MISSED |' in ins

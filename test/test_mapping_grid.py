@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from piaug_nav.mapping import costmap as cm
-from piaug_nav.mapping.gridmap import GridConfig, HeightGrid
+from piaug_nav.core.mapping import costmap as cm
+from piaug_nav.core.mapping.gridmap import GridConfig, HeightGrid
 
 
 def _grid(size=2.0, resolution=0.5, **kw):

@@ -4,12 +4,12 @@ from helpers import mapping_scenes as ms
 import numpy as np
 import pytest
 
-from piaug_nav.mapping import transforms as tf
-from piaug_nav.mapping.ins import (deskew, InsConfig, InsSample, InsTrack, rotation_exp,
-                                   vehicle_sample)
-from piaug_nav.mapping.odometry import (InsOdometry, LidarOdometry, OdometryConfig, Registered,
-                                        Skipped)
-from piaug_nav.mapping.pipeline import CostmapNodeConfig, CostmapPipeline
+from piaug_nav.core.mapping import transforms as tf
+from piaug_nav.core.mapping.ins import (deskew, InsConfig, InsSample, InsTrack, rotation_exp,
+                                        vehicle_sample)
+from piaug_nav.core.mapping.odometry import (InsOdometry, LidarOdometry, OdometryConfig,
+                                             Registered, Skipped)
+from piaug_nav.core.mapping.pipeline import CostmapNodeConfig, CostmapPipeline
 
 MOUNT = tf.make_pose(translation=(1.2, 0.0, 2.0))
 SCENE = ms.Scene(boxes=ms.ring_of_boxes(30, 8.0, top=3.0) + ms.ring_of_boxes(40, 16.0, seed=2))

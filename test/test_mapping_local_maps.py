@@ -6,10 +6,10 @@ from helpers import mapping_scenes as ms
 import numpy as np
 import pytest
 
-from piaug_nav.dynamics.observations import maps_to_tensor
-from piaug_nav.mapping import transforms as tf
-from piaug_nav.mapping.local_maps import colour_points, LocalMapConfig, LocalMapper
-from piaug_nav.rig import CameraConfig
+from piaug_nav.core.dynamics.observations import maps_to_tensor
+from piaug_nav.core.mapping import transforms as tf
+from piaug_nav.core.mapping.local_maps import colour_points, LocalMapConfig, LocalMapper
+from piaug_nav.core.rig import CameraConfig
 
 CAMERA = CameraConfig()  # 1024 x 544 intrinsics, used at scale 0.25 -> 256 x 136
 

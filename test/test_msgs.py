@@ -8,7 +8,7 @@ from piaug_msgs.msg import LocalMaps
 import pytest
 from sensor_msgs.msg import PointCloud2, PointField
 
-from piaug_nav import msgs
+from piaug_nav.ros import msgs
 
 
 def test_stamp_round_trip():

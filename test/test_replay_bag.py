@@ -9,10 +9,10 @@ import pytest
 from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import PointCloud2
 
-from piaug_nav import msgs
-from piaug_nav.replay.bag import BagError, BagSource, NS, ReplayConfig
-from piaug_nav.replay.player import play
-from piaug_nav.sim.config import SimConfig
+from piaug_nav.core.replay.bag import BagError, BagSource, NS, ReplayConfig
+from piaug_nav.core.replay.player import play
+from piaug_nav.core.sim.config import SimConfig
+from piaug_nav.ros import msgs
 
 
 def small_config(**sensors) -> SimConfig:
@@ -25,7 +25,7 @@ def small_config(**sensors) -> SimConfig:
 
 @pytest.fixture(scope='module')
 def bags(tmp_path_factory):
-    from piaug_nav.sim.record import record
+    from piaug_nav.core.sim.record import record
     out = tmp_path_factory.mktemp('bags')
     return {fmt: record(small_config(), 2.0, out, fmt, stem=f'drive_{fmt}').bag
             for fmt in ('ros1', 'ros2')}

@@ -12,8 +12,8 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Image, PointCloud2
 from std_msgs.msg import Float32
 
-from piaug_nav import msgs
-from piaug_nav.sim.config import SimConfig
+from piaug_nav.core.sim.config import SimConfig
+from piaug_nav.ros import msgs
 
 TOPICS = {'/recorded/cmd': TwistStamped, '/cmd': TwistStamped, '/clock': Clock,
           '/odometry/filtered_odom': Odometry, '/ros_talon/current_position': Float32,
@@ -23,7 +23,7 @@ TOPICS = {'/recorded/cmd': TwistStamped, '/cmd': TwistStamped, '/clock': Clock,
 
 @pytest.fixture(scope='module')
 def bag(tmp_path_factory):
-    from piaug_nav.sim.record import record
+    from piaug_nav.core.sim.record import record
     c = SimConfig()
     c = dataclasses.replace(c, world=dataclasses.replace(c.world, size=60.0),
                             lidar=dataclasses.replace(c.lidar, azimuth_steps=600),

@@ -5,10 +5,10 @@ import math
 import numpy as np
 import pytest
 
-from piaug_nav.experiments.records import TopicRecord
-from piaug_nav.replay import report as rp
-from piaug_nav.replay.markdown import replay_markdown
-from piaug_nav.replay.run import path_waypoints
+from piaug_nav.core.records import TopicRecord
+from piaug_nav.tools.replay import report as rp
+from piaug_nav.tools.replay.markdown import replay_markdown
+from piaug_nav.tools.replay.run import path_waypoints
 
 
 def record(msgtype, stamp, clock=None, wall=None, values=None, xy=None):
@@ -96,7 +96,7 @@ def test_markdown_mentions_every_section():
 
 
 def test_replay_and_figure8_user_mistakes_are_one_line_exit_2(tmp_path, capsys):
-    from piaug_nav import cli
+    from piaug_nav.tools import cli
     assert cli.main(['replay', str(tmp_path / 'nope.bag'), '--model', 'models/kbm_lab.pt',
                      '--out', str(tmp_path / 'out')]) == 2
     assert 'does not exist' in capsys.readouterr().err

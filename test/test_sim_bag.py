@@ -1,4 +1,4 @@
-"""Recorded bags open with plain rosbags and look like TartanDrive's (piaug_nav.sim.record)."""
+"""Recorded bags open with plain rosbags and look like TartanDrive's (core.sim.record)."""
 
 import dataclasses
 
@@ -8,12 +8,12 @@ from rosbags.rosbag1 import Reader as Reader1
 from rosbags.rosbag2 import Reader as Reader2
 from rosbags.typesys import get_types_from_msg, get_typestore, Stores
 
-from piaug_nav.msgs import VELODYNE_FIELDS
-from piaug_nav.sim import bag
-from piaug_nav.sim.config import DriverConfig, SimConfig, WorldConfig
-from piaug_nav.sim.metadata import load_sim_config, read_run
-from piaug_nav.sim.record import record
-from piaug_nav.sim.world import World
+from piaug_nav.core.msgtypes import VELODYNE_FIELDS
+from piaug_nav.core.sim import bag
+from piaug_nav.core.sim.config import DriverConfig, SimConfig, WorldConfig
+from piaug_nav.core.sim.metadata import load_sim_config, read_run
+from piaug_nav.core.sim.record import record
+from piaug_nav.core.sim.world import World
 
 # TartanDrive topic names and types (TARTANDRIVE.md, docs/conventions.md).
 TARTANDRIVE = {

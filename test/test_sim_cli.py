@@ -5,9 +5,9 @@ import sys
 
 import pytest
 
-from piaug_nav import cli
-from piaug_nav.sim.config import SimConfig, WorldConfig
-from piaug_nav.sim.metadata import load_sim_config, params_yaml
+from piaug_nav.core.sim.config import SimConfig, WorldConfig
+from piaug_nav.core.sim.metadata import load_sim_config, params_yaml
+from piaug_nav.tools import cli
 
 
 @pytest.fixture

@@ -1,16 +1,16 @@
-"""The data-collection driver and the figure-8 course (piaug_nav.sim.driver, course)."""
+"""The data-collection driver and the figure-8 course (piaug_nav.core.sim.driver, course)."""
 
 import dataclasses
 
 import numpy as np
 import pytest
 
-from piaug_nav.sim.config import DriverConfig, SimConfig, WorldConfig
-from piaug_nav.sim.course import figure8_course, figure8_path
-from piaug_nav.sim.driver import Driver, OrnsteinUhlenbeck
-from piaug_nav.sim.simulator import Simulator
-from piaug_nav.sim.world import World
-from piaug_nav.waypoints import load_waypoints, save_waypoints
+from piaug_nav.core.sim.config import DriverConfig, SimConfig, WorldConfig
+from piaug_nav.core.sim.course import figure8_course, figure8_path
+from piaug_nav.core.sim.driver import Driver, OrnsteinUhlenbeck
+from piaug_nav.core.sim.simulator import Simulator
+from piaug_nav.core.sim.world import World
+from piaug_nav.core.waypoints import load_waypoints, save_waypoints
 
 WORLD = WorldConfig(size=160.0, clear_radius=10.0, flat_radius=20.0)
 

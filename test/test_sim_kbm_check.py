@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from piaug_nav.dynamics.kbm import KBMConfig
-from piaug_nav.sim import kbm_check
+from piaug_nav.core.dynamics.kbm import KBMConfig
+from piaug_nav.tools.harness import kbm_check
 
 
 def _straight_truth(speed, seconds=12.0, yaw_rate=0.0, dt=0.01):

@@ -12,8 +12,8 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Image, PointCloud2
 from std_msgs.msg import Float32, Header
 
-from piaug_nav import msgs
-from piaug_nav.experiments import lockstep as ls
+from piaug_nav.core.sim import lockstep as ls
+from piaug_nav.ros import msgs
 
 MS = 1_000_000
 
@@ -48,13 +48,13 @@ class FakeSim:
     """Steps of 50 ms; a lidar sweep completes every other step."""
 
     def __init__(self) -> None:
-        from piaug_nav.sim.messages import Message
+        from piaug_nav.core.sim.messages import Message
         self.Message = Message
         self.start_ns = self.now_ns = 1_000 * 1_000 * MS
         self.collision, self.commands = False, []
 
     def step(self, throttle, steer):
-        from piaug_nav.sim.simulator import StepResult
+        from piaug_nav.core.sim.simulator import StepResult
         self.commands.append((throttle, steer))
         self.now_ns += 50 * MS
         sweep = (self.now_ns - self.start_ns) % (100 * MS) == 0

@@ -1,4 +1,4 @@
-"""Sensor models against geometry the test computes by hand (piaug_nav.sim sensors)."""
+"""Sensor models against geometry the test computes by hand (piaug_nav.core.sim sensors)."""
 
 import dataclasses
 import math
@@ -6,14 +6,14 @@ import math
 import numpy as np
 import pytest
 
-from piaug_nav.geometry import quaternion_to_yaw
-from piaug_nav.sim.config import CameraSimConfig, LidarSimConfig, OdomSimConfig, SimConfig
-from piaug_nav.sim.config import WorldConfig
-from piaug_nav.sim.messages import (CameraImage, ImuData, LidarScan, OdometryData,
-                                    SteerPosition)
-from piaug_nav.sim.sensors import talon_to_delta
-from piaug_nav.sim.simulator import Simulator
-from piaug_nav.sim.world import ROCK, TREE, World
+from piaug_nav.core.geometry import quaternion_to_yaw
+from piaug_nav.core.sim.config import CameraSimConfig, LidarSimConfig, OdomSimConfig, SimConfig
+from piaug_nav.core.sim.config import WorldConfig
+from piaug_nav.core.sim.messages import (CameraImage, ImuData, LidarScan, OdometryData,
+                                         SteerPosition)
+from piaug_nav.core.sim.sensors import talon_to_delta
+from piaug_nav.core.sim.simulator import Simulator
+from piaug_nav.core.sim.world import ROCK, TREE, World
 
 FLAT = WorldConfig(size=120.0)
 

@@ -1,4 +1,4 @@
-"""Physics of the truth vehicle model (piaug_nav.sim.vehicle): plain expectations of a car."""
+"""Physics of the truth vehicle model (piaug_nav.core.sim.vehicle): plain expectations of a car."""
 
 import dataclasses
 import math
@@ -6,11 +6,11 @@ import math
 import numpy as np
 import pytest
 
-from piaug_nav.sim.config import SimConfig, VehicleParams, WorldConfig
-from piaug_nav.sim.simulator import Simulator
-from piaug_nav.sim.vehicle import (DELTA, flat_contact, G, PEDAL, R, STATE_SIZE, TruthModel,
-                                   VX, VY)
-from piaug_nav.sim.world import World
+from piaug_nav.core.sim.config import SimConfig, VehicleParams, WorldConfig
+from piaug_nav.core.sim.simulator import Simulator
+from piaug_nav.core.sim.vehicle import (DELTA, flat_contact, G, PEDAL, R, STATE_SIZE, TruthModel,
+                                        VX, VY)
+from piaug_nav.core.sim.world import World
 
 DT = 0.01
 

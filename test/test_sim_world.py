@@ -1,13 +1,13 @@
-"""The simulated world and its ground-truth queries (piaug_nav.sim.world)."""
+"""The simulated world and its ground-truth queries (piaug_nav.core.sim.world)."""
 
 import dataclasses
 
 import numpy as np
 import pytest
 
-from piaug_nav.sim.config import SimConfig, WorldConfig
-from piaug_nav.sim.metadata import params_yaml
-from piaug_nav.sim.world import GridSpec, ROCK, TREE, World
+from piaug_nav.core.sim.config import SimConfig, WorldConfig
+from piaug_nav.core.sim.metadata import params_yaml
+from piaug_nav.core.sim.world import GridSpec, ROCK, TREE, World
 
 SMALL = WorldConfig(size=120.0, trees_per_hectare=40.0, rocks_per_hectare=20.0,
                     clear_radius=10.0, flat_radius=15.0)

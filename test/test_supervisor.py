@@ -6,9 +6,9 @@ import sys
 
 import pytest
 
-from piaug_nav import paths
-from piaug_nav.supervisor import (child_environment, GraphFile, node_command, ProcessDied,
-                                  Supervisor)
+from piaug_nav.core import paths
+from piaug_nav.tools.supervisor import (child_environment, GraphFile, node_command, ProcessDied,
+                                        Supervisor)
 
 PY = sys.executable
 
@@ -109,7 +109,7 @@ def test_a_killed_supervisor_leaves_no_orphans(tmp_path, how):
     import subprocess
     import time
     script = (f'import sys, time; sys.path.insert(0, {str(paths.share_dir())!r})\n'
-              'from piaug_nav.supervisor import Supervisor\n'
+              'from piaug_nav.tools.supervisor import Supervisor\n'
               f'with Supervisor({str(tmp_path)!r}, domain_id=13) as sup:\n'
               f'    c = sup.start("child", [{PY!r}, "-c", "import time; time.sleep(120)"])\n'
               f'    print(c.popen.pid, flush=True)\n'

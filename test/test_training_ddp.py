@@ -8,7 +8,7 @@ import sys
 from helpers import tiny_bag
 import torch
 
-from piaug_nav.dynamics.modelfile import load_model
+from piaug_nav.core.dynamics.modelfile import load_model
 
 
 def _train(tmp_path, data, params, name, *extra):
@@ -43,9 +43,9 @@ def test_two_processes_equal_one_process_for_the_same_seed_and_global_batch(tmp_
 
 def _initial_parameters(params):
     """Return the weights before any step (same seed and config)."""
-    from piaug_nav.config import load_config
-    from piaug_nav.dynamics.network import PIAugNet
-    from piaug_nav.training.config import TrainConfig
+    from piaug_nav.core.config import load_config
+    from piaug_nav.core.dynamics.network import PIAugNet
+    from piaug_nav.core.training.config import TrainConfig
     cfg = load_config(params, 'train', TrainConfig)
     torch.manual_seed(cfg.seed)
     return {k: v.detach().clone() for k, v in PIAugNet(cfg.network).named_parameters()}

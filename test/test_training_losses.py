@@ -6,12 +6,12 @@ import math
 import pytest
 import torch
 
-from piaug_nav.dynamics.kbm import KBMConfig, KBMModelFile
-from piaug_nav.dynamics.network import NetworkConfig, PIAugNet
-from piaug_nav.training import losses
-from piaug_nav.training.config import TrainConfig
-from piaug_nav.training.stats import Statistics
-from piaug_nav.training.train import batch_loss, get_lr, Predictor
+from piaug_nav.core.dynamics.kbm import KBMConfig, KBMModelFile
+from piaug_nav.core.dynamics.network import NetworkConfig, PIAugNet
+from piaug_nav.core.training import losses
+from piaug_nav.core.training.config import TrainConfig
+from piaug_nav.core.training.stats import Statistics
+from piaug_nav.core.training.train import batch_loss, get_lr, Predictor
 
 SMALL = NetworkConfig(latent=8, gru_hidden=8, action_hidden=4, state_hidden=8,
                       conv_channels=(2, 2, 2, 2))

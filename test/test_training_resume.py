@@ -9,11 +9,11 @@ from helpers import tiny_bag
 import pytest
 import torch
 
-from piaug_nav import cli
-from piaug_nav.config import load_config
-from piaug_nav.dynamics.modelfile import load_model
-from piaug_nav.training.config import TrainConfig
-from piaug_nav.training.train import train
+from piaug_nav.core.config import load_config
+from piaug_nav.core.dynamics.modelfile import load_model
+from piaug_nav.core.training.config import TrainConfig
+from piaug_nav.core.training.train import train
+from piaug_nav.tools import cli
 
 
 @pytest.fixture(scope='module')

@@ -5,9 +5,9 @@ import numpy as np
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 import ros_harness
 
-from piaug_nav import msgs
-from piaug_nav.geometry import quaternion_to_yaw
-from piaug_nav.waypoints import load_waypoints
+from piaug_nav.core.geometry import quaternion_to_yaw
+from piaug_nav.core.waypoints import load_waypoints
+from piaug_nav.ros import msgs
 
 LATCHED = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL,
                      reliability=ReliabilityPolicy.RELIABLE)

@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from piaug_nav.errors import UserError
-from piaug_nav.waypoints import load_waypoints, save_waypoints, Waypoints
+from piaug_nav.core.errors import UserError
+from piaug_nav.core.waypoints import load_waypoints, save_waypoints, Waypoints
 
 
 def test_load_lab_format(tmp_path):

@@ -1,7 +1,7 @@
 """Typed configuration: frozen dataclasses are the one place where defaults live.
 
 A config dataclass flattens to ROS parameter names (``group.field``), so a node declares its
-parameters from the dataclass (``piaug_nav.nodes.params.declare_config``) and an offline tool
+parameters from the dataclass (``piaug_nav.ros.params.declare_config``) and an offline tool
 reads the same ``params/*.yaml`` file (``node: ros__parameters: {...}``) with
 :func:`load_config`. ROS parameters cannot be None, so configs use sentinels
 (``0.0 = derive``, ``''`` = unset) instead.
@@ -14,7 +14,7 @@ from typing import Any, Dict, Mapping, Type, TypeVar
 
 import yaml
 
-from piaug_nav.errors import ConfigError
+from piaug_nav.core.errors import ConfigError
 
 C = TypeVar('C')
 SCALARS = (bool, int, float, str)

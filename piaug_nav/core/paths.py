@@ -4,7 +4,7 @@ import os
 import pathlib
 
 PACKAGE = 'piaug_nav'
-_SOURCE_ROOT = pathlib.Path(__file__).resolve().parent.parent
+_SOURCE_ROOT = pathlib.Path(__file__).resolve().parents[2]  # piaug_nav/core/paths.py
 
 
 def share_dir() -> pathlib.Path:

@@ -12,8 +12,8 @@ from typing import Union
 import numpy as np
 import yaml
 
-from piaug_nav.errors import UserError
-from piaug_nav.fileio import write_text_atomic
+from piaug_nav.core.errors import UserError
+from piaug_nav.core.fileio import write_text_atomic
 
 
 @dataclasses.dataclass(frozen=True)

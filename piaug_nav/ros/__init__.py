@@ -1,1 +1,5 @@
-"""rclpy nodes: the only part of piaug_nav that imports rclpy. Each converts, calls, publishes."""
+"""The ROS edge: the rclpy nodes and every message <-> numpy conversion (``msgs``).
+
+Each node converts, calls the core, publishes. Nodes import the core and the shared helpers
+(``common``, ``params``, ``msgs``), never another node and never the tools.
+"""

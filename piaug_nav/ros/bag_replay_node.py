@@ -1,6 +1,6 @@
 """bag_replay_node: plays a ROS 1 (TartanDrive) or ROS 2 bag onto ROS 2 topics, with /clock.
 
-Reads through rosbags (``piaug_nav.replay.bag``), publishes each message's Jazzy CDR bytes as
+Reads through rosbags (``piaug_nav.core.replay.bag``), publishes each message's Jazzy CDR bytes as
 they are (no Python deserialisation, so 57k-point clouds at 10 Hz cost little) on its output
 topic (reliable; transient local for ``latched``), and ``/clock`` for ``use_sim_time``. The
 recorded ``/cmd`` goes to ``/recorded/cmd`` by default. A type without an installed Python
@@ -23,12 +23,11 @@ from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import String
 
-from piaug_nav.fileio import write_text_atomic
-from piaug_nav.nodes.common import run_node
-from piaug_nav.nodes.monitor_node import message_class
-from piaug_nav.nodes.params import declare_config
-from piaug_nav.replay.bag import BagError, BagSource, ReplayConfig
-from piaug_nav.replay.player import play, ReplayStats
+from piaug_nav.core.fileio import write_text_atomic
+from piaug_nav.core.replay.bag import BagError, BagSource, ReplayConfig
+from piaug_nav.core.replay.player import play, ReplayStats
+from piaug_nav.ros.common import message_class, run_node
+from piaug_nav.ros.params import declare_config
 
 exit_code = 0
 

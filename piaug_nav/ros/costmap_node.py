@@ -10,9 +10,7 @@ INS and a fallback each give one throttled warning; the node keeps running.
 """
 
 import collections
-import re
 import sys
-import time
 from typing import Optional
 
 from nav_msgs.msg import OccupancyGrid, Odometry
@@ -22,13 +20,13 @@ from rclpy.qos import (DurabilityPolicy, qos_profile_sensor_data, QoSProfile,
                        ReliabilityPolicy)
 from sensor_msgs.msg import PointCloud2
 
-from piaug_nav import msgs
-from piaug_nav.mapping import transforms as tf
-from piaug_nav.mapping.ins import vehicle_sample
-from piaug_nav.mapping.odometry import Skipped
-from piaug_nav.mapping.pipeline import CostmapNodeConfig, CostmapPipeline
-from piaug_nav.nodes.common import run_node
-from piaug_nav.nodes.params import declare_config
+from piaug_nav.core.mapping import transforms as tf
+from piaug_nav.core.mapping.ins import vehicle_sample
+from piaug_nav.core.mapping.odometry import Skipped
+from piaug_nav.core.mapping.pipeline import CostmapNodeConfig, CostmapPipeline
+from piaug_nav.ros import msgs
+from piaug_nav.ros.common import read_cloud, run_node, Throttle
+from piaug_nav.ros.params import declare_config
 
 try:  # tf2_msgs is not among the pip-installed Jazzy wheels; a ROS install has it
     from geometry_msgs.msg import TransformStamped
@@ -41,31 +39,6 @@ RELIABLE = QoSProfile(depth=5, reliability=ReliabilityPolicy.RELIABLE)
 INS_QOS = QoSProfile(depth=50, reliability=ReliabilityPolicy.BEST_EFFORT)
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
-WARN_PERIOD = 5.0  # s between two warnings of the same kind
-
-
-class Throttle:
-    """Say yes once per ``period`` seconds for each kind of message (monotonic clock)."""
-
-    def __init__(self, period: float = WARN_PERIOD) -> None:
-        self.period, self.last = period, {}
-
-    def __call__(self, kind: str) -> bool:
-        kind = re.sub(r'\d+', '#', kind)  # the same message with other numbers: one kind
-        now = time.monotonic()
-        if now - self.last.get(kind, -np.inf) < self.period:
-            return False
-        self.last[kind] = now
-        return True
-
-
-def read_cloud(msg: PointCloud2):
-    """Return (points (N, 3), times (N,) or None) of a cloud; raise ValueError if malformed."""
-    has_time = any(f.name == 'time' for f in msg.fields)
-    columns = msgs.pointcloud2_to_arrays(msg, ('x', 'y', 'z', 'time') if has_time
-                                         else ('x', 'y', 'z'))
-    points = np.stack([columns['x'], columns['y'], columns['z']], axis=1)
-    return points, columns.get('time')
 
 
 def transform_msg(pose: np.ndarray, stamp, parent: str, child: str):

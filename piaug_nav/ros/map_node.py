@@ -18,13 +18,12 @@ from rclpy.node import Node
 from rclpy.qos import qos_profile_sensor_data, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import Image, PointCloud2
 
-from piaug_nav import msgs
-from piaug_nav.mapping import transforms as tf
-from piaug_nav.mapping.odometry import Skipped
-from piaug_nav.mapping.pipeline import MapNodeConfig, MapPipeline
-from piaug_nav.nodes.common import run_node
-from piaug_nav.nodes.costmap_node import read_cloud, Throttle
-from piaug_nav.nodes.params import declare_config
+from piaug_nav.core.mapping import transforms as tf
+from piaug_nav.core.mapping.odometry import Skipped
+from piaug_nav.core.mapping.pipeline import MapNodeConfig, MapPipeline
+from piaug_nav.ros import msgs
+from piaug_nav.ros.common import read_cloud, run_node, Throttle
+from piaug_nav.ros.params import declare_config
 
 RELIABLE = QoSProfile(depth=5, reliability=ReliabilityPolicy.RELIABLE)
 KEEP = 50  # odometry stamps remembered for matching registered clouds

@@ -4,15 +4,13 @@ The supervised runs (``piaug figure8``, ``piaug replay``) learn what happens in 
 through this node, so the core never imports rclpy. Every ``topics`` entry
 (``topic:pkg/msg/Type``) is subscribed (reliable, depth 50); messages whose first field is a
 header are taken raw and only their stamp is read, unless ``experiments.records`` lists
-fields for the type. The record (see ``piaug_nav.experiments.records``) is written
+fields for the type. The record (see ``piaug_nav.core.records``) is written
 atomically every ``flush_period`` and at exit; the graph status JSON (node names, message
 counts, the last values per topic, the ROS clock) every ``graph_period``.
 """
 
-import importlib
 import json
 import math
-import struct
 import sys
 import time
 from typing import Dict, List
@@ -22,33 +20,18 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 
-from piaug_nav.experiments import records as rec
-from piaug_nav.fileio import atomic_path, write_text_atomic
-from piaug_nav.nodes.common import run_node
-from piaug_nav.nodes.params import declare_config
+from piaug_nav.core import records as rec
+from piaug_nav.core.fileio import atomic_path, write_text_atomic
+from piaug_nav.ros.common import message_class, raw_stamp, run_node
+from piaug_nav.ros.params import declare_config
 
 QOS = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE)
-
-
-def message_class(msgtype: str):
-    """Return the rclpy message class of 'pkg/msg/Type'; raise ValueError if unavailable."""
-    pkg, kind, name = msgtype.split('/')
-    try:
-        return getattr(importlib.import_module(f'{pkg}.{kind}'), name)
-    except (ImportError, AttributeError):
-        raise ValueError(f'message type {msgtype} is not installed') from None
 
 
 def header_first(cls) -> bool:
     """Tell whether the first field is a std_msgs/Header (its stamp leads the CDR)."""
     fields = list(cls.get_fields_and_field_types().items())
     return bool(fields) and fields[0][1] == 'std_msgs/Header'
-
-
-def raw_stamp(raw: bytes) -> float:
-    """Return the header stamp (s) of a raw little-endian CDR message that starts with one."""
-    sec, nanosec = struct.unpack_from('<iI', raw, 4)
-    return sec + nanosec * 1e-9
 
 
 def _values(msgtype: str, msg) -> List[float]:
@@ -78,7 +61,7 @@ class MonitorNode(Node):
         try:
             wanted = rec.parse_topics(self.cfg.topics)
         except ValueError as exc:
-            from piaug_nav.errors import UserError
+            from piaug_nav.core.errors import UserError
             raise UserError(str(exc)) from None
         self.topics: Dict[str, _Topic] = {}
         for topic, msgtype in wanted.items():

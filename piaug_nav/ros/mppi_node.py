@@ -1,6 +1,6 @@
 """mppi_node: odometry, steering, maps and waypoints in; throttle/steer out on ``cmd``.
 
-Converts messages, calls ``piaug_nav.control.controller.Controller``, publishes. Topic names
+Converts messages, calls ``piaug_nav.core.control.controller.Controller``, publishes. Topic names
 are parameters (``topics.*``, relative TartanDrive names by default; ``-r`` remaps too): in
 odometry, steering feedback, FPV image and local maps (only for models that use them),
 costmap, waypoints (latched Path), intervention (Bool); out ``cmd`` (TwistStamped: linear.x
@@ -22,17 +22,18 @@ from sensor_msgs.msg import Image
 from std_msgs.msg import Bool, Float32, Header
 import torch
 
-from piaug_nav import msgs, paths
-from piaug_nav.control.controller import (Controller, ControllerConfig, Decision, Inputs,
-                                          Status)
-from piaug_nav.control.critics import CostGrid
-from piaug_nav.control.mission import Mission
-from piaug_nav.dynamics import observations
-from piaug_nav.dynamics.modelfile import load_model
-from piaug_nav.dynamics.state import odometry_to_state, state_to_pose, talon_to_delta
-from piaug_nav.nodes.common import run_node
-from piaug_nav.nodes.params import declare_config
-from piaug_nav.waypoints import load_waypoints, Waypoints
+from piaug_nav.core import paths
+from piaug_nav.core.control.controller import (Controller, ControllerConfig, Decision, Inputs,
+                                               Status)
+from piaug_nav.core.control.critics import CostGrid
+from piaug_nav.core.control.mission import Mission
+from piaug_nav.core.dynamics import observations
+from piaug_nav.core.dynamics.modelfile import load_model
+from piaug_nav.core.dynamics.state import odometry_to_state, state_to_pose, talon_to_delta
+from piaug_nav.core.waypoints import load_waypoints, Waypoints
+from piaug_nav.ros import msgs
+from piaug_nav.ros.common import run_node
+from piaug_nav.ros.params import declare_config
 
 LATCHED = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL,
                      reliability=ReliabilityPolicy.RELIABLE)

@@ -10,7 +10,7 @@ messages.
 """
 
 import array
-from typing import Dict, NamedTuple, Optional, Sequence, Tuple
+from typing import Dict, Optional, Sequence, Tuple
 
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import Point, Pose, PoseStamped, Quaternion, Vector3
@@ -19,6 +19,8 @@ import numpy as np
 from piaug_msgs.msg import LocalMaps
 from sensor_msgs.msg import Image, PointCloud2, PointField
 from std_msgs.msg import Header
+
+from piaug_nav.core.msgtypes import GridData, LocalMapsData, OdometryData, VELODYNE_FIELDS
 
 __all__ = [
     'LocalMapsData', 'GridData', 'OdometryData',
@@ -65,19 +67,6 @@ def _buffer(values: np.ndarray, typecode: str) -> array.array:
 
 
 # ---------------------------------------------------------------- piaug_msgs/LocalMaps
-class LocalMapsData(NamedTuple):
-    """Local maps as arrays: rgb (H, W, 3) uint8, heights (4, H, W) float32, valid (H, W)."""
-
-    rgb: np.ndarray
-    heights: np.ndarray
-    valid: np.ndarray
-    resolution: float
-    origin_position: np.ndarray  # (3,) corner of cell (0, 0)
-    origin_quaternion: np.ndarray  # (4,) x, y, z, w
-    frame_id: str = ''
-    stamp: float = 0.0
-
-
 def local_maps_to_numpy(msg: LocalMaps) -> LocalMapsData:
     """Return views of a LocalMaps message's layers; raise ValueError if sizes disagree."""
     h, w = msg.height, msg.width
@@ -161,10 +150,6 @@ _FIELD_DTYPES = {
 }
 _DTYPE_FIELDS = {np.dtype(v): k for k, v in _FIELD_DTYPES.items()}
 
-# The velodyne_pointcloud layout (TartanDrive lidar): x y z intensity ring time.
-VELODYNE_FIELDS = (('x', np.float32), ('y', np.float32), ('z', np.float32),
-                   ('intensity', np.float32), ('ring', np.uint16), ('time', np.float32))
-
 
 def pointcloud2_to_arrays(msg: PointCloud2,
                           fields: Sequence[str] = ('x', 'y', 'z')) -> Dict[str, np.ndarray]:
@@ -224,18 +209,6 @@ def arrays_to_pointcloud2(columns: Dict[str, np.ndarray], header: Optional[Heade
 
 
 # ---------------------------------------------------------------- nav_msgs/Odometry
-class OdometryData(NamedTuple):
-    """Odometry as arrays: pose in the odom frame, twist in the child (body) frame."""
-
-    stamp: float
-    position: np.ndarray  # (3,)
-    quaternion: np.ndarray  # (4,) x, y, z, w
-    linear: np.ndarray  # (3,) m/s, child frame (REP 105)
-    angular: np.ndarray  # (3,) rad/s, child frame
-    frame_id: str = 'odom'
-    child_frame_id: str = 'base_link'
-
-
 def odometry_to_numpy(msg: Odometry) -> OdometryData:
     """Return an Odometry message as arrays; raise ValueError on non-finite values."""
     position, quaternion = _pose_arrays(msg.pose.pose)
@@ -263,17 +236,6 @@ def numpy_to_odometry(data: OdometryData) -> Odometry:
 
 
 # ---------------------------------------------------------------- nav_msgs/OccupancyGrid
-class GridData(NamedTuple):
-    """An occupancy grid: cells (H, W) int8 (-1 unknown, 0..100), row = y index."""
-
-    cells: np.ndarray
-    resolution: float
-    origin_position: np.ndarray  # (3,) corner of cell (0, 0)
-    origin_quaternion: np.ndarray  # (4,)
-    frame_id: str = 'odom'
-    stamp: float = 0.0
-
-
 def occupancy_grid_to_numpy(msg: OccupancyGrid) -> GridData:
     """Return an (H, W) int8 view of an OccupancyGrid; raise ValueError on a size mismatch."""
     h, w = msg.info.height, msg.info.width

@@ -6,7 +6,7 @@ from typing import Any, TypeVar
 from rcl_interfaces.msg import ParameterDescriptor, ParameterType
 from rclpy.node import Node
 
-from piaug_nav import config as cfg
+from piaug_nav.core import config as cfg
 
 C = TypeVar('C')
 

@@ -2,11 +2,11 @@
 
 Parameters: the simulator's (``params/sim.yaml``, ``SimConfig``) plus the node's
 (``params/sim_node.yaml``, ``SimNodeConfig``). The sensors go out under their TartanDrive
-names as the simulator's plain data converted by ``piaug_nav.msgs`` (reliable QoS); the
+names as the simulator's plain data converted by ``piaug_nav.ros.msgs`` (reliable QoS); the
 custom ``/wheel_rpm`` type is not installed here and is skipped with one line. ``/clock``
 carries the simulated time (this node itself runs on wall time). Modes:
 - ``lockstep`` (default): the clock advances only when the graph answered
-  (``piaug_nav.experiments.lockstep``), so results do not depend on the CPU;
+  (``piaug_nav.core.sim.lockstep``), so results do not depend on the CPU;
 - ``realtime``: one simulator step per control period of wall time, from the moment a
   subscriber listens to /clock (or ``startup_timeout``).
 Also ``~/ground_truth`` (Odometry of the true vehicle origin), ``~/applied_cmd`` (the command
@@ -34,19 +34,17 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu, PointCloud2, PointField
 from std_msgs.msg import Bool, Float32, Header
 
-from piaug_nav import msgs
-from piaug_nav.errors import UserError
-from piaug_nav.experiments import lockstep
-from piaug_nav.fileio import atomic_path
-from piaug_nav.nodes.common import run_node
-from piaug_nav.nodes.monitor_node import message_class, raw_stamp
-from piaug_nav.nodes.params import declare_config
-from piaug_nav.sim import messages as sm
-from piaug_nav.sim.bag import topics as bag_topics
-from piaug_nav.sim.config import SimConfig
-from piaug_nav.sim.kinematics import quaternion
-from piaug_nav.sim.simulator import Simulator
-from piaug_nav.sim.world import World
+from piaug_nav.core.errors import UserError
+from piaug_nav.core.fileio import atomic_path
+from piaug_nav.core.sim import lockstep, messages as sm
+from piaug_nav.core.sim.bag import topics as bag_topics
+from piaug_nav.core.sim.config import SimConfig
+from piaug_nav.core.sim.kinematics import quaternion
+from piaug_nav.core.sim.simulator import Simulator
+from piaug_nav.core.sim.world import World
+from piaug_nav.ros import msgs
+from piaug_nav.ros.common import message_class, raw_stamp, run_node
+from piaug_nav.ros.params import declare_config
 
 QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
 _FIELD_TYPES = {np.dtype(np.float32): PointField.FLOAT32, np.dtype(np.uint16): PointField.UINT16}

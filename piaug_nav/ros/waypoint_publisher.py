@@ -7,12 +7,13 @@ from nav_msgs.msg import Path
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
-from piaug_nav import msgs, paths
-from piaug_nav.errors import ConfigError
-from piaug_nav.geometry import yaw_to_quaternion
-from piaug_nav.nodes.common import run_node
-from piaug_nav.nodes.params import declare_config
-from piaug_nav.waypoints import load_waypoints
+from piaug_nav.core import paths
+from piaug_nav.core.errors import ConfigError
+from piaug_nav.core.geometry import yaw_to_quaternion
+from piaug_nav.core.waypoints import load_waypoints
+from piaug_nav.ros import msgs
+from piaug_nav.ros.common import run_node
+from piaug_nav.ros.params import declare_config
 
 LATCHED = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL,
                      reliability=ReliabilityPolicy.RELIABLE)

@@ -1,6 +1,6 @@
 """The ``piaug`` command line: ``python -m piaug_nav <command> ...``.
 
-Every subcommand lives in ``piaug_nav.commands.<module>`` with ``add_arguments(parser)`` and
+Every subcommand lives in ``piaug_nav.tools.commands.<module>`` with ``add_arguments(parser)`` and
 ``run(args) -> int``. A user mistake (``UserError``) is one line on stderr and exit code 2.
 """
 
@@ -10,9 +10,9 @@ import sys
 from typing import List, Optional
 
 from piaug_nav import __version__
-from piaug_nav.errors import UserError
+from piaug_nav.core.errors import UserError
 
-# name, module under piaug_nav.commands ('' = not implemented yet), one-line help, issue
+# name, module under piaug_nav.tools.commands ('' = not implemented yet), one-line help, issue
 COMMANDS = (
     ('simulate', 'simulate', 'drive the simulator and write TartanDrive-format bags', 4),
     ('extract', 'extract', 'turn bags into training sequences (X, U, Y, O)', 5),
@@ -42,7 +42,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest='command', metavar='COMMAND', required=True)
     for name, module, help_text, issue in COMMANDS:
         if module:
-            mod = importlib.import_module(f'piaug_nav.commands.{module}')
+            mod = importlib.import_module(f'piaug_nav.tools.commands.{module}')
             p = sub.add_parser(name, help=help_text, description=mod.__doc__)
             mod.add_arguments(p)
             p.set_defaults(func=mod.run)

@@ -17,7 +17,7 @@ import sys
 import time
 from typing import List, NamedTuple, Optional
 
-from piaug_nav import paths
+from piaug_nav.core import paths
 
 RADII = (4.0, 1.0)
 OUT = pathlib.Path('reports/demo')
@@ -78,10 +78,10 @@ def main(argv: Optional[List[str]] = None) -> int:
 def _run(models: List[str], args: argparse.Namespace) -> int:
     import dataclasses
 
-    from piaug_nav.config import load_config
-    from piaug_nav.experiments.figure8 import Figure8Config, plot_path, run_experiment
-    from piaug_nav.experiments.figure8 import summarise
-    from piaug_nav.experiments.figure8_report import table, write_report
+    from piaug_nav.core.config import load_config
+    from piaug_nav.tools.experiments.figure8 import Figure8Config, plot_path, run_experiment
+    from piaug_nav.tools.experiments.figure8 import summarise
+    from piaug_nav.tools.experiments.figure8_report import table, write_report
     params = paths.params_file('figure8.yaml')
     cfg = dataclasses.replace(load_config(params, 'figure8', Figure8Config), runs=args.runs)
     start = time.monotonic()

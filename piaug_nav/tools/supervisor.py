@@ -26,8 +26,8 @@ import threading
 import time
 from typing import Callable, Dict, IO, Iterable, List, Mapping, Optional, Sequence
 
-from piaug_nav import paths
-from piaug_nav.errors import UserError
+from piaug_nav.core import paths
+from piaug_nav.core.errors import UserError
 
 DOMAIN_LOCK = '/tmp/piaug_nav_ros_domain_{}.lock'  # shared with test/ros_harness.py
 _domain_locks: List[IO] = []

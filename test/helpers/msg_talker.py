@@ -9,8 +9,8 @@ from helpers import samples  # noqa: E402
 from piaug_msgs.msg import LocalMaps, MPPIStatus  # noqa: E402
 from rclpy.node import Node  # noqa: E402
 
-from piaug_nav import msgs  # noqa: E402
-from piaug_nav.nodes.common import run_node  # noqa: E402
+from piaug_nav.ros import msgs  # noqa: E402
+from piaug_nav.ros.common import run_node  # noqa: E402
 
 
 class MsgTalker(Node):

@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from piaug_nav.msgs import LocalMapsData
+from piaug_nav.core.msgtypes import LocalMapsData
 
 
 def local_maps(seed: int, height: int = 64, width: int = 64) -> LocalMapsData:

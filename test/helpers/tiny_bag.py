@@ -177,10 +177,10 @@ def params_file(path, horizon=5, heading_offset=0.0, **maps):
 
 def tiny_dataset(root, duration=3.0):
     """Extract two tiny bags (ROS 1 and ROS 2) into ``root / 'ds'``; return the path."""
-    from piaug_nav.config import load_config
-    from piaug_nav.data.config import ExtractConfig
-    from piaug_nav.data.extract import extract
-    from piaug_nav.mapping.pipeline import MapNodeConfig
+    from piaug_nav.core.config import load_config
+    from piaug_nav.core.data.config import ExtractConfig
+    from piaug_nav.core.data.extract import extract
+    from piaug_nav.core.mapping.pipeline import MapNodeConfig
     root = pathlib.Path(root)
     bags = [write_tiny_bag(root / 'a.bag', 'ros1', duration),
             write_tiny_bag(root / 'b', 'ros2', duration)]

@@ -13,11 +13,11 @@ from typing import Optional
 import torch
 from torch import Tensor
 
-from piaug_nav.control import config as cc
-from piaug_nav.control.critics import CostGrid, Scene
-from piaug_nav.control.mission import Mission
-from piaug_nav.control.mppi import MPPI, Observation, Plan, Validation
-from piaug_nav.dynamics.contract import IMAGE_SHAPE, MAPS_SHAPE
+from piaug_nav.core.control import config as cc
+from piaug_nav.core.control.critics import CostGrid, Scene
+from piaug_nav.core.control.mission import Mission
+from piaug_nav.core.control.mppi import MPPI, Observation, Plan, Validation
+from piaug_nav.core.dynamics.contract import IMAGE_SHAPE, MAPS_SHAPE
 
 
 class Status(enum.IntEnum):

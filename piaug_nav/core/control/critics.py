@@ -11,7 +11,7 @@ from typing import Callable, Dict, List, NamedTuple, Optional, Tuple
 import torch
 from torch import Tensor
 
-from piaug_nav.control import config as cc
+from piaug_nav.core.control import config as cc
 
 
 class Rollout(NamedTuple):

@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from piaug_nav.waypoints import Waypoints
+from piaug_nav.core.waypoints import Waypoints
 
 
 class Mission:

@@ -4,7 +4,7 @@
 V-C), samples K action sequences around the warm-started nominal, rolls all of them out with
 the model file's ``rollout``, scores them with the critics plus the control-cost term, and
 moves the nominal by the importance-weighted noise. The chosen plan is validated apart from
-producing it. Symbols K, T, nx, nu as in ``piaug_nav.control``.
+producing it. Symbols K, T, nx, nu as in ``piaug_nav.core.control``.
 """
 
 import enum
@@ -16,8 +16,7 @@ import torch
 from torch import Tensor
 from torch.profiler import record_function
 
-from piaug_nav.control import config as cc
-from piaug_nav.control import critics
+from piaug_nav.core.control import config as cc, critics
 
 
 class Observation(NamedTuple):

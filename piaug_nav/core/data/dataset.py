@@ -18,8 +18,8 @@ from typing import Dict, List, NamedTuple, Sequence, Union
 
 import numpy as np
 
-from piaug_nav.data.groups import window_groups, window_stats
-from piaug_nav.errors import UserError
+from piaug_nav.core.data.groups import window_groups, window_stats
+from piaug_nav.core.errors import UserError
 
 FORMAT = 'piaug_nav dataset'
 VERSION = 1

@@ -34,14 +34,14 @@ from typing import Callable, Dict, List, NamedTuple, Optional, Tuple
 
 import numpy as np
 
-from piaug_nav.data import bagread, grid
-from piaug_nav.data.config import ExtractConfig
-from piaug_nav.data.dataset import FORMAT, sequence_table, VERSION
-from piaug_nav.data.maps import LidarMaps
-from piaug_nav.data.observe import observe, Observer
-from piaug_nav.data.streams import pose_function, read_streams, states_on_grid
-from piaug_nav.errors import UserError
-from piaug_nav.fileio import write_text_atomic
+from piaug_nav.core.data import bagread, grid
+from piaug_nav.core.data.config import ExtractConfig
+from piaug_nav.core.data.dataset import FORMAT, sequence_table, VERSION
+from piaug_nav.core.data.maps import LidarMaps
+from piaug_nav.core.data.observe import observe, Observer
+from piaug_nav.core.data.streams import pose_function, read_streams, states_on_grid
+from piaug_nav.core.errors import UserError
+from piaug_nav.core.fileio import write_text_atomic
 
 Warn = Callable[[str], None]
 Progress = Callable[[int], None]  # called with the number of messages just processed
@@ -201,7 +201,7 @@ def extract_bag(path: pathlib.Path, folder: pathlib.Path, config: ExtractConfig,
 
 # ---------------------------------------------------------------- the dataset
 def _params_key(config: ExtractConfig, map_config) -> Dict:
-    from piaug_nav.config import flatten
+    from piaug_nav.core.config import flatten
     return {'extract': flatten(config), 'map_node': flatten(map_config)}
 
 

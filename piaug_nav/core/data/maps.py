@@ -18,7 +18,7 @@ from typing import Callable, NamedTuple, Optional
 
 import numpy as np
 
-from piaug_nav.mapping import transforms as tf
+from piaug_nav.core.mapping import transforms as tf
 
 PoseFn = Callable[[np.ndarray], Optional[np.ndarray]]  # (K,) ns -> (K, 4, 4) or None
 TIME_BIN = 0.005  # s; points of a sweep within one bin share one interpolated pose
@@ -33,7 +33,7 @@ class MapFrame(NamedTuple):
 
 def to_frame(rgb: np.ndarray, heights: np.ndarray, valid: np.ndarray) -> MapFrame:
     """Return the 64 x 64 network layout of (H, W, 3) rgb, (4, H, W) heights, (H, W) valid."""
-    from piaug_nav.dynamics.observations import maps_to_tensor
+    from piaug_nav.core.dynamics.observations import maps_to_tensor
     t = maps_to_tensor(np.ascontiguousarray(rgb), heights, valid).numpy()
     return MapFrame(np.clip(np.rint(t[:3] * 255.0), 0, 255).astype(np.uint8), t[3:])
 
@@ -58,7 +58,7 @@ class LidarMaps:
 
     @staticmethod
     def _make(config):
-        from piaug_nav.mapping.pipeline import MapPipeline
+        from piaug_nav.core.mapping.pipeline import MapPipeline
         return MapPipeline(config)
 
     def sweep(self, stamp_ns: int, points: np.ndarray, times: Optional[np.ndarray],
@@ -86,7 +86,7 @@ class LidarMaps:
         return to_frame(maps.rgb, maps.heights, maps.valid)
 
     def _kiss(self, stamp_ns, points, times, image) -> Optional[MapFrame]:
-        from piaug_nav.mapping.odometry import Skipped
+        from piaug_nav.core.mapping.odometry import Skipped
         if self.pipeline is None:
             start = self.pose_at(np.array([stamp_ns]))
             if start is None:

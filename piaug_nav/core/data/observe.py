@@ -10,9 +10,9 @@ from typing import Callable, Dict, Optional, Tuple
 
 import numpy as np
 
-from piaug_nav.data import bagread, grid
-from piaug_nav.data.config import ExtractConfig
-from piaug_nav.data.maps import LidarMaps, MapFrame, topic_maps
+from piaug_nav.core.data import bagread, grid
+from piaug_nav.core.data.config import ExtractConfig
+from piaug_nav.core.data.maps import LidarMaps, MapFrame, topic_maps
 
 Warn = Callable[[str], None]
 Progress = Callable[[int], None]
@@ -50,7 +50,7 @@ class Observer:
         """Apply one decoded message (in stamp order)."""
         self.emit_until(stamp)
         if kind == 'image':
-            from piaug_nav.dynamics.observations import image_to_tensor
+            from piaug_nav.core.dynamics.observations import image_to_tensor
             tensor = image_to_tensor(payload).numpy()
             self.image = (stamp, payload, np.rint(tensor * 255.0).astype(np.uint8))
         elif kind == 'sweep':

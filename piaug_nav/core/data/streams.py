@@ -10,8 +10,8 @@ from typing import Callable, Dict, Optional, Tuple
 
 import numpy as np
 
-from piaug_nav.data import bagread, grid
-from piaug_nav.data.config import ExtractConfig
+from piaug_nav.core.data import bagread, grid
+from piaug_nav.core.data.config import ExtractConfig
 
 Warn = Callable[[str], None]
 Progress = Callable[[int], None]  # called with the number of messages just processed
@@ -56,7 +56,7 @@ def states_on_grid(streams, times: np.ndarray, config: ExtractConfig,
     """Return (states (N, 16) float64, actions (N, 2), valid (N,)) at the grid times."""
     import torch
 
-    from piaug_nav.dynamics.state import odometry_to_state, talon_to_delta
+    from piaug_nav.core.dynamics.state import odometry_to_state, talon_to_delta
     c, ns = config, grid.NS
     odom, ok_o = grid.align(*streams['odometry'], times, c.odometry.method,
                             int(c.odometry.max_age * ns), quaternions=slice(3, 7))

@@ -14,8 +14,8 @@ from typing import Dict, Sequence, Tuple
 import torch
 from torch import Tensor
 
-from piaug_nav.dynamics.kbm import CONSTANT_NAMES, kbm_rollout, KBMConfig
-from piaug_nav.dynamics.rotations import wrap_angle
+from piaug_nav.core.dynamics.kbm import CONSTANT_NAMES, kbm_rollout, KBMConfig
+from piaug_nav.core.dynamics.rotations import wrap_angle
 
 STATE_NAMES = ('x', 'y', 'psi', 'v', 'delta')
 

@@ -13,8 +13,8 @@ from typing import List, Tuple
 import torch
 from torch import nn, Tensor
 
-from piaug_nav.dynamics.contract import check_rollout
-from piaug_nav.dynamics.state import network_to_kbm
+from piaug_nav.core.dynamics.contract import check_rollout
+from piaug_nav.core.dynamics.state import network_to_kbm
 
 # order of the constants tensor used by the functional core and the identification
 CONSTANT_NAMES = ('wheelbase', 'k_throttle', 'k_brake', 'k_friction', 'k_gravity', 'k_steer',

@@ -16,10 +16,10 @@ from typing import Any, Dict, Mapping, Union
 import torch
 from torch import nn, Tensor
 
-from piaug_nav.dynamics.contract import ATTRIBUTES, IMAGE_SHAPE, MAPS_SHAPE, METHODS
-from piaug_nav.dynamics.state import ACTION_DIM, STATE_DIM
-from piaug_nav.errors import UserError
-from piaug_nav.fileio import atomic_path
+from piaug_nav.core.dynamics.contract import ATTRIBUTES, IMAGE_SHAPE, MAPS_SHAPE, METHODS
+from piaug_nav.core.dynamics.state import ACTION_DIM, STATE_DIM
+from piaug_nav.core.errors import UserError
+from piaug_nav.core.fileio import atomic_path
 
 PathLike = Union[str, pathlib.Path]
 PROBE_K, PROBE_T = 3, 4

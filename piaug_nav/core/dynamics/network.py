@@ -24,9 +24,9 @@ from typing import Any, Dict, Sequence, Tuple
 import torch
 from torch import nn, Tensor
 
-from piaug_nav.config import flatten
-from piaug_nav.dynamics.contract import check_rollout, IMAGE_SHAPE, MAPS_SHAPE
-from piaug_nav.dynamics.state import ACTION_DIM, STATE_DIM
+from piaug_nav.core.config import flatten
+from piaug_nav.core.dynamics.contract import check_rollout, IMAGE_SHAPE, MAPS_SHAPE
+from piaug_nav.core.dynamics.state import ACTION_DIM, STATE_DIM
 
 NORMALISED = {'state': STATE_DIM, 'action': ACTION_DIM, 'image': IMAGE_SHAPE[0],
               'maps': MAPS_SHAPE[0], 'delta': STATE_DIM}

@@ -10,7 +10,7 @@ import cv2
 import numpy as np
 import torch
 
-from piaug_nav.dynamics.contract import IMAGE_SHAPE, MAPS_SHAPE
+from piaug_nav.core.dynamics.contract import IMAGE_SHAPE, MAPS_SHAPE
 
 
 def _resize(array: np.ndarray, size: int) -> np.ndarray:

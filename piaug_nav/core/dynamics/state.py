@@ -14,7 +14,7 @@ from typing import Tuple
 import torch
 from torch import Tensor
 
-from piaug_nav.dynamics import rotations as rot
+from piaug_nav.core.dynamics import rotations as rot
 
 STATE_DIM = 16
 KBM_DIM = 5

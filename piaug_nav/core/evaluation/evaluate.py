@@ -12,8 +12,8 @@ from typing import Callable, Dict, List, NamedTuple, Tuple
 import numpy as np
 import torch
 
-from piaug_nav.data.dataset import Dataset, SPLITS, Windows
-from piaug_nav.evaluation.metrics import errors, METRICS
+from piaug_nav.core.data.dataset import Dataset, SPLITS, Windows
+from piaug_nav.core.evaluation.metrics import errors, METRICS
 
 
 @dataclasses.dataclass(frozen=True)

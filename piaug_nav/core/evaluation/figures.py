@@ -9,9 +9,9 @@ from typing import Dict, List
 
 import numpy as np
 
-from piaug_nav.evaluation.metrics import UNITS
-from piaug_nav.evaluation.tables import GROUP_LEVELS, SHOWN
-from piaug_nav.fileio import atomic_path
+from piaug_nav.core.evaluation.metrics import UNITS
+from piaug_nav.core.evaluation.tables import GROUP_LEVELS, SHOWN
+from piaug_nav.core.fileio import atomic_path
 
 
 def _pyplot():

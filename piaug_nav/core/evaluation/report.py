@@ -9,9 +9,9 @@ import json
 import pathlib
 from typing import Dict, List
 
-from piaug_nav.evaluation import figures, tables
-from piaug_nav.evaluation.evaluate import HorizonResult
-from piaug_nav.fileio import write_text_atomic
+from piaug_nav.core.evaluation import figures, tables
+from piaug_nav.core.evaluation.evaluate import HorizonResult
+from piaug_nav.core.fileio import write_text_atomic
 
 
 def _claims(domains: List[Dict], groups: List[Dict], names: Dict[str, str]) -> List[str]:

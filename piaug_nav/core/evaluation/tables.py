@@ -13,9 +13,9 @@ from typing import Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 
-from piaug_nav.data.groups import LEVELS
-from piaug_nav.evaluation.evaluate import HorizonResult
-from piaug_nav.evaluation.metrics import METRICS, UNITS
+from piaug_nav.core.data.groups import LEVELS
+from piaug_nav.core.evaluation.evaluate import HorizonResult
+from piaug_nav.core.evaluation.metrics import METRICS, UNITS
 
 SHOWN = ('position', 'yaw', 'speed')  # the paper's three errors
 GROUP_LEVELS = LEVELS[:3]

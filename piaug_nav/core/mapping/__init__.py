@@ -1,6 +1,6 @@
 """Mapping core (paper IV): lidar odometry, height grid, costmap and the network's local maps.
 
-No rclpy here (the nodes in ``piaug_nav.nodes`` convert messages and call this):
+No rclpy here (the nodes in ``piaug_nav.ros`` convert messages and call this):
 - :mod:`odometry`: ``LidarOdometry.register`` (KISS-ICP, deskewed, bad sweeps skipped);
 - :mod:`gridmap`: ``HeightGrid`` (rolling per-cell min / max / mean / std);
 - :mod:`costmap`: ``estimate_ground`` and ``compute_costmap`` (lethal height threshold);

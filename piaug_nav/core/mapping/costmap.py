@@ -24,7 +24,7 @@ from typing import Optional, Tuple
 import numpy as np
 from scipy import ndimage
 
-from piaug_nav.mapping.gridmap import GridStats, HeightGrid
+from piaug_nav.core.mapping.gridmap import GridStats, HeightGrid
 
 LETHAL = 100
 UNKNOWN = -1

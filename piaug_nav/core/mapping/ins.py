@@ -18,7 +18,7 @@ from typing import List, NamedTuple, Optional, Sequence
 
 import numpy as np
 
-from piaug_nav.mapping import transforms as tf
+from piaug_nav.core.mapping import transforms as tf
 
 
 @dataclasses.dataclass(frozen=True)

@@ -12,7 +12,7 @@ their points (count-weighted), up to the fine resolution at the window's cell bo
 Heights are z relative to the vehicle origin's z. Fill policy: a cell with no point is 0 in
 every channel (rgb, min, max, mean, std) and ``valid`` = 0; a cell with points but no coloured
 point has rgb 0 and valid = 1; one point gives std 0. The network tensor [7, 64, 64] is
-``piaug_nav.dynamics.observations.maps_to_tensor(rgb, heights, valid)`` (heights are already
+``piaug_nav.core.dynamics.observations.maps_to_tensor(rgb, heights, valid)`` (heights are already
 relative to the vehicle, so z_offset = 0).
 """
 
@@ -21,10 +21,10 @@ from typing import NamedTuple, Optional
 
 import numpy as np
 
-from piaug_nav.mapping import transforms as tf
-from piaug_nav.mapping.costmap import insert
-from piaug_nav.mapping.gridmap import GridConfig, make_grid
-from piaug_nav.rig import CameraConfig
+from piaug_nav.core.mapping import transforms as tf
+from piaug_nav.core.mapping.costmap import insert
+from piaug_nav.core.mapping.gridmap import GridConfig, make_grid
+from piaug_nav.core.rig import CameraConfig
 
 
 @dataclasses.dataclass(frozen=True)

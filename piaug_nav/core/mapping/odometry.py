@@ -40,9 +40,9 @@ from kiss_icp.config import KISSConfig
 from kiss_icp.kiss_icp import KissICP
 import numpy as np
 
-from piaug_nav.mapping import transforms as tf
-from piaug_nav.mapping.ins import deskew, InsTrack
-from piaug_nav.rig import LidarConfig
+from piaug_nav.core.mapping import transforms as tf
+from piaug_nav.core.mapping.ins import deskew, InsTrack
+from piaug_nav.core.rig import LidarConfig
 
 
 @dataclasses.dataclass(frozen=True)

@@ -17,14 +17,14 @@ from typing import NamedTuple, Optional, Tuple, Union
 
 import numpy as np
 
-from piaug_nav.mapping import transforms as tf
-from piaug_nav.mapping.costmap import compute_costmap, CostmapConfig, insert
-from piaug_nav.mapping.gridmap import GridConfig, make_grid
-from piaug_nav.mapping.ins import InsConfig, InsSample, InsTrack
-from piaug_nav.mapping.local_maps import LocalMapConfig, LocalMapper, LocalMaps
-from piaug_nav.mapping.odometry import (InsOdometry, LidarOdometry, OdometryConfig, Registered,
-                                        Skipped)
-from piaug_nav.rig import CameraConfig, LidarConfig
+from piaug_nav.core.mapping import transforms as tf
+from piaug_nav.core.mapping.costmap import compute_costmap, CostmapConfig, insert
+from piaug_nav.core.mapping.gridmap import GridConfig, make_grid
+from piaug_nav.core.mapping.ins import InsConfig, InsSample, InsTrack
+from piaug_nav.core.mapping.local_maps import LocalMapConfig, LocalMapper, LocalMaps
+from piaug_nav.core.mapping.odometry import (InsOdometry, LidarOdometry, OdometryConfig,
+                                             Registered, Skipped)
+from piaug_nav.core.rig import CameraConfig, LidarConfig
 
 _MOUNT = tuple(float(v) for v in LidarConfig().position())
 POSE_SOURCES = ('kiss', 'kiss_ins_prior', 'ins')

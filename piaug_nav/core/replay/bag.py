@@ -14,7 +14,7 @@ import dataclasses
 import pathlib
 from typing import Dict, Iterator, List, NamedTuple, Optional, Tuple
 
-from piaug_nav.errors import UserError
+from piaug_nav.core.errors import UserError
 
 NS = 1_000_000_000
 

@@ -12,7 +12,7 @@ import dataclasses
 import time
 from typing import Callable, Dict, Optional
 
-from piaug_nav.replay.bag import BagSource, NS, ReplayConfig
+from piaug_nav.core.replay.bag import BagSource, NS, ReplayConfig
 
 
 @dataclasses.dataclass

@@ -14,9 +14,9 @@ from typing import Dict, List, NamedTuple, Optional
 import numpy as np
 from rosbags.typesys import get_types_from_msg, get_typestore, Stores
 
-from piaug_nav.sim.config import SimConfig
-from piaug_nav.sim.messages import (CameraImage, CmdData, ImuData, LidarScan, Message,
-                                    OdometryData, SteerPosition, VELODYNE_DTYPE, WheelRpm)
+from piaug_nav.core.sim.config import SimConfig
+from piaug_nav.core.sim.messages import (CameraImage, CmdData, ImuData, LidarScan, Message,
+                                         OdometryData, SteerPosition, VELODYNE_DTYPE, WheelRpm)
 
 WHEEL_ENCODERS = 'racepak/msg/rp_wheel_encoders'
 CUSTOM_TYPES = {WHEEL_ENCODERS: 'float32 front_left\nfloat32 front_right\n'

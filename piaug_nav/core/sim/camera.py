@@ -9,13 +9,13 @@ a fixed sun, blended into haze with distance; misses show a sky gradient.
 
 import numpy as np
 
-from piaug_nav.rig import CameraConfig
-from piaug_nav.sim import raycast
-from piaug_nav.sim.config import CameraSimConfig
-from piaug_nav.sim.kinematics import Snapshot
-from piaug_nav.sim.messages import CameraImage
-from piaug_nav.sim.sensors import period_ns
-from piaug_nav.sim.world import World
+from piaug_nav.core.rig import CameraConfig
+from piaug_nav.core.sim import raycast
+from piaug_nav.core.sim.config import CameraSimConfig
+from piaug_nav.core.sim.kinematics import Snapshot
+from piaug_nav.core.sim.messages import CameraImage
+from piaug_nav.core.sim.sensors import period_ns
+from piaug_nav.core.sim.world import World
 
 ALBEDO = {raycast.TRUNK: (92, 68, 48), raycast.CANOPY: (46, 92, 38),
           raycast.STONE: (126, 122, 116)}

@@ -11,7 +11,7 @@ the same values and every run's metadata YAML is a valid parameter file for it.
 import dataclasses
 from typing import Tuple
 
-from piaug_nav.rig import CameraConfig, LidarConfig
+from piaug_nav.core.rig import CameraConfig, LidarConfig
 
 SURFACES = ('grass', 'dirt', 'mud', 'gravel')  # surface ids 0..3 in this order
 

@@ -11,8 +11,8 @@ from typing import NamedTuple, Sequence, Tuple
 
 import numpy as np
 
-from piaug_nav.sim.world import World
-from piaug_nav.waypoints import Waypoints
+from piaug_nav.core.sim.world import World
+from piaug_nav.core.waypoints import Waypoints
 
 STEP = 0.5  # m between path points
 PACES = ((1.0, 3.0), (3.0, 5.0), (5.0, 7.0))  # balanced: low, medium, high speed bands

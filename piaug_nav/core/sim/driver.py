@@ -14,10 +14,10 @@ from typing import Tuple
 
 import numpy as np
 
-from piaug_nav.sim.config import DriverConfig, VehicleParams
-from piaug_nav.sim.course import figure8_path, RouteGenerator, STEP
-from piaug_nav.sim.kinematics import Snapshot
-from piaug_nav.sim.world import World
+from piaug_nav.core.sim.config import DriverConfig, VehicleParams
+from piaug_nav.core.sim.course import figure8_path, RouteGenerator, STEP
+from piaug_nav.core.sim.kinematics import Snapshot
+from piaug_nav.core.sim.world import World
 
 DECEL = 0.6  # m/s^2 a driver plans to slow down with (about the coast-down)
 PREVIEW = 60  # path points (30 m) searched for the speed limit ahead

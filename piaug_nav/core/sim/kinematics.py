@@ -11,9 +11,9 @@ from typing import NamedTuple, Sequence
 
 import numpy as np
 
-from piaug_nav.sim.config import VehicleParams
-from piaug_nav.sim.vehicle import Contact, DELTA, R, VX, VY, YAW
-from piaug_nav.sim.world import World
+from piaug_nav.core.sim.config import VehicleParams
+from piaug_nav.core.sim.vehicle import Contact, DELTA, R, VX, VY, YAW
+from piaug_nav.core.sim.world import World
 
 
 def sample_contact(world: World, params: VehicleParams, x: float, y: float,

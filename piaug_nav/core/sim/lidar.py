@@ -12,13 +12,13 @@ the minimum range and more often at grazing incidence.
 
 import numpy as np
 
-from piaug_nav.rig import LidarConfig
-from piaug_nav.sim import raycast
-from piaug_nav.sim.config import LidarSimConfig
-from piaug_nav.sim.kinematics import PoseTrack
-from piaug_nav.sim.messages import LidarScan, VELODYNE_DTYPE
-from piaug_nav.sim.sensors import period_ns
-from piaug_nav.sim.world import World
+from piaug_nav.core.rig import LidarConfig
+from piaug_nav.core.sim import raycast
+from piaug_nav.core.sim.config import LidarSimConfig
+from piaug_nav.core.sim.kinematics import PoseTrack
+from piaug_nav.core.sim.messages import LidarScan, VELODYNE_DTYPE
+from piaug_nav.core.sim.sensors import period_ns
+from piaug_nav.core.sim.world import World
 
 # Reflectivity (0..1) of obstacle parts; the ground's comes from WorldConfig.reflectivity.
 REFLECTIVITY = {raycast.TRUNK: 0.3, raycast.CANOPY: 0.5, raycast.STONE: 0.45}

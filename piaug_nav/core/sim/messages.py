@@ -9,7 +9,7 @@ from typing import NamedTuple, Union
 
 import numpy as np
 
-from piaug_nav.msgs import OdometryData, VELODYNE_FIELDS
+from piaug_nav.core.msgtypes import OdometryData, VELODYNE_FIELDS
 
 VELODYNE_DTYPE = np.dtype(list(VELODYNE_FIELDS))  # x y z intensity ring time, 22 bytes
 

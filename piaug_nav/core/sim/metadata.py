@@ -17,10 +17,10 @@ from typing import Any, Dict, Union
 
 import yaml
 
-from piaug_nav import config as cfg
-from piaug_nav.errors import UserError
-from piaug_nav.fileio import write_text_atomic
-from piaug_nav.sim.config import SimConfig
+from piaug_nav.core import config as cfg
+from piaug_nav.core.errors import UserError
+from piaug_nav.core.fileio import write_text_atomic
+from piaug_nav.core.sim.config import SimConfig
 
 NODE = 'sim_node'
 PathLike = Union[str, pathlib.Path]

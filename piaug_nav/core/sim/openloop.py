@@ -18,8 +18,8 @@ LEAD_IN = 8.0  # s of speed control before the open-loop window (settles the spe
 
 def plane(slope: float, size: float = 300.0):
     """Return a world that rises by tan(slope) per metre along +x (one surface: dirt)."""
-    from piaug_nav.sim.config import WorldConfig
-    from piaug_nav.sim.world import World
+    from piaug_nav.core.sim.config import WorldConfig
+    from piaug_nav.core.sim.world import World
     flat = World.flat(WorldConfig(size=size))
     n = flat.heights.shape[0]
     x = flat.origin[0] + np.arange(n) * flat.config.resolution
@@ -31,9 +31,9 @@ def plane(slope: float, size: float = 300.0):
 
 def run(world, uphill: bool, speed: float, rng: np.random.Generator) -> Dict[str, np.ndarray]:
     """Drive one lead-in plus open-loop window; return the ground truth."""
-    from piaug_nav.sim.config import SimConfig
-    from piaug_nav.sim.driver import OrnsteinUhlenbeck
-    from piaug_nav.sim.simulator import Simulator
+    from piaug_nav.core.sim.config import SimConfig
+    from piaug_nav.core.sim.driver import OrnsteinUhlenbeck
+    from piaug_nav.core.sim.simulator import Simulator
     config = SimConfig()
     start = (-100.0, 0.0, 0.0) if uphill else (100.0, 0.0, np.pi)
     sim = Simulator(config, world, start=start, sensors=False)

@@ -19,7 +19,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from piaug_nav.sim.world import ROCK, ROCK_SINK, TREE, World
+from piaug_nav.core.sim.world import ROCK, ROCK_SINK, TREE, World
 
 MISS, GROUND, TRUNK, CANOPY, STONE = 0, 1, 2, 3, 4
 

@@ -17,13 +17,13 @@ from typing import Callable, NamedTuple, Optional
 import numpy as np
 
 from piaug_nav import __version__
-from piaug_nav.fileio import atomic_path
-from piaug_nav.sim import bag, metadata
-from piaug_nav.sim.config import SimConfig
-from piaug_nav.sim.course import figure8_course
-from piaug_nav.sim.driver import Driver
-from piaug_nav.sim.simulator import Simulator
-from piaug_nav.sim.world import World
+from piaug_nav.core.fileio import atomic_path
+from piaug_nav.core.sim import bag, metadata
+from piaug_nav.core.sim.config import SimConfig
+from piaug_nav.core.sim.course import figure8_course
+from piaug_nav.core.sim.driver import Driver
+from piaug_nav.core.sim.simulator import Simulator
+from piaug_nav.core.sim.world import World
 
 DRIVER_STREAM = 11
 

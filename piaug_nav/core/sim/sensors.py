@@ -10,13 +10,13 @@ import math
 
 import numpy as np
 
-from piaug_nav.msgs import OdometryData
-from piaug_nav.rig import CameraConfig
-from piaug_nav.sim.config import (ImuSimConfig, OdomSimConfig, SteerFeedbackConfig,
-                                  VehicleParams, WheelRpmConfig)
-from piaug_nav.sim.kinematics import quaternion, Snapshot
-from piaug_nav.sim.messages import ImuData, SteerPosition, WheelRpm
-from piaug_nav.sim.vehicle import Forces
+from piaug_nav.core.msgtypes import OdometryData
+from piaug_nav.core.rig import CameraConfig
+from piaug_nav.core.sim.config import (ImuSimConfig, OdomSimConfig, SteerFeedbackConfig,
+                                       VehicleParams, WheelRpmConfig)
+from piaug_nav.core.sim.kinematics import quaternion, Snapshot
+from piaug_nav.core.sim.messages import ImuData, SteerPosition, WheelRpm
+from piaug_nav.core.sim.vehicle import Forces
 
 TALON_TO_RAD = (30.0 / 415.0) * (-math.pi / 180.0)  # conventions.md
 

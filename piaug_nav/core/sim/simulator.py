@@ -3,7 +3,7 @@
 ``Simulator.step(cmd)`` holds the drive-by-wire command for one control period (zero-order
 hold, like the Viking's actuators), integrates the truth model tick by tick (RK4 at
 ``integration_dt``), and returns the messages whose stamps fall inside the period, as plain
-data (``piaug_nav.sim.messages``): the applied /cmd at the period's start, then every sensor
+data (``piaug_nav.core.sim.messages``): the applied /cmd at the period's start, then every sensor
 sample. Stamps are integer nanoseconds from ``start_time``; a sensor of period P samples at
 start + k P, k >= 1 (a lidar sweep is emitted when it completes, stamped at its start).
 The ground truth of every tick is kept (``truth()``).
@@ -15,14 +15,14 @@ from typing import Dict, List, NamedTuple, Optional, Sequence
 
 import numpy as np
 
-from piaug_nav.sim import kinematics
-from piaug_nav.sim.camera import Camera
-from piaug_nav.sim.config import SimConfig
-from piaug_nav.sim.lidar import Lidar
-from piaug_nav.sim.messages import CmdData, Message
-from piaug_nav.sim.sensors import Imu, Odometry, SteerFeedback, WheelEncoders
-from piaug_nav.sim.vehicle import Contact, DELTA, PEDAL, STATE_SIZE, TruthModel, VX, VY
-from piaug_nav.sim.world import World
+from piaug_nav.core.sim import kinematics
+from piaug_nav.core.sim.camera import Camera
+from piaug_nav.core.sim.config import SimConfig
+from piaug_nav.core.sim.lidar import Lidar
+from piaug_nav.core.sim.messages import CmdData, Message
+from piaug_nav.core.sim.sensors import Imu, Odometry, SteerFeedback, WheelEncoders
+from piaug_nav.core.sim.vehicle import Contact, DELTA, PEDAL, STATE_SIZE, TruthModel, VX, VY
+from piaug_nav.core.sim.world import World
 
 TRUTH_FIELDS = ('t', 'x', 'y', 'z', 'roll', 'pitch', 'yaw', 'vx', 'vy', 'vz', 'wx', 'wy', 'wz',
                 'delta', 'delta_target', 'throttle_cmd', 'steer_cmd', 'throttle_applied',

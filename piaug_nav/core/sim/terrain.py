@@ -12,7 +12,7 @@ from typing import Callable, Tuple
 import numpy as np
 import scipy.fft
 
-from piaug_nav.sim.config import SURFACES, WorldConfig
+from piaug_nav.core.sim.config import SURFACES, WorldConfig
 
 
 def band_noise(rng: np.random.Generator, n: int, resolution: float,

@@ -22,7 +22,7 @@ servo with a rate limit (S8). Throttle: dead time then first-order lag (S9).
 import math
 from typing import List, NamedTuple
 
-from piaug_nav.sim.config import VehicleParams
+from piaug_nav.core.sim.config import VehicleParams
 
 G = 9.81
 STATE_SIZE = 9

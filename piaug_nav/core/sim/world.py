@@ -13,8 +13,8 @@ from typing import NamedTuple, Union
 
 import numpy as np
 
-from piaug_nav.sim import terrain
-from piaug_nav.sim.config import SimConfig, SURFACES, WorldConfig
+from piaug_nav.core.sim import terrain
+from piaug_nav.core.sim.config import SimConfig, SURFACES, WorldConfig
 
 TREE, ROCK = 1, 2
 ROCK_SINK = 0.3  # rock centres lie this fraction of the radius below the ground
@@ -122,7 +122,7 @@ class World:
     @classmethod
     def from_metadata(cls, path: Union[str, pathlib.Path]) -> 'World':
         """Rebuild the world of a run from its metadata YAML (``piaug simulate`` writes it)."""
-        from piaug_nav.sim.metadata import load_sim_config
+        from piaug_nav.core.sim.metadata import load_sim_config
         return cls.from_config(load_sim_config(path))
 
     # ------------------------------------------------------------ point queries

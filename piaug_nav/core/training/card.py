@@ -3,7 +3,7 @@
 import json
 from typing import Any, Dict, Iterable, List
 
-from piaug_nav.fileio import write_text_atomic
+from piaug_nav.core.fileio import write_text_atomic
 
 
 def _value(value: Any) -> str:
@@ -29,7 +29,8 @@ def write_card(path, title: str, intro: Iterable[str], command: str,
     lines += ['Produced by (run in the repository root):', '', '```bash', command, '```', '']
     for name, rows in sections.items():
         lines += [f'## {name}', ''] + table(rows) + ['']
-    lines += ['## Use', '', '```python', 'from piaug_nav.dynamics.modelfile import load_model',
+    lines += ['## Use', '', '```python',
+              'from piaug_nav.core.dynamics.modelfile import load_model',
               f"model = load_model('{model_path}', 'cpu')  # validated model file",
               'context = model.encode(state, image, maps)  # [B,16], [B,3,128,128], [B,7,64,64]',
               'states = model.rollout(context, state, actions)  # [K,T,2] -> [K,T,16]', '```',

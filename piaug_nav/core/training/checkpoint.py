@@ -5,11 +5,11 @@ from typing import Any, Dict, List, Tuple
 
 import torch
 
-from piaug_nav.config import flatten
-from piaug_nav.dynamics.network import PIAugNet
-from piaug_nav.errors import UserError
-from piaug_nav.fileio import atomic_path
-from piaug_nav.training.config import TrainConfig
+from piaug_nav.core.config import flatten
+from piaug_nav.core.dynamics.network import PIAugNet
+from piaug_nav.core.errors import UserError
+from piaug_nav.core.fileio import atomic_path
+from piaug_nav.core.training.config import TrainConfig
 
 
 def _comparable(config: Dict[str, Any]) -> Dict[str, Any]:

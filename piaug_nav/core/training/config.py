@@ -9,8 +9,8 @@ and angular velocities scaled by s ~ U(aug_low, aug_high) per sequence (PIAug, I
 import dataclasses
 from typing import Tuple
 
-from piaug_nav.dynamics.kbm import CONSTANT_NAMES, KBMConfig
-from piaug_nav.dynamics.network import NetworkConfig
+from piaug_nav.core.dynamics.kbm import CONSTANT_NAMES, KBMConfig
+from piaug_nav.core.dynamics.network import NetworkConfig
 
 TRAIN_METHODS = ('vanilla', 'pinn', 'piaug')
 LOSS_UNITS = ('raw', 'normalised')

@@ -2,13 +2,13 @@
 
 from typing import Any, Dict
 
-from piaug_nav.config import flatten
-from piaug_nav.data.dataset import Dataset, Windows
-from piaug_nav.dynamics.kbm import KBMConfig
-from piaug_nav.dynamics.modelfile import export_model, LoadedModel
-from piaug_nav.dynamics.network import PIAugNet
-from piaug_nav.training.card import write_card
-from piaug_nav.training.config import TrainConfig
+from piaug_nav.core.config import flatten
+from piaug_nav.core.data.dataset import Dataset, Windows
+from piaug_nav.core.dynamics.kbm import KBMConfig
+from piaug_nav.core.dynamics.modelfile import export_model, LoadedModel
+from piaug_nav.core.dynamics.network import PIAugNet
+from piaug_nav.core.training.card import write_card
+from piaug_nav.core.training.config import TrainConfig
 
 METHOD_TEXT = {
     'vanilla': 'Vanilla: the PIAug network trained on the data loss L_D only (paper Eq. 2e; '

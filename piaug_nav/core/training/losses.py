@@ -12,10 +12,10 @@ from typing import List, Sequence
 import torch
 from torch import Tensor
 
-from piaug_nav.dynamics.kbm import kbm_rollout, KBMConfig
-from piaug_nav.dynamics.network import heading_frame, PIAugNet
-from piaug_nav.dynamics.rotations import wrap_angle
-from piaug_nav.dynamics.state import kbm_to_network, network_to_kbm
+from piaug_nav.core.dynamics.kbm import kbm_rollout, KBMConfig
+from piaug_nav.core.dynamics.network import heading_frame, PIAugNet
+from piaug_nav.core.dynamics.rotations import wrap_angle
+from piaug_nav.core.dynamics.state import kbm_to_network, network_to_kbm
 
 VELOCITIES = slice(9, 15)  # v (3) and w (3) of the network state
 

@@ -15,10 +15,10 @@ import numpy as np
 import torch
 from torch import Tensor
 
-from piaug_nav.data.dataset import Dataset, Windows
-from piaug_nav.dynamics.network import heading_frame, rotate_channels
-from piaug_nav.dynamics.state import network_to_kbm
-from piaug_nav.training.losses import kbm_residual
+from piaug_nav.core.data.dataset import Dataset, Windows
+from piaug_nav.core.dynamics.network import heading_frame, rotate_channels
+from piaug_nav.core.dynamics.state import network_to_kbm
+from piaug_nav.core.training.losses import kbm_residual
 
 CHUNK = 256
 MIN_SCALE = 1e-2  # floor of a loss scale (m, rad, m/s, rad/s): noise-only dimensions

@@ -9,7 +9,7 @@ from it with the same results as an uninterrupted one (batch order and augmentat
 drawn from generators seeded by (seed, epoch)). Under ``torchrun`` every process takes its
 share of each global batch and DDP averages the gradients.
 
-Run as ``piaug train ...`` or ``torchrun --nproc_per_node 2 -m piaug_nav.training.train ...``
+Run as ``piaug train ...`` or ``torchrun --nproc_per_node 2 -m piaug_nav.core.training.train ...``
 (same options).
 """
 
@@ -24,14 +24,14 @@ import numpy as np
 import torch
 from torch import nn, Tensor
 
-from piaug_nav.config import build
-from piaug_nav.data.dataset import Dataset, Windows
-from piaug_nav.dynamics.kbm import KBMConfig
-from piaug_nav.dynamics.network import PIAugNet
-from piaug_nav.errors import UserError
-from piaug_nav.evaluation.metrics import errors
-from piaug_nav.training import checkpoint, ddp, losses, stats
-from piaug_nav.training.config import TrainConfig
+from piaug_nav.core.config import build
+from piaug_nav.core.data.dataset import Dataset, Windows
+from piaug_nav.core.dynamics.kbm import KBMConfig
+from piaug_nav.core.dynamics.network import PIAugNet
+from piaug_nav.core.errors import UserError
+from piaug_nav.core.evaluation.metrics import errors
+from piaug_nav.core.training import checkpoint, ddp, losses, stats
+from piaug_nav.core.training.config import TrainConfig
 
 VAL_CHUNK = 128
 
@@ -88,7 +88,7 @@ def kbm_config(cfg: TrainConfig) -> Tuple[KBMConfig, str]:
         return cfg.kbm, 'not used (Vanilla)'
     if not cfg.kbm_model:
         return cfg.kbm, 'kbm.* parameters of the training config'
-    from piaug_nav.dynamics.modelfile import load_model
+    from piaug_nav.core.dynamics.modelfile import load_model
     model = load_model(cfg.kbm_model)
     constants = model.metadata.get('constants')
     if model.method != 'kbm' or not isinstance(constants, dict):
@@ -240,7 +240,7 @@ def train(cfg: TrainConfig, *, resume: bool = False, stop_after: int = 0,
                'kbm_source': kbm_source, 'statistics': statistics, 'done': len(history) ==
                cfg.epochs}
     if summary['done'] and place.main:
-        from piaug_nav.training.export import export_network
+        from piaug_nav.core.training.export import export_network
         summary['model'] = export_network(net, cfg, data, b_d, summary, kbm, command)
     ddp.barrier(place)
     ddp.teardown(place)
@@ -262,8 +262,8 @@ def config_with(cfg: TrainConfig, **changes: Any) -> TrainConfig:
 
 
 def main() -> int:
-    """Entry point for ``torchrun -m piaug_nav.training.train <piaug train options>``."""
-    from piaug_nav import cli
+    """Entry point for ``torchrun -m piaug_nav.core.training.train <piaug train options>``."""
+    from piaug_nav.tools import cli
     return cli.main(['train'] + sys.argv[1:])
 
 

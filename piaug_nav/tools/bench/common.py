@@ -11,7 +11,7 @@ import statistics
 import time
 from typing import Any, Callable, Dict, Iterator, List, Mapping, NamedTuple, Sequence
 
-from piaug_nav.fileio import write_text_atomic
+from piaug_nav.core.fileio import write_text_atomic
 
 Fn = Callable[[], Any]
 

@@ -1,6 +1,6 @@
 """Per-sweep cost of the mapping stack on simulator lidar sweeps (issue 6).
 
-Drives the built-in simulator (``piaug_nav.sim``, 32 beams x 1800 azimuths at 10 Hz, GPS/INS
+Drives the built-in simulator (``piaug_nav.core.sim``, 32 beams x 1800 azimuths at 10 Hz, GPS/INS
 odometry at 50 Hz) for ``--scans`` sweeps, then replays them (the INS messages in between)
 through the costmap and local-map pipelines with the parameters of
 ``params/costmap_node.yaml`` and ``params/map_node.yaml`` (``--pose-source`` overrides the
@@ -23,13 +23,12 @@ from typing import Dict, List, Tuple
 from kiss_icp.kiss_icp import KissICP
 import numpy as np
 
-from piaug_nav import config as cfg
-from piaug_nav import paths
-from piaug_nav.bench import common
-from piaug_nav.mapping.ins import InsSample, vehicle_sample
-from piaug_nav.mapping.odometry import Skipped
-from piaug_nav.mapping.pipeline import (CostmapNodeConfig, CostmapPipeline, MapNodeConfig,
-                                        MapPipeline, POSE_SOURCES)
+from piaug_nav.core import config as cfg, paths
+from piaug_nav.core.mapping.ins import InsSample, vehicle_sample
+from piaug_nav.core.mapping.odometry import Skipped
+from piaug_nav.core.mapping.pipeline import (CostmapNodeConfig, CostmapPipeline, MapNodeConfig,
+                                             MapPipeline, POSE_SOURCES)
+from piaug_nav.tools.bench import common
 
 STAGES = ('kiss_icp_baseline', 'registration', 'gridmap_update', 'costmap', 'costmap_path',
           'local_maps')
@@ -54,9 +53,9 @@ def record_sweeps(seed: int, count: int, speed: float) -> Recorded:
 
     Each comes with the INS samples (vehicle frame, s since the start) emitted before it.
     """
-    from piaug_nav.mapping.evaluate import choose_heading, drive
-    from piaug_nav.sim.config import CameraSimConfig, ImuSimConfig, SimConfig
-    from piaug_nav.sim.simulator import Simulator
+    from piaug_nav.core.sim.config import CameraSimConfig, ImuSimConfig, SimConfig
+    from piaug_nav.core.sim.simulator import Simulator
+    from piaug_nav.tools.harness.mapping_evaluate import choose_heading, drive
     config = SimConfig(seed=seed, camera=CameraSimConfig(enabled=False),
                        imu=ImuSimConfig(enabled=False))
     sim = Simulator(config)

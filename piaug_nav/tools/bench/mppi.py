@@ -60,10 +60,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def _models(tmp: str, device: str, model_path: str) -> Dict[str, Any]:
     import torch
 
-    from piaug_nav import paths
-    from piaug_nav.dynamics.kbm import KBMModelFile
-    from piaug_nav.dynamics.modelfile import export_model, load_model
-    from piaug_nav.dynamics.network import PIAugNet
+    from piaug_nav.core import paths
+    from piaug_nav.core.dynamics.kbm import KBMModelFile
+    from piaug_nav.core.dynamics.modelfile import export_model, load_model
+    from piaug_nav.core.dynamics.network import PIAugNet
     export_model(KBMModelFile(), f'{tmp}/kbm.pt', dt=0.1, method='kbm', model_name='kbm',
                  metadata={})
     path = model_path or str(paths.models_dir() / 'piaug.pt')
@@ -80,7 +80,7 @@ def _models(tmp: str, device: str, model_path: str) -> Dict[str, Any]:
 def _scene(device: str):
     import torch
 
-    from piaug_nav.control.critics import CostGrid, Scene
+    from piaug_nav.core.control.critics import CostGrid, Scene
     cells = torch.zeros(200, 200)
     cells[90:110, 150:160] = 100.0  # a lethal block 25 m ahead, off to the side of the route
     grid = CostGrid(cells.to(device), torch.tensor([-50.0, -50.0], device=device), 0.5)
@@ -89,15 +89,15 @@ def _scene(device: str):
 
 
 def _observation(device: str):
-    from piaug_nav.control.mppi import Observation
-    from piaug_nav.dynamics.modelfile import probe_inputs
+    from piaug_nav.core.control.mppi import Observation
+    from piaug_nav.core.dynamics.modelfile import probe_inputs
     p = probe_inputs(device)
     return Observation(p['state'][0], p['image'][0], p['maps'][0])
 
 
 def _ours(model, k: int, t: int, scene, obs, device: str, shared: bool = True) -> Callable:
-    from piaug_nav.control import config as cc
-    from piaug_nav.control.mppi import MPPI
+    from piaug_nav.core.control import config as cc
+    from piaug_nav.core.control.mppi import MPPI
     mppi = MPPI(model, cc.MPPIConfig(num_samples=k, horizon=t, shared_encoding=shared),
                 cc.CostConfig(), device=device)
     return lambda: mppi.command(obs, scene)
@@ -108,10 +108,9 @@ def _pytorch_mppi(k: int, t: int, scene, obs, device: str) -> Callable:
     import torch
     from pytorch_mppi import MPPI as TorchMPPI
 
-    from piaug_nav.control import config as cc
-    from piaug_nav.control import critics
-    from piaug_nav.dynamics.kbm import KinematicBicycle
-    from piaug_nav.dynamics.state import network_to_kbm
+    from piaug_nav.core.control import config as cc, critics
+    from piaug_nav.core.dynamics.kbm import KinematicBicycle
+    from piaug_nav.core.dynamics.state import network_to_kbm
     cfg, costs = cc.MPPIConfig(num_samples=k, horizon=t), cc.CostConfig()
     kbm = torch.jit.script(KinematicBicycle()).to(device)
     x0, pitch, _ = network_to_kbm(obs.state[None].to(device))
@@ -167,8 +166,8 @@ def measure(args: argparse.Namespace) -> List[Dict[str, Any]]:
     """Return one row per (device, K, case) with time and peak memory."""
     import torch
 
-    from piaug_nav.bench.common import median_times, peak_memory, stage_times
-    from piaug_nav.bench.rollout import _devices
+    from piaug_nav.tools.bench.common import median_times, peak_memory, stage_times
+    from piaug_nav.tools.bench.rollout import _devices
     rows = []
     target_k = 2048 if 2048 in args.K else max(args.K)
     with tempfile.TemporaryDirectory() as tmp, torch.inference_mode():
@@ -208,7 +207,7 @@ def targets(rows: List[Dict[str, Any]], device: str) -> List[Dict[str, Any]]:
 
 def table(rows: List[Dict[str, Any]]) -> str:
     """Return a Markdown table: one row per case and device, time and memory per K."""
-    from piaug_nav.bench.common import markdown_table
+    from piaug_nav.tools.bench.common import markdown_table
     ks = sorted({r['K'] for r in rows})
     headers = ['case'] + [f'{c} K={k}' for k in ks for c in ('time s', 'mem MB')]
     body = []
@@ -225,7 +224,7 @@ def table(rows: List[Dict[str, Any]]) -> str:
 
 def stages_table(rows: List[Dict[str, Any]]) -> str:
     """Return a Markdown table of the stage times (ms per step) of the profiled rows."""
-    from piaug_nav.bench.common import markdown_table
+    from piaug_nav.tools.bench.common import markdown_table
     names = sorted({n for r in rows for n in r['stages_ms']})
     headers = ['stage (ms per step)'] + [f'{r["case"]} ({r["device"]}, K={r["K"]})'
                                          for r in rows]
@@ -235,8 +234,8 @@ def stages_table(rows: List[Dict[str, Any]]) -> str:
 
 def run(args: argparse.Namespace) -> int:
     """Measure, print the table and the targets, write JSON."""
-    from piaug_nav.bench.common import environment, write_json
-    from piaug_nav.errors import UserError
+    from piaug_nav.core.errors import UserError
+    from piaug_nav.tools.bench.common import environment, write_json
     if args.quick:
         args.K, args.T, args.repeats, args.warmup = [64, 128], 10, 2, 1
     if min(args.K) < 2 or args.T < 1 or args.repeats < 1 or args.warmup < 0 or args.stages < 0:

@@ -50,9 +50,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def _models(tmp: str, device: str) -> Dict[str, Any]:
     import torch
 
-    from piaug_nav.dynamics.kbm import KBMModelFile
-    from piaug_nav.dynamics.modelfile import export_model, load_model
-    from piaug_nav.dynamics.network import PIAugNet
+    from piaug_nav.core.dynamics.kbm import KBMModelFile
+    from piaug_nav.core.dynamics.modelfile import export_model, load_model
+    from piaug_nav.core.dynamics.network import PIAugNet
     torch.manual_seed(0)
     net = PIAugNet()
     export_model(KBMModelFile(), f'{tmp}/kbm.pt', dt=0.1, method='kbm', model_name='kbm',
@@ -65,7 +65,7 @@ def _models(tmp: str, device: str) -> Dict[str, Any]:
 
 def _cases(models: Dict[str, Any], k: int, t: int, device: str) -> Dict[str, Callable]:
     import torch
-    from piaug_nav.dynamics.modelfile import probe_inputs
+    from piaug_nav.core.dynamics.modelfile import probe_inputs
     g = torch.Generator().manual_seed(k)
     p = probe_inputs(device)
     state, image, maps = p['state'], torch.rand(p['image'].shape, generator=g).to(device), \
@@ -90,7 +90,7 @@ def _cases(models: Dict[str, Any], k: int, t: int, device: str) -> Dict[str, Cal
 def _devices(choice: str) -> List[str]:
     import torch
     if choice == 'cuda' and not torch.cuda.is_available():
-        from piaug_nav.errors import UserError
+        from piaug_nav.core.errors import UserError
         raise UserError('--device cuda: no CUDA device is available')
     if choice == 'auto':
         return ['cpu'] + (['cuda'] if torch.cuda.is_available() else [])
@@ -101,7 +101,7 @@ def measure(args: argparse.Namespace) -> List[Dict[str, Any]]:
     """Return one row per (device, K, model) with time and peak memory."""
     import torch
 
-    from piaug_nav.bench.common import median_times, peak_memory
+    from piaug_nav.tools.bench.common import median_times, peak_memory
     rows = []
     with tempfile.TemporaryDirectory() as tmp, torch.inference_mode():
         for device in _devices(args.device):
@@ -146,7 +146,7 @@ def targets(rows: List[Dict[str, Any]], device: str = 'cpu') -> List[Dict[str, A
 
 def table(rows: List[Dict[str, Any]]) -> str:
     """Return the Table-2-like Markdown table: one row per model and device, columns per K."""
-    from piaug_nav.bench.common import markdown_table
+    from piaug_nav.tools.bench.common import markdown_table
     ks = sorted({r['K'] for r in rows})
     headers = ['model'] + [f'{c} K={k}' for k in ks for c in ('time s', 'mem MB')]
     body = []
@@ -162,8 +162,8 @@ def table(rows: List[Dict[str, Any]]) -> str:
 
 def run(args: argparse.Namespace) -> int:
     """Measure, print the table and the targets, write JSON."""
-    from piaug_nav.bench.common import environment, write_json
-    from piaug_nav.errors import UserError
+    from piaug_nav.core.errors import UserError
+    from piaug_nav.tools.bench.common import environment, write_json
     if args.quick:
         args.K, args.T, args.repeats, args.warmup, args.nn_repeats = [32, 64], 10, 2, 1, 1
     if min(args.K) < 1 or args.T < 1 or min(args.repeats, args.nn_repeats) < 1 \

@@ -53,9 +53,9 @@ def _config(base, groups) -> Any:
 def _drive(config, world, seconds: float, bag_dir) -> Dict[str, Any]:
     import numpy as np
 
-    from piaug_nav.sim.bag import BagWriter
-    from piaug_nav.sim.driver import Driver
-    from piaug_nav.sim.simulator import Simulator
+    from piaug_nav.core.sim.bag import BagWriter
+    from piaug_nav.core.sim.driver import Driver
+    from piaug_nav.core.sim.simulator import Simulator
     sim = Simulator(config, world)
     driver = Driver(config.driver, world, config.vehicle, np.random.default_rng(config.seed),
                     1.0 / config.control_rate_hz)
@@ -78,8 +78,8 @@ def _drive(config, world, seconds: float, bag_dir) -> Dict[str, Any]:
 
 def measure(args: argparse.Namespace) -> List[Dict[str, Any]]:
     """Run every row; return one dict per row."""
-    from piaug_nav.sim.config import DriverConfig, SimConfig, WorldConfig
-    from piaug_nav.sim.world import World
+    from piaug_nav.core.sim.config import DriverConfig, SimConfig, WorldConfig
+    from piaug_nav.core.sim.world import World
     base = SimConfig(seed=args.seed, driver=DriverConfig(profile='balanced'))
     if args.quick:
         base = dataclasses.replace(base, world=WorldConfig(size=60.0, clear_radius=8.0))
@@ -97,7 +97,7 @@ def measure(args: argparse.Namespace) -> List[Dict[str, Any]]:
 
 def table(rows: List[Dict[str, Any]]) -> str:
     """Return the Markdown table of the rows."""
-    from piaug_nav.bench.common import markdown_table
+    from piaug_nav.tools.bench.common import markdown_table
     body = [[r['row'], f'{r["sim_s"]:.0f}', f'{r["wall_s"]:.2f}', f'{r["rtf"]:.2f}',
              r['messages'], f'>= {TARGETS[r["row"]]:g}x' if r['row'] in TARGETS else '']
             for r in rows]
@@ -107,8 +107,8 @@ def table(rows: List[Dict[str, Any]]) -> str:
 
 def run(args: argparse.Namespace) -> int:
     """Measure, print the table, write the JSON."""
-    from piaug_nav.bench.common import environment, write_json
-    from piaug_nav.errors import UserError
+    from piaug_nav.core.errors import UserError
+    from piaug_nav.tools.bench.common import environment, write_json
     if args.duration <= 0 or args.duration_dynamics <= 0:
         raise UserError('--duration and --duration-dynamics must be positive')
     rows = measure(args)

@@ -1,6 +1,6 @@
 """Benchmarks: each prints a table and writes JSON (``piaug bench NAME --json PATH``).
 
-Each benchmark lives in ``piaug_nav.bench.<name>`` with ``add_arguments(parser)`` and
+Each benchmark lives in ``piaug_nav.tools.bench.<name>`` with ``add_arguments(parser)`` and
 ``run(args) -> int``; one that is not there yet says so. Targets are ratios against a
 baseline measured in the same run, never absolute times.
 """
@@ -19,7 +19,7 @@ BENCHES = (
 
 
 def _available(name: str) -> bool:
-    return importlib.util.find_spec(f'piaug_nav.bench.{name}') is not None
+    return importlib.util.find_spec(f'piaug_nav.tools.bench.{name}') is not None
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -27,7 +27,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     sub = parser.add_subparsers(dest='bench', metavar='BENCH', required=True)
     for name, help_text, issue in BENCHES:
         if _available(name):
-            mod = importlib.import_module(f'piaug_nav.bench.{name}')
+            mod = importlib.import_module(f'piaug_nav.tools.bench.{name}')
             p = sub.add_parser(name, help=help_text, description=mod.__doc__)
             mod.add_arguments(p)
             p.set_defaults(bench_run=mod.run)

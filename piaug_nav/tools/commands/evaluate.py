@@ -18,7 +18,7 @@ import shlex
 import sys
 import time
 
-from piaug_nav.errors import UserError
+from piaug_nav.core.errors import UserError
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -36,8 +36,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def _config(args: argparse.Namespace):
-    from piaug_nav.config import load_config
-    from piaug_nav.evaluation.evaluate import EvaluateConfig
+    from piaug_nav.core.config import load_config
+    from piaug_nav.core.evaluation.evaluate import EvaluateConfig
     cfg = load_config(args.params, 'evaluate', EvaluateConfig) if args.params.is_file() \
         else EvaluateConfig()
     changes = {}
@@ -61,10 +61,10 @@ def run(args: argparse.Namespace) -> int:
     import torch
     from tqdm import tqdm
 
-    from piaug_nav.data.dataset import Dataset
-    from piaug_nav.dynamics.modelfile import load_model
-    from piaug_nav.evaluation.evaluate import evaluate
-    from piaug_nav.evaluation.report import write_report
+    from piaug_nav.core.data.dataset import Dataset
+    from piaug_nav.core.dynamics.modelfile import load_model
+    from piaug_nav.core.evaluation.evaluate import evaluate
+    from piaug_nav.core.evaluation.report import write_report
     data = Dataset(args.data)
     models = [load_model(path) for path in args.models]
     names = [m.model_name for m in models]

@@ -14,8 +14,8 @@ import pathlib
 import shlex
 from typing import Any, Dict, Tuple
 
-from piaug_nav.errors import UserError
-from piaug_nav.fileio import write_text_atomic
+from piaug_nav.core.errors import UserError
+from piaug_nav.core.fileio import write_text_atomic
 
 KINDS = ('kbm', 'network')
 NOTES = {
@@ -60,8 +60,8 @@ def _command_line(args: argparse.Namespace) -> str:
 
 
 def _build_kbm(args: argparse.Namespace) -> Tuple[Any, float, str, Dict[str, Any]]:
-    from piaug_nav.config import flatten, load_config
-    from piaug_nav.dynamics.kbm import KBMConfig, KBMModelFile
+    from piaug_nav.core.config import flatten, load_config
+    from piaug_nav.core.dynamics.kbm import KBMConfig, KBMModelFile
     config = load_config(args.params, 'kbm', KBMConfig) if args.params else KBMConfig()
     data = args.data or (f'constants from {args.params}' if args.params else
                          'KBMConfig defaults (lab fit, TARTANDRIVE.md §3.2 kbm_50)')
@@ -73,8 +73,8 @@ def _build_kbm(args: argparse.Namespace) -> Tuple[Any, float, str, Dict[str, Any
 def _build_network(args: argparse.Namespace) -> Tuple[Any, float, str, Dict[str, Any]]:
     import torch
 
-    from piaug_nav.config import load_config
-    from piaug_nav.dynamics.network import NetworkConfig, PIAugNet
+    from piaug_nav.core.config import load_config
+    from piaug_nav.core.dynamics.network import NetworkConfig, PIAugNet
     config = load_config(args.params, 'network', NetworkConfig) if args.params else \
         NetworkConfig()
     torch.manual_seed(args.seed)
@@ -92,7 +92,8 @@ def _card(name: str, path: pathlib.Path, kind: str, command: str, meta: Dict[str
     for key, table in sorted((k, v) for k, v in meta.items() if isinstance(v, dict)):
         lines += ['', f'## {key}', '', '| name | value |', '|---|---|']
         lines += [f'| {k} | `{v}` |' for k, v in table.items()]
-    lines += ['', '## Use', '', '```python', 'from piaug_nav.dynamics.modelfile import load_model',
+    lines += ['', '## Use', '', '```python',
+              'from piaug_nav.core.dynamics.modelfile import load_model',
               f"model = load_model('{path.as_posix()}', 'cpu')  # validated",
               'context = model.encode(state, image, maps)  # [1,16], [1,3,128,128], [1,7,64,64]',
               'states = model.rollout(context, state, actions)  # [K,T,2] -> [K,T,16]', '```',
@@ -102,7 +103,7 @@ def _card(name: str, path: pathlib.Path, kind: str, command: str, meta: Dict[str
 
 def run(args: argparse.Namespace) -> int:
     """Build the model, export it, write the card."""
-    from piaug_nav.dynamics.modelfile import export_model
+    from piaug_nav.core.dynamics.modelfile import export_model
     out = pathlib.Path(args.out)
     if out.is_dir():
         raise UserError(f'--out {out} is a directory; give a file name such as {out}/model.pt')

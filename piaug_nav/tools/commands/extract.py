@@ -17,7 +17,7 @@ import shlex
 import sys
 import time
 
-from piaug_nav.errors import UserError
+from piaug_nav.core.errors import UserError
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -31,9 +31,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def _configs(args: argparse.Namespace):
-    from piaug_nav.config import load_config
-    from piaug_nav.data.config import ExtractConfig
-    from piaug_nav.mapping.pipeline import MapNodeConfig
+    from piaug_nav.core.config import load_config
+    from piaug_nav.core.data.config import ExtractConfig
+    from piaug_nav.core.mapping.pipeline import MapNodeConfig
     if not args.params.is_file():
         raise UserError(f'--params {args.params} does not exist')
     config = load_config(args.params, 'extract', ExtractConfig)
@@ -53,7 +53,7 @@ def run(args: argparse.Namespace) -> int:
         raise UserError(f'--out {args.out} exists and is not a directory')
     from tqdm import tqdm
 
-    from piaug_nav.data.extract import extract
+    from piaug_nav.core.data.extract import extract
     bars = []
 
     def progress_factory(total: int, label: str):

@@ -17,8 +17,8 @@ import pathlib
 import shlex
 import sys
 
-from piaug_nav import paths
-from piaug_nav.errors import UserError
+from piaug_nav.core import paths
+from piaug_nav.core.errors import UserError
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -47,8 +47,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def config(args: argparse.Namespace):
     """Return the Figure8Config of the params file with the command-line overrides."""
-    from piaug_nav.config import load_config
-    from piaug_nav.experiments.figure8 import Figure8Config
+    from piaug_nav.core.config import load_config
+    from piaug_nav.tools.experiments.figure8 import Figure8Config
     params = [paths.resolve(p) for p in args.params]
     for given, path in zip(args.params, params):
         if not path.is_file():
@@ -78,8 +78,8 @@ def command_line(args: argparse.Namespace, cfg, radii) -> str:
 
 def run(args: argparse.Namespace) -> int:
     """Run the experiment; print the table and where the report and plots are."""
-    from piaug_nav.experiments.figure8 import run_experiment, summarise
-    from piaug_nav.experiments.figure8_report import table, write_report
+    from piaug_nav.tools.experiments.figure8 import run_experiment, summarise
+    from piaug_nav.tools.experiments.figure8_report import table, write_report
     cfg, params = config(args)
     radii = args.goal_radius or [cfg.goal_radius]
     if min(radii) <= 0:

@@ -16,7 +16,7 @@ import shlex
 import sys
 import time
 
-from piaug_nav.errors import UserError
+from piaug_nav.core.errors import UserError
 
 STATES = ('x', 'y', 'psi', 'v', 'delta')
 UNITS = {'x': 'm', 'y': 'm', 'psi': 'rad', 'v': 'm/s', 'delta': 'rad'}
@@ -35,7 +35,7 @@ def kbm_sequences(data, windows):
     import numpy as np
     import torch
 
-    from piaug_nav.dynamics.state import network_to_kbm
+    from piaug_nav.core.dynamics.state import network_to_kbm
     states = torch.as_tensor(data.states(windows))
     kbm, pitch, _ = network_to_kbm(states)
     kbm[..., 2] = torch.as_tensor(np.unwrap(kbm[..., 2].numpy(), axis=1))
@@ -51,8 +51,8 @@ def rmse(config, states, actions, pitch):
     """Return {state: RMSE over every step} of KBM rollouts from the first states."""
     import torch
 
-    from piaug_nav.dynamics.kbm import kbm_rollout
-    from piaug_nav.dynamics.rotations import wrap_angle
+    from piaug_nav.core.dynamics.kbm import kbm_rollout
+    from piaug_nav.core.dynamics.rotations import wrap_angle
     c = torch.tensor(config.constants(), dtype=torch.float64)
     with torch.no_grad():
         predicted = kbm_rollout(states[:, 0], actions, pitch[:, :-1], c, config.dt,
@@ -64,10 +64,10 @@ def rmse(config, states, actions, pitch):
 
 
 def _load(args: argparse.Namespace):
-    from piaug_nav.config import load_config
-    from piaug_nav.data.dataset import Dataset
-    from piaug_nav.dynamics.kbm import KBMConfig
-    from piaug_nav.training.config import FitKBMConfig
+    from piaug_nav.core.config import load_config
+    from piaug_nav.core.data.dataset import Dataset
+    from piaug_nav.core.dynamics.kbm import KBMConfig
+    from piaug_nav.core.training.config import FitKBMConfig
     if not args.config.is_file():
         raise UserError(f'--config {args.config} does not exist')
     fit = load_config(args.config, 'fit_kbm', FitKBMConfig)
@@ -85,11 +85,11 @@ def run(args: argparse.Namespace) -> int:
     val = data.windows(fit.horizon, 'val', fit.stride)
     if len(train) == 0:
         raise UserError(f'{data.path} has no training sequence of {fit.horizon} steps')
-    from piaug_nav.config import flatten
-    from piaug_nav.dynamics.identify import fit_kbm
-    from piaug_nav.dynamics.kbm import KBMModelFile
-    from piaug_nav.dynamics.modelfile import export_model
-    from piaug_nav.training.card import write_card
+    from piaug_nav.core.config import flatten
+    from piaug_nav.core.dynamics.identify import fit_kbm
+    from piaug_nav.core.dynamics.kbm import KBMModelFile
+    from piaug_nav.core.dynamics.modelfile import export_model
+    from piaug_nav.core.training.card import write_card
     print(f'fitting the KBM on {len(train)} training sequences of {fit.horizon} steps ...',
           file=sys.stderr)
     start = time.perf_counter()

@@ -16,8 +16,8 @@ import math
 import pathlib
 import sys
 
-from piaug_nav import paths
-from piaug_nav.errors import UserError
+from piaug_nav.core import paths
+from piaug_nav.core.errors import UserError
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -40,7 +40,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Replay, write the report, print where it is."""
-    from piaug_nav.replay.run import ReplayRun, run_replay
+    from piaug_nav.tools.replay.run import ReplayRun, run_replay
     if not args.rate > 0 or args.start < 0 or args.duration < 0:
         raise UserError('--rate must be > 0, --start and --duration >= 0')
     if not paths.resolve(args.model).is_file():

@@ -13,7 +13,7 @@ import dataclasses
 import pathlib
 import sys
 
-from piaug_nav.errors import UserError
+from piaug_nav.core.errors import UserError
 
 MAX_DURATION = 24 * 3600.0
 
@@ -35,8 +35,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def _config(args: argparse.Namespace):
-    from piaug_nav.sim.config import SimConfig
-    from piaug_nav.sim.metadata import load_sim_config
+    from piaug_nav.core.sim.config import SimConfig
+    from piaug_nav.core.sim.metadata import load_sim_config
     config = load_sim_config(args.params) if args.params is not None else SimConfig()
     try:
         driver = dataclasses.replace(config.driver, profile=args.profile)
@@ -67,7 +67,7 @@ def run(args: argparse.Namespace) -> int:
     config = _config(args)
     from tqdm import tqdm
 
-    from piaug_nav.sim.record import record
+    from piaug_nav.core.sim.record import record
     try:
         args.out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:

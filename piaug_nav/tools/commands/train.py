@@ -19,7 +19,7 @@ import shlex
 import subprocess
 import sys
 
-from piaug_nav.errors import UserError
+from piaug_nav.core.errors import UserError
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -42,8 +42,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def config_from_args(args: argparse.Namespace):
     """Return the TrainConfig of the params file with the command-line overrides."""
-    from piaug_nav.config import load_config
-    from piaug_nav.training.config import TrainConfig
+    from piaug_nav.core.config import load_config
+    from piaug_nav.core.training.config import TrainConfig
     if not args.config.is_file():
         raise UserError(f'--config {args.config} does not exist')
     cfg = load_config(args.config, 'train', TrainConfig)
@@ -65,8 +65,8 @@ def config_from_args(args: argparse.Namespace):
 
 def _check(cfg, args: argparse.Namespace) -> None:
     """Catch user mistakes before any process starts."""
-    from piaug_nav.data.dataset import Dataset
-    from piaug_nav.training.train import paths
+    from piaug_nav.core.data.dataset import Dataset
+    from piaug_nav.core.training.train import paths
     Dataset(cfg.data)
     if cfg.method != 'vanilla' and cfg.kbm_model and not pathlib.Path(cfg.kbm_model).is_file():
         raise UserError(f'KBM model {cfg.kbm_model} does not exist: run piaug fit-kbm first '
@@ -101,9 +101,9 @@ def run(args: argparse.Namespace) -> int:
     if not inside_torchrun:
         _check(cfg, args)
     if args.nproc > 1 and not inside_torchrun:
-        from piaug_nav.training.ddp import torchrun_command
+        from piaug_nav.core.training.ddp import torchrun_command
         return subprocess.call(torchrun_command(args.nproc, _argv(args)))
-    from piaug_nav.training.train import train
+    from piaug_nav.core.training.train import train
     command = ' '.join(['piaug'] + [shlex.quote(w) for w in _argv(args)]
                        + ([f'--nproc {args.nproc}'] if args.nproc > 1 else []))
     summary = train(cfg, resume=args.resume, show_progress=not args.quiet, command=command)

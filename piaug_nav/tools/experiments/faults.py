@@ -6,7 +6,7 @@ On the figure-8 in lockstep (sim_node, costmap_node, map_node, mppi_node, monito
 3. at ``restart_at`` s it is started again, at the vehicle's current true pose.
 From the monitor's records: when the controller went to STALE_INPUT after each fault, the
 largest throttle it sent while stale, when it was OK again after the recovery, and whether
-every other process stayed alive. Run: ``python -m piaug_nav.experiments.faults --out DIR``.
+every other process stayed alive. Run: ``python -m piaug_nav.tools.experiments.faults --out DIR``.
 """
 
 import argparse
@@ -20,13 +20,13 @@ from typing import Dict, Optional, Tuple
 
 import numpy as np
 
-from piaug_nav import paths
-from piaug_nav.experiments import figure8 as f8, stack
-from piaug_nav.experiments.figure8_report import clean
-from piaug_nav.experiments.records import load_records
-from piaug_nav.fileio import write_text_atomic
-from piaug_nav.supervisor import ProcessDied, Supervisor
-from piaug_nav.waypoints import save_waypoints
+from piaug_nav.core import paths
+from piaug_nav.core.fileio import write_text_atomic
+from piaug_nav.core.records import load_records
+from piaug_nav.core.waypoints import save_waypoints
+from piaug_nav.tools.experiments import figure8 as f8, stack
+from piaug_nav.tools.experiments.figure8_report import clean
+from piaug_nav.tools.supervisor import ProcessDied, Supervisor
 
 STALE, OK = 1, 0
 MONITORED = {**f8.MONITORED, '/sim_node/ground_truth': 'nav_msgs/msg/Odometry'}
@@ -74,7 +74,7 @@ def run_faults(plan: FaultPlan, out_dir: pathlib.Path, params_file: Optional[str
     sim = {'duration': plan.duration, 'odometry_outage': list(plan.outage),
            'truth_file': str(out_dir / 'truth.npz')}
     events: Dict[str, float] = {}
-    from piaug_nav.sim.metadata import load_sim_config
+    from piaug_nav.core.sim.metadata import load_sim_config
     t0 = [load_sim_config(paths.params_file('sim.yaml')).start_time]  # the first tick's stamp
     wall0, error = time.monotonic(), ''
     with Supervisor(out_dir / 'logs') as sup:

@@ -17,13 +17,13 @@ from typing import Callable, List, NamedTuple, Sequence, Union
 
 import numpy as np
 
-from piaug_nav import paths
-from piaug_nav.errors import UserError
-from piaug_nav.experiments import metrics as mt, stack
-from piaug_nav.experiments.plot import plot_runs
-from piaug_nav.experiments.records import load_records
-from piaug_nav.supervisor import ProcessDied, Supervisor
-from piaug_nav.waypoints import save_waypoints, Waypoints
+from piaug_nav.core import paths
+from piaug_nav.core.errors import UserError
+from piaug_nav.core.records import load_records
+from piaug_nav.core.waypoints import save_waypoints, Waypoints
+from piaug_nav.tools.experiments import metrics as mt, stack
+from piaug_nav.tools.experiments.plot import plot_runs
+from piaug_nav.tools.supervisor import ProcessDied, Supervisor
 
 NODES = ('costmap_node', 'map_node', 'mppi_node')  # started before sim_node
 MONITORED = {'/mppi/status': 'piaug_msgs/msg/MPPIStatus',
@@ -80,7 +80,7 @@ class RunResult(NamedTuple):
 
 def course(cfg: Figure8Config) -> Waypoints:
     """Return the course's waypoints (the first ``cfg.waypoints`` when shortened)."""
-    from piaug_nav.sim.course import figure8_course
+    from piaug_nav.core.sim.course import figure8_course
     wps = figure8_course(cfg.lobe_radius, cfg.spacing, goal_radius=cfg.goal_radius)
     if cfg.waypoints:
         n = min(cfg.waypoints, len(wps))
@@ -90,7 +90,7 @@ def course(cfg: Figure8Config) -> Waypoints:
 
 def course_line(cfg: Figure8Config) -> np.ndarray:
     """Return the dense closed course line (M, 2): both circles of the figure-8."""
-    from piaug_nav.sim.course import figure8_path
+    from piaug_nav.core.sim.course import figure8_path
     return figure8_path(cfg.lobe_radius, cfg.max_speed, 1).points[:-1]
 
 
@@ -99,7 +99,7 @@ def _progress_line(graph, label: str, wall0: float, sim0: List[float]) -> str:
     if not status:
         return '' if sim0 else f'{label}: starting the nodes ({time.monotonic() - wall0:.0f} s)'
     if not sim0:  # status stamps are control ticks in simulated time, from start_time
-        from piaug_nav.sim.metadata import load_sim_config
+        from piaug_nav.core.sim.metadata import load_sim_config
         sim0.append(load_sim_config(paths.params_file('sim.yaml')).start_time)
     sim_s = status[2] - sim0[0]
     wall_s = time.monotonic() - wall0

@@ -6,9 +6,9 @@ import math
 import pathlib
 from typing import Sequence
 
-from piaug_nav.experiments.figure8 import (Figure8Config, plot_path, RunResult,
-                                           status_counts, summarise)
-from piaug_nav.fileio import write_text_atomic
+from piaug_nav.core.fileio import write_text_atomic
+from piaug_nav.tools.experiments.figure8 import (Figure8Config, plot_path, RunResult,
+                                                 status_counts, summarise)
 
 LABEL = ('**SIMULATED**: the piaug_nav simulator (an independent truth model, not the KBM); '
          'not the real vehicle and not the numbers of the paper.')

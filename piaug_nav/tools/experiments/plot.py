@@ -5,7 +5,7 @@ from typing import Sequence
 
 import numpy as np
 
-from piaug_nav.fileio import atomic_path
+from piaug_nav.core.fileio import atomic_path
 
 
 def plot_runs(path, title: str, course: np.ndarray, waypoints: np.ndarray,

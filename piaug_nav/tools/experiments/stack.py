@@ -8,8 +8,8 @@ the experiment's file, whose sections override per node (ROS 2: later files win)
 import pathlib
 from typing import Dict, Iterable, Mapping, Optional, Sequence
 
-from piaug_nav import paths
-from piaug_nav.supervisor import GraphFile, node_command, Supervisor
+from piaug_nav.core import paths
+from piaug_nav.tools.supervisor import GraphFile, node_command, Supervisor
 
 PARAMS = {  # node -> its params files, in order
     'sim_node': ('sim.yaml', 'sim_node.yaml'),

@@ -36,11 +36,11 @@ DT, HORIZON, STRIDE = 0.1, 50, 10
 
 def drive(profile: str, seconds: float, seed: int) -> Dict[str, np.ndarray]:
     """Return the ground truth (every integration tick) of a drive with ``profile``."""
-    from piaug_nav.sim.config import DriverConfig, SimConfig
-    from piaug_nav.sim.driver import Driver
-    from piaug_nav.sim.record import DRIVER_STREAM
-    from piaug_nav.sim.simulator import Simulator
-    from piaug_nav.sim.world import World
+    from piaug_nav.core.sim.config import DriverConfig, SimConfig
+    from piaug_nav.core.sim.driver import Driver
+    from piaug_nav.core.sim.record import DRIVER_STREAM
+    from piaug_nav.core.sim.simulator import Simulator
+    from piaug_nav.core.sim.world import World
     config = SimConfig(seed=seed, driver=DriverConfig(profile=profile))
     world = World.from_config(config)
     sim = Simulator(config, world, sensors=False)
@@ -79,7 +79,7 @@ def fit(train: Dict[str, np.ndarray]):
     """Fit every KBM constant on the brake-free training windows (dynamics.identify)."""
     import torch
 
-    from piaug_nav.dynamics.identify import fit_kbm
+    from piaug_nav.core.dynamics.identify import fit_kbm
     keep = ~train['braked']
     as_tensor = (lambda a: torch.as_tensor(a[keep], dtype=torch.float64))
     return fit_kbm(as_tensor(train['states']), as_tensor(train['actions']),
@@ -90,7 +90,7 @@ def errors(config, data: Dict[str, np.ndarray]) -> Dict[str, np.ndarray]:
     """Return per-window mean position, yaw and speed errors of the KBM's 5-s rollouts."""
     import torch
 
-    from piaug_nav.dynamics.kbm import kbm_rollout
+    from piaug_nav.core.dynamics.kbm import kbm_rollout
     x0 = torch.as_tensor(data['states'][:, 0], dtype=torch.float64)
     with torch.no_grad():
         pitch = np.repeat(data['pitch'][:, :1], HORIZON, axis=1)  # held (conventions.md)
@@ -133,7 +133,7 @@ def group_rows(data, err, fixed: str, axis: str, keep: np.ndarray) -> List[list]
 
 def openloop_rows(config, runs: List[dict]) -> List[list]:
     """Rows (slope, direction, start speed) of the KBM's errors in open-loop windows."""
-    from piaug_nav.sim.openloop import LEAD_IN
+    from piaug_nav.core.sim.openloop import LEAD_IN
     start = int(round(LEAD_IN / DT)) - 1  # the sample at t = LEAD_IN
     rows = []
     keys = sorted({(r['slope'], r['uphill'], r['speed']) for r in runs},
@@ -184,7 +184,7 @@ def _intro(args, fitted, train, data, err) -> List[str]:
 
 def report(args, fitted, train, data, err, runs) -> str:
     """Return the Markdown report."""
-    from piaug_nav.bench.common import markdown_table
+    from piaug_nav.tools.bench.common import markdown_table
     free, every = ~data['braked'], np.ones_like(data['braked'])
     lines = _intro(args, fitted, train, data, err) + [
         '## Turning on flat ground (Theta_low), brake-free windows', '',
@@ -205,7 +205,7 @@ def report(args, fitted, train, data, err, runs) -> str:
 
 def main(argv: List[str] = None) -> int:
     """Run the check and write the report."""
-    parser = argparse.ArgumentParser(prog='python -m piaug_nav.sim.kbm_check',
+    parser = argparse.ArgumentParser(prog='python -m piaug_nav.tools.harness.kbm_check',
                                      description=__doc__.split('\n')[0])
     parser.add_argument('--train-duration', type=float, default=1200.0)
     parser.add_argument('--eval-duration', type=float, default=2400.0)
@@ -213,7 +213,7 @@ def main(argv: List[str] = None) -> int:
     parser.add_argument('--out', type=pathlib.Path,
                         default=pathlib.Path('docs/results/sim_kbm_error.md'))
     args = parser.parse_args(argv)
-    args.command = ('python -m piaug_nav.sim.kbm_check ' + ' '.join(
+    args.command = ('python -m piaug_nav.tools.harness.kbm_check ' + ' '.join(
         sys.argv[1:] if argv is None else argv)).strip()
     print('driving the low profile ...', file=sys.stderr)
     train = windows(drive('low', args.train_duration, args.seed))
@@ -223,9 +223,9 @@ def main(argv: List[str] = None) -> int:
     data = windows(drive('balanced', args.eval_duration, args.seed + 1))
     err = errors(fitted.config, data)
     print('open-loop manoeuvres on planes ...', file=sys.stderr)
-    from piaug_nav.sim.openloop import manoeuvres
+    from piaug_nav.core.sim.openloop import manoeuvres
     text = report(args, fitted, train, data, err, manoeuvres(seed=args.seed))
-    from piaug_nav.fileio import write_text_atomic
+    from piaug_nav.core.fileio import write_text_atomic
     write_text_atomic(args.out, text)
     print(text)
     return 0

@@ -1,9 +1,10 @@
 """Mapping accuracy on the built-in simulator, against its ground truth.
 
-``python -m piaug_nav.mapping.evaluate [--seed S ...] [--duration T] [--pose-source P ...]
-[--world default|features] [--out docs/results]`` drives the simulated vehicle (its own truth
-model, terrain, 32-beam lidar and GPS/INS odometry, ``piaug_nav.sim``) along a straight line
-out of the obstacle-free start area into the hills, past trees and rocks, feeds every sweep
+``python -m piaug_nav.tools.harness.mapping_evaluate [--seed S ...] [--duration T]
+[--pose-source P ...] [--world default|features] [--out docs/results]`` drives the simulated
+vehicle (its own truth model, terrain, 32-beam lidar and GPS/INS odometry,
+``piaug_nav.core.sim``) along a straight line out of the obstacle-free start area into the
+hills, past trees and rocks, feeds every sweep
 and every INS message, in the order the simulator emits them, to the costmap and local-map
 pipelines with the parameters of ``params/costmap_node.yaml`` and ``params/map_node.yaml``
 (``--pose-source`` overrides the costmap's ``pose_source``), and measures:
@@ -22,7 +23,7 @@ pipelines with the parameters of ``params/costmap_node.yaml`` and ``params/map_n
   which ins_rejected: kiss_ins_prior registrations rejected by the INS gate.
 
 Results are simulated data and labelled so; the simulator's parameters are its own (fixed in
-``piaug_nav.sim.config``), nothing here tunes them. ``--world features`` is an additional,
+``piaug_nav.core.sim.config``), nothing here tunes them. ``--world features`` is an additional,
 labelled world: the same generator with obstacles from 10 m of the start instead of 30 m
 (``WorldConfig.clear_radius``), so that the lidar sees structure from the first sweep; it
 never replaces the default world.
@@ -38,13 +39,12 @@ from typing import Dict, List
 
 import numpy as np
 
-from piaug_nav import config as cfg
-from piaug_nav import fileio, paths
-from piaug_nav.mapping.costmap import estimate_ground, window_cells
-from piaug_nav.mapping.ins import vehicle_sample
-from piaug_nav.mapping.odometry import reference_offset, Skipped, usable_times
-from piaug_nav.mapping.pipeline import (CostmapNodeConfig, CostmapPipeline, MapNodeConfig,
-                                        MapPipeline, pose_from_values, POSE_SOURCES)
+from piaug_nav.core import config as cfg, fileio, paths
+from piaug_nav.core.mapping.costmap import estimate_ground, window_cells
+from piaug_nav.core.mapping.ins import vehicle_sample
+from piaug_nav.core.mapping.odometry import reference_offset, Skipped, usable_times
+from piaug_nav.core.mapping.pipeline import (CostmapNodeConfig, CostmapPipeline, MapNodeConfig,
+                                             MapPipeline, pose_from_values, POSE_SOURCES)
 
 LOOKAHEAD = 8.0  # m, pure pursuit along the test line
 WORLDS = {'default': {}, 'features': {'clear_radius': 10.0}}  # WorldConfig overrides
@@ -98,7 +98,7 @@ def true_pose(truth: Dict[str, np.ndarray], t: float) -> np.ndarray:
 
 def obstacle_height(world, xy: np.ndarray) -> np.ndarray:
     """Return the true obstacle height above the terrain at ``xy`` (..., 2): trunks, rocks."""
-    from piaug_nav.sim.world import ROCK, ROCK_SINK
+    from piaug_nav.core.sim.world import ROCK, ROCK_SINK
     ob, out = world.obstacles, np.zeros(xy.shape[:-1])
     centre = xy.reshape(-1, 2).mean(axis=0)
     near = np.flatnonzero(np.hypot(ob.x - centre[0], ob.y - centre[1]) < 60.0)
@@ -168,8 +168,8 @@ def evaluate(seed: int, duration: float, speed: float, max_range: float,
              costmap_params: str, map_params: str, pose_source: str = '',
              world: str = 'default') -> Dict:
     """Run the drive and return the metrics (see the module docstring)."""
-    from piaug_nav.sim.config import CameraSimConfig, ImuSimConfig, SimConfig, WorldConfig
-    from piaug_nav.sim.simulator import Simulator
+    from piaug_nav.core.sim.config import CameraSimConfig, ImuSimConfig, SimConfig, WorldConfig
+    from piaug_nav.core.sim.simulator import Simulator
     sim_config = SimConfig(seed=seed, camera=CameraSimConfig(enabled=False),
                            imu=ImuSimConfig(enabled=False), world=WorldConfig(**WORLDS[world]))
     sim = Simulator(sim_config)
@@ -270,8 +270,9 @@ TARGETS = (('drift_final_pct', '<', 1.0), ('drift_max_pct', '<', 1.0),
 def report(results: List[Dict], command: str) -> str:
     """Return the Markdown report of the runs: one table per (world, pose source)."""
     lines = ['# Mapping accuracy (simulated data)', '',
-             'Produced by `' + command + '` (piaug_nav/mapping/evaluate.py: definitions in its '
-             "docstring). The simulator (piaug_nav/sim) is the project's own; these are "
+             'Produced by `' + command + '` (piaug_nav/tools/harness/mapping_evaluate.py: '
+             'definitions in its '
+             "docstring). The simulator (piaug_nav/core/sim) is the project's own; these are "
              'simulated results, not TartanDrive ones.']
     groups: Dict[tuple, List[Dict]] = {}
     for r in results:
@@ -299,7 +300,7 @@ def report(results: List[Dict], command: str) -> str:
 
 
 def main(argv=None) -> int:
-    """Entry point: ``python -m piaug_nav.mapping.evaluate``."""
+    """Entry point: ``python -m piaug_nav.tools.harness.mapping_evaluate``."""
     parser = argparse.ArgumentParser(description=__doc__.split('\n')[0])
     parser.add_argument('--seed', type=int, nargs='+', default=[0])
     parser.add_argument('--duration', type=float, default=30.0, help='s of driving per run')
@@ -319,7 +320,8 @@ def main(argv=None) -> int:
     results = [evaluate(s, args.duration, args.speed, args.max_range, args.costmap_params,
                         args.map_params, source, world)
                for world in args.world for source in args.pose_source for s in args.seed]
-    command = 'python -m piaug_nav.mapping.evaluate ' + ' '.join(argv or sys.argv[1:])
+    command = ('python -m piaug_nav.tools.harness.mapping_evaluate '
+               + ' '.join(argv or sys.argv[1:]))
     out = pathlib.Path(args.out)
     fileio.write_text_atomic(out / f'{args.name}.md', report(results, command.strip()))
     fileio.write_text_atomic(out / f'{args.name}.json',

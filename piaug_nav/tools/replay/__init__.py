@@ -1,1 +1,1 @@
-"""TartanDrive / ROS 2 bag replay without ROS: reading, scheduling, the replay report."""
+"""``piaug replay``: a bag through the node graph (``run``) and its report (``report``)."""

@@ -24,7 +24,7 @@ from typing import Dict, NamedTuple, Optional, Sequence
 
 import numpy as np
 
-from piaug_nav.experiments.records import TopicRecord
+from piaug_nav.core.records import TopicRecord
 
 HORIZONS = (1.0, 2.0, 3.0, 5.0)  # s
 

@@ -16,16 +16,16 @@ from typing import Callable, Dict, Optional
 
 import numpy as np
 
-from piaug_nav import paths
-from piaug_nav.errors import UserError
-from piaug_nav.experiments import stack
-from piaug_nav.experiments.figure8_report import clean
-from piaug_nav.experiments.records import load_records
-from piaug_nav.fileio import write_text_atomic
-from piaug_nav.replay import report as rp
-from piaug_nav.replay.bag import BagSource, NS, ReplayConfig
-from piaug_nav.supervisor import ProcessDied, Supervisor
-from piaug_nav.waypoints import save_waypoints, Waypoints
+from piaug_nav.core import paths
+from piaug_nav.core.errors import UserError
+from piaug_nav.core.fileio import write_text_atomic
+from piaug_nav.core.records import load_records
+from piaug_nav.core.replay.bag import BagSource, NS, ReplayConfig
+from piaug_nav.core.waypoints import save_waypoints, Waypoints
+from piaug_nav.tools.experiments import stack
+from piaug_nav.tools.experiments.figure8_report import clean
+from piaug_nav.tools.replay import report as rp
+from piaug_nav.tools.supervisor import ProcessDied, Supervisor
 
 ODOM, CLOUD, IMAGE = ('/odometry/filtered_odom', '/velodyne_1/velodyne_points',
                       '/multisense/left/image_rect_color')
@@ -94,7 +94,7 @@ def heading_offset(run: ReplayRun, bag: pathlib.Path) -> float:
         return run.heading_offset
     meta = bag.with_suffix('.yaml') if bag.suffix == '.bag' else bag.parent / f'{bag.name}.yaml'
     if meta.is_file():
-        from piaug_nav.sim.metadata import read_run
+        from piaug_nav.core.sim.metadata import read_run
         return float(read_run(meta).get('heading_offset', 0.0))
     return math.pi / 2
 
@@ -196,7 +196,7 @@ def _write(run, out_dir, odom, window, counts, offset, wps_file, cpu, wall, erro
                              if '/mppi/plan' in records else {}),
         'replay_node': stats}
     write_text_atomic(out_dir / 'replay.json', json.dumps(clean(data), indent=1))
-    from piaug_nav.replay.markdown import replay_markdown
+    from piaug_nav.tools.replay.markdown import replay_markdown
     path = out_dir / 'replay.md'
     write_text_atomic(path, replay_markdown(data))
     return path

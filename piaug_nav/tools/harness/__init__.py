@@ -1,0 +1,1 @@
+"""Evaluation harnesses on the simulator's ground truth (``python -m``): mapping and the KBM."""
