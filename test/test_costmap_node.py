@@ -64,12 +64,6 @@ def _feed_ins(ros_client, pub, stamp: float) -> None:
     ros_client.spin_for(0.3)
 
 
-def _cell(grid: msgs.GridData, x: float, y: float) -> int:
-    j = int(np.floor((x - grid.origin_position[0]) / grid.resolution))
-    i = int(np.floor((y - grid.origin_position[1]) / grid.resolution))
-    return int(grid.cells[i, j])
-
-
 def _feed(ros_client, pub, received, stamp, node=None):
     before = len(received)
     pub.publish(sweep_message(stamp))

@@ -49,10 +49,6 @@ class Feeder:
         self.timers[0].cancel()
 
 
-def last_status(statuses):
-    return statuses[-1] if statuses else None
-
-
 def test_commands_at_rate_then_stale_input_then_resume(launch, ros_client):
     node = launch('mppi_node', 'mppi_node', params=PARAMS)
     cmds = ros_client.subscribe(TwistStamped, 'cmd')

@@ -75,7 +75,7 @@ class MonitorNode(Node):
             if raw and header_first(cls):
                 callback = self._raw_callback(entry)
             else:
-                callback = self._callback(entry, raw)
+                callback = self._callback(entry)
             self.create_subscription(cls, topic, callback, QOS, raw=raw and header_first(cls))
         wall = Clock(clock_type=ClockType.STEADY_TIME)
         if self.cfg.graph_file:
@@ -92,7 +92,7 @@ class MonitorNode(Node):
             entry.rows.append((time.time(), self.now(), raw_stamp(raw)))
         return on_raw
 
-    def _callback(self, entry: _Topic, stamp_only: bool):
+    def _callback(self, entry: _Topic):
         def on_msg(msg) -> None:
             header = getattr(msg, 'header', None)
             stamp = (header.stamp.sec + header.stamp.nanosec * 1e-9) if header else math.nan

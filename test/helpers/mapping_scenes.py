@@ -7,7 +7,7 @@ moving sensor gives a skewed scan with per-point times, like a Velodyne.
 """
 
 import dataclasses
-from typing import Callable, Optional, Sequence, Tuple
+from typing import Callable, Optional, Tuple
 
 import numpy as np
 
@@ -32,15 +32,6 @@ class Scene:
 
     def ground(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
         return self.slope_x * np.asarray(x) + self.slope_y * np.asarray(y) + self.ground_z
-
-    def obstacle_top(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
-        """Return the top of the box under (x, y), NaN where there is none."""
-        x, y = np.asarray(x, float), np.asarray(y, float)
-        top = np.full(np.broadcast(x, y).shape, np.nan)
-        for b in self.boxes:
-            inside = (x >= b.x0) & (x < b.x1) & (y >= b.y0) & (y < b.y1)
-            top = np.where(inside, np.fmax(top, b.top), top)
-        return top
 
 
 def pose(x: float = 0.0, y: float = 0.0, z: float = 0.0, yaw: float = 0.0) -> np.ndarray:
@@ -120,20 +111,6 @@ def scan(scene: Scene, sensor_pose: Callable[[float], np.ndarray], period: float
 def static_scan(scene: Scene, sensor_pose: np.ndarray, **kwargs) -> Tuple[np.ndarray, np.ndarray]:
     """Return a sweep from a sensor standing still at ``sensor_pose``."""
     return scan(scene, lambda t: sensor_pose, **kwargs)
-
-
-def moving_pose(start: np.ndarray, velocity: Sequence[float], yaw_rate: float = 0.0
-                ) -> Callable[[float], np.ndarray]:
-    """Return t -> start @ (motion by body velocity (vx, vy, vz) and yaw rate for t s)."""
-    def at(t: float) -> np.ndarray:
-        return start @ pose(velocity[0] * t, velocity[1] * t, velocity[2] * t, yaw_rate * t)
-    return at
-
-
-def world_to_sensor(points_world: np.ndarray, sensor_pose: np.ndarray) -> np.ndarray:
-    """Return world points (N, 3) in the sensor frame."""
-    inv = np.linalg.inv(sensor_pose)
-    return points_world @ inv[:3, :3].T + inv[:3, 3]
 
 
 def sensor_to_world(points: np.ndarray, sensor_pose: np.ndarray,

@@ -206,11 +206,6 @@ class MPPI:
         actions = _rate_limit(raw, self.prev_action, self.rate, self.low, self.high)
         return actions.permute(2, 0, 1), (actions - nominal).permute(2, 0, 1)
 
-    def limit(self, raw: Tensor) -> Tensor:
-        """Clamp (K, T, 2) sequences to the bounds and to max_rate per step."""
-        return _rate_limit(raw.permute(1, 2, 0), self.prev_action, self.rate, self.low,
-                           self.high).permute(2, 0, 1)
-
     def validate(self, states: Tensor, actions: Tensor, scene: critics.Scene) -> Validation:
         """Check the chosen plan: finite, in bounds, and clear of lethal cells near-term."""
         if not (torch.isfinite(states).all() and torch.isfinite(actions).all()):

@@ -9,7 +9,7 @@ mean |v| > 7 m/s) are in no group and counted separately.
 import csv
 import io
 import itertools
-from typing import Dict, List, Optional, Sequence, Tuple
+from typing import Dict, List, Sequence, Tuple
 
 import numpy as np
 
@@ -121,8 +121,3 @@ def to_csv(rows: List[Dict], keys: Sequence[str], names: List[str]) -> str:
         writer.writerow([row[k] for k in keys] + [row['n']]
                         + [f'{row[n][m]:.6g}' for n in names for m in METRICS])
     return buffer.getvalue()
-
-
-def find(models, method: str) -> Optional[str]:
-    """Return the name of the first model with ``method``, if any."""
-    return next((m.name for m in models if m.method == method), None)

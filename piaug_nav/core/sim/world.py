@@ -177,13 +177,6 @@ class World:
         """Return the terrain height (...,) at points ``xy`` (..., 2); clamped at the edge."""
         return self.bilinear(self.heights, xy)
 
-    def normal_at(self, xy: np.ndarray) -> np.ndarray:
-        """Return the unit terrain normal (..., 3) at ``xy`` (..., 2)."""
-        xy = np.asarray(xy, dtype=np.float64)
-        gx, gy = self.bilinear(self.grad[0], xy), self.bilinear(self.grad[1], xy)
-        n = np.stack([-gx, -gy, np.ones_like(gx)], axis=-1)
-        return n / np.linalg.norm(n, axis=-1, keepdims=True)
-
     def _nearest(self, xy: np.ndarray):
         i, j, fu, fv = self._cells(xy)
         return i + (fv >= 0.5), j + (fu >= 0.5)

@@ -9,11 +9,9 @@ from it with the same results as an uninterrupted one (batch order and augmentat
 drawn from generators seeded by (seed, epoch)). Under ``torchrun`` every process takes its
 share of each global batch and DDP averages the gradients.
 
-Run as ``piaug train ...`` or ``torchrun --nproc_per_node 2 -m piaug_nav.core.training.train ...``
-(same options).
+Run as ``piaug train ...`` (``--nproc N``: under torchrun, ``-m piaug_nav train ...``).
 """
 
-import dataclasses
 import math
 import pathlib
 import sys
@@ -251,21 +249,3 @@ def _progress(total: int, initial: int, cfg: TrainConfig, show: bool):
     from tqdm import tqdm
     return tqdm(total=total, initial=initial, disable=not show, file=sys.stderr,
                 unit='step', desc=f'train {cfg.method}', dynamic_ncols=True)
-
-
-def config_with(cfg: TrainConfig, **changes: Any) -> TrainConfig:
-    """Return ``cfg`` with top-level fields replaced (UserError if the result is invalid)."""
-    try:
-        return dataclasses.replace(cfg, **changes)
-    except ValueError as exc:
-        raise UserError(str(exc)) from None
-
-
-def main() -> int:
-    """Entry point for ``torchrun -m piaug_nav.core.training.train <piaug train options>``."""
-    from piaug_nav.tools import cli
-    return cli.main(['train'] + sys.argv[1:])
-
-
-if __name__ == '__main__':
-    sys.exit(main())

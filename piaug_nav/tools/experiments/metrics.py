@@ -98,8 +98,3 @@ def run_metrics(truth: dict, waypoints: np.ndarray, radius: Sequence[float],
         lap_time=(t2 - t1) if math.isfinite(t1) and math.isfinite(t2) else math.nan,
         max_speed=float(speed.max(initial=0.0)), max_deviation=deviation,
         collision=collision, sim_time=float(t[-1]) if len(t) else 0.0)
-
-
-def off_course(metrics: RunMetrics, corridor: float) -> bool:
-    """Tell whether a run left the course corridor."""
-    return not metrics.max_deviation <= corridor

@@ -12,7 +12,7 @@ import json
 import math
 import pathlib
 import time
-from typing import Callable, Dict, Optional
+from typing import Callable, Dict
 
 import numpy as np
 
@@ -200,14 +200,6 @@ def _write(run, out_dir, odom, window, counts, offset, wps_file, cpu, wall, erro
     path = out_dir / 'replay.md'
     write_text_atomic(path, replay_markdown(data))
     return path
-
-
-def load_report(path: pathlib.Path) -> Optional[dict]:
-    """Return a replay.json report (None if absent)."""
-    try:
-        return json.loads(pathlib.Path(path).read_text())
-    except (OSError, ValueError):
-        return None
 
 
 __all__ = ['ReplayRun', 'run_replay', 'path_waypoints', 'read_odometry', 'NS']

@@ -1,0 +1,23 @@
+"""Names vulture reports as unused that are used (``make test`` runs vulture with this file).
+
+Each is part of a documented layout or data record, or is read by something vulture cannot
+see. Never executed: vulture only reads the names.
+"""
+
+from piaug_nav.core.control import config as control_config
+from piaug_nav.core.dynamics import state
+from piaug_nav.core.replay import player
+from piaug_nav.core.sim import messages, vehicle
+from piaug_nav.ros import msgs
+
+_ = (
+    # the state layouts of conventions.md, named once (indices used as literals elsewhere)
+    state.KBM_DIM, state.P, state.KX, state.KY, state.KPSI, state.KV, state.KDELTA,
+    vehicle.X, vehicle.Y,
+    # fields of records written to reports and bags (read by name through asdict/_asdict)
+    control_config.CostConfig.smoothness, player.TopicStats.total_late,
+    messages.WheelRpm.front_left, messages.WheelRpm.front_right, messages.WheelRpm.rear_right,
+    vehicle.Forces.slip_front, vehicle.Forces.slip_rear,
+    # a ROS message field, set for the subscribers
+    msgs.OccupancyGrid().info.map_load_time,
+)
