@@ -5,7 +5,6 @@ ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST, the loopback-only Fast DDS profile ship
 config/ and a ROS_DOMAIN_ID that no other test session on this machine holds.
 """
 
-import fcntl
 import os
 import pathlib
 import shutil
@@ -15,41 +14,12 @@ import sys
 import time
 from typing import Callable, List, Optional, Sequence
 
+from helpers.dds_env import claim_domain_id, configure_environment  # noqa: F401 (re-exported)
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
 
 REPO = pathlib.Path(__file__).resolve().parent.parent
 BIN = pathlib.Path(sys.executable).parent
-_domain_lock = None
-
-
-def claim_domain_id() -> int:
-    """Hold a machine-wide lock on a free ROS_DOMAIN_ID (1..100) for this process's life."""
-    global _domain_lock
-    start = os.getpid() % 100
-    for i in range(100):
-        domain = 1 + (start + i) % 100
-        f = open(f'/tmp/piaug_nav_ros_domain_{domain}.lock', 'w')
-        try:
-            fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError:
-            f.close()
-            continue
-        _domain_lock = f
-        return domain
-    raise RuntimeError('no free ROS_DOMAIN_ID in 1..100')
-
-
-def configure_environment() -> None:
-    """Set the loopback-only DDS environment that this process and its children inherit."""
-    os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
-    os.environ['FASTRTPS_DEFAULT_PROFILES_FILE'] = str(REPO / 'config' / 'fastdds_loopback.xml')
-    os.environ.setdefault('AMENT_PREFIX_PATH', sys.prefix)
-    if 'PIAUG_TEST_DOMAIN_ID' not in os.environ:
-        os.environ['PIAUG_TEST_DOMAIN_ID'] = str(claim_domain_id())
-    os.environ['ROS_DOMAIN_ID'] = os.environ['PIAUG_TEST_DOMAIN_ID']
-    os.environ['PYTHONUNBUFFERED'] = '1'
-    os.environ.setdefault('RCUTILS_LOGGING_BUFFERED_STREAM', '0')
 
 
 class RosClient:

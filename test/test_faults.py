@@ -11,6 +11,8 @@ import pytest
 
 from piaug_nav.tools.experiments.faults import FaultPlan, run_faults
 
+pytestmark = pytest.mark.ros  # starts the node graph (real processes)
+
 
 @pytest.fixture(scope='module')
 def result(tmp_path_factory):

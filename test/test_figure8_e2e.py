@@ -9,6 +9,8 @@ import pytest
 
 from piaug_nav.tools.experiments import figure8 as f8
 
+pytestmark = pytest.mark.ros  # starts the node graph (real processes)
+
 
 @pytest.fixture(scope='module')
 def run(tmp_path_factory):

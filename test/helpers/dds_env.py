@@ -1,0 +1,44 @@
+"""The loopback-only DDS environment of every test process and its children (no ROS import).
+
+Every DDS participant that a test creates, in this process or in a child, runs with
+ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST, the loopback-only Fast DDS profile shipped in
+config/ and a ROS_DOMAIN_ID that no other test session on this machine holds. conftest.py
+sets it for every test, also for the core tests that run where ROS is not installed.
+"""
+
+import fcntl
+import os
+import pathlib
+import sys
+
+REPO = pathlib.Path(__file__).resolve().parents[2]
+_domain_lock = None
+
+
+def claim_domain_id() -> int:
+    """Hold a machine-wide lock on a free ROS_DOMAIN_ID (1..100) for this process's life."""
+    global _domain_lock
+    start = os.getpid() % 100
+    for i in range(100):
+        domain = 1 + (start + i) % 100
+        f = open(f'/tmp/piaug_nav_ros_domain_{domain}.lock', 'w')
+        try:
+            fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            f.close()
+            continue
+        _domain_lock = f
+        return domain
+    raise RuntimeError('no free ROS_DOMAIN_ID in 1..100')
+
+
+def configure_environment() -> None:
+    """Set the loopback-only DDS environment that this process and its children inherit."""
+    os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    os.environ['FASTRTPS_DEFAULT_PROFILES_FILE'] = str(REPO / 'config' / 'fastdds_loopback.xml')
+    os.environ.setdefault('AMENT_PREFIX_PATH', sys.prefix)
+    if 'PIAUG_TEST_DOMAIN_ID' not in os.environ:
+        os.environ['PIAUG_TEST_DOMAIN_ID'] = str(claim_domain_id())
+    os.environ['ROS_DOMAIN_ID'] = os.environ['PIAUG_TEST_DOMAIN_ID']
+    os.environ['PYTHONUNBUFFERED'] = '1'
+    os.environ.setdefault('RCUTILS_LOGGING_BUFFERED_STREAM', '0')
