@@ -59,9 +59,13 @@ $(VENV)/.stamp-package: $(VENV)/.stamp-msgs setup.py setup.cfg
 lint: setup
 	$(PY) -m flake8 piaug_nav test tools launch setup.py
 
+# The core tests first, with every ROS package unimportable (test/no_ros), then the ROS ones.
 test: setup
 	$(PY) -m flake8 piaug_nav test tools launch setup.py
-	$(PY) -m pytest -ra
+	$(VENV)/bin/lint-imports --no-cache
+	$(VENV)/bin/vulture piaug_nav test tools/vulture_whitelist.py --min-confidence 60
+	PYTHONPATH=$(CURDIR)/test/no_ros$${PYTHONPATH:+:$$PYTHONPATH} $(PY) -m pytest -ra -m 'not ros'
+	$(PY) -m pytest -ra -m ros
 
 # The closed-loop figure-8 (Table III), PIAug vs KBM, 4 m and 1 m goals; DEMO_RUNS=3 is the
 # paper's protocol (default 1 run each: 6.5 min measured on 2 cores). Output in reports/demo/.

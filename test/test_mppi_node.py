@@ -110,3 +110,11 @@ def test_bad_model_file_stops_at_start_up_with_one_line(tmp_path, ros_client, co
     assert proc.wait(timeout=60) == 2
     out = proc.output()
     assert match in out and 'Traceback' not in out, out
+
+
+def test_model_dt_that_disagrees_with_control_rate_stops_at_start_up(tmp_path, ros_client):
+    proc = ros_harness.start_node(ros_client, tmp_path, 'mppi_node', 'mppi_node', wait=False,
+                                  params=PARAMS, ros_args=['-p', 'control_rate:=20.0'])
+    assert proc.wait(timeout=60) == 2
+    out = proc.output()
+    assert 'has dt 0.1 s but control_rate is 20.0 Hz' in out and 'Traceback' not in out, out

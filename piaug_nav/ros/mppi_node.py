@@ -30,6 +30,7 @@ from piaug_nav.core.control.mission import Mission
 from piaug_nav.core.dynamics import observations
 from piaug_nav.core.dynamics.modelfile import load_model
 from piaug_nav.core.dynamics.state import odometry_to_state, state_to_pose, talon_to_delta
+from piaug_nav.core.errors import UserError
 from piaug_nav.core.waypoints import load_waypoints, Waypoints
 from piaug_nav.ros import msgs
 from piaug_nav.ros.common import run_node
@@ -55,6 +56,9 @@ class MPPINode(Node):
         self.cfg = declare_config(self, ControllerConfig())
         device = pick_device(self.cfg.device)
         model = load_model(paths.resolve(self.cfg.model_path), device)
+        if abs(model.dt * self.cfg.control_rate - 1.0) > 1e-6:  # one plan step per control tick
+            raise UserError(f'model {model.path} has dt {model.dt} s but control_rate is '
+                            f'{self.cfg.control_rate} Hz (needs 1 / dt)')
         self.get_logger().info(f'model {model.model_name} ({model.method}) from {model.path} '
                                f'on {device}; {self.cfg.mppi.num_samples} samples x '
                                f'{self.cfg.mppi.horizon} steps')

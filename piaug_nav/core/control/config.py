@@ -13,8 +13,7 @@ class MPPIConfig:
     """The sampling optimizer (Williams et al. 2017, information-theoretic MPPI)."""
 
     num_samples: int = 2048
-    horizon: int = 50
-    dt: float = 0.1
+    horizon: int = 50  # steps of the model file's dt (mppi_node checks 1 / dt = control_rate)
     iterations: int = 1
     # lambda of the importance weights exp(-(c - c_min) / lambda); costs are O(metres).
     temperature: float = 0.3
@@ -47,8 +46,8 @@ class MPPIConfig:
             raise ValueError('num_samples >= 2, horizon >= 1 and iterations >= 1 are required')
         if self.primitives and self.num_samples < 2 + len(self.primitive_steers):
             raise ValueError('num_samples must leave room for the primitive samples')
-        if self.temperature <= 0 or self.dt <= 0:
-            raise ValueError('temperature and dt must be positive')
+        if self.temperature <= 0:
+            raise ValueError('temperature must be positive')
         if not 0 <= self.noise_alpha < 1:
             raise ValueError('noise_alpha must be in [0, 1)')
         if min(self.noise_sigma) <= 0 or min(self.max_rate) <= 0:
