@@ -1,8 +1,8 @@
 """Launch the piaug_nav nodes on a real ROS 2 Jazzy system (``ros2 launch``).
 
-No launch system exists on the development machines, so this file stays thin: each node with
-its params file from the package share directory. A test checks that it parses and names only
-executables that setup.py installs.
+No launch system exists on the development machines, so this file stays thin: the nodes of
+the ``vehicle`` graph (``piaug_nav.core.graph``, the one description of the node graph), each
+with its params files from the package share directory. A test checks what it reads.
 """
 
 import os
@@ -13,9 +13,9 @@ from launch.actions import DeclareLaunchArgument
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
-NODES = ('waypoint_publisher', 'costmap_node', 'map_node', 'mppi_node')
-# params file of a node when it is not params/<node>.yaml
-PARAMS = {'mppi_node': 'mppi.yaml'}
+from piaug_nav.core.graph import GRAPHS, params_files
+
+GRAPH = 'vehicle'
 
 
 def generate_launch_description():
@@ -23,9 +23,9 @@ def generate_launch_description():
     use_sim_time = LaunchConfiguration('use_sim_time')
     nodes = [
         Node(package='piaug_nav', executable=name, name=name, output='screen',
-             parameters=[os.path.join(share, 'params', PARAMS.get(name, name + '.yaml')),
-                         {'use_sim_time': use_sim_time}])
-        for name in NODES
+             parameters=[os.path.join(share, 'params', f) for f in params_files(name)]
+             + [{'use_sim_time': use_sim_time}])
+        for name in GRAPHS[GRAPH]
     ]
     return LaunchDescription(
         [DeclareLaunchArgument('use_sim_time', default_value='false')] + nodes)

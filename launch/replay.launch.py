@@ -3,7 +3,8 @@
     ros2 launch piaug_nav replay.launch.py bag:=/data/run.bag model_path:=models/piaug.pt
 
 bag_replay_node plays the bag with /clock (the recorded /cmd goes to /recorded/cmd);
-costmap_node, map_node and mppi_node run on the bag's clock, the controller open loop. On
+costmap_node, map_node and mppi_node run on the bag's clock, the controller open loop (the
+nodes, their params files and overrides: ``piaug_nav.core.graph``). On
 these development machines there is no launch system: ``piaug replay`` runs the same graph
 through piaug_nav.tools.supervisor (and writes the report). A test parses this file.
 """
@@ -17,8 +18,9 @@ from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 from launch_ros.parameter_descriptions import ParameterValue
 
-NODES = ('bag_replay_node', 'costmap_node', 'map_node', 'mppi_node')
-PARAMS = {'mppi_node': 'mppi.yaml'}
+from piaug_nav.core.graph import GRAPHS, params_files, SIM_CLOCK
+
+GRAPH = 'replay'  # the nodes and their params files: piaug_nav.core.graph
 ARGUMENTS = {'bag': '', 'rate': '1.0', 'model_path': 'models/piaug.pt',
              'heading_offset': '1.5707963', 'waypoint_file': ''}  # pi/2: TartanDrive bags
 
@@ -29,16 +31,13 @@ def generate_launch_description():
     overrides = {
         'bag_replay_node': {'bag': arg['bag'],
                             'rate': ParameterValue(arg['rate'], value_type=float)},
-        'costmap_node': {'use_sim_time': True, 'publish_registered_points': True},
-        'map_node': {'use_sim_time': True, 'use_registered_points': True},
-        'mppi_node': {'use_sim_time': True, 'model_path': arg['model_path'],
-                      'waypoint_file': arg['waypoint_file'],
+        'mppi_node': {'model_path': arg['model_path'], 'waypoint_file': arg['waypoint_file'],
                       'heading_offset': ParameterValue(arg['heading_offset'],
                                                        value_type=float)},
     }
     nodes = [Node(package='piaug_nav', executable=name, name=name, output='screen',
-                  parameters=[os.path.join(share, 'params', PARAMS.get(name, name + '.yaml')),
-                              overrides[name]])
-             for name in NODES]
+                  parameters=[os.path.join(share, 'params', f) for f in params_files(name)]
+                  + [{**SIM_CLOCK.get(name, {}), **overrides.get(name, {})}])
+             for name in GRAPHS[GRAPH]]
     return LaunchDescription([DeclareLaunchArgument(name, default_value=value)
                               for name, value in ARGUMENTS.items()] + nodes)

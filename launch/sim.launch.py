@@ -16,24 +16,19 @@ from launch.actions import DeclareLaunchArgument
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
-NODES = ('sim_node', 'costmap_node', 'map_node', 'mppi_node', 'waypoint_publisher')
-PARAMS = {'mppi_node': ('mppi.yaml',), 'sim_node': ('sim.yaml', 'sim_node.yaml')}
+from piaug_nav.core.graph import GRAPHS, params_files, SIM_CLOCK
+
+GRAPH = 'sim'  # the nodes and their params files: piaug_nav.core.graph
 ARGUMENTS = {'model_path': 'models/piaug.pt', 'mode': 'lockstep'}
 
 
 def generate_launch_description():
     share = get_package_share_directory('piaug_nav')
     arg = {name: LaunchConfiguration(name) for name in ARGUMENTS}
-    overrides = {
-        'sim_node': {'mode': arg['mode']},
-        'costmap_node': {'use_sim_time': True, 'publish_registered_points': True},
-        'map_node': {'use_sim_time': True, 'use_registered_points': True},
-        'mppi_node': {'use_sim_time': True, 'model_path': arg['model_path']},
-        'waypoint_publisher': {'use_sim_time': True},
-    }
+    overrides = {'sim_node': {'mode': arg['mode']}, 'mppi_node': {'model_path': arg['model_path']}}
     nodes = [Node(package='piaug_nav', executable=name, name=name, output='screen',
-                  parameters=[os.path.join(share, 'params', f)
-                              for f in PARAMS.get(name, (name + '.yaml',))] + [overrides[name]])
-             for name in NODES]
+                  parameters=[os.path.join(share, 'params', f) for f in params_files(name)]
+                  + [{**SIM_CLOCK.get(name, {}), **overrides.get(name, {})}])
+             for name in GRAPHS[GRAPH]]
     return LaunchDescription([DeclareLaunchArgument(name, default_value=value)
                               for name, value in ARGUMENTS.items()] + nodes)

@@ -6,7 +6,7 @@ launch and launch_ros do not exist on these machines, so the files are parsed, n
 import ast
 import pathlib
 
-from helpers.launch_files import literal
+from helpers.launch_files import launch_graph, literal
 
 import pytest
 
@@ -17,12 +17,10 @@ REPO = pathlib.Path(__file__).resolve().parent.parent
 def test_launch_file_nodes_and_params(name):
     launch = ast.parse((REPO / 'launch' / name).read_text())
     installed = set(literal(ast.parse((REPO / 'setup.py').read_text()), 'NODES'))
-    nodes = literal(launch, 'NODES')
+    nodes, params = launch_graph(launch)
     assert nodes and set(nodes) <= installed
-    params = literal(launch, 'PARAMS')
     for node in nodes:
-        files = params.get(node, f'{node}.yaml')
-        for f in (files,) if isinstance(files, str) else files:
+        for f in params[node]:
             assert (REPO / 'params' / f).is_file(), (node, f)
     assert any(isinstance(n, ast.FunctionDef) and n.name == 'generate_launch_description'
                for n in launch.body)

@@ -10,3 +10,12 @@ def literal(tree: ast.AST, name: str):
                                                 for t in node.targets):
             return ast.literal_eval(node.value)
     raise AssertionError(f'{name} not found')
+
+
+def launch_graph(tree: ast.AST):
+    """Return (nodes, {node: params files}) of a launch file that reads ``core.graph``."""
+    from piaug_nav.core.graph import GRAPHS, params_files
+    assert any(isinstance(n, ast.ImportFrom) and n.module == 'piaug_nav.core.graph'
+               for n in ast.walk(tree)), 'the launch file does not read piaug_nav.core.graph'
+    nodes = GRAPHS[literal(tree, 'GRAPH')]
+    return nodes, {n: params_files(n) for n in nodes}

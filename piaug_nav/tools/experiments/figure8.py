@@ -19,13 +19,15 @@ import numpy as np
 
 from piaug_nav.core import paths
 from piaug_nav.core.errors import UserError
+from piaug_nav.core.graph import GRAPHS
 from piaug_nav.core.records import load_records
 from piaug_nav.core.waypoints import save_waypoints, Waypoints
 from piaug_nav.tools.experiments import metrics as mt, stack
 from piaug_nav.tools.experiments.plot import plot_runs
 from piaug_nav.tools.supervisor import ProcessDied, Supervisor
 
-NODES = ('costmap_node', 'map_node', 'mppi_node')  # started before sim_node
+# started before sim_node; mppi_node reads the course from a file (no waypoint_publisher)
+NODES = tuple(n for n in GRAPHS['sim'] if n not in ('sim_node', 'waypoint_publisher'))
 MONITORED = {'/mppi/status': 'piaug_msgs/msg/MPPIStatus',
              '/cmd': 'geometry_msgs/msg/TwistStamped',
              '/local_costmap': 'nav_msgs/msg/OccupancyGrid',

@@ -1,29 +1,22 @@
-"""The node graph as supervised processes: which params files each node gets, the monitor.
+"""The node graph as supervised processes: each node with its params files, the monitor.
 
 Shared by ``piaug figure8`` (sim_node + mapping + controller) and ``piaug replay``
-(bag_replay_node + mapping + controller). Every node gets its own params file(s) and then
-the experiment's file, whose sections override per node (ROS 2: later files win).
+(bag_replay_node + mapping + controller). Every node gets its own params file(s)
+(``core.graph``, the one description of the graph) and then the experiment's file, whose
+sections override per node (ROS 2: later files win).
 """
 
 import pathlib
 from typing import Dict, Iterable, Mapping, Optional, Sequence
 
-from piaug_nav.core import paths
+from piaug_nav.core import graph as node_graph, paths
 from piaug_nav.tools.supervisor import GraphFile, node_command, Supervisor
-
-PARAMS = {  # node -> its params files, in order
-    'sim_node': ('sim.yaml', 'sim_node.yaml'),
-    'bag_replay_node': ('bag_replay_node.yaml',),
-    'costmap_node': ('costmap_node.yaml',),
-    'map_node': ('map_node.yaml',),
-    'mppi_node': ('mppi.yaml',),
-}
 
 
 def start_node(sup: Supervisor, name: str, extra_files: Sequence = (),
                params: Optional[Mapping] = None, remap: Optional[Mapping] = None) -> None:
     """Start node executable ``name`` with its params files, ``extra_files`` and ``params``."""
-    files = [paths.params_file(f) for f in PARAMS.get(name, ())] + list(extra_files)
+    files = [paths.params_file(f) for f in node_graph.params_files(name)] + list(extra_files)
     sup.start(name, node_command(name, files, params, remap))
 
 

@@ -19,6 +19,7 @@ import numpy as np
 from piaug_nav.core import paths
 from piaug_nav.core.errors import UserError
 from piaug_nav.core.fileio import write_text_atomic
+from piaug_nav.core.graph import GRAPHS
 from piaug_nav.core.records import load_records
 from piaug_nav.core.replay.bag import BagSource, NS, ReplayConfig
 from piaug_nav.core.waypoints import save_waypoints, Waypoints
@@ -134,9 +135,10 @@ def run_replay(run: ReplayRun, out_dir: pathlib.Path,
     with Supervisor(out_dir / 'logs') as sup:
         try:
             graph = stack.start_monitor(sup, out_dir, MONITORED)
-            for name in ('costmap_node', 'map_node', 'mppi_node'):
+            nodes = tuple(n for n in GRAPHS['replay'] if n != 'bag_replay_node')
+            for name in nodes:
                 stack.start_node(sup, name, (), node_params[name])
-            names = ('monitor_node', 'costmap_node', 'map_node', 'mppi_node')
+            names = ('monitor_node',) + nodes
             if not stack.wait_for_graph(sup, graph, names, run.startup_timeout):
                 raise ProcessDied('graph', -1, 'nodes not up in time')
             progress(f'nodes up after {time.monotonic() - wall0:.0f} s; playing {window:.1f} '
