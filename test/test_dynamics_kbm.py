@@ -162,8 +162,8 @@ def test_torchscript_equals_eager():
                           model.rollout(x0, actions, torch.zeros(1)), atol=1e-6)
 
 
-def test_params_file_matches_the_dataclass_defaults(tmp_path):
-    assert load_config(params_file('kbm.yaml'), 'kbm', KBMConfig) == KBMConfig()
+def test_params_file_is_valid_and_bad_values_are_refused(tmp_path):
+    assert load_config(params_file('kbm.yaml'), 'kbm', KBMConfig).steer_gain == -0.52
     bad = tmp_path / 'kbm.yaml'
     bad.write_text('kbm:\n  ros__parameters:\n    wheelbase: -1.0\n')
     with pytest.raises(ConfigError, match='wheelbase'):

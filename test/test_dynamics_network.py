@@ -134,7 +134,7 @@ def test_normalisation_and_config_validation():
         net.set_normalisation('action', torch.zeros(2), torch.tensor([1.0, 0.0]))
     with pytest.raises(ValueError):
         NetworkConfig(conv_channels=(4, 8, 16, 32, 64, 64, 64))
-    assert load_config(params_file('network.yaml'), 'network', NetworkConfig) == NetworkConfig()
+    assert load_config(params_file('network.yaml'), 'network', NetworkConfig).gru_hidden == 128
 
 
 def test_export_network_command(tmp_path, capsys):

@@ -64,9 +64,3 @@ def test_the_real_command_line_rejects_an_unknown_profile(tmp_path):
                             capture_output=True, text=True, timeout=120)
     assert result.returncode == 2
     assert 'invalid choice' in result.stderr and 'Traceback' not in result.stderr
-
-
-def test_params_file_holds_exactly_the_defaults():
-    import pathlib
-    path = pathlib.Path(__file__).resolve().parent.parent / 'params' / 'sim.yaml'
-    assert load_sim_config(path) == SimConfig()

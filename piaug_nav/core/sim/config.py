@@ -4,8 +4,8 @@ Sources are marked [SRC] (a public spec or TARTANDRIVE.md), [LAB] (fitted or use
 TartanDrive group on the real Viking), [ASSUMED] (our engineering estimate; no source gives
 it). The defaults were fixed before any method was compared on simulated data and are never
 tuned to make one look better (DESIGN.md "Honesty of the simulator"). ``docs/simulator.md``
-explains the model. The root is ``SimConfig``; ``params/sim.yaml`` (node ``sim_node``) holds
-the same values and every run's metadata YAML is a valid parameter file for it.
+explains the model. The root is ``SimConfig``; ``params/sim.yaml`` (node ``sim_node``) names
+what a user changes and every run's metadata YAML (all values) is a valid parameter file.
 """
 
 import dataclasses
@@ -212,7 +212,7 @@ class DriverConfig:
 
 @dataclasses.dataclass(frozen=True)
 class SimConfig:
-    """The whole simulator; ``params/sim.yaml`` holds these values for node ``sim_node``."""
+    """The whole simulator (node ``sim_node``; ``params/sim.yaml`` changes only the seed)."""
 
     seed: int = 0
     start_time: float = 1.7e9  # s, stamp of the first message (> 1000 s like real bags)

@@ -9,7 +9,7 @@ Layout::
       topics: [{name, type, rate_hz, count}], custom_types: {...}, ...
 
 ``load_sim_config(path)`` rebuilds the ``SimConfig`` (so ``World.from_metadata`` rebuilds the
-world); ``params/sim.yaml`` has the same ``sim_node`` section with the defaults.
+world); ``params/sim.yaml`` has the same ``sim_node`` section with what a user changes.
 """
 
 import pathlib
