@@ -63,7 +63,7 @@ lint: setup
 test: setup
 	$(PY) -m flake8 piaug_nav test tools launch setup.py
 	$(VENV)/bin/lint-imports --no-cache
-	$(VENV)/bin/vulture piaug_nav test tools/vulture_whitelist.py --min-confidence 60
+	$(VENV)/bin/vulture piaug_nav test launch tools/vulture_whitelist.py --min-confidence 60
 	PYTHONPATH=$(CURDIR)/test/no_ros$${PYTHONPATH:+:$$PYTHONPATH} $(PY) -m pytest -ra -m 'not ros'
 	$(PY) -m pytest -ra -m ros
 

@@ -21,3 +21,6 @@ _ = (
     # a ROS message field, set for the subscribers
     msgs.OccupancyGrid().info.map_load_time,
 )
+# called by name: pytest's hooks and module markers in test/, the launch files' entry point
+_ = (_.pytest_ignore_collect, _.pytest_collection_modifyitems, _.pytestmark,
+     _.generate_launch_description)
