@@ -76,10 +76,15 @@ $(VENV)/.stamp-package: $(VENV)/.stamp-tf2 setup.py setup.cfg
 lint: setup
 	$(PY) -m flake8 piaug_nav test tools launch setup.py
 
-# every test is bounded by pytest-timeout (setup.cfg: timeout); the 10 slowest are listed
+# Lint (flake8, the import-linter layer contracts, vulture), then the core tests with every ROS
+# package unimportable (test/no_ros), then the ROS ones. Every test is bounded by
+# pytest-timeout (setup.cfg: timeout); the 10 slowest of each run are listed.
 test: setup
 	$(PY) -m flake8 piaug_nav test tools launch setup.py
-	$(PY) -m pytest -ra --durations=10
+	$(VENV)/bin/lint-imports --no-cache
+	$(VENV)/bin/vulture piaug_nav test launch tools/vulture_whitelist.py --min-confidence 60
+	PYTHONPATH=$(CURDIR)/test/no_ros$${PYTHONPATH:+:$$PYTHONPATH} $(PY) -m pytest -ra -m 'not ros' --durations=10
+	$(PY) -m pytest -ra -m ros --durations=10
 
 # Mutation testing (mutmut 2, its own venv) of the modules that carry the paper's equations,
 # one after another, each against its fast unit tests (tools/mutation.py MODULES). Resumable:
@@ -102,7 +107,7 @@ mutation: setup $(MUTATION_VENV)/.stamp
 DEMO_RUNS ?= 1
 DEMO_SAMPLES ?= 0
 demo: setup
-	@DEMO_RUNS=$(DEMO_RUNS) DEMO_SAMPLES=$(DEMO_SAMPLES) $(PY) -m piaug_nav.demo
+	@DEMO_RUNS=$(DEMO_RUNS) DEMO_SAMPLES=$(DEMO_SAMPLES) $(PY) -m piaug_nav.tools.demo
 
 lock:
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -166,7 +171,7 @@ models-all: $(MS)/report
 
 $(MODELS_BUILD)/sim.yaml:
 	mkdir -p $(MODELS_BUILD)
-	$(PY) -m piaug_nav.data.sim_params --out $@
+	$(PY) -m piaug_nav.core.data.sim_params --out $@
 
 $(MS)/sim-train-%: | $(MODELS_BUILD)/sim.yaml
 	$(call models_step,simulate train $*,$(call models_sim,low,$*,$(MODELS_TRAIN_SECONDS),train))

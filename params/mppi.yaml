@@ -1,44 +1,15 @@
-# mppi_node parameters (defaults live in piaug_nav/control/{controller,config}.py; this file
-# names the ones a user changes). Swap the dynamics model by changing model_path only.
+# mppi_node: the parameters a user changes. Every default (and its meaning) lives once in
+# piaug_nav/core/control/{controller,config}.py (ControllerConfig, MPPIConfig, CostConfig,
+# StallConfig) and piaug_nav/core/data/conventions.py (ConventionsConfig).
 mppi_node:
   ros__parameters:
-    model_path: models/kbm.pt        # or models/piaug.pt
+    model_path: models/kbm.pt        # the dynamics model: models/piaug.pt swaps KBM for PIAug
     device: auto                     # auto = cuda when available, else cpu
-    control_rate: 10.0               # Hz
-    odom_timeout: 0.5                # s; older odometry -> throttle 0, STALE_INPUT
-    costmap_timeout: 1.0
+    control_rate: 10.0               # Hz; must be 1 / the model file's dt (checked at start-up)
     # conventions.{twist_frame, heading_offset}: auto (the default) = detected from the first
     # moving odometry window, STALE_INPUT until then; params/tartandrive.yaml and
     # params/simulator.yaml set them per dataset (docs/conventions.md)
     waypoint_file: ''                # '' = waypoints from the waypoints topic
     goal_radius: 0.0                 # > 0 overrides every waypoint's radius
     mppi:
-      num_samples: 2048
-      horizon: 50
-      iterations: 1
-      temperature: 0.3
-      noise_sigma: [0.5, 0.25]       # throttle, steer
-      noise_alpha: 0.5
-      max_rate: [0.25, 0.3]          # per step
-      primitives: true               # constant full/half turns among the samples
-    costs:
-      critics: [waypoints, costmap, speed, smoothness]
-      waypoints: {weight: 1.0, lookahead: 4, turning_radius: 4.0}  # 0 = straight distance
-      costmap: {weight: 1.0, lethal_penalty: 10000.0}
-      speed: {weight: 1.0, target: 5.0, limit: 5.0}
-      smoothness: {weight: 1.0}
-    stall:                           # standing still with goals left (StallConfig)
-      enabled: true
-      speed: 0.2                     # m/s
-      time: 3.0                      # s below speed -> stall: throttle floor raised
-      throttle_step: 0.1             # above the largest throttle that did not move it
-      hold: 10.0                     # s, unless a waypoint is reached first
-    topics:
-      odometry: odometry/filtered_odom
-      steering: ros_talon/current_position
-      image: multisense/left/image_rect_color
-      maps: local_maps
-      costmap: local_costmap
-      waypoints: waypoints
-      intervention: mux/intervention
-      cmd: cmd
+      num_samples: 2048              # K sampled action sequences: the compute budget

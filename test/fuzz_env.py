@@ -21,7 +21,7 @@ import ros_harness
 from sensor_msgs.msg import Image
 from std_msgs.msg import Bool, Float32
 
-from piaug_nav import msgs
+from piaug_nav.ros import msgs
 
 LATCHED = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL,
                      reliability=ReliabilityPolicy.RELIABLE)

@@ -6,9 +6,8 @@ import math
 import pytest
 import torch
 
-from piaug_nav.control import config as cc
-from piaug_nav.control import critics
-from piaug_nav.control.critics import CostGrid, Rollout, Scene
+from piaug_nav.core.control import config as cc, critics
+from piaug_nav.core.control.critics import CostGrid, Rollout, Scene
 
 F64 = torch.float64
 

@@ -13,15 +13,14 @@ import numpy as np
 import pytest
 import torch
 
-from piaug_nav.control import config as cc
-from piaug_nav.control import fused
-from piaug_nav.control.controller import Controller, ControllerConfig, Inputs, Status
-from piaug_nav.control.critics import CostGrid, Scene
-from piaug_nav.control.mission import Mission
-from piaug_nav.control.mppi import MPPI, Observation
-from piaug_nav.dynamics.kbm import KBMModelFile
-from piaug_nav.dynamics.modelfile import export_model
-from piaug_nav.waypoints import Waypoints
+from piaug_nav.core.control import config as cc, fused
+from piaug_nav.core.control.controller import Controller, ControllerConfig, Inputs, Status
+from piaug_nav.core.control.critics import CostGrid, Scene
+from piaug_nav.core.control.mission import Mission
+from piaug_nav.core.control.mppi import MPPI, Observation
+from piaug_nav.core.dynamics.kbm import KBMModelFile
+from piaug_nav.core.dynamics.modelfile import export_model
+from piaug_nav.core.waypoints import Waypoints
 
 K, T = 64, 10
 

@@ -6,9 +6,8 @@ from helpers.toy_model import state_at, ToyModel
 import pytest
 import torch
 
-from piaug_nav.control import config as cc
-from piaug_nav.control import critics
-from piaug_nav.control.mppi import _ess, importance_weights, MPPI, Validation
+from piaug_nav.core.control import config as cc, critics
+from piaug_nav.core.control.mppi import _ess, importance_weights, MPPI, Validation
 
 SCENE = critics.Scene(torch.zeros(1, 2), torch.ones(1), None)
 

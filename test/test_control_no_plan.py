@@ -7,12 +7,12 @@ import numpy as np
 import pytest
 import torch
 
-from piaug_nav.control import config as cc
-from piaug_nav.control.controller import Controller, ControllerConfig, Inputs, Status
-from piaug_nav.control.critics import CostGrid
-from piaug_nav.control.mission import Mission
-from piaug_nav.control.mppi import Validation
-from piaug_nav.waypoints import Waypoints
+from piaug_nav.core.control import config as cc
+from piaug_nav.core.control.controller import Controller, ControllerConfig, Inputs, Status
+from piaug_nav.core.control.critics import CostGrid
+from piaug_nav.core.control.mission import Mission
+from piaug_nav.core.control.mppi import Validation
+from piaug_nav.core.waypoints import Waypoints
 
 
 def _driving(model, **cfg):

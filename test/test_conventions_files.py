@@ -6,10 +6,10 @@ import pathlib
 from helpers.launch_files import literal
 import pytest
 
-from piaug_nav.config import load_config
-from piaug_nav.control.controller import ControllerConfig
-from piaug_nav.data.config import ExtractConfig
-from piaug_nav.mapping.pipeline import CostmapNodeConfig
+from piaug_nav.core.config import load_config
+from piaug_nav.core.control.controller import ControllerConfig
+from piaug_nav.core.data.config import ExtractConfig
+from piaug_nav.core.mapping.pipeline import CostmapNodeConfig
 
 REPO = pathlib.Path(__file__).resolve().parent.parent
 CONSUMERS = {'extract': ('extract.yaml', ExtractConfig),

@@ -6,8 +6,8 @@ import numpy as np
 from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import PointCloud2, PointField
 
-from piaug_nav import msgs
-from piaug_nav.mapping import transforms as tf
+from piaug_nav.core.mapping import transforms as tf
+from piaug_nav.ros import msgs
 
 MOUNT = ms.pose(1.2, 0.0, 2.0)  # rig.py lidar mount; the vehicle stands at the odom origin
 POST = ms.Box(6.0, 7.0, -1.0, 1.0, 1.2)  # 1.2 m tall, 6..7 m ahead
@@ -65,12 +65,6 @@ def _feed_ins(ros_client, pub, stamp: float) -> None:
     for t in np.arange(stamp - 0.1, stamp + 0.13, 0.02):
         pub.publish(ins_message(t))
     ros_client.spin_for(0.3)
-
-
-def _cell(grid: msgs.GridData, x: float, y: float) -> int:
-    j = int(np.floor((x - grid.origin_position[0]) / grid.resolution))
-    i = int(np.floor((y - grid.origin_position[1]) / grid.resolution))
-    return int(grid.cells[i, j])
 
 
 def _feed(ros_client, pub, received, stamp, node=None):

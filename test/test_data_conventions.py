@@ -6,10 +6,10 @@ from hypothesis import given, settings, strategies as st
 import numpy as np
 import pytest
 
-from piaug_nav.config import build, load_config
-from piaug_nav.data import conventions as conv
-from piaug_nav.data.config import ExtractConfig
-from piaug_nav.errors import ConfigError
+from piaug_nav.core.config import build, load_config
+from piaug_nav.core.data import conventions as conv
+from piaug_nav.core.data.config import ExtractConfig
+from piaug_nav.core.errors import ConfigError
 
 
 def _quat(yaw):

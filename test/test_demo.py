@@ -3,7 +3,7 @@
 import pathlib
 import subprocess
 
-from piaug_nav import demo
+from piaug_nav.tools import demo
 
 REPO = pathlib.Path(__file__).resolve().parent.parent
 
@@ -36,11 +36,11 @@ def test_make_demo_runs_the_demo_module():
     result = subprocess.run(['make', '-n', 'demo', 'DEMO_RUNS=2'], cwd=REPO,
                             capture_output=True, text=True, timeout=60)
     assert result.returncode == 0, result.stderr
-    assert 'DEMO_RUNS=2' in result.stdout and '-m piaug_nav.demo' in result.stdout
+    assert 'DEMO_RUNS=2' in result.stdout and '-m piaug_nav.tools.demo' in result.stdout
 
 
 def test_table_iii_of_the_paper_is_printed_beside_ours():
-    from piaug_nav.demo import beside_paper
+    from piaug_nav.tools.demo import beside_paper
     rows = [{'model': 'piaug', 'goal_radius': 1.0, 'successes': 2, 'runs': 3,
              'mean_speed': 4.25}, {'model': 'kbm', 'goal_radius': 1.0, 'successes': 0,
                                    'runs': 1, 'mean_speed': float('nan')}]

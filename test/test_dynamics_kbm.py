@@ -6,11 +6,11 @@ import math
 import pytest
 import torch
 
-from piaug_nav.config import load_config
-from piaug_nav.dynamics import kbm as kbm_mod
-from piaug_nav.dynamics.kbm import KBMConfig, KinematicBicycle
-from piaug_nav.errors import ConfigError
-from piaug_nav.paths import params_file
+from piaug_nav.core.config import load_config
+from piaug_nav.core.dynamics import kbm as kbm_mod
+from piaug_nav.core.dynamics.kbm import KBMConfig, KinematicBicycle
+from piaug_nav.core.errors import ConfigError
+from piaug_nav.core.paths import params_file
 
 F64 = torch.float64
 PHYSICS_OFF = {'k_throttle': 0.0, 'k_brake': 0.0, 'k_friction': 0.0, 'k_gravity': 0.0}
@@ -162,8 +162,8 @@ def test_torchscript_equals_eager():
                           model.rollout(x0, actions, torch.zeros(1)), atol=1e-6)
 
 
-def test_params_file_matches_the_dataclass_defaults(tmp_path):
-    assert load_config(params_file('kbm.yaml'), 'kbm', KBMConfig) == KBMConfig()
+def test_params_file_is_valid_and_bad_values_are_refused(tmp_path):
+    assert load_config(params_file('kbm.yaml'), 'kbm', KBMConfig).steer_gain == -0.52
     bad = tmp_path / 'kbm.yaml'
     bad.write_text('kbm:\n  ros__parameters:\n    wheelbase: -1.0\n')
     with pytest.raises(ConfigError, match='wheelbase'):

@@ -8,7 +8,7 @@ from helpers import tiny_bag
 from helpers.checks import assert_one_error_line
 import pytest
 
-from piaug_nav import cli
+from piaug_nav.tools import cli
 
 
 @pytest.fixture(scope='module')

@@ -7,10 +7,11 @@ from helpers import tiny_bag
 import numpy as np
 import pytest
 
-from piaug_nav import cli
-from piaug_nav.data.dataset import Dataset
-from piaug_nav.evaluation import coverage, scaling
-from piaug_nav.evaluation.report import targets
+from piaug_nav.core.data.dataset import Dataset
+from piaug_nav.core.evaluation import coverage
+from piaug_nav.core.evaluation.report import targets
+from piaug_nav.tools import cli
+from piaug_nav.tools.experiments import scaling
 
 
 @pytest.fixture(scope='module')

@@ -9,7 +9,9 @@ import math
 
 import pytest
 
-from piaug_nav.experiments.faults import FaultPlan, run_faults
+from piaug_nav.tools.experiments.faults import FaultPlan, run_faults
+
+pytestmark = pytest.mark.ros  # starts the node graph (real processes)
 
 # The experiment bounds itself (wall_limit 300 s below); pytest-timeout (300 s per test in
 # setup.cfg, fixture set-up included) must not cut it short: its 300 s plus 120 s to start

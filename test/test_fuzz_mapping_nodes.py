@@ -18,8 +18,8 @@ import ros_harness
 from sensor_msgs.msg import Image, PointCloud2
 from test_costmap_node import ins_message, MOUNT, SCENE, sweep_message
 
-from piaug_nav import msgs
-from piaug_nav.mapping import transforms as tf
+from piaug_nav.core.mapping import transforms as tf
+from piaug_nav.ros import msgs
 
 MAX_POINTS = 20000  # lowered so that an over-large cloud is a small message
 LIMIT = ['-p', f'limits.max_points:={MAX_POINTS}']

@@ -1,4 +1,4 @@
-"""piaug_nav.health (the /diagnostics bookkeeping) and piaug_nav.viz, hand-computable cases."""
+"""piaug_nav.core.health (the /diagnostics bookkeeping) and piaug_nav.core.viz, by hand."""
 
 import math
 
@@ -6,8 +6,8 @@ from hypothesis import given, strategies as st
 import numpy as np
 import pytest
 
-from piaug_nav import health, viz
-from piaug_nav.health import Health, HealthConfig
+from piaug_nav.core import health, viz
+from piaug_nav.core.health import Health, HealthConfig
 
 
 def values(snap):

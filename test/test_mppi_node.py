@@ -14,8 +14,8 @@ import ros_harness
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float32
 
-from piaug_nav import msgs
-from piaug_nav.experiments.lockstep import status_announces_cmd
+from piaug_nav.core.sim.lockstep import status_announces_cmd
+from piaug_nav.ros import msgs
 
 LATCHED = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL,
                      reliability=ReliabilityPolicy.RELIABLE)
@@ -48,10 +48,6 @@ class Feeder:
         grid = msgs.GridData(np.zeros((200, 200), np.int8), 0.5, np.array([-50.0, -50, 0]),
                              np.array([0.0, 0, 0, 1]), 'odom', time.time())
         self.costmap.publish(msgs.numpy_to_occupancy_grid(grid))
-
-
-def last_status(statuses):
-    return statuses[-1] if statuses else None
 
 
 class SimClock:
@@ -194,4 +190,12 @@ def test_bad_model_file_stops_at_start_up_with_one_line(tmp_path, ros_client, co
                                   params=PARAMS, ros_args=['-p', f'model_path:={path}'])
     code = proc.wait(timeout=60)
     line = assert_one_error_line(code, proc.output(), match)
+    assert line.startswith('[FATAL]') and 'Traceback' not in line
+
+
+def test_model_dt_that_disagrees_with_control_rate_stops_at_start_up(tmp_path, ros_client):
+    proc = ros_harness.start_node(ros_client, tmp_path, 'mppi_node', 'mppi_node', wait=False,
+                                  params=PARAMS, ros_args=['-p', 'control_rate:=20.0'])
+    code = proc.wait(timeout=60)
+    line = assert_one_error_line(code, proc.output(), 'has dt 0.1 s but control_rate is 20.0 Hz')
     assert line.startswith('[FATAL]') and 'Traceback' not in line

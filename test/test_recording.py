@@ -6,9 +6,10 @@ import numpy as np
 import pytest
 import yaml
 
-from piaug_nav import recording, recording_plot
-from piaug_nav.experiments import figure8 as f8
-from piaug_nav.experiments.records import load_records
+from piaug_nav.core import recording
+from piaug_nav.core.records import load_records
+from piaug_nav.tools import recording_plot
+from piaug_nav.tools.experiments import figure8 as f8
 
 DEFS = recording.msg_definitions(pathlib.Path('piaug_msgs/msg'), 'piaug_msgs')
 
@@ -153,8 +154,8 @@ def test_the_foxglove_layout_is_whole_and_names_recorded_topics():
 
 
 def test_record_flags_reach_the_runs():
-    from piaug_nav.cli import build_parser
-    from piaug_nav.commands import figure8 as f8_cmd
+    from piaug_nav.tools.cli import build_parser
+    from piaug_nav.tools.commands import figure8 as f8_cmd
     args = build_parser().parse_args(['figure8', '--model', 'models/kbm_lab.pt', '--record'])
     cfg, _ = f8_cmd.config(args)
     assert cfg.record and f8_cmd.command_line(args, cfg, [4.0]).endswith('--record')

@@ -5,9 +5,9 @@ import math
 import numpy as np
 import pytest
 
-from piaug_nav.errors import UserError
-from piaug_nav.replay import report as rp
-from piaug_nav.replay.run import bag_conventions, ReplayRun
+from piaug_nav.core.errors import UserError
+from piaug_nav.tools.replay import report as rp
+from piaug_nav.tools.replay.run import bag_conventions, ReplayRun
 
 
 def _odometry(offset, frame, speed=3.0):

@@ -1,16 +1,16 @@
-"""The data-collection driver and the figure-8 course (piaug_nav.sim.driver, course)."""
+"""The data-collection driver and the figure-8 course (piaug_nav.core.sim.driver, course)."""
 
 import dataclasses
 
 import numpy as np
 import pytest
 
-from piaug_nav.sim.config import DriverConfig, SimConfig, WorldConfig
-from piaug_nav.sim.course import figure8_course, figure8_path
-from piaug_nav.sim.driver import Driver, OrnsteinUhlenbeck
-from piaug_nav.sim.simulator import Simulator
-from piaug_nav.sim.world import World
-from piaug_nav.waypoints import load_waypoints, save_waypoints
+from piaug_nav.core.sim.config import DriverConfig, SimConfig, WorldConfig
+from piaug_nav.core.sim.course import figure8_course, figure8_path
+from piaug_nav.core.sim.driver import Driver, OrnsteinUhlenbeck
+from piaug_nav.core.sim.simulator import Simulator
+from piaug_nav.core.sim.world import World
+from piaug_nav.core.waypoints import load_waypoints, save_waypoints
 
 WORLD = WorldConfig(size=160.0, clear_radius=10.0, flat_radius=20.0)
 
@@ -88,7 +88,7 @@ def test_figure8_driver_follows_the_course_near_5_m_per_s():
 
 
 def _primitives(profile, n=150, seed=3):
-    from piaug_nav.sim.course import RouteGenerator
+    from piaug_nav.core.sim.course import RouteGenerator
     world = World.generate(WORLD, seed=seed)
     routes = RouteGenerator(world, profile, np.random.default_rng(seed), 3.0)
     out, end = [], (0.0, 0.0, 0.0)
@@ -100,7 +100,7 @@ def _primitives(profile, n=150, seed=3):
 
 
 def test_low_primitives_creep_at_the_engagement_threshold_stop_and_turn_tightly():
-    from piaug_nav.sim import course
+    from piaug_nav.core.sim import course
     prims, routes = _primitives('low')
     held = [p for p in prims if p.pedal > 0]
     assert 0.08 < len(held) / len(prims) < 0.35  # LOW_CREEP = 0.2

@@ -14,7 +14,7 @@ from helpers import tartandrive_bag as td
 import numpy as np
 import pytest
 
-from piaug_nav.data.dataset import Dataset
+from piaug_nav.core.data.dataset import Dataset
 
 ROOT = td.pathlib.Path(__file__).resolve().parents[1]
 NO_MAPS = 'extract:\n  ros__parameters:\n    maps: {source: none}\n'

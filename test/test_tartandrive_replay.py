@@ -14,8 +14,8 @@ import numpy as np
 from piaug_msgs.msg import LocalMaps, MPPIStatus
 import pytest
 
-from piaug_nav import msgs
-from piaug_nav.waypoints import save_waypoints, Waypoints
+from piaug_nav.core.waypoints import save_waypoints, Waypoints
+from piaug_nav.ros import msgs
 
 DURATION = 12.0
 RATE = 0.25  # of real time: the nodes share two loaded cores with other work

@@ -11,9 +11,9 @@ from test_costmap_node import _feed, _feed_ins, _publisher, HERE, INS, LIDAR, SI
 from test_mppi_node import Feeder, PARAMS
 from tf2_msgs.msg import TFMessage
 
-from piaug_nav import msgs
-from piaug_nav.mapping import transforms as tf
-from piaug_nav.rig import CameraConfig
+from piaug_nav.core.mapping import transforms as tf
+from piaug_nav.core.rig import CameraConfig
+from piaug_nav.ros import msgs
 
 LATCHED = QoSProfile(depth=10, durability=DurabilityPolicy.TRANSIENT_LOCAL,
                      reliability=ReliabilityPolicy.RELIABLE)

@@ -10,13 +10,13 @@ import numpy as np
 import pytest
 import torch
 
-from piaug_nav import cli
-from piaug_nav.config import load_config
-from piaug_nav.data.dataset import Dataset
-from piaug_nav.dynamics.modelfile import load_model
-from piaug_nav.training import checkpoint
-from piaug_nav.training.config import TrainConfig
-from piaug_nav.training.train import best_epoch, stopped, train
+from piaug_nav.core.config import load_config
+from piaug_nav.core.data.dataset import Dataset
+from piaug_nav.core.dynamics.modelfile import load_model
+from piaug_nav.core.training import checkpoint
+from piaug_nav.core.training.config import TrainConfig
+from piaug_nav.core.training.train import best_epoch, stopped, train
+from piaug_nav.tools import cli
 
 
 @pytest.fixture(scope='module')

@@ -1,4 +1,4 @@
-"""The ROS-free input checks (piaug_nav.validation) and the conversions that use them."""
+"""The ROS-free input checks (piaug_nav.core.validation) and the conversions that use them."""
 
 import math
 
@@ -7,9 +7,10 @@ from hypothesis import given, settings
 import numpy as np
 import pytest
 
-from piaug_nav import msgs, validation
-from piaug_nav.nodes.common import contained
-from piaug_nav.validation import InputLimits, InvalidInput, ReasonLog
+from piaug_nav.core import validation
+from piaug_nav.core.validation import InputLimits, InvalidInput, ReasonLog
+from piaug_nav.ros import msgs
+from piaug_nav.ros.common import contained
 
 LIMITS = InputLimits()
 NOW = 1.7e9
@@ -153,7 +154,7 @@ def test_hostile_clouds_raise_invalid_input_or_convert(msg):
 
 def test_wide_camera_images_colour_points():
     """A 2048 px image (wider than the rig's 1024) gives intrinsics, not an error."""
-    from piaug_nav.mapping.local_maps import colour_points
+    from piaug_nav.core.mapping.local_maps import colour_points
     image = np.full((1088, 2048, 3), 7, np.uint8)
     colours = colour_points(np.array([[10.0, 0.0, 0.0]]), image)
     assert colours.shape == (1, 3) and (colours[0] == 7).all()

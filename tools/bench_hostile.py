@@ -34,8 +34,8 @@ from std_msgs.msg import Float32
 REPO = pathlib.Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
-from piaug_nav import msgs  # noqa: E402
-from piaug_nav.fileio import write_text_atomic  # noqa: E402
+from piaug_nav.core.fileio import write_text_atomic  # noqa: E402
+from piaug_nav.ros import msgs  # noqa: E402
 
 BIN = pathlib.Path(sys.executable).parent
 BURST = 2000

@@ -28,7 +28,7 @@ import ros_harness  # noqa: E402
 from test_mppi_node import Feeder  # noqa: E402
 from visualization_msgs.msg import MarkerArray  # noqa: E402
 
-from piaug_nav.fileio import write_text_atomic  # noqa: E402
+from piaug_nav.core.fileio import write_text_atomic  # noqa: E402
 
 
 def cpu_seconds(pid: int) -> float:
@@ -80,7 +80,7 @@ def hook_costs(repeats: int = 5, calls: int = 20000) -> dict:
     import types
     import rclpy
     from std_msgs.msg import Float32
-    from piaug_nav.nodes import diagnostics, markers
+    from piaug_nav.ros import diagnostics, markers
     context = rclpy.Context()
     rclpy.init(context=context)
     node = rclpy.create_node('hook_bench', context=context)

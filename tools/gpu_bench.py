@@ -103,7 +103,7 @@ def main(argv=None) -> int:
                    '--fit-ms', '80', '--fit-fused', '--json', str(out / 'mppi_bench_cuda.json')])
     report = table(json.loads((out / 'rollout_bench_cuda.json').read_text()),
                    json.loads((out / 'mppi_bench_cuda.json').read_text()))
-    from piaug_nav.fileio import write_text_atomic
+    from piaug_nav.core.fileio import write_text_atomic
     write_text_atomic(out / 'table2.md', report)
     print(report)
     return 0

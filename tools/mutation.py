@@ -41,14 +41,14 @@ REPORT = ROOT / 'docs' / 'results' / 'mutation.md'
 
 # module -> (file mutated, the fast unit tests that cover it)
 MODULES = {
-    'kbm': ('piaug_nav/dynamics/kbm.py', ['test/test_dynamics_kbm.py']),
-    'losses': ('piaug_nav/training/losses.py', ['test/test_training_losses.py']),
-    'mppi': ('piaug_nav/control/mppi.py', ['test/test_control_mppi.py',
-                                           'test/test_control_mppi_update.py']),
-    'critics': ('piaug_nav/control/critics.py', ['test/test_control_critics.py',
-                                                 'test/test_control_mppi.py']),
-    'state': ('piaug_nav/dynamics/state.py', ['test/test_dynamics_state.py']),
-    'rotations': ('piaug_nav/dynamics/rotations.py', ['test/test_dynamics_rotations.py']),
+    'kbm': ('piaug_nav/core/dynamics/kbm.py', ['test/test_dynamics_kbm.py']),
+    'losses': ('piaug_nav/core/training/losses.py', ['test/test_training_losses.py']),
+    'mppi': ('piaug_nav/core/control/mppi.py', ['test/test_control_mppi.py',
+                                                'test/test_control_mppi_update.py']),
+    'critics': ('piaug_nav/core/control/critics.py', ['test/test_control_critics.py',
+                                                      'test/test_control_mppi.py']),
+    'state': ('piaug_nav/core/dynamics/state.py', ['test/test_dynamics_state.py']),
+    'rotations': ('piaug_nav/core/dynamics/rotations.py', ['test/test_dynamics_rotations.py']),
 }
 CHILD_TIMEOUT = 120.0  # s, a mutant that makes the tests loop is killed (mutmut: timeout)
 CHILD_TIMEOUT_CODE = 124

@@ -14,8 +14,8 @@ from piaug_msgs.msg import LocalMaps
 from sensor_msgs.msg import Image, PointCloud2, PointField
 from std_msgs.msg import Float32
 
-from piaug_nav import msgs
-from piaug_nav.validation import InputLimits
+from piaug_nav.core.validation import InputLimits
+from piaug_nav.ros import msgs
 
 LIMITS = InputLimits()
 NONFINITE = st.sampled_from([math.nan, math.inf, -math.inf])

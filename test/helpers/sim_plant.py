@@ -11,14 +11,14 @@ import math
 import numpy as np
 import torch
 
-from piaug_nav.control.controller import Controller, ControllerConfig, Inputs, Status
-from piaug_nav.control.mission import Mission
-from piaug_nav.dynamics.state import odometry_to_state
-from piaug_nav.sim.config import SimConfig, WorldConfig
-from piaug_nav.sim.kinematics import quaternion
-from piaug_nav.sim.simulator import Simulator
-from piaug_nav.sim.world import World
-from piaug_nav.waypoints import Waypoints
+from piaug_nav.core.control.controller import Controller, ControllerConfig, Inputs, Status
+from piaug_nav.core.control.mission import Mission
+from piaug_nav.core.dynamics.state import odometry_to_state
+from piaug_nav.core.sim.config import SimConfig, WorldConfig
+from piaug_nav.core.sim.kinematics import quaternion
+from piaug_nav.core.sim.simulator import Simulator
+from piaug_nav.core.sim.world import World
+from piaug_nav.core.waypoints import Waypoints
 
 IMAGE, MAPS = torch.zeros(3, 128, 128), torch.zeros(7, 64, 64)
 

@@ -42,7 +42,7 @@ TYPES = {'odometry': 'nav_msgs/msg/Odometry', 'steering': 'std_msgs/msg/Float32'
 
 def true_kbm():
     """Return the vehicle's KBMConfig (differs from the lab's defaults)."""
-    from piaug_nav.dynamics.kbm import KBMConfig
+    from piaug_nav.core.dynamics.kbm import KBMConfig
     return KBMConfig(wheelbase=2.4, k_throttle=2.3, k_brake=0.15, k_friction=0.3,
                      k_gravity=0.45, k_steer=1.3, steer_gain=-0.40)
 
@@ -69,7 +69,7 @@ def drive(duration=40.0, seed=0, standing=False, steer_scale=1.0):
     """
     import torch
 
-    from piaug_nav.dynamics.kbm import kbm_rollout
+    from piaug_nav.core.dynamics.kbm import kbm_rollout
     rng = np.random.default_rng(seed)
     n = int(round(duration / DT))
     actions, k = np.zeros((n, 2)), 0
@@ -189,7 +189,7 @@ def write_tartandrive_bag(path, duration=40.0, seed=0, convention='tartandrive',
     """Write the bag at ``path`` (.bag); return (path, the Drive)."""
     from rosbags.rosbag1 import Writer
 
-    from piaug_nav.data.conventions import TALON_TO_DELTA
+    from piaug_nav.core.data.conventions import TALON_TO_DELTA
     path = pathlib.Path(path)
     d = drive(duration, seed, standing, steer_scale)
     store = _store()

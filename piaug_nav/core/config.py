@@ -1,0 +1,167 @@
+"""Typed configuration: frozen dataclasses are the one place where defaults live.
+
+A config dataclass flattens to ROS parameter names (``group.field``), so a node declares its
+parameters from the dataclass (``piaug_nav.ros.params.declare_config``) and an offline tool
+reads the same ``params/*.yaml`` file (``node: ros__parameters: {...}``) with
+:func:`load_config`. ROS parameters cannot be None, so configs use sentinels
+(``0.0 = derive``, ``''`` = unset) instead.
+"""
+
+import dataclasses
+import pathlib
+import typing
+from typing import Any, Dict, Mapping, Type, TypeVar
+
+import yaml
+
+from piaug_nav.core.errors import ConfigError
+
+C = TypeVar('C')
+SCALARS = (bool, int, float, str)
+# A str field that also takes a number (kept as its repr): ``'auto'`` or a value, e.g.
+# ``conventions.heading_offset``; nodes declare it with dynamic typing.
+AutoNumber = typing.NewType('AutoNumber', str)
+
+
+def _field_types(cls: type) -> Dict[str, Any]:
+    return typing.get_type_hints(cls)
+
+
+def flatten(config: Any, prefix: str = '') -> Dict[str, Any]:
+    """Return {dotted name: value} for every leaf field; tuples become lists."""
+    out: Dict[str, Any] = {}
+    for field in dataclasses.fields(config):
+        value = getattr(config, field.name)
+        name = prefix + field.name
+        if dataclasses.is_dataclass(value):
+            out.update(flatten(value, name + '.'))
+        else:
+            out[name] = list(value) if isinstance(value, tuple) else value
+    return out
+
+
+def leaf_types(cls: type, prefix: str = '') -> Dict[str, Any]:
+    """Return {dotted name: annotated type} for every leaf field of a config class."""
+    out: Dict[str, Any] = {}
+    for name, tp in _field_types(cls).items():
+        if dataclasses.is_dataclass(tp):
+            out.update(leaf_types(tp, prefix + name + '.'))
+        else:
+            out[prefix + name] = tp
+    return out
+
+
+def _coerce(name: str, tp: Any, value: Any) -> Any:
+    """Convert a YAML/ROS value to the field's annotated type or raise ConfigError."""
+    origin = typing.get_origin(tp)
+    if origin is tuple:
+        if not isinstance(value, (list, tuple)):
+            raise ConfigError(f'parameter {name!r} must be a list, got {value!r}')
+        args = typing.get_args(tp)
+        item = args[0] if args else Any
+        if len(args) == 2 and args[1] is Ellipsis or len(args) == 1:
+            return tuple(_coerce(name, item, v) for v in value)
+        if len(value) != len(args):
+            raise ConfigError(f'parameter {name!r} needs {len(args)} values, got {len(value)}')
+        return tuple(_coerce(name, a, v) for a, v in zip(args, value))
+    if tp is Any:
+        return value
+    if tp is AutoNumber:
+        if isinstance(value, (int, float)) and not isinstance(value, bool):
+            return repr(float(value))
+        if isinstance(value, str):
+            return value
+        raise ConfigError(f'parameter {name!r} must be auto or a number, got {value!r}')
+    if tp is float and isinstance(value, int) and not isinstance(value, bool):
+        return float(value)
+    if tp in SCALARS and isinstance(value, tp) and not (tp is int and isinstance(value, bool)):
+        return value
+    raise ConfigError(f'parameter {name!r} must be {tp.__name__}, got {value!r}')
+
+
+def build(cls: Type[C], values: Mapping[str, Any], prefix: str = '') -> C:
+    """Rebuild a config from flat {dotted name: value}; missing names keep their defaults."""
+    kwargs = {}
+    for name, tp in _field_types(cls).items():
+        full = prefix + name
+        if dataclasses.is_dataclass(tp):
+            kwargs[name] = build(tp, values, full + '.')
+        elif full in values:
+            kwargs[name] = _coerce(full, tp, values[full])
+    try:
+        config = cls(**kwargs)
+    except (TypeError, ValueError) as exc:
+        raise ConfigError(f'invalid {cls.__name__}: {exc}') from None
+    return config
+
+
+def _flatten_mapping(data: Mapping[str, Any], prefix: str = '') -> Dict[str, Any]:
+    out: Dict[str, Any] = {}
+    for key, value in data.items():
+        if isinstance(value, Mapping):
+            out.update(_flatten_mapping(value, f'{prefix}{key}.'))
+        else:
+            out[f'{prefix}{key}'] = value
+    return out
+
+
+def _sections(path: pathlib.Path, node: str):
+    """Return (the ``/**`` parameters, the node's own or None) of a params file, flat."""
+    try:
+        data = yaml.safe_load(path.read_text()) or {}
+    except OSError as exc:
+        raise ConfigError(f'cannot read parameter file {path}: {exc.strerror}') from None
+    except yaml.YAMLError as exc:
+        raise ConfigError(f'parameter file {path} is not valid YAML: {exc}') from None
+    found = []
+    for key in ((node, '/' + node), ('/**',)):
+        sections = [data.get(k) if isinstance(data, dict) else None for k in key]
+        found.append(next((_flatten_mapping(sec['ros__parameters']) for sec in sections
+                           if isinstance(sec, dict)
+                           and isinstance(sec.get('ros__parameters'), dict)), None))
+    return found[1] or {}, found[0]
+
+
+def read_params(path: typing.Union[str, pathlib.Path], node: str,
+                missing_ok: bool = False) -> Dict[str, Any]:
+    """Read the flat parameters of ``node`` from a ROS 2 parameter YAML file.
+
+    As ROS does, the ``/**`` section applies to every node and the node's own section
+    overrides it. A file without either is an error, or empty with ``missing_ok``.
+    """
+    path = pathlib.Path(path)
+    wild, own = _sections(path, node)
+    if own is None and not wild and not missing_ok:
+        raise ConfigError(f'parameter file {path} has no "{node}: ros__parameters:" section')
+    return {**wild, **(own or {})}
+
+
+def _ros_owned(name: str) -> bool:
+    """Parameters that rclpy itself owns and a config dataclass never declares."""
+    return name == 'use_sim_time' or name.startswith('qos_overrides.')
+
+
+def load_config(path: typing.Union[str, pathlib.Path, typing.Sequence[pathlib.Path]],
+                node: str, cls: Type[C]) -> C:
+    """Load the ``cls`` config of ``node`` from a params file; unknown names are an error.
+
+    Several files: later ones override earlier ones, as several ``--params-file`` do; the
+    first must have the section (or a ``/**`` one), a later one may lack it. Names of a
+    ``/**`` section that ``cls`` lacks are ignored (they are other nodes'), as in ROS.
+    """
+    files = [path] if isinstance(path, (str, pathlib.Path)) else list(path)
+    values: Dict[str, Any] = {}
+    known = set(leaf_types(cls))
+    for i, one in enumerate(files):
+        wild, own = _sections(pathlib.Path(one), node)
+        if own is None and not wild and i == 0:
+            raise ConfigError(f'parameter file {one} has no "{node}: ros__parameters:" '
+                              'section')
+        own = {k: v for k, v in (own or {}).items() if not _ros_owned(k)}
+        unknown = sorted(set(own) - known)
+        if unknown:
+            raise ConfigError(f'{one}: unknown parameter(s) for {node}: {", ".join(unknown)}')
+        # a ``/**`` section is for every node: names this node does not have are not its own
+        values.update({k: v for k, v in wild.items() if k in known})
+        values.update(own)
+    return build(cls, values)

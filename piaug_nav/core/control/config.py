@@ -1,0 +1,172 @@
+"""Controller configuration: one frozen dataclass per component, nested under the root.
+
+Defaults are the lab's PIAug-era 50-step MPPI settings where they exist (TARTANDRIVE.md §3.2:
+2048 samples, horizon 50, throttle/steer sigma 0.5/0.25) and stated choices elsewhere.
+"""
+
+import dataclasses
+from typing import Tuple
+
+
+@dataclasses.dataclass(frozen=True)
+class MPPIConfig:
+    """The sampling optimizer (Williams et al. 2017, information-theoretic MPPI)."""
+
+    num_samples: int = 2048
+    horizon: int = 50  # steps of the model file's dt (mppi_node checks 1 / dt = control_rate)
+    iterations: int = 1
+    # lambda of the importance weights exp(-(c - c_min) / lambda); costs are O(metres).
+    temperature: float = 0.3
+    # gamma of the control-cost term gamma * lambda * sum_t u_t^T Sigma^-1 eps_t (Williams).
+    control_cost: float = 0.1
+    noise_sigma: Tuple[float, float] = (0.5, 0.25)  # throttle, steer (lab: 0.5 / 0.25)
+    # Time correlation of the noise: eps_t = a * eps_{t-1} + sqrt(1 - a^2) * sigma * n_t.
+    noise_alpha: float = 0.5
+    throttle_limits: Tuple[float, float] = (0.0, 1.0)
+    steer_limits: Tuple[float, float] = (-1.0, 1.0)
+    # Largest change of each action per step (dt); also bounds the first step vs the last
+    # command sent.
+    max_rate: Tuple[float, float] = (0.25, 0.3)
+    # Constant-action samples next to the noisy ones (throttle primitive_throttle with each
+    # steer of primitive_steers): a sustained full turn, which time-correlated noise around
+    # a slow nominal almost never draws, is always a candidate (with WaypointCost's
+    # turning_radius it is how MPPI turns back for a missed goal). On by default since the
+    # figure-8 measurements (docs/results/figure8.md): as good or better in every row.
+    primitives: bool = True
+    primitive_throttle: float = 0.4
+    primitive_steers: Tuple[float, ...] = (-1.0, -0.5, 0.5, 1.0)
+    # A bounded number of fresh re-solves when the chosen plan fails validation.
+    retry_limit: int = 1
+    seed: int = 0
+    # NN_OPT (paper V-C): encode the shared state and observations once for all K samples.
+    # False = NN: encode K repeated copies (the unoptimised baseline of Table 2).
+    shared_encoding: bool = True
+    # KBM model files: run each iteration as one torch.compile'd fused step
+    # (control/fused.py), compiled in the background at start-up; eager meanwhile and as
+    # the fallback when compilation fails. Other models always run the eager step.
+    fused: bool = False
+
+    def __post_init__(self) -> None:
+        if self.num_samples < 2 or self.horizon < 1 or self.iterations < 1:
+            raise ValueError('num_samples >= 2, horizon >= 1 and iterations >= 1 are required')
+        if self.primitives and self.num_samples < 2 + len(self.primitive_steers):
+            raise ValueError('num_samples must leave room for the primitive samples')
+        if self.temperature <= 0:
+            raise ValueError('temperature must be positive')
+        if not 0 <= self.noise_alpha < 1:
+            raise ValueError('noise_alpha must be in [0, 1)')
+        if min(self.noise_sigma) <= 0 or min(self.max_rate) <= 0:
+            raise ValueError('noise_sigma and max_rate must be positive')
+
+
+@dataclasses.dataclass(frozen=True)
+class WaypointCost:
+    """Multi-waypoint cost-to-go (paper IV, Control): progress through the next waypoints."""
+
+    weight: float = 1.0
+    power: float = 1.0
+    lookahead: int = 4  # waypoints considered along the horizon
+    running_weight: float = 0.1  # per-step distance to the pursued waypoint, mean over T
+    # > 0: the cost-to-go from the final pose is the length of the shortest forward path of
+    # this turning radius (m) to the pursued waypoint (a Dubins path to a point) instead of
+    # the straight distance, so that a goal beside or behind the vehicle is far: with the
+    # straight distance, stopping next to a missed goal is a local minimum. 0 = straight.
+    # Default 4 m: the simulated Viking's kinematic minimum is 2.1 m / tan(0.52) = 3.7 m.
+    turning_radius: float = 4.0
+
+
+@dataclasses.dataclass(frozen=True)
+class CostmapCost:
+    """Footprint of every predicted pose looked up in the latest costmap."""
+
+    weight: float = 1.0
+    power: float = 1.0
+    lethal_threshold: int = 100  # cells at or above are lethal (a constraint)
+    lethal_penalty: float = 1.0e4
+    unknown_cost: float = 0.0  # per footprint point and step in unobserved cells
+    # Footprint: circles of this radius centred on the body axis at these x (m forward of the
+    # rear axle), Nav2-style; together they cover the Viking's ~3.2 x 1.6 m body.
+    footprint_x: Tuple[float, ...] = (-0.4, 1.05, 2.5)
+    footprint_radius: float = 0.9
+
+
+@dataclasses.dataclass(frozen=True)
+class SpeedCost:
+    """Keep the predicted forward speed near a target and below a hard limit."""
+
+    weight: float = 1.0
+    power: float = 1.0
+    target: float = 5.0
+    target_weight: float = 0.01
+    limit: float = 5.0
+    limit_weight: float = 10.0
+
+
+@dataclasses.dataclass(frozen=True)
+class SmoothnessCost:
+    """Penalise changes of the action between steps (and vs the last command sent)."""
+
+    weight: float = 1.0
+    power: float = 1.0
+    throttle: float = 0.5
+    steer: float = 0.5
+
+
+@dataclasses.dataclass(frozen=True)
+class CostConfig:
+    """Critics chosen and weighted by name (Nav2 style)."""
+
+    critics: Tuple[str, ...] = ('waypoints', 'costmap', 'speed', 'smoothness')
+    waypoints: WaypointCost = WaypointCost()
+    costmap: CostmapCost = CostmapCost()
+    speed: SpeedCost = SpeedCost()
+    smoothness: SmoothnessCost = SmoothnessCost()
+
+
+@dataclasses.dataclass(frozen=True)
+class ValidationConfig:
+    """Checks on the chosen plan before it is used."""
+
+    # Steps of the plan that must not touch lethal cells (the near future we trust).
+    lethal_check_steps: int = 20
+
+
+@dataclasses.dataclass(frozen=True)
+class StallConfig:
+    """Stall watchdog: standing still with goals left is reported and got out of.
+
+    The vehicle is stalled when, with goals left and the controller driving (status OK),
+    its speed stays below ``speed`` for more than ``time`` s. The throttle it was sent over
+    that time did not move it, although the model predicted the plans would (a model that
+    thinks a small throttle moves the vehicle plans to creep and stands still, e.g. on the
+    CVT dead band): the throttle's lower bound is then raised to ``throttle_step`` above the
+    largest of those throttles (and again by ``throttle_step`` at every further ``time`` s
+    of standing still) and held until a waypoint is reached or ``hold`` s have passed since
+    the last stall. Each stall is reported (status reason ``stalled: ...``).
+    """
+
+    enabled: bool = True
+    speed: float = 0.2  # m/s
+    time: float = 3.0  # s
+    throttle_step: float = 0.1
+    hold: float = 10.0  # s
+
+    def __post_init__(self) -> None:
+        if self.speed <= 0 or self.time <= 0 or self.throttle_step <= 0 or self.hold <= 0:
+            raise ValueError('stall speed, time, throttle_step and hold must be positive')
+
+
+@dataclasses.dataclass(frozen=True)
+class TopicsConfig:
+    """Topic names of mppi_node (relative; TartanDrive names by default; ``-r`` remaps too)."""
+
+    odometry: str = 'odometry/filtered_odom'
+    steering: str = 'ros_talon/current_position'
+    image: str = 'multisense/left/image_rect_color'
+    maps: str = 'local_maps'
+    costmap: str = 'local_costmap'
+    waypoints: str = 'waypoints'
+    intervention: str = 'mux/intervention'
+    cmd: str = 'cmd'
+    status: str = 'mppi/status'
+    plan: str = 'mppi/plan'

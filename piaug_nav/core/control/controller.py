@@ -1,0 +1,251 @@
+"""The controller behind mppi_node, without ROS: inputs in, a safe command out.
+
+It owns the watchdogs and the mission, asks MPPI for a plan only when every required input is
+fresh, and turns every failure into throttle 0 with a status saying why (DESIGN.md
+reliability rules). ``Status`` values equal piaug_msgs/MPPIStatus's constants. A stall
+(``cc.StallConfig``) is reported as status OK with a reason starting ``STALL_REASON``.
+"""
+
+import dataclasses
+import enum
+import math
+from typing import Callable, Optional
+
+import torch
+from torch import Tensor
+
+from piaug_nav.core.control import config as cc, STALL_REASON
+from piaug_nav.core.control.critics import CostGrid, Scene
+from piaug_nav.core.control.fused import make_mppi
+from piaug_nav.core.control.mission import Mission
+from piaug_nav.core.control.mppi import Observation, Plan, Validation
+from piaug_nav.core.data.conventions import ConventionsConfig
+from piaug_nav.core.dynamics.contract import IMAGE_SHAPE, MAPS_SHAPE
+from piaug_nav.core.validation import InputLimits
+
+
+class Status(enum.IntEnum):
+    """Controller status (the constants of piaug_msgs/MPPIStatus)."""
+
+    OK = 0
+    STALE_INPUT = 1
+    NO_PLAN = 2
+    STOPPED = 3
+    DONE = 4
+
+
+@dataclasses.dataclass(frozen=True)
+class ControllerConfig:
+    """Parameters of mppi_node (ROS names: ``group.field``)."""
+
+    # Model file of the DESIGN.md contract; swapping KBM and PIAug is swapping this file.
+    model_path: str = 'models/kbm.pt'
+    device: str = 'auto'  # auto = cuda when available, else cpu
+    control_rate: float = 10.0  # Hz
+    odom_timeout: float = 0.5  # s without odometry -> STALE_INPUT, throttle 0
+    costmap_timeout: float = 1.0
+    observation_timeout: float = 1.0  # image and local maps, when the model uses them
+    steering_timeout: float = 1.0
+    require_costmap: bool = True
+    require_steering: bool = True
+    # The odometry's twist frame and heading offset (vehicle frame = child frame rotated by
+    # it), Talon conversion; auto = detected online: STALE_INPUT until decided.
+    conventions: ConventionsConfig = ConventionsConfig()
+    waypoint_file: str = ''  # '' = take waypoints from the waypoints topic
+    goal_radius: float = 0.0  # > 0 overrides every waypoint's radius
+    default_goal_radius: float = 4.0  # for waypoints from a Path (no radius in the message)
+    publish_rollouts: int = 0  # sampled rollouts to publish on ~/rollouts (0 = none)
+    topics: cc.TopicsConfig = cc.TopicsConfig()
+    mppi: cc.MPPIConfig = cc.MPPIConfig()
+    costs: cc.CostConfig = cc.CostConfig()
+    validation: cc.ValidationConfig = cc.ValidationConfig()
+    stall: cc.StallConfig = cc.StallConfig()
+    # What the inputs must satisfy to be used (piaug_nav.core.validation; ROS names limits.*).
+    limits: InputLimits = InputLimits()
+    # Wall-clock seconds a solve may take: a later result is dropped (throttle 0, NO_PLAN),
+    # and while a solve runs longer the watchdog publishes throttle 0. 0 = odom_timeout.
+    solve_budget: float = 0.0
+
+    def __post_init__(self) -> None:
+        if self.control_rate <= 0 or min(self.odom_timeout, self.costmap_timeout,
+                                         self.observation_timeout, self.steering_timeout) <= 0:
+            raise ValueError('control_rate and every timeout must be positive')
+        if self.solve_budget < 0:
+            raise ValueError('solve_budget must be >= 0 (0 = odom_timeout)')
+
+    @property
+    def budget(self) -> float:
+        """The solve budget in seconds (``solve_budget``, or ``odom_timeout`` when 0)."""
+        return self.solve_budget or self.odom_timeout
+
+
+@dataclasses.dataclass
+class Inputs:
+    """Latest inputs with the time (s, node clock) each arrived; None = never."""
+
+    state: Optional[Tensor] = None  # (16,) network state (delta filled from steering)
+    state_time: float = -math.inf
+    steering_time: float = -math.inf
+    image: Optional[Tensor] = None  # (3, 128, 128)
+    image_time: float = -math.inf
+    maps: Optional[Tensor] = None  # (7, 64, 64)
+    maps_time: float = -math.inf
+    costmap: Optional[CostGrid] = None
+    costmap_time: float = -math.inf
+    intervention: bool = False
+
+
+@dataclasses.dataclass(frozen=True)
+class Decision:
+    """What to do this control step: publish (throttle, steer) or nothing, and why."""
+
+    publish: bool
+    throttle: float
+    steer: float
+    status: Status
+    reason: str = ''
+    plan: Optional[Plan] = None
+
+
+class Controller:
+    """Watchdogs + mission + MPPI; ``step`` never raises for bad inputs and never emits NaN."""
+
+    def __init__(self, model, cfg: ControllerConfig, device: str = 'cpu',
+                 log: Optional[Callable[[str], None]] = None) -> None:
+        self.cfg, self.model = cfg, model
+        self.uses_observations = getattr(model, 'method', 'kbm') != 'kbm'
+        # MPPI, or FusedMPPI with mppi.fused (it logs one line saying which step runs)
+        self.mppi = make_mppi(model, cfg.mppi, cfg.costs, cfg.validation, device, log)
+        self.mission: Optional[Mission] = None
+        self.last_steer = 0.0
+        self.stalls = 0  # stalls detected since the mission started
+        self._still_since: Optional[float] = None  # standing still (driving) since
+        self._still_throttle = 0.0  # largest throttle sent while standing still
+        self._floor_since: Optional[float] = None  # throttle floor held since (last stall)
+        self._floor_index = -1  # pursued waypoint when the floor was raised
+
+    def set_mission(self, mission: Mission) -> None:
+        """Start (or restart) a mission from its first waypoint."""
+        self.mission = mission
+        self.mppi.reset()
+        self.stalls, self._still_since, self._floor_since = 0, None, None
+
+    def _watch_stall(self, now: float, state: Tensor) -> str:
+        """Update the stall watchdog before a solve; return the reason of a new stall."""
+        cfg = self.cfg.stall
+        if not cfg.enabled:
+            return ''
+        if self._floor_since is not None and (self.mission.index != self._floor_index
+                                              or now - self._floor_since > cfg.hold):
+            self.mppi.set_throttle_floor(0.0)  # released: a goal reached, or held long enough
+            self._floor_since = None
+        speed = float(torch.hypot(state[9], state[10]))  # v_body x, y
+        if speed >= cfg.speed:
+            self._still_since = None
+            return ''
+        if self._still_since is None:
+            self._still_since, self._still_throttle = now, 0.0
+            return ''
+        if now - self._still_since <= cfg.time:
+            return ''
+        floor = max(self._still_throttle, self.mppi.throttle_floor) + cfg.throttle_step
+        self.mppi.set_throttle_floor(floor)
+        self.stalls += 1
+        self._floor_since, self._floor_index = now, self.mission.index
+        reason = (f'{STALL_REASON}: {speed:.2f} m/s for {now - self._still_since:.1f} s with '
+                  f'{len(self.mission.positions) - self.mission.index} goal(s) left '
+                  f'(largest throttle sent {self._still_throttle:.2f}); throttle floor '
+                  f'{self.mppi.throttle_floor:.2f} (stall {self.stalls})')
+        self._still_since, self._still_throttle = now, 0.0
+        return reason
+
+    def _missing(self, x: Inputs) -> str:
+        names = [('odometry', x.state is None), ('waypoints', self.mission is None),
+                 ('steering feedback', self.cfg.require_steering and x.steering_time == -math.inf),
+                 ('costmap', self.cfg.require_costmap and x.costmap is None),
+                 ('FPV image', self.uses_observations and x.image is None),
+                 ('local maps', self.uses_observations and x.maps is None)]
+        return ', '.join(name for name, missing in names if missing)
+
+    def _stale(self, now: float, x: Inputs) -> str:
+        checks = [('odometry', x.state_time, self.cfg.odom_timeout, True),
+                  ('steering feedback', x.steering_time, self.cfg.steering_timeout,
+                   self.cfg.require_steering),
+                  ('costmap', x.costmap_time, self.cfg.costmap_timeout, self.cfg.require_costmap),
+                  ('FPV image', x.image_time, self.cfg.observation_timeout,
+                   self.uses_observations),
+                  ('local maps', x.maps_time, self.cfg.observation_timeout,
+                   self.uses_observations)]
+        # abs: a clock that jumped back (a restarted simulation) makes every input stale too
+        return ', '.join(f'{name} {now - t:.2f} s old' for name, t, limit, needed in checks
+                         if needed and abs(now - t) > limit)
+
+    def check(self, now: float, x: Inputs) -> Optional[Decision]:
+        """Return the stop (or wait) that missing or stale inputs call for, else None.
+
+        Pure (no MPPI state is touched), so that the watchdog may call it from its own thread
+        while a solve runs.
+        """
+        missing = self._missing(x)
+        if missing:
+            return Decision(False, 0.0, 0.0, Status.STALE_INPUT, f'waiting for {missing}')
+        stale = self._stale(now, x)
+        if stale:
+            return Decision(True, 0.0, _finite(self.last_steer), Status.STALE_INPUT,
+                            f'stale input: {stale}')
+        return None
+
+    def _stop(self, status: Status, reason: str, plan: Optional[Plan] = None) -> Decision:
+        self.mppi.stop()
+        self._still_since = None  # standing still because it was stopped is no stall
+        return Decision(True, 0.0, _finite(self.last_steer), status, reason, plan)
+
+    def step(self, now: float, x: Inputs) -> Decision:
+        """Decide this control step's command at time ``now`` (s, same clock as the inputs)."""
+        missing = self._missing(x)
+        if missing:
+            return Decision(False, 0.0, 0.0, Status.STALE_INPUT, f'waiting for {missing}')
+        if x.intervention:
+            self.mppi.reset()
+            self._still_since = self._floor_since = None
+            return Decision(False, 0.0, 0.0, Status.STOPPED, 'human intervention: output paused')
+        stale = self._stale(now, x)
+        if stale:
+            return self._stop(Status.STALE_INPUT, f'stale input: {stale}')
+        if not torch.isfinite(x.state).all():
+            return self._stop(Status.STALE_INPUT, 'odometry state is not finite')
+        self.mission.update(x.state[:2].numpy())
+        if self.mission.done:
+            return self._stop(Status.DONE, 'last waypoint reached')
+        return self._solve(x, self._watch_stall(now, x.state))
+
+    def _solve(self, x: Inputs, stall: str = '') -> Decision:
+        wps, radius = self.mission.upcoming(self.cfg.costs.waypoints.lookahead)
+        scene = Scene(torch.as_tensor(wps, dtype=torch.float32),
+                      torch.as_tensor(radius, dtype=torch.float32), x.costmap)
+        obs = Observation(x.state, _or_zeros(x.image, IMAGE_SHAPE), _or_zeros(x.maps, MAPS_SHAPE))
+        try:
+            plan = self.mppi.command(obs, scene)
+        except RuntimeError as exc:  # a model that fails at run time must not kill the node
+            return self._stop(Status.NO_PLAN, f'solve failed: {str(exc).splitlines()[0]}')
+        if plan.validation is not Validation.OK:
+            return self._stop(Status.NO_PLAN, f'plan failed validation: '
+                              f'{plan.validation.name.lower()}', plan)
+        throttle, steer = (float(v) for v in plan.action)
+        if not (math.isfinite(throttle) and math.isfinite(steer)):
+            return self._stop(Status.NO_PLAN, 'non-finite command', plan)
+        self.last_steer = steer
+        if self._still_since is not None:
+            self._still_throttle = max(self._still_throttle, throttle)
+        warming = getattr(self.mppi, 'warming_up', False)  # OK, and says so in the status
+        return Decision(True, throttle, steer, Status.OK,
+                        stall or ('warming up: fused step compiling, eager step meanwhile'
+                                  if warming else ''), plan)
+
+
+def _or_zeros(t: Optional[Tensor], shape) -> Tensor:
+    return torch.zeros(shape) if t is None else t
+
+
+def _finite(value: float) -> float:
+    return value if math.isfinite(value) else 0.0

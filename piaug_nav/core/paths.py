@@ -1,0 +1,45 @@
+"""Where the package's data (params/, models/, config/) lives, from source or installed."""
+
+import os
+import pathlib
+
+PACKAGE = 'piaug_nav'
+_SOURCE_ROOT = pathlib.Path(__file__).resolve().parents[2]  # piaug_nav/core/paths.py
+
+
+def share_dir() -> pathlib.Path:
+    """Return the directory that holds params/, models/ and config/.
+
+    From a source checkout (editable install, ``colcon build --symlink-install``) that is the
+    repository root; from an installed package it is ``<prefix>/share/piaug_nav``.
+    """
+    if (_SOURCE_ROOT / 'package.xml').is_file() and (_SOURCE_ROOT / 'params').is_dir():
+        return _SOURCE_ROOT
+    for prefix in os.environ.get('AMENT_PREFIX_PATH', '').split(os.pathsep):
+        candidate = pathlib.Path(prefix) / 'share' / PACKAGE
+        if (candidate / 'package.xml').is_file():
+            return candidate
+    return _SOURCE_ROOT
+
+
+def params_file(name: str) -> pathlib.Path:
+    """Return the path of ``params/<name>``."""
+    return share_dir() / 'params' / name
+
+
+def models_dir() -> pathlib.Path:
+    """Return the directory of the shipped models."""
+    return share_dir() / 'models'
+
+
+def fastdds_profile() -> pathlib.Path:
+    """Return the loopback-only Fast DDS profile shipped with the package."""
+    return share_dir() / 'config' / 'fastdds_loopback.xml'
+
+
+def resolve(path: str) -> pathlib.Path:
+    """Return ``path`` as is when absolute or existing, else relative to the share dir."""
+    p = pathlib.Path(path).expanduser()
+    if p.is_absolute() or p.exists():
+        return p
+    return share_dir() / p

@@ -1,0 +1,229 @@
+"""The Jazzy ``main()`` idiom shared by every node, and small helpers nodes share.
+
+Every node runs through :func:`run_node`: start-up errors that are the user's to fix are one
+line and exit code 2; SIGINT and SIGTERM end the spin with the node's ``on_exit`` hook called
+while the context is still valid (mppi_node publishes its stop there); a callback wrapped in
+:func:`contained` logs and counts an exception and returns instead of ending the node.
+"""
+
+import ctypes
+import functools
+import importlib
+import re
+import signal
+import struct
+import sys
+from typing import Callable, List, Optional
+
+import numpy as np
+import rclpy
+from rclpy._rclpy_pybind11 import RCLError
+from rclpy.exceptions import NameValidationException, ParameterException
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
+from sensor_msgs.msg import PointCloud2
+
+from piaug_nav.core.errors import UserError
+from piaug_nav.core.validation import InputLimits, reason_of, ReasonLog
+from piaug_nav.ros import msgs
+
+WARN_PERIOD = 5.0  # s between two warnings of the same reason
+
+
+class Terminated(BaseException):
+    """SIGINT or SIGTERM arrived: leave the spin, stop, shut down (like KeyboardInterrupt)."""
+
+
+def _raise_terminated(signum, _frame) -> None:
+    raise Terminated(signal.Signals(signum).name)
+
+
+def _one_line(exc: BaseException) -> str:
+    text = str(exc).strip().splitlines()
+    return re.sub(r',? at /\S+', '', text[0] if text else type(exc).__name__)
+
+
+def startup_error(exc: BaseException) -> str:
+    """Return the one-line reason of a start-up failure."""
+    if isinstance(exc, RCLError) and 'params file' in str(exc):
+        # "failed to initialize rcl: Couldn't parse params file: '--params-file X'. Error: Y"
+        return 'parameter file: ' + _one_line(exc).replace('failed to initialize rcl: ', '')
+    return _one_line(exc)
+
+
+def trim_memory() -> None:
+    """Give freed heap memory back to the OS (glibc ``malloc_trim``; a no-op elsewhere)."""
+    try:
+        ctypes.CDLL('libc.so.6').malloc_trim(0)
+    except (OSError, AttributeError):  # pragma: no cover - not glibc
+        pass
+
+
+def contained(kind: str) -> Callable:
+    """Decorate a node callback: an exception is counted, logged (throttled) and swallowed.
+
+    The node needs ``self.reasons`` (a ReasonLog) and may define ``on_callback_error(kind,
+    exc)`` (mppi_node stops the vehicle there).
+    """
+    def wrap(fn):
+        @functools.wraps(fn)
+        def callback(self, *args):
+            try:
+                return fn(self, *args)
+            except Exception as exc:  # noqa: B902 - a callback must never end the node
+                reason = f'{kind} callback raised {reason_of(exc)}'
+                if self.reasons(reason):
+                    self.get_logger().error(f'{reason}: {_one_line(exc)} (contained; counted '
+                                            f'{self.reasons.counts()[reason]}x)')
+                handler = getattr(self, 'on_callback_error', None)
+                if handler is not None:
+                    try:
+                        handler(kind, exc)
+                    except Exception:  # noqa: B902 - the stop itself failed: nothing left
+                        pass
+                return None
+        return callback
+    return wrap
+
+
+class ReasonWarnings:
+    """Mixin: ``self.reasons`` and ``warn(reason, text)``, one warning per reason per period."""
+
+    reasons: ReasonLog
+
+    def warn(self, reason: str, text: str) -> None:
+        """Count ``reason``; log ``text`` unless the same reason was logged recently."""
+        if self.reasons(reason):
+            self.get_logger().warning(text)
+
+    def reject(self, what: str, exc: BaseException) -> None:
+        """Count and log a dropped input (its reason is the throttle key)."""
+        reason = reason_of(exc)
+        self.warn(reason, f'dropped {what}: {exc}')
+
+
+def _spin(node: Node, executor) -> str:
+    """Spin until the end; return why it ended. A callback exception is contained here.
+
+    An exception that escaped its callback (one not wrapped in :func:`contained`) is logged
+    (one line per kind per period), handed to the node's ``on_callback_error`` (mppi_node
+    stops the vehicle) and the spin goes on.
+    """
+    errors = ReasonLog(5.0)
+    while True:
+        try:
+            executor.spin()
+            return 'shutdown'
+        except Terminated as exc:
+            return f'{exc} received'
+        except (KeyboardInterrupt, ExternalShutdownException):
+            return 'shutdown'
+        except Exception as exc:  # noqa: B902 - escaped a callback: contain it, keep spinning
+            if not rclpy.ok():
+                return f'uncaught {type(exc).__name__}: {_one_line(exc)}'
+            reason = f'callback raised {type(exc).__name__}'
+            if errors(reason):
+                node.get_logger().error(f'{reason}: {_one_line(exc)} (contained)')
+            handler = getattr(node, 'on_callback_error', None)
+            if handler is not None:
+                try:
+                    handler('executor', exc)
+                except Exception:  # noqa: B902 - the stop itself failed: keep spinning
+                    pass
+
+
+def run_node(make_node: Callable[[], Node], args: Optional[List[str]] = None) -> int:
+    """Init, build the node, spin until Ctrl-C, SIGTERM or shutdown; return the exit code.
+
+    A ``UserError`` while building the node (bad parameter, missing or invalid file), a
+    parameter file rcl cannot parse and a parameter of the wrong type are printed as one line
+    and give exit code 2, without a traceback. A node may define ``make_executor()`` (default
+    single-threaded) and ``on_exit(reason)``, called before the node is destroyed.
+    """
+    try:
+        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    except RCLError as exc:
+        print(f'[FATAL] {startup_error(exc)}', file=sys.stderr)
+        return 2
+    previous = {s: signal.signal(s, _raise_terminated) for s in (signal.SIGINT, signal.SIGTERM)}
+    node = None
+    try:
+        try:
+            node = make_node()
+        except (UserError, RCLError, ParameterException, NameValidationException) as exc:
+            print(f'[FATAL] {startup_error(exc)}', file=sys.stderr)
+            return 2
+        executor = (node.make_executor() if hasattr(node, 'make_executor')
+                    else SingleThreadedExecutor())
+        executor.add_node(node)
+        reason, code = _spin(node, executor), 0
+        for s in previous:  # a second Ctrl-C must not interrupt the stop
+            signal.signal(s, signal.SIG_IGN)
+        hook = getattr(node, 'on_exit', None)
+        if hook is not None:
+            try:
+                hook(reason)
+            except Exception as exc:  # noqa: B902 - the context may already be gone
+                print(f'[ERROR] stop on exit failed: {_one_line(exc)}', file=sys.stderr)
+        executor.shutdown(timeout_sec=1.0)
+        return code
+    except Terminated:
+        return 0
+    finally:
+        for s, handler in previous.items():
+            signal.signal(s, handler)
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+TRIM_BYTES = 8 << 20  # a dropped cloud this large: give the freed memory back to the OS
+
+
+def read_cloud(msg: PointCloud2, limits: InputLimits = InputLimits()):
+    """Return (points (N, 3), times (N,) or None) of a cloud; raise ValueError if malformed.
+
+    A cloud of more than ``limits.max_points`` points is rejected before it is read.
+    """
+    has_time = any(f.name == 'time' for f in msg.fields)
+    columns = msgs.pointcloud2_to_arrays(msg, ('x', 'y', 'z', 'time') if has_time
+                                         else ('x', 'y', 'z'), limits)
+    points = np.stack([columns['x'], columns['y'], columns['z']], axis=1)
+    return points, columns.get('time')
+
+
+class CloudMemory:
+    """Hand the memory of a large dropped message back to the OS once the callback is over.
+
+    rclpy frees the message after the callback returns, so the trim runs on the node's next
+    ``tick`` (a 1 Hz timer): without it glibc keeps the freed heap (90 MB of a 60 MB cloud).
+    """
+
+    def __init__(self) -> None:
+        self.pending = False
+
+    def dropped(self, msg) -> None:
+        """Note a dropped message; large ones are trimmed on the next tick."""
+        self.pending = self.pending or len(msg.data) >= TRIM_BYTES
+
+    def tick(self) -> None:
+        """Trim the heap if a large message was dropped since the last tick."""
+        if self.pending:
+            self.pending = False
+            trim_memory()
+
+
+def message_class(msgtype: str):
+    """Return the rclpy message class of 'pkg/msg/Type'; raise ValueError if unavailable."""
+    pkg, kind, name = msgtype.split('/')
+    try:
+        return getattr(importlib.import_module(f'{pkg}.{kind}'), name)
+    except (ImportError, AttributeError):
+        raise ValueError(f'message type {msgtype} is not installed') from None
+
+
+def raw_stamp(raw: bytes) -> float:
+    """Return the header stamp (s) of a raw little-endian CDR message that starts with one."""
+    sec, nanosec = struct.unpack_from('<iI', raw, 4)
+    return sec + nanosec * 1e-9

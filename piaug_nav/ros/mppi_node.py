@@ -1,0 +1,410 @@
+"""mppi_node: odometry, steering, maps and waypoints in; throttle/steer out on ``cmd``.
+
+Also ``/diagnostics`` at 1 Hz and ``mppi/markers`` while watched (``piaug_nav.ros.markers``).
+
+Converts messages, calls ``piaug_nav.core.control.controller.Controller``, publishes. Topic names
+are parameters (``topics.*``, relative TartanDrive names by default; ``-r`` remaps too): in
+odometry, steering feedback, FPV image and local maps (only for models that use them),
+costmap, waypoints (latched Path), intervention (Bool); out ``cmd`` (TwistStamped: linear.x
+throttle, angular.z steer), status, plan and, when enabled and subscribed, ``~/rollouts``.
+
+Safety structure (issue 18): every input is validated in ``piaug_nav.ros.msgs`` /
+``piaug_nav.core.validation`` (one throttled warning per reason, counts in ``self.reasons``) and
+its time is its header stamp (or its arrival, if earlier) on the node clock. Inputs, the
+control solve and the watchdog run in three callback groups of a multi-threaded executor:
+the watchdog publishes throttle 0 when inputs are stale or a solve overruns its budget, even
+while the solve is stuck; a late solve result is dropped. On shutdown, SIGINT/SIGTERM or a
+callback exception the node publishes throttle 0 and STOPPED with the reason.
+"""
+
+import copy
+import math
+import sys
+import threading
+import time
+from typing import Optional
+
+from geometry_msgs.msg import TwistStamped
+from nav_msgs.msg import OccupancyGrid, Odometry, Path
+import numpy as np
+from piaug_msgs.msg import LocalMaps, MPPIStatus
+from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
+from rclpy.duration import Duration
+from rclpy.executors import MultiThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import (DurabilityPolicy, qos_profile_sensor_data, QoSProfile,
+                       ReliabilityPolicy)
+from sensor_msgs.msg import Image
+from std_msgs.msg import Bool, Float32, Header
+import torch
+
+from piaug_nav.core import paths, validation
+from piaug_nav.core.control import STALL_REASON
+from piaug_nav.core.control.controller import (Controller, ControllerConfig, Decision, Inputs,
+                                               Status)
+from piaug_nav.core.control.critics import CostGrid
+from piaug_nav.core.control.mission import Mission
+from piaug_nav.core.data.conventions import log_line, OnlineDetector
+from piaug_nav.core.dynamics import observations
+from piaug_nav.core.dynamics.modelfile import load_model
+from piaug_nav.core.dynamics.state import odometry_to_state, state_to_pose
+from piaug_nav.core.errors import UserError
+from piaug_nav.core.validation import ReasonLog
+from piaug_nav.core.waypoints import load_waypoints, Waypoints
+from piaug_nav.ros import diagnostics, markers, msgs
+from piaug_nav.ros.common import contained, ReasonWarnings, run_node
+from piaug_nav.ros.params import declare_config
+
+LATCHED = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL,
+                     reliability=ReliabilityPolicy.RELIABLE)
+WARN_PERIOD = 5.0  # s between repeats of the same warning
+
+
+def pick_device(name: str) -> str:
+    """Resolve ``auto`` to cuda when available, else cpu."""
+    if name == 'auto':
+        return 'cuda' if torch.cuda.is_available() else 'cpu'
+    return name
+
+
+class MPPINode(ReasonWarnings, Node):
+    """The controller node; every callback survives bad input with a throttled warning."""
+
+    def __init__(self) -> None:
+        super().__init__('mppi_node')
+        self.reasons = ReasonLog(WARN_PERIOD)  # rejected inputs by reason (for diagnostics)
+        self.cfg = declare_config(self, ControllerConfig())
+        self.limits = self.cfg.limits
+        self.lock = threading.RLock()  # inputs, publication and the closing flag
+        self.closing = False
+        self.solve_started: Optional[float] = None  # time.monotonic() of the running solve
+        self.last_cmd: Optional[float] = None  # time.monotonic() of the last /cmd
+        self.last_throttle = 0.0
+        self.odom_frame: Optional[str] = None  # the frame of the first accepted odometry
+        self.jumps = validation.JumpCheck(self.limits)
+        device = pick_device(self.cfg.device)
+        model = load_model(paths.resolve(self.cfg.model_path), device)
+        if abs(model.dt * self.cfg.control_rate - 1.0) > 1e-6:  # one plan step per control tick
+            raise UserError(f'model {model.path} has dt {model.dt} s but control_rate is '
+                            f'{self.cfg.control_rate} Hz (needs 1 / dt)')
+        self.get_logger().info(f'model {model.model_name} ({model.method}) from {model.path} '
+                               f'on {device}; {self.cfg.mppi.num_samples} samples x '
+                               f'{self.cfg.mppi.horizon} steps')
+        self.controller = Controller(model, self.cfg, device, log=self.get_logger().info)
+        self.controller.mppi.keep_samples = self.cfg.publish_rollouts
+        self.model = model
+        self.inputs = Inputs()
+        self.odom: Optional[msgs.OdometryData] = None
+        self.conventions = OnlineDetector(self.cfg.conventions)
+        self.delta = 0.0
+        self.frame_id = 'odom'
+        if self.cfg.waypoint_file:
+            self._set_mission(load_waypoints(paths.resolve(self.cfg.waypoint_file),
+                                             self.cfg.default_goal_radius))
+        sensor, topics = qos_profile_sensor_data, self.cfg.topics
+        group = MutuallyExclusiveCallbackGroup()  # inputs; the solve and watchdog have theirs
+        self.create_subscription(Odometry, topics.odometry, self.on_odom, sensor,
+                                 callback_group=group)
+        self.create_subscription(Float32, topics.steering, self.on_steering, sensor,
+                                 callback_group=group)
+        self.create_subscription(OccupancyGrid, topics.costmap, self.on_costmap, sensor,
+                                 callback_group=group)
+        self.create_subscription(Path, topics.waypoints, self.on_waypoints, LATCHED,
+                                 callback_group=group)
+        self.create_subscription(Bool, topics.intervention, self.on_intervention, 10,
+                                 callback_group=group)
+        if self.controller.uses_observations:
+            self.create_subscription(Image, topics.image, self.on_image, sensor,
+                                     callback_group=group)
+            self.create_subscription(LocalMaps, topics.maps, self.on_maps, sensor,
+                                     callback_group=group)
+        self.cmd_pub = self.create_publisher(TwistStamped, topics.cmd, 10)
+        self.status_pub = self.create_publisher(MPPIStatus, topics.status, 10)
+        self.plan_pub = self.create_publisher(Path, topics.plan, 10)
+        self.rollouts_pub = (self.create_publisher(Path, '~/rollouts', 10)
+                             if self.cfg.publish_rollouts > 0 else None)
+        self.period = 1.0 / self.cfg.control_rate
+        self.create_timer(self.period, self.on_timer,
+                          callback_group=MutuallyExclusiveCallbackGroup())
+        # The watchdog: its own timer and group, so a slow or stuck solve cannot silence it.
+        self.create_timer(self.period, self.on_watchdog,
+                          callback_group=MutuallyExclusiveCallbackGroup())
+        self.markers = markers.PlanMarkers(self, self.controller)  # mppi/markers, if watched
+        self.diagnostics = diagnostics.attach(self, [topics.odometry] + (  # /diagnostics, 1 Hz
+            [topics.costmap] if self.cfg.require_costmap else []) + (
+            [topics.steering] if self.cfg.require_steering else []))
+
+    def make_executor(self) -> MultiThreadedExecutor:
+        """Return the executor run_node spins: inputs, solve and watchdog each get a thread."""
+        return MultiThreadedExecutor(num_threads=4)
+
+    # ------------------------------------------------------------------ inputs
+    def now(self) -> float:
+        return self.get_clock().now().nanoseconds * 1e-9
+
+    def warn(self, reason: str, text: Optional[str] = None) -> None:
+        """Count ``reason``; log ``text`` (default: the reason) once per reason per period."""
+        text = reason if text is None else text
+        self.diagnostics.warned(text)
+        if self.reasons(reason):
+            self.get_logger().warning(text)
+
+    def input_time(self, name: str, header: Header, held: float = -math.inf,
+                   timeout: float = math.inf) -> float:
+        """Return when an input was valid: its stamp, or its arrival if that is earlier.
+
+        A message stamped older than the input's timeout is stale whatever its arrival and
+        is dropped (the input held ages on), as is one stamped beyond
+        ``limits.future_tolerance`` in the future, or older than the ``held`` input's while
+        that is fresh (out of order); each raises InvalidInput.
+        """
+        now = self.now()
+        t = min(validation.stamp(name, msgs.stamp_to_sec(header.stamp), now, self.limits), now)
+        if now - t > timeout:
+            raise validation.InvalidInput(f'{name} stamp stale',
+                                          f'{now - t:.3f} s old > timeout {timeout:g} s')
+        if t < held and abs(now - held) <= timeout:
+            raise validation.InvalidInput(f'{name} stamp older than the last',
+                                          f'{held - t:.3f} s before the one in use')
+        return t
+
+    @contained('odometry')
+    def on_odom(self, msg: Odometry) -> None:
+        try:
+            odom = msgs.odometry_to_numpy(msg, self.limits)
+            t = self.input_time('odometry', msg.header, self.inputs.state_time,
+                                self.cfg.odom_timeout)
+            frame = msg.header.frame_id or 'odom'
+            if self.odom_frame is not None and frame != self.odom_frame:
+                raise validation.InvalidInput('odometry frame changed',
+                                              f'{frame!r}, was {self.odom_frame!r}')
+            self.jumps(odom.stamp, odom.position)
+        except ValueError as exc:
+            return self.reject('odometry', exc)
+        with self.lock:
+            self.odom, self.odom_frame = odom, frame
+            self.frame_id = frame
+            if self.conventions.add(odom.stamp, odom.position, odom.quaternion, odom.linear):
+                self.get_logger().info(log_line(self.conventions.resolved,
+                                                self.conventions.detection))
+            if not self.conventions.ready:  # auto, not decided yet: on_timer says why
+                return
+            self.inputs.state = self._state()
+            self.inputs.state_time = t
+
+    def _state(self) -> torch.Tensor:
+        o = self.odom
+        linear, angular = self.conventions.child_twist(o.quaternion, o.linear, o.angular)
+        t = [torch.as_tensor(a, dtype=torch.float32) for a in
+             (o.position, o.quaternion, linear, angular)]
+        return odometry_to_state(*t, torch.tensor(self.delta),
+                                 heading_offset=self.conventions.resolved.heading_offset)
+
+    @contained('steering')
+    def on_steering(self, msg: Float32) -> None:
+        try:
+            value = validation.steering(float(msg.data), self.limits)
+        except ValueError as exc:
+            return self.reject('steering feedback', exc)
+        with self.lock:
+            self.delta = value * self.cfg.conventions.talon_to_delta
+            self.inputs.steering_time = self.now()
+            if self.odom is not None and self.conventions.ready:
+                self.inputs.state = self._state()
+
+    @contained('image')
+    def on_image(self, msg: Image) -> None:
+        try:
+            t = self.input_time('image', msg.header, self.inputs.image_time,
+                                self.cfg.observation_timeout)
+            image = observations.image_to_tensor(msgs.image_to_rgb(msg, self.limits), 'rgb8')
+        except ValueError as exc:
+            return self.reject('FPV image', exc)
+        with self.lock:
+            self.inputs.image, self.inputs.image_time = image, t
+
+    @contained('local maps')
+    def on_maps(self, msg: LocalMaps) -> None:
+        try:
+            t = self.input_time('local maps', msg.header, self.inputs.maps_time,
+                                self.cfg.observation_timeout)
+            m = msgs.local_maps_to_numpy(msg, self.limits)  # sizes checked before any resize
+            maps = observations.maps_to_tensor(m.rgb, m.heights, m.valid)
+        except ValueError as exc:
+            return self.reject('local maps', exc)
+        with self.lock:
+            self.inputs.maps, self.inputs.maps_time = maps, t
+
+    @contained('costmap')
+    def on_costmap(self, msg: OccupancyGrid) -> None:
+        try:
+            t = self.input_time('costmap', msg.header, self.inputs.costmap_time,
+                                self.cfg.costmap_timeout)
+            grid = msgs.occupancy_grid_to_numpy(msg, self.limits)
+            if abs(grid.origin_quaternion[2]) > self.limits.planar_tolerance:
+                raise validation.InvalidInput('costmap origin rotated',
+                                              'its axes must be the world axes')
+            frame = self.odom_frame or 'odom'
+            if grid.frame_id != frame:
+                raise validation.InvalidInput('costmap frame not the odometry frame',
+                                              f'{grid.frame_id!r}, odometry is {frame!r}')
+        except ValueError as exc:
+            return self.reject('costmap', exc)
+        costmap = CostGrid(torch.from_numpy(grid.cells.astype(np.float32)),
+                           torch.tensor(grid.origin_position[:2], dtype=torch.float32),
+                           grid.resolution)
+        with self.lock:
+            self.inputs.costmap, self.inputs.costmap_time = costmap, t
+
+    @contained('waypoints')
+    def on_waypoints(self, msg: Path) -> None:
+        if self.cfg.waypoint_file:
+            return self.warn('waypoints ignored', 'ignoring waypoints topic: waypoint_file is set')
+        try:
+            positions, _ = msgs.path_to_numpy(msg, self.limits)
+        except ValueError as exc:
+            return self.reject('waypoints', exc)
+        if len(positions) == 0:
+            return self.warn('waypoints empty', 'dropped waypoints: the path is empty')
+        self._set_mission(Waypoints(positions, np.zeros(len(positions)),
+                                    np.full(len(positions), self.cfg.default_goal_radius),
+                                    msg.header.frame_id or 'odom'))
+
+    def _set_mission(self, waypoints: Waypoints) -> None:
+        with self.lock:
+            self.controller.set_mission(Mission(waypoints, self.cfg.goal_radius))
+        self.get_logger().info(f'new mission: {len(waypoints)} waypoints')
+
+    @contained('intervention')
+    def on_intervention(self, msg: Bool) -> None:
+        self.inputs.intervention = bool(msg.data)
+
+    # ------------------------------------------------------------------ control
+    @contained('control')
+    def on_timer(self) -> None:
+        with self.lock:
+            if self.closing:
+                return
+            if not self.conventions.ready:  # auto, not decided yet: stand still and say why
+                return self.publish(Decision(True, 0.0, 0.0, Status.STALE_INPUT,
+                                             self.conventions.reason))
+            now, inputs = self.now(), copy.copy(self.inputs)  # a snapshot: inputs move on
+            self.solve_started = started = time.monotonic()
+        self.markers.before_step()
+        try:
+            decision = self.controller.step(now, inputs)
+        except Exception as exc:  # noqa: B902 - never die in the control loop; stop instead
+            self.warn('control step failed', f'control step failed: {exc}')
+            decision = Decision(True, 0.0, 0.0, Status.NO_PLAN, f'control step failed: {exc}')
+        elapsed = time.monotonic() - started
+        with self.lock:
+            self.solve_started = None
+            if decision.publish and decision.status is Status.OK:
+                if elapsed > self.cfg.budget:
+                    self.warn('solve over budget', f'solve took {elapsed * 1e3:.0f} ms, over '
+                                                   f'the {self.cfg.budget * 1e3:.0f} ms budget')
+                    self.controller.mppi.stop()
+                    decision = Decision(True, 0.0, decision.steer, Status.NO_PLAN,
+                                        f'solve over budget ({elapsed * 1e3:.0f} ms > '
+                                        f'{self.cfg.budget * 1e3:.0f} ms): result dropped',
+                                        decision.plan)
+                else:  # the inputs may have gone stale while it solved
+                    decision = self.controller.check(self.now(), self.inputs) or decision
+            self.publish(decision)
+
+    @contained('watchdog')
+    def on_watchdog(self) -> None:
+        """Stop the vehicle when inputs are stale or a solve runs over budget.
+
+        Publishes only when the control loop does not: the last /cmd asked for throttle, or
+        no /cmd came for more than 1.5 periods (a stuck solve).
+        """
+        with self.lock:
+            if self.closing or self.inputs.intervention or self.last_cmd is None:
+                return
+            mono = time.monotonic()
+            decision = self.controller.check(self.now(), self.inputs)
+            if decision is None and self.solve_started is not None \
+                    and mono - self.solve_started > self.cfg.budget:
+                running = mono - self.solve_started
+                decision = Decision(True, 0.0, self.controller.last_steer, Status.NO_PLAN,
+                                    f'solve running {running * 1e3:.0f} ms, over the '
+                                    f'{self.cfg.budget * 1e3:.0f} ms budget: stopped')
+            if decision is None or not decision.publish:
+                return
+            if self.last_throttle > 0 or mono - self.last_cmd > 1.5 * self.period:
+                self.publish(decision)
+
+    def on_callback_error(self, kind: str, exc: BaseException) -> None:
+        """Stop the vehicle (STOPPED, the reason) after a callback raised; keep running."""
+        if kind != 'watchdog':
+            self.stop(f'{kind} callback raised {type(exc).__name__}: {exc}')
+
+    def stop(self, reason: str) -> None:
+        """Publish throttle 0 and STOPPED with ``reason``."""
+        with self.lock:
+            self.publish(Decision(True, 0.0, 0.0, Status.STOPPED, reason), force=True)
+
+    def on_exit(self, reason: str) -> None:
+        """Say the last word before the node goes: throttle 0, STOPPED, delivered if possible."""
+        with self.lock:
+            self.closing = True
+            self.stop(f'node exiting: {reason}')
+        for pub in (self.cmd_pub, self.status_pub):
+            pub.wait_for_all_acked(Duration(seconds=1.0))
+
+    def publish(self, d: Decision, force: bool = False) -> None:
+        if self.closing and not force:
+            return
+        stamp = self.get_clock().now().to_msg()
+        throttle = min(max(d.throttle, 0.0), 1.0) if math.isfinite(d.throttle) else 0.0
+        steer = min(max(d.steer, -1.0), 1.0) if math.isfinite(d.steer) else 0.0
+        if d.publish:
+            cmd = TwistStamped()
+            cmd.header.stamp, cmd.header.frame_id = stamp, 'vehicle'
+            cmd.twist.linear.x, cmd.twist.angular.z = throttle, steer
+            self.cmd_pub.publish(cmd)
+            self.last_cmd, self.last_throttle = time.monotonic(), throttle
+        self.diagnostics.controller(d.status.name, d.reason, d.plan.solve_ms if d.plan else None)
+        if d.status is not Status.OK or d.reason.startswith(STALL_REASON):
+            self.warn(f'status {d.status.name} {d.reason.split(":")[0]}',
+                      f'{d.status.name}: {d.reason}')
+        self.status_pub.publish(self._status(d, stamp, throttle if d.publish else 0.0,
+                                             steer if d.publish else 0.0))
+        if d.plan is not None:
+            self.plan_pub.publish(self._path(d.plan.states, stamp))
+            if (d.plan.samples is not None and self.rollouts_pub is not None
+                    and self.rollouts_pub.get_subscription_count() > 0):
+                for states in d.plan.samples[:self.cfg.publish_rollouts]:
+                    self.rollouts_pub.publish(self._path(states, stamp))
+        self.markers.publish(d, Header(stamp=stamp, frame_id=self.frame_id))
+
+    def _status(self, d: Decision, stamp, throttle: float, steer: float) -> MPPIStatus:
+        mission = self.controller.mission
+        xy = self.inputs.state[:2].numpy() if self.inputs.state is not None else np.zeros(2)
+        p = d.plan
+        return MPPIStatus(
+            header=Header(stamp=stamp, frame_id=self.frame_id),
+            model_name=self.model.model_name, num_samples=self.cfg.mppi.num_samples,
+            horizon=self.cfg.mppi.horizon, solve_time_ms=_f(p.solve_ms if p else 0.0),
+            encode_time_ms=_f(p.encode_ms if p else 0.0), min_cost=_f(p.min_cost if p else 0.0),
+            mean_cost=_f(p.mean_cost if p else 0.0),
+            effective_sample_size=_f(p.effective_sample_size if p else 0.0),
+            waypoint_index=mission.index if mission else -1,
+            waypoint_distance=_f(mission.distance(xy) if mission else 0.0),
+            throttle=throttle, steer=steer, status=int(d.status), reason=d.reason)
+
+    def _path(self, states: torch.Tensor, stamp) -> Path:
+        positions, quaternions = state_to_pose(states)
+        return msgs.numpy_to_path(positions.numpy(), quaternions.numpy(),
+                                  Header(stamp=stamp, frame_id=self.frame_id))
+
+
+def _f(value: float) -> float:
+    """Finite float for a status field."""
+    return float(value) if math.isfinite(value) else 0.0
+
+
+def main(args=None) -> None:
+    """Entry point of the mppi_node executable."""
+    sys.exit(run_node(MPPINode, args))

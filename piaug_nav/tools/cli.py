@@ -1,0 +1,60 @@
+"""The ``piaug`` command line: ``python -m piaug_nav <command> ...``.
+
+Every subcommand lives in ``piaug_nav.tools.commands.<module>`` with ``add_arguments(parser)`` and
+``run(args) -> int``. A user mistake (``UserError``) is one line on stderr and exit code 2.
+"""
+
+import argparse
+import importlib
+import sys
+from typing import List, Optional
+
+from piaug_nav import __version__
+from piaug_nav.core.errors import UserError
+
+# name, module under piaug_nav.tools.commands, one-line help
+COMMANDS = (
+    ('simulate', 'simulate', 'drive the simulator and write TartanDrive-format bags'),
+    ('inspect', 'inspect_bags', 'what a bag holds: topics, rates, conventions, extract-ready'),
+    ('extract', 'extract', 'turn bags into training sequences (X, U, Y, O)'),
+    ('fit-kbm', 'fit_kbm', 'fit the extended KBM constants to a dataset, export models/kbm.pt'),
+    ('train', 'train', 'train a Vanilla, PINN or PIAug dynamics network'),
+    ('evaluate', 'evaluate', 'compare dynamics models per velocity domain and maneuver group'),
+    ('coverage', 'coverage', 'training vs evaluation coverage: histograms and table'),
+    ('study', 'study', 'studies: scaling (error against minutes of training data)'),
+    ('export', 'export', 'export a dynamics model to a TorchScript model file'),
+    ('bench', 'bench', 'benchmarks (rollout, sim, mapping, mppi): table + JSON'),
+    ('figure8', 'figure8', 'closed-loop figure-8 experiment through the nodes (Table III)'),
+    ('replay', 'replay', 'replay a bag through the nodes and report rates, latency, errors'),
+)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """Return the top-level parser with one subparser per command."""
+    parser = argparse.ArgumentParser(
+        prog='piaug', description='PIAug navigation stack: simulation, data, training, '
+        'evaluation, benchmarks and closed-loop experiments.')
+    parser.add_argument('--version', action='version', version=f'piaug_nav {__version__}')
+    sub = parser.add_subparsers(dest='command', metavar='COMMAND', required=True)
+    for name, module, help_text in COMMANDS:
+        mod = importlib.import_module(f'piaug_nav.tools.commands.{module}')
+        p = sub.add_parser(name, help=help_text, description=mod.__doc__)
+        mod.add_arguments(p)
+        p.set_defaults(func=mod.run)
+    return parser
+
+
+def main(argv: Optional[List[str]] = None) -> int:
+    """Run the CLI; return the exit code."""
+    parser = build_parser()
+    args, extra = parser.parse_known_args(argv)
+    if extra and not getattr(args, 'takes_any_arguments', False):  # e.g. a missing bench
+        parser.error(f'unrecognized arguments: {" ".join(extra)}')
+    try:
+        return int(args.func(args) or 0)
+    except UserError as exc:
+        print(f'piaug {args.command}: error: {exc}', file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f'piaug {args.command}: interrupted', file=sys.stderr)
+        return 130
