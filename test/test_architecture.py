@@ -42,7 +42,8 @@ def test_each_contract_catches_its_violation(tmp_path):
         'piaug_nav/ros/map_node.py': 'from piaug_nav.ros.costmap_node import read_cloud\n',
         'piaug_nav/tools/__init__.py': '',
     }
-    for node in ('bag_replay_node', 'monitor_node', 'mppi_node', 'sim_node', 'waypoint_publisher'):
+    for node in ('bag_replay_node', 'monitor_node', 'mppi_node', 'recorder_node', 'sim_node',
+                 'waypoint_publisher'):
         files[f'piaug_nav/ros/{node}.py'] = ''  # the contract names every node
     for name, text in files.items():
         (tmp_path / name).parent.mkdir(parents=True, exist_ok=True)

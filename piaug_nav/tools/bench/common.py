@@ -31,6 +31,21 @@ def synchronizer(device: str) -> Callable[[], None]:
     return lambda: None
 
 
+def median_time(fn: Fn, *, repeats: int = 5, warmup: int = 2, device: str = 'cpu') -> Timing:
+    """Call ``fn`` ``warmup`` times untimed, then ``repeats`` times timed; return the median."""
+    sync = synchronizer(device)
+    for _ in range(warmup):
+        fn()
+    sync()
+    samples = []
+    for _ in range(max(1, repeats)):
+        start = time.perf_counter()
+        fn()
+        sync()
+        samples.append(time.perf_counter() - start)
+    return Timing(statistics.median(samples), samples)
+
+
 def median_times(fns: Mapping[str, Fn], *, repeats: int = 5, warmup: int = 2,
                  device: str = 'cpu') -> Dict[str, Timing]:
     """

@@ -3,6 +3,7 @@
 import dataclasses
 import json
 import math
+import os
 import pathlib
 from typing import Sequence
 
@@ -84,7 +85,8 @@ def write_report(out_dir: pathlib.Path, results: Sequence[RunResult], cfg: Figur
             'runs': [{'model': r.model, 'goal_radius': r.goal_radius, 'run': r.index + 1,
                       'metrics': r.metrics._asdict(), 'wall_seconds': r.wall_seconds,
                       'error': r.error, 'sim': r.info, 'statuses': status_counts(r.run_dir),
-                      'dir': str(r.run_dir)} for r in results]}
+                      # relative to the report: no absolute path of this machine
+                      'dir': os.path.relpath(r.run_dir, out_dir)} for r in results]}
     write_text_atomic(out_dir / 'figure8.json', json.dumps(clean(data), indent=1))
     return path
 
