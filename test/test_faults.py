@@ -11,12 +11,11 @@ import pytest
 
 from piaug_nav.tools.experiments.faults import FaultPlan, run_faults
 
-pytestmark = pytest.mark.ros  # starts the node graph (real processes)
-
 # The experiment bounds itself (wall_limit 300 s below); pytest-timeout (300 s per test in
 # setup.cfg, fixture set-up included) must not cut it short: its 300 s plus 120 s to start
 # and stop the processes. Measured: 27 s at load ~1, 225 s at load ~15 (2 cores).
-pytestmark = pytest.mark.timeout(420)
+pytestmark = [pytest.mark.ros,  # starts the node graph (real processes)
+              pytest.mark.timeout(420)]
 
 
 @pytest.fixture(scope='module')

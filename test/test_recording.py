@@ -11,6 +11,8 @@ from piaug_nav.core.records import load_records
 from piaug_nav.tools import recording_plot
 from piaug_nav.tools.experiments import figure8 as f8
 
+pytestmark = pytest.mark.ros  # runs a recorded figure-8 through the node graph
+
 DEFS = recording.msg_definitions(pathlib.Path('piaug_msgs/msg'), 'piaug_msgs')
 
 
