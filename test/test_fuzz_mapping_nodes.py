@@ -71,7 +71,9 @@ class Env:
 @pytest.fixture(scope='module')
 def costmap(tmp_path_factory):
     env = Env(tmp_path_factory.mktemp('fuzz_costmap'), 'costmap_node',
-              'params/costmap_node.yaml', LIMIT,
+              'params/costmap_node.yaml',
+              # the standing INS gives nothing to detect the conventions from: given
+              LIMIT + ['--params-file', 'params/simulator.yaml'],
               {'velodyne_1/velodyne_points': (PointCloud2, SENSOR),
                'odometry/filtered_odom': (Odometry, 10)},
               (OccupancyGrid, 'local_costmap'))
