@@ -1,11 +1,11 @@
 """TF and /diagnostics from real node processes, received by a real rclpy subscriber."""
 
-import pytest
 import time
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from nav_msgs.msg import OccupancyGrid, Odometry
 import numpy as np
+import pytest
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import PointCloud2
 from test_costmap_node import _feed, _feed_ins, _publisher, HERE, INS, LIDAR, SIM
@@ -102,7 +102,10 @@ def test_costmap_node_diagnostics_wait_count_and_drop(launch, ros_client):
     assert node.alive()
 
 
-@pytest.mark.xfail(strict=False, reason='failed in the integration run and twice for its author under load (status OK with level WARN seen once); open')
+@pytest.mark.xfail(strict=False, reason=(  # open
+    'failed in the integration run and twice for its author under load (status OK wit'
+    'h level WARN seen once); open'
+))
 def test_mppi_diagnostics_error_while_odometry_is_withheld_then_ok(launch, ros_client):
     node = launch('mppi_node', 'mppi_node', params=PARAMS)
     diags = ros_client.subscribe(DiagnosticArray, '/diagnostics')
