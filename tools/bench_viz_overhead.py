@@ -5,7 +5,8 @@ trees, fed by the same 20 Hz odometry/steering and 5 Hz costmap client, in alter
 rounds (A B A B ...), and from tree B once more with a subscriber on ``mppi/markers``. Per
 round: the controller's own solve time (``mppi/status.solve_time_ms``), the /cmd rate and the
 node process's CPU seconds per control tick. Writes Markdown + JSON. Resumable: finished
-rounds are kept in the JSON and skipped. Example (background, niced; ../baseline a checkout of the commit before):
+rounds are kept in the JSON and skipped. Example (background, niced; ../baseline is a
+checkout of the commit before):
 
   nice -n 10 .venv/bin/python tools/bench_viz_overhead.py --before ../baseline --after . \\
     --rounds 3 --seconds 40 --out docs/results/viz_overhead
