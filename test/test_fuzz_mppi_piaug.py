@@ -55,15 +55,6 @@ def test_images_of_any_listed_size_and_encoding_are_used(piaug, data):
         piaug.feeding.add('image')
 
 
-# Known failure after the integration of issues 12, 15, 17 and 18 (measured on the merge
-# commit before the restructuring too): under the fuzz client's load a KBM solve of K=128,
-# T=20 takes 0.5-5 s, over the 500 ms budget, so status never returns to OK within 30 s.
-# Not run until fixed (see the closing note of this stop); the other hostile-input
-# regression tests (test_mppi_safety, test_fuzz_mapping_nodes) run.
-pytestmark = pytest.mark.xfail(run=False, reason='mppi_node fuzz: solves over budget under the '
-                               'fuzz load after the issue-12/15/17/18 merge (open)')
-
-
 def test_issue_0x0_image_and_local_maps_do_not_crash_piaug(piaug):
     now = time.time()
     piaug.starve('image', [hostile.image(now, 0, 0)], now)

@@ -37,6 +37,13 @@ class Feeder:
         self.timers = [node.create_timer(0.05, self.send_odom),
                        node.create_timer(0.2, self.send_costmap)]
 
+    def stop_odometry(self) -> None:
+        """Withhold odometry (and the steering feedback sent with it)."""
+        self.timers[0].cancel()
+
+    def resume_odometry(self) -> None:
+        self.timers[0].reset()  # a cancelled rclpy timer starts again
+
     def send_odom(self) -> None:
         data = msgs.OdometryData(time.time(), np.array([*self.xy, 0.0]),
                                  np.array([0.0, 0.0, 0.0, 1.0]), np.array([1.0, 0, 0]),
@@ -122,9 +129,6 @@ def _ns(stamp) -> int:
     return stamp.sec * 10**9 + stamp.nanosec
 
 
-@pytest.mark.xfail(strict=False, reason='after the merge of issue 19 (sim-clock test) with '
-                   'issue 18 (stamp checks, watchdog): not every tick is OK (the first '
-                   'costmap is refused: waiting for costmap); open')
 def test_commands_at_rate_then_stale_input_then_resume(launch, ros_client):
     node = launch('mppi_node', 'mppi_node', params=PARAMS, ros_args=['-p', 'use_sim_time:=true'])
     sim = SimClock(ros_client)

@@ -5,7 +5,6 @@ import time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from nav_msgs.msg import OccupancyGrid, Odometry
 import numpy as np
-import pytest
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import PointCloud2
 from test_costmap_node import _feed, _feed_ins, _publisher, HERE, INS, LIDAR, SIM
@@ -102,10 +101,6 @@ def test_costmap_node_diagnostics_wait_count_and_drop(launch, ros_client):
     assert node.alive()
 
 
-@pytest.mark.xfail(strict=False, reason=(  # open
-    'failed in the integration run and twice for its author under load (status OK wit'
-    'h level WARN seen once); open'
-))
 def test_mppi_diagnostics_error_while_odometry_is_withheld_then_ok(launch, ros_client):
     node = launch('mppi_node', 'mppi_node', params=PARAMS)
     diags = ros_client.subscribe(DiagnosticArray, '/diagnostics')
@@ -136,7 +131,7 @@ def test_mppi_diagnostics_error_while_odometry_is_withheld_then_ok(launch, ros_c
                                                             'odometry') for s in fault[:3]), \
         [s.message for s in fault]
 
-    feeder.timers[0] = ros_client.node.create_timer(0.05, feeder.send_odom)  # restored
+    feeder.resume_odometry()
     n = len(mine())
     assert ros_client.spin_until(lambda: any(s.level[0] == OK for s in mine()[n:]), 30.0)
     back = [s for s in mine()[n:] if value(s, ODOM_COUNT) > value(fault[-1], ODOM_COUNT)]

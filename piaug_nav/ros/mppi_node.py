@@ -11,8 +11,9 @@ throttle, angular.z steer), status, plan and, when enabled and subscribed, ``~/r
 Safety structure (issue 18): every input is validated in ``piaug_nav.ros.msgs`` /
 ``piaug_nav.core.validation`` (one throttled warning per reason, counts in ``self.reasons``) and
 its time is its header stamp (or its arrival, if earlier) on the node clock. Inputs, the
-control solve and the watchdog run in three callback groups of a multi-threaded executor:
-the watchdog publishes throttle 0 when inputs are stale or a solve overruns its budget, even
+control timer and the watchdog run on a single-threaded executor; the solve runs on a thread
+of its own (``piaug_nav.ros.worker``, which says why not rclpy's MultiThreadedExecutor): the
+watchdog publishes throttle 0 when inputs are stale or a solve overruns its budget, even
 while the solve is stuck; a late solve result is dropped. On shutdown, SIGINT/SIGTERM or a
 callback exception the node publishes throttle 0 and STOPPED with the reason.
 """
@@ -28,9 +29,7 @@ from geometry_msgs.msg import TwistStamped
 from nav_msgs.msg import OccupancyGrid, Odometry, Path
 import numpy as np
 from piaug_msgs.msg import LocalMaps, MPPIStatus
-from rclpy.callback_groups import MutuallyExclusiveCallbackGroup
 from rclpy.duration import Duration
-from rclpy.executors import MultiThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import (DurabilityPolicy, qos_profile_sensor_data, QoSProfile,
                        ReliabilityPolicy)
@@ -54,6 +53,7 @@ from piaug_nav.core.waypoints import load_waypoints, Waypoints
 from piaug_nav.ros import diagnostics, markers, msgs
 from piaug_nav.ros.common import contained, ReasonWarnings, run_node
 from piaug_nav.ros.params import declare_config
+from piaug_nav.ros.worker import Worker
 
 LATCHED = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL,
                      reliability=ReliabilityPolicy.RELIABLE)
@@ -102,41 +102,29 @@ class MPPINode(ReasonWarnings, Node):
             self._set_mission(load_waypoints(paths.resolve(self.cfg.waypoint_file),
                                              self.cfg.default_goal_radius))
         sensor, topics = qos_profile_sensor_data, self.cfg.topics
-        group = MutuallyExclusiveCallbackGroup()  # inputs; the solve and watchdog have theirs
-        self.create_subscription(Odometry, topics.odometry, self.on_odom, sensor,
-                                 callback_group=group)
-        self.create_subscription(Float32, topics.steering, self.on_steering, sensor,
-                                 callback_group=group)
-        self.create_subscription(OccupancyGrid, topics.costmap, self.on_costmap, sensor,
-                                 callback_group=group)
-        self.create_subscription(Path, topics.waypoints, self.on_waypoints, LATCHED,
-                                 callback_group=group)
-        self.create_subscription(Bool, topics.intervention, self.on_intervention, 10,
-                                 callback_group=group)
+        self.create_subscription(Odometry, topics.odometry, self.on_odom, sensor)
+        self.create_subscription(Float32, topics.steering, self.on_steering, sensor)
+        self.create_subscription(OccupancyGrid, topics.costmap, self.on_costmap, sensor)
+        self.create_subscription(Path, topics.waypoints, self.on_waypoints, LATCHED)
+        self.create_subscription(Bool, topics.intervention, self.on_intervention, 10)
         if self.controller.uses_observations:
-            self.create_subscription(Image, topics.image, self.on_image, sensor,
-                                     callback_group=group)
-            self.create_subscription(LocalMaps, topics.maps, self.on_maps, sensor,
-                                     callback_group=group)
+            self.create_subscription(Image, topics.image, self.on_image, sensor)
+            self.create_subscription(LocalMaps, topics.maps, self.on_maps, sensor)
         self.cmd_pub = self.create_publisher(TwistStamped, topics.cmd, 10)
         self.status_pub = self.create_publisher(MPPIStatus, topics.status, 10)
         self.plan_pub = self.create_publisher(Path, topics.plan, 10)
         self.rollouts_pub = (self.create_publisher(Path, '~/rollouts', 10)
                              if self.cfg.publish_rollouts > 0 else None)
         self.period = 1.0 / self.cfg.control_rate
-        self.create_timer(self.period, self.on_timer,
-                          callback_group=MutuallyExclusiveCallbackGroup())
-        # The watchdog: its own timer and group, so a slow or stuck solve cannot silence it.
-        self.create_timer(self.period, self.on_watchdog,
-                          callback_group=MutuallyExclusiveCallbackGroup())
+        # The solve runs on its own thread; the executor (inputs, this timer, the watchdog)
+        # never waits for it, so a slow or stuck solve cannot silence the watchdog.
+        self.solver = Worker(self.solve, 'mppi_solve')
+        self.create_timer(self.period, self.on_timer)
+        self.create_timer(self.period, self.on_watchdog)
         self.markers = markers.PlanMarkers(self, self.controller)  # mppi/markers, if watched
         self.diagnostics = diagnostics.attach(self, [topics.odometry] + (  # /diagnostics, 1 Hz
             [topics.costmap] if self.cfg.require_costmap else []) + (
             [topics.steering] if self.cfg.require_steering else []))
-
-    def make_executor(self) -> MultiThreadedExecutor:
-        """Return the executor run_node spins: inputs, solve and watchdog each get a thread."""
-        return MultiThreadedExecutor(num_threads=4)
 
     # ------------------------------------------------------------------ inputs
     def now(self) -> float:
@@ -282,35 +270,47 @@ class MPPINode(ReasonWarnings, Node):
     # ------------------------------------------------------------------ control
     @contained('control')
     def on_timer(self) -> None:
+        """Start a solve on the solver thread, unless one still runs (the watchdog sees it)."""
         with self.lock:
-            if self.closing:
+            if self.closing or self.solve_started is not None:
                 return
             if not self.conventions.ready:  # auto, not decided yet: stand still and say why
                 return self.publish(Decision(True, 0.0, 0.0, Status.STALE_INPUT,
                                              self.conventions.reason))
             now, inputs = self.now(), copy.copy(self.inputs)  # a snapshot: inputs move on
             self.solve_started = started = time.monotonic()
-        self.markers.before_step()
+            if not self.solver.submit(now, inputs, started):  # closing
+                self.solve_started = None
+
+    @contained('control')
+    def solve(self, now: float, inputs: Inputs, started: float) -> None:
+        """One control step (on the solver thread); publish it unless it came too late."""
         try:
-            decision = self.controller.step(now, inputs)
-        except Exception as exc:  # noqa: B902 - never die in the control loop; stop instead
-            self.warn('control step failed', f'control step failed: {exc}')
-            decision = Decision(True, 0.0, 0.0, Status.NO_PLAN, f'control step failed: {exc}')
-        elapsed = time.monotonic() - started
-        with self.lock:
-            self.solve_started = None
-            if decision.publish and decision.status is Status.OK:
-                if elapsed > self.cfg.budget:
-                    self.warn('solve over budget', f'solve took {elapsed * 1e3:.0f} ms, over '
-                                                   f'the {self.cfg.budget * 1e3:.0f} ms budget')
-                    self.controller.mppi.stop()
-                    decision = Decision(True, 0.0, decision.steer, Status.NO_PLAN,
-                                        f'solve over budget ({elapsed * 1e3:.0f} ms > '
-                                        f'{self.cfg.budget * 1e3:.0f} ms): result dropped',
-                                        decision.plan)
-                else:  # the inputs may have gone stale while it solved
-                    decision = self.controller.check(self.now(), self.inputs) or decision
-            self.publish(decision)
+            self.markers.before_step()
+            try:
+                decision = self.controller.step(now, inputs)
+            except Exception as exc:  # noqa: B902 - never die in the control loop; stop instead
+                self.warn('control step failed', f'control step failed: {exc}')
+                decision = Decision(True, 0.0, 0.0, Status.NO_PLAN,
+                                    f'control step failed: {exc}')
+            elapsed = time.monotonic() - started
+            with self.lock:
+                if decision.publish and decision.status is Status.OK:
+                    if elapsed > self.cfg.budget:
+                        self.warn('solve over budget',
+                                  f'solve took {elapsed * 1e3:.0f} ms, over the '
+                                  f'{self.cfg.budget * 1e3:.0f} ms budget')
+                        self.controller.mppi.stop()
+                        decision = Decision(True, 0.0, decision.steer, Status.NO_PLAN,
+                                            f'solve over budget ({elapsed * 1e3:.0f} ms > '
+                                            f'{self.cfg.budget * 1e3:.0f} ms): result dropped',
+                                            decision.plan)
+                    else:  # the inputs may have gone stale while it solved
+                        decision = self.controller.check(self.now(), self.inputs) or decision
+                self.publish(decision)
+        finally:
+            with self.lock:
+                self.solve_started = None
 
     @contained('watchdog')
     def on_watchdog(self) -> None:
@@ -350,6 +350,7 @@ class MPPINode(ReasonWarnings, Node):
         with self.lock:
             self.closing = True
             self.stop(f'node exiting: {reason}')
+        self.solver.close(timeout=1.0)  # a solve ending now publishes nothing: closing
         for pub in (self.cmd_pub, self.status_pub):
             pub.wait_for_all_acked(Duration(seconds=1.0))
 

@@ -24,6 +24,11 @@ from piaug_nav.core.dynamics.contract import IMAGE_SHAPE, MAPS_SHAPE
 from piaug_nav.core.validation import InputLimits
 
 
+# s: an age within this of a timeout is at it, not over it; float seconds since the epoch
+# (~1.8e9) round to ~0.2 us, so two equal-in-nanoseconds ages can differ by that much
+STAMP_TOLERANCE = 1e-6
+
+
 class Status(enum.IntEnum):
     """Controller status (the constants of piaug_msgs/MPPIStatus)."""
 
@@ -176,9 +181,11 @@ class Controller:
                    self.uses_observations),
                   ('local maps', x.maps_time, self.cfg.observation_timeout,
                    self.uses_observations)]
-        # abs: a clock that jumped back (a restarted simulation) makes every input stale too
+        # abs: a clock that jumped back (a restarted simulation) makes every input stale too.
+        # STAMP_TOLERANCE: an age equal to the limit in nanoseconds is not over it, whatever
+        # the float rounding of the two stamps.
         return ', '.join(f'{name} {now - t:.2f} s old' for name, t, limit, needed in checks
-                         if needed and abs(now - t) > limit)
+                         if needed and abs(now - t) > limit + STAMP_TOLERANCE)
 
     def check(self, now: float, x: Inputs) -> Optional[Decision]:
         """Return the stop (or wait) that missing or stale inputs call for, else None.

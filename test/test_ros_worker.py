@@ -1,0 +1,88 @@
+"""The solver thread of mppi_node (piaug_nav.ros.worker): one job at a time, never blocking."""
+
+import threading
+
+from piaug_nav.ros.worker import Worker
+
+WAIT = 10.0  # s; a bound for a thread hand-over, never reached when the code is right
+
+
+def test_a_job_runs_on_the_worker_thread_with_its_arguments():
+    seen, done = [], threading.Event()
+
+    def job(a, b):
+        seen.append((a, b, threading.current_thread().name))
+        done.set()
+
+    w = Worker(job, 'solver')
+    assert w.submit(1, 'x')
+    assert done.wait(WAIT)
+    assert seen == [(1, 'x', 'solver')]
+    assert w.close(WAIT)
+
+
+def test_submit_is_refused_while_a_job_runs_and_accepted_after():
+    release, started, ran = threading.Event(), threading.Event(), []
+
+    def job(n):
+        started.set()
+        ran.append(n)
+        release.wait(WAIT)
+
+    w = Worker(job, 'solver')
+    assert w.submit(1)
+    assert started.wait(WAIT)
+    assert w.busy
+    assert not w.submit(2)  # never queued: the caller keeps the decision
+    release.set()
+    assert _until(lambda: not w.busy)
+    assert w.submit(3)
+    assert _until(lambda: ran == [1, 3])
+    assert w.close(WAIT)
+
+
+def test_an_escaping_error_goes_to_on_error_and_the_thread_goes_on():
+    errors, ran = [], []
+
+    def job(n):
+        if n == 1:
+            raise RuntimeError('boom')
+        ran.append(n)
+
+    w = Worker(job, 'solver', on_error=errors.append)
+    assert w.submit(1)
+    assert _until(lambda: errors and not w.busy)
+    assert [str(e) for e in errors] == ['boom']
+    assert w.submit(2)
+    assert _until(lambda: ran == [2])
+    assert w.close(WAIT)
+
+
+def test_close_waits_for_the_running_job_then_refuses_more():
+    release, started, ended = threading.Event(), threading.Event(), threading.Event()
+
+    def job():
+        started.set()
+        release.wait(WAIT)
+        ended.set()
+
+    w = Worker(job, 'solver')
+    assert w.submit()
+    assert started.wait(WAIT)
+    assert not w.close(0.05)  # still running: close says so instead of hanging
+    release.set()
+    assert w.close(WAIT) and ended.is_set()
+    assert not w.submit()
+
+
+def _until(condition, timeout: float = WAIT) -> bool:
+    done = threading.Event()
+    deadline = threading.Timer(timeout, done.set)
+    deadline.start()
+    try:
+        while not condition():
+            if done.wait(0.01):
+                return bool(condition())
+        return True
+    finally:
+        deadline.cancel()
