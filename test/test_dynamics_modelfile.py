@@ -1,6 +1,7 @@
 """Model files: the KBM behind the contract, export, load_model validation, models/kbm_lab.pt."""
 
 import json
+import zipfile
 
 import pytest
 import torch
@@ -147,3 +148,58 @@ def test_export_validates_before_replacing(tmp_path):
     with pytest.raises(UserError, match='method'):
         _export(tmp_path, method='magic')
     assert sorted(p.name for p in tmp_path.iterdir()) == ['m.pt']  # no temporary files left
+
+
+def _absolute_strings(value):
+    """Return the strings of JSON-like ``value`` that hold an absolute path (a leading '/')."""
+    if isinstance(value, str):
+        return [value] if value.startswith('/') or ' /' in value or '=/' in value else []
+    if isinstance(value, dict):
+        return [s for v in value.values() for s in _absolute_strings(v)]
+    if isinstance(value, list):
+        return [s for v in value for s in _absolute_strings(v)]
+    return []
+
+
+def test_an_export_holds_no_path_of_the_machine_that_wrote_it(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    data = tmp_path / 'build' / 'data'
+    loaded = _export(tmp_path, metadata={'data': str(data), 'command': f'piaug train --data '
+                                         f'{data} --out {tmp_path}/m.pt', 'runs': [str(data)]})
+    assert loaded.metadata['data'] == 'build/data' and loaded.metadata['runs'] == ['build/data']
+    assert loaded.metadata['command'] == 'piaug train --data build/data --out m.pt'
+    raw = (tmp_path / 'm.pt').read_bytes()
+    assert str(tmp_path).encode() not in raw
+    names = zipfile.ZipFile(tmp_path / 'm.pt').namelist()
+    assert not [n for n in names if n.endswith('.debug_pkl')]
+    assert torch.jit.load(str(tmp_path / 'm.pt')).model_name == 'test'  # plain torch loads it
+
+
+def test_make_portable_rewrites_an_old_file_and_keeps_its_numbers(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    module = KBMModelFile()
+    module.dt, module.method, module.model_name = 0.1, 'kbm', 'old'
+    module.metadata = json.dumps({'context_size': 1, 'dt': 0.1, 'method': 'kbm',
+                                  'model_name': 'old', 'data': f'{tmp_path}/build/data'})
+    torch.jit.save(torch.jit.script(module), str(tmp_path / 'old.pt'))  # as exports used to
+    assert str(tmp_path).encode() in (tmp_path / 'old.pt').read_bytes()
+    before = modelfile.load_model(tmp_path / 'old.pt')
+    after = modelfile.make_portable(tmp_path / 'old.pt')
+    assert after.metadata['data'] == 'build/data'
+    assert str(tmp_path).encode() not in (tmp_path / 'old.pt').read_bytes()
+    state, image, maps, actions = _inputs()
+    assert torch.equal(before.rollout(before.encode(state, image, maps), state, actions),
+                       after.rollout(after.encode(state, image, maps), state, actions))
+
+
+def test_shipped_models_hold_no_absolute_path():
+    for path in sorted(models_dir().glob('*.pt')):
+        loaded = modelfile.load_model(path)
+        assert _absolute_strings(loaded.metadata) == [], path
+        assert not [n for n in zipfile.ZipFile(path).namelist() if n.endswith('.debug_pkl')]
+    for card in sorted(models_dir().glob('*.md')):
+        text = card.read_text()
+        assert not [d for d in MACHINE_DIRS if d in text], card
+
+
+MACHINE_DIRS = ('/work/', '/home/', '/root/', '/tmp/', '/Users/')

@@ -4,6 +4,12 @@ A model file is a ``torch.jit.script`` module with ``encode`` and ``rollout`` an
 attributes ``dt``, ``method``, ``model_name`` and ``metadata`` (a JSON string); it loads with
 plain ``torch.jit.load``, without this package. :func:`load_model` rejects a wrong, truncated
 or foreign file with a one-line :class:`UserError`.
+
+A model file holds no path of the machine that wrote it: the metadata's strings lose the
+working directory's and the repository's absolute prefix (:func:`portable`), and the
+TorchScript debug records (``*.debug_pkl``: source ranges that name every source file by its
+absolute path) are left out of the archive. Without them a TorchScript runtime error names
+the operation but not the Python source line; the code in the archive is still readable.
 """
 
 import copy
@@ -12,7 +18,8 @@ import io
 import json
 import os
 import pathlib
-from typing import Any, Dict, Mapping, Union
+from typing import Any, Dict, Iterable, Mapping, Union
+import zipfile
 
 import torch
 from torch import nn, Tensor
@@ -21,6 +28,7 @@ from piaug_nav.core.dynamics.contract import ATTRIBUTES, IMAGE_SHAPE, MAPS_SHAPE
 from piaug_nav.core.dynamics.state import ACTION_DIM, STATE_DIM
 from piaug_nav.core.errors import UserError
 from piaug_nav.core.fileio import atomic_path
+from piaug_nav.core.paths import share_dir
 
 PathLike = Union[str, pathlib.Path]
 PROBE_K, PROBE_T = 3, 4
@@ -175,12 +183,61 @@ def export_model(module: nn.Module, path: PathLike, *, dt: float, method: str,
             'state_dim': STATE_DIM, 'action_dim': ACTION_DIM, 'image_shape': list(IMAGE_SHAPE),
             'maps_shape': list(MAPS_SHAPE), 'context_size': _probe(module, 'cpu'), **metadata}
     module.dt, module.method, module.model_name = float(dt), method, model_name
-    module.metadata = json.dumps(meta, sort_keys=True)
-    scripted = torch.jit.script(module)
+    module.metadata = json.dumps(portable(meta), sort_keys=True)
+    return _write(torch.jit.script(module), pathlib.Path(path))
+
+
+def make_portable(path: PathLike) -> LoadedModel:
+    """Rewrite the model file ``path`` in place as :func:`export_model` writes one today.
+
+    Its code and weights are kept as they are; the metadata loses absolute prefixes and the
+    archive its debug records (for files written before exports did so).
+    """
     path = pathlib.Path(path)
+    load_model(path)  # a one-line UserError for anything that is not a model file
+    scripted = torch.jit.load(str(path), map_location='cpu')
+    scripted.metadata = json.dumps(portable(json.loads(scripted.metadata)), sort_keys=True)
+    return _write(scripted, path)
+
+
+def portable(value: Any, roots: Iterable[PathLike] = ()) -> Any:
+    """Return JSON-like ``value`` with ``<root>/`` removed from its strings, recursively.
+
+    The roots are the working directory, the repository (share dir) and ``roots``: what a
+    command line or a report says about its data reads the same on every machine.
+    """
+    prefixes = sorted({f'{pathlib.Path(r).resolve().as_posix().rstrip("/")}/' for r in
+                       (os.getcwd(), share_dir(), *roots)}, key=len, reverse=True)
+
+    def clean(v: Any) -> Any:
+        if isinstance(v, str):
+            for prefix in prefixes:
+                v = v.replace(prefix, '')
+            return v
+        if isinstance(v, dict):
+            return {k: clean(x) for k, x in v.items()}
+        if isinstance(v, (list, tuple)):
+            return [clean(x) for x in v]
+        return v
+    return clean(value)
+
+
+def without_debug_records(archive: bytes) -> bytes:
+    """Return a TorchScript archive without its ``*.debug_pkl`` records (absolute paths)."""
+    out = io.BytesIO()
+    with zipfile.ZipFile(io.BytesIO(archive)) as zin, \
+            zipfile.ZipFile(out, 'w', zipfile.ZIP_STORED) as zout:
+        for info in zin.infolist():
+            if not info.filename.endswith('.debug_pkl'):
+                zout.writestr(zipfile.ZipInfo(info.filename, date_time=(1980, 1, 1, 0, 0, 0)),
+                              zin.read(info))
+    return out.getvalue()
+
+
+def _write(scripted: torch.jit.ScriptModule, path: pathlib.Path) -> LoadedModel:
     buffer = io.BytesIO()  # saved from memory, the archive's inner folder is named 'archive'
     torch.jit.save(scripted, buffer)
     with atomic_path(path) as tmp:
-        tmp.write_bytes(buffer.getvalue())
+        tmp.write_bytes(without_debug_records(buffer.getvalue()))
         loaded = load_model(tmp)
     return dataclasses.replace(loaded, path=path)
