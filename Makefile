@@ -122,7 +122,8 @@ clean:
 # stamp in $(MODELS_BUILD)/stamps: a killed run continues where it stopped (`make models`
 # again), finished steps are skipped; `make models-clean` starts afresh. Sets (worlds are
 # seeds of the one world generator, so every set's worlds differ):
-#   train  - `low` profile (<= 3 m/s), MODELS_TRAIN_WORLDS worlds x MODELS_TRAIN_SECONDS
+#   train  - `low` profile (<= 3 m/s), MODELS_TRAIN_WORLDS worlds x MODELS_TRAIN_SECONDS, each
+#            from a random clear start outside the flat disc (--start random: the hills)
 #   val    - `low` profile on MODELS_VAL_WORLDS held-out worlds: early stopping, model choice
 #   eval_a - `balanced` profile on held-out worlds of the training distribution (set a)
 #   eval_b - `balanced` profile on seeds 101-106 (set b, the evaluation set before issue 14;
@@ -160,7 +161,7 @@ models_step = @mkdir -p $(MS) && echo "[models] $(1): start $$(date -u +%H:%M:%S
   t0=$$(date +%s) && { $(2); } && echo "$(1): $$(( $$(date +%s) - t0 )) s" >> $(MS)/timing.txt \
   && echo "[models] $(1): done in $$(( $$(date +%s) - t0 )) s" && touch $@
 models_sim = $(PY) -m piaug_nav simulate --quiet --profile $(1) --seed $(2) --duration $(3) \
-  --params $(MODELS_BUILD)/sim.yaml --out $(MODELS_BUILD)/bags/$(4) >/dev/null
+  --params $(MODELS_BUILD)/sim.yaml --out $(MODELS_BUILD)/bags/$(4) $(5) >/dev/null
 
 .PHONY: models models-all models-clean scaling
 models: $(MODELS_SETUP)
@@ -174,9 +175,9 @@ $(MODELS_BUILD)/sim.yaml:
 	$(PY) -m piaug_nav.core.data.sim_params --out $@
 
 $(MS)/sim-train-%: | $(MODELS_BUILD)/sim.yaml
-	$(call models_step,simulate train $*,$(call models_sim,low,$*,$(MODELS_TRAIN_SECONDS),train))
+	$(call models_step,simulate train $*,$(call models_sim,low,$*,$(MODELS_TRAIN_SECONDS),train,--start random))
 $(MS)/sim-val-%: | $(MODELS_BUILD)/sim.yaml
-	$(call models_step,simulate val $*,$(call models_sim,low,$*,$(MODELS_VAL_SECONDS),val))
+	$(call models_step,simulate val $*,$(call models_sim,low,$*,$(MODELS_VAL_SECONDS),val,--start random))
 $(MS)/sim-eval_a-%: | $(MODELS_BUILD)/sim.yaml
 	$(call models_step,simulate eval_a $*,$(call models_sim,balanced,$*,$(MODELS_EVAL_A_SECONDS),eval_a))
 $(MS)/sim-eval_b-%: | $(MODELS_BUILD)/sim.yaml

@@ -6,8 +6,11 @@ import numpy as np
 import pytest
 
 from piaug_nav.core.sim.config import DriverConfig, SimConfig, WorldConfig
-from piaug_nav.core.sim.course import figure8_course, figure8_path
+from piaug_nav.core.sim.course import (figure8_course, figure8_path, random_start,
+                                       START_CLEARANCE, START_MARGIN)
 from piaug_nav.core.sim.driver import Driver, OrnsteinUhlenbeck
+from piaug_nav.core.sim.metadata import read_run
+from piaug_nav.core.sim.record import record, start_pose
 from piaug_nav.core.sim.simulator import Simulator
 from piaug_nav.core.sim.world import World
 from piaug_nav.core.waypoints import load_waypoints, save_waypoints
@@ -129,3 +132,37 @@ def test_held_pedal_is_applied_and_the_driver_brakes_when_rolling_back():
     assert driver._pedals(0.8, 0.3, held=0.07) == (0.07, 0.0)
     assert driver._pedals(0.8, -0.6, held=0.07) == (0.0, 0.4)  # rolls back downhill
     assert driver._pedals(0.0, 0.1, held=0.07) == (0.0, 0.6)  # a stop still holds
+
+
+def test_a_random_start_is_clear_and_outside_the_flat_disc_and_seeded():
+    world = World.generate(WORLD, seed=3)
+    starts = [random_start(world, np.random.default_rng(s), WORLD.flat_radius)
+              for s in range(6)]
+    assert random_start(world, np.random.default_rng(0), WORLD.flat_radius) == starts[0]
+    assert len(set(starts)) == 6
+    ext = world.extent
+    for x, y, yaw in starts:
+        assert np.hypot(x, y) >= WORLD.flat_radius + START_MARGIN
+        assert ext[0] + 25 <= x <= ext[2] - 25 and ext[1] + 25 <= y <= ext[3] - 25
+        assert world.obstacle_distance(np.array([[x, y]]))[0] >= START_CLEARANCE
+        assert -np.pi <= yaw <= np.pi
+
+
+def test_a_world_with_no_room_outside_the_flat_disc_starts_at_the_origin():
+    world = World.flat(WorldConfig(size=100.0))  # the margin leaves |x|, |y| <= 25 m
+    assert random_start(world, np.random.default_rng(0), 40.0) == (0.0, 0.0, 0.0)
+
+
+def test_a_low_drive_from_a_random_start_leaves_the_flat_disc(tmp_path):
+    config = dataclasses.replace(SimConfig(world=WORLD, seed=2),
+                                 driver=DriverConfig(profile='low', start='random'))
+    files = record(config, 3.0, tmp_path, stem='run')
+    truth = np.load(files.truth)
+    start = start_pose(config, World.from_config(config))
+    assert np.hypot(*start[:2]) >= WORLD.flat_radius + START_MARGIN
+    np.testing.assert_allclose([truth['x'][0], truth['y'][0]], start[:2], atol=0.05)
+    assert read_run(files.metadata)['start_pose'] == list(start)
+    origin = dataclasses.replace(config, driver=DriverConfig(profile='low'))
+    assert start_pose(origin, World.from_config(origin)) == (0.0, 0.0, 0.0)
+    with pytest.raises(ValueError, match='driver start'):
+        DriverConfig(start='anywhere')

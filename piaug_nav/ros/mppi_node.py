@@ -22,7 +22,6 @@ import copy
 import math
 import sys
 import threading
-import time
 from typing import Optional
 
 from geometry_msgs.msg import TwistStamped
@@ -77,8 +76,11 @@ class MPPINode(ReasonWarnings, Node):
         self.limits = self.cfg.limits
         self.lock = threading.RLock()  # inputs, publication and the closing flag
         self.closing = False
-        self.solve_started: Optional[float] = None  # time.monotonic() of the running solve
-        self.last_cmd: Optional[float] = None  # time.monotonic() of the last /cmd
+        # node-clock times (s): the running solve's start, the last /cmd. The node clock is the
+        # wall clock on the vehicle and the simulator's under use_sim_time, whose lockstep
+        # clock waits for the command: there a slow solve is never over its budget.
+        self.solve_started: Optional[float] = None
+        self.last_cmd: Optional[float] = None
         self.last_throttle = 0.0
         self.odom_frame: Optional[str] = None  # the frame of the first accepted odometry
         self.jumps = validation.JumpCheck(self.limits)
@@ -278,7 +280,7 @@ class MPPINode(ReasonWarnings, Node):
                 return self.publish(Decision(True, 0.0, 0.0, Status.STALE_INPUT,
                                              self.conventions.reason))
             now, inputs = self.now(), copy.copy(self.inputs)  # a snapshot: inputs move on
-            self.solve_started = started = time.monotonic()
+            self.solve_started = started = now
             if not self.solver.submit(now, inputs, started):  # closing
                 self.solve_started = None
 
@@ -293,7 +295,7 @@ class MPPINode(ReasonWarnings, Node):
                 self.warn('control step failed', f'control step failed: {exc}')
                 decision = Decision(True, 0.0, 0.0, Status.NO_PLAN,
                                     f'control step failed: {exc}')
-            elapsed = time.monotonic() - started
+            elapsed = self.now() - started
             with self.lock:
                 if decision.publish and decision.status is Status.OK:
                     if elapsed > self.cfg.budget:
@@ -322,17 +324,17 @@ class MPPINode(ReasonWarnings, Node):
         with self.lock:
             if self.closing or self.inputs.intervention or self.last_cmd is None:
                 return
-            mono = time.monotonic()
-            decision = self.controller.check(self.now(), self.inputs)
+            now = self.now()
+            decision = self.controller.check(now, self.inputs)
             if decision is None and self.solve_started is not None \
-                    and mono - self.solve_started > self.cfg.budget:
-                running = mono - self.solve_started
+                    and now - self.solve_started > self.cfg.budget:
+                running = now - self.solve_started
                 decision = Decision(True, 0.0, self.controller.last_steer, Status.NO_PLAN,
                                     f'solve running {running * 1e3:.0f} ms, over the '
                                     f'{self.cfg.budget * 1e3:.0f} ms budget: stopped')
             if decision is None or not decision.publish:
                 return
-            if self.last_throttle > 0 or mono - self.last_cmd > 1.5 * self.period:
+            if self.last_throttle > 0 or now - self.last_cmd > 1.5 * self.period:
                 self.publish(decision)
 
     def on_callback_error(self, kind: str, exc: BaseException) -> None:
@@ -365,7 +367,7 @@ class MPPINode(ReasonWarnings, Node):
             cmd.header.stamp, cmd.header.frame_id = stamp, 'vehicle'
             cmd.twist.linear.x, cmd.twist.angular.z = throttle, steer
             self.cmd_pub.publish(cmd)
-            self.last_cmd, self.last_throttle = time.monotonic(), throttle
+            self.last_cmd, self.last_throttle = self.now(), throttle
         self.diagnostics.controller(d.status.name, d.reason, d.plan.solve_ms if d.plan else None)
         if d.status is not Status.OK or d.reason.startswith(STALL_REASON):
             self.warn(f'status {d.status.name} {d.reason.split(":")[0]}',

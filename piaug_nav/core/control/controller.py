@@ -67,8 +67,10 @@ class ControllerConfig:
     stall: cc.StallConfig = cc.StallConfig()
     # What the inputs must satisfy to be used (piaug_nav.core.validation; ROS names limits.*).
     limits: InputLimits = InputLimits()
-    # Wall-clock seconds a solve may take: a later result is dropped (throttle 0, NO_PLAN),
-    # and while a solve runs longer the watchdog publishes throttle 0. 0 = odom_timeout.
+    # Seconds a solve may take on the node clock (wall time on the vehicle; under
+    # use_sim_time the simulator's, which in lockstep waits for the command): a later result
+    # is dropped (throttle 0, NO_PLAN), and while a solve runs longer the watchdog publishes
+    # throttle 0. 0 = odom_timeout.
     solve_budget: float = 0.0
 
     def __post_init__(self) -> None:

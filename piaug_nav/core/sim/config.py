@@ -194,6 +194,10 @@ class DriverConfig:
     """Human-like data-collection driver (pure pursuit, speed profile, OU noise)."""
 
     profile: str = 'balanced'  # low | balanced | figure8
+    # origin: start at (0, 0), heading +x, in the flat disc of WorldConfig.flat_radius;
+    # random: at a random clear pose outside it (course.random_start), so that a slow drive
+    # meets the hills and surfaces of the whole world (figure8 always starts on its course)
+    start: str = 'origin'
     throttle_noise: float = 0.04  # OU stationary std
     steer_noise: float = 0.06  # OU stationary std
     noise_time: float = 1.0  # s, OU correlation time
@@ -208,6 +212,8 @@ class DriverConfig:
         if self.profile not in ('low', 'balanced', 'figure8'):
             raise ValueError(f'unknown driver profile {self.profile!r} '
                              '(expected low, balanced or figure8)')
+        if self.start not in ('origin', 'random'):
+            raise ValueError(f'unknown driver start {self.start!r} (expected origin or random)')
 
 
 @dataclasses.dataclass(frozen=True)

@@ -30,6 +30,36 @@ LOW_STOP = (0.3, 1.0, 4.0)  # probability of a stop at a primitive's end, wait r
 LOW_SEEK = (0.45, 0.35)  # probability to seek the steepest / the least-driven surface
 
 
+START_MARGIN = 10.0  # m beyond the flat disc where a random start may lie
+START_CLEARANCE = 6.0  # m from the start to the nearest obstacle
+START_TRIES = 500
+
+
+def random_start(world: World, rng: np.random.Generator, flat_radius: float,
+                 margin: float = 25.0) -> Tuple[float, float, float]:
+    """Return a random clear start pose (x, y, yaw) outside the flat disc around the origin.
+
+    Uniform over the world inside ``margin`` of its edge and beyond ``flat_radius +
+    START_MARGIN`` from the origin, at least START_CLEARANCE from every obstacle, on ground
+    no steeper than MAX_GRADE over +-2 m; the yaw is uniform. (0, 0, 0) when no draw of
+    START_TRIES fits (a world that is all obstacles or cliffs).
+    """
+    ext = world.extent
+    lo, hi = ext[:2] + margin, ext[2:] - margin
+    for _ in range(START_TRIES):
+        xy = rng.uniform(lo, hi)
+        if np.hypot(*xy) < flat_radius + START_MARGIN:
+            continue
+        if world.obstacle_distance(xy[None])[0] < START_CLEARANCE:
+            continue
+        probe = xy + np.array([[-2.0, 0.0], [2.0, 0.0], [0.0, -2.0], [0.0, 2.0]])
+        h = world.height_at(probe)
+        if max(abs(h[1] - h[0]), abs(h[3] - h[2])) / 4.0 >= MAX_GRADE:
+            continue
+        return float(xy[0]), float(xy[1]), float(rng.uniform(-math.pi, math.pi))
+    return 0.0, 0.0, 0.0
+
+
 class Path(NamedTuple):
     """points (N, 2), target speed (N,) m/s, stop (N,) seconds to wait at a point (0 = none)."""
 

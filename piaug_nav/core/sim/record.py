@@ -12,7 +12,7 @@ import os
 import pathlib
 import shutil
 import sys
-from typing import Callable, NamedTuple, Optional
+from typing import Callable, NamedTuple, Optional, Tuple
 
 import numpy as np
 
@@ -20,12 +20,13 @@ from piaug_nav import __version__
 from piaug_nav.core.fileio import atomic_path
 from piaug_nav.core.sim import bag, metadata
 from piaug_nav.core.sim.config import SimConfig
-from piaug_nav.core.sim.course import figure8_course
+from piaug_nav.core.sim.course import figure8_course, random_start
 from piaug_nav.core.sim.driver import Driver
 from piaug_nav.core.sim.simulator import Simulator
 from piaug_nav.core.sim.world import World
 
 DRIVER_STREAM = 11
+START_STREAM = 12  # the random start pose (driver.start: random)
 
 
 class RunFiles(NamedTuple):
@@ -65,9 +66,11 @@ def record(config: SimConfig, duration: float, out_dir: pathlib.Path, fmt: str =
     stem = stem or f'{config.driver.profile}_seed{config.seed}'
     files = run_files(out_dir, stem, fmt)
     world = World.from_config(config)
-    sim = Simulator(config, world)
+    start = start_pose(config, world)
+    sim = Simulator(config, world, start=start)
     rng = np.random.default_rng(np.random.SeedSequence([config.seed, DRIVER_STREAM]))
-    driver = Driver(config.driver, world, config.vehicle, rng, 1.0 / config.control_rate_hz)
+    driver = Driver(config.driver, world, config.vehicle, rng, 1.0 / config.control_rate_hz,
+                    start=start)
     steps = int(round(duration * config.control_rate_hz))
     tmp_bag = out_dir / f'.{files.bag.name}.partial-{os.getpid()}'
     if tmp_bag.exists():
@@ -89,7 +92,8 @@ def record(config: SimConfig, duration: float, out_dir: pathlib.Path, fmt: str =
     finally:
         if tmp_bag.exists():
             shutil.rmtree(tmp_bag) if tmp_bag.is_dir() else tmp_bag.unlink()
-    run = _run_info(config, duration, fmt, files, writer.counts, truth, driver, command)
+    run = _run_info(config, duration, fmt, files, writer.counts, truth, driver, command,
+                    start)
     metadata.write_metadata(files.metadata, config, run)
     umask = os.umask(0)
     os.umask(umask)
@@ -98,12 +102,25 @@ def record(config: SimConfig, duration: float, out_dir: pathlib.Path, fmt: str =
     return files
 
 
-def _run_info(config, duration, fmt, files, counts, truth, driver, command) -> dict:
+def start_pose(config: SimConfig, world: World) -> Tuple[float, float, float]:
+    """Return the run's start pose (x, y, yaw): the origin, or ``driver.start: random``'s draw.
+
+    The draw has a random stream of its own (START_STREAM), so the driver's and the sensors'
+    streams are those of an origin start with the same seed.
+    """
+    if config.driver.start != 'random' or config.driver.profile == 'figure8':
+        return 0.0, 0.0, 0.0
+    rng = np.random.default_rng(np.random.SeedSequence([config.seed, START_STREAM]))
+    return random_start(world, rng, config.world.flat_radius)
+
+
+def _run_info(config, duration, fmt, files, counts, truth, driver, command, start) -> dict:
     info = {
         'label': 'SIMULATED DATA (piaug_nav simulator, not a real vehicle)',
         'created_by': f'piaug_nav {__version__} piaug simulate',
         'command': command or ' '.join(sys.argv),
         'profile': config.driver.profile, 'seed': config.seed,
+        'start_pose': [float(v) for v in start],
         'world_seed': config.world_seed, 'duration': float(duration), 'format': fmt,
         'bag': files.bag.name, 'truth': files.truth.name,
         'start_time': config.start_time, 'heading_offset': config.odom.heading_offset,

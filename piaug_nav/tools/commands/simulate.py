@@ -26,6 +26,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help='driver profile: low (<= 3 m/s, training domain), balanced '
                         '(0-7 m/s, evaluation domain) or figure8 (the course of the paper)')
     parser.add_argument('--seed', type=int, default=0, help='run seed (default 0)')
+    parser.add_argument('--start', choices=('origin', 'random'), default=None,
+                        help='origin: (0, 0) in the flat disc; random: a random clear pose '
+                        'outside it, so a slow drive meets the whole world (default: the '
+                        "params' driver.start, origin)")
     parser.add_argument('--format', choices=('ros1', 'ros2'), default='ros1',
                         help='ros1 .bag like TartanDrive (default) or a ROS 2 bag')
     parser.add_argument('--params', type=pathlib.Path, default=None,
@@ -39,7 +43,8 @@ def _config(args: argparse.Namespace):
     from piaug_nav.core.sim.metadata import load_sim_config
     config = load_sim_config(args.params) if args.params is not None else SimConfig()
     try:
-        driver = dataclasses.replace(config.driver, profile=args.profile)
+        driver = dataclasses.replace(config.driver, profile=args.profile,
+                                     **({'start': args.start} if args.start else {}))
         return dataclasses.replace(config, seed=args.seed, driver=driver)
     except ValueError as exc:
         raise UserError(str(exc)) from None
@@ -48,6 +53,8 @@ def _config(args: argparse.Namespace):
 def _command_line(args: argparse.Namespace) -> str:
     words = ['piaug', 'simulate', '--out', str(args.out), '--duration', f'{args.duration:g}',
              '--profile', args.profile, '--seed', str(args.seed), '--format', args.format]
+    if args.start:
+        words += ['--start', args.start]
     if args.params is not None:
         words += ['--params', str(args.params)]
     return ' '.join(words + (['--name', args.name] if args.name else []))
