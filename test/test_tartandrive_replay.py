@@ -69,10 +69,6 @@ def replayed(launch, ros_client, tmp_path):
     return drive, got, logs
 
 
-@pytest.mark.xfail(strict=False, reason=(  # open
-    'integration run: /kiss/odometry vs /mppi/plan yaw differed by 0.027 rad in 1 of '
-    '41 samples (bound 0.02; median 0.001); passed in the helper runs; open'
-))
 def test_costmap_plan_and_maps_agree_on_the_direction_of_travel(replayed):
     drive, got, logs = replayed
     # one line each: what was detected, with both residuals
