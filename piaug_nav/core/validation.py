@@ -210,7 +210,7 @@ class ReasonLog:
 
     One warning per distinct reason per ``period`` seconds (a different fault right after
     another one is still logged); ``counts()`` is what a diagnostics publisher reads.
-    Thread-safe (nodes with a multi-threaded executor share one).
+    Thread-safe (mppi_node uses one from its executor and its solver thread).
     """
 
     def __init__(self, period: float = 5.0,
