@@ -99,8 +99,10 @@ def _run(models: List[str], args: argparse.Namespace) -> int:
         print(f'[demo {time.monotonic() - start:5.0f} s] {line}', flush=True)
     args.out.mkdir(parents=True, exist_ok=True)
     results = run_experiment(models, RADII, cfg, args.out, params, progress)
+    from piaug_nav.core.data.dataset import relative  # the report names no machine path
     command = (f'make demo DEMO_RUNS={args.runs}  (= piaug figure8 --model '
-               f'{" ".join(models)} --goal-radius 4 1 --runs {args.runs} --samples '
+               f'{" ".join(relative(m) for m in models)} --goal-radius 4 1 --runs {args.runs} '
+               '--samples '
                f'{cfg.num_samples} --out {args.out})')
     report = write_report(args.out, results, cfg, command)
     rows = summarise(results)
