@@ -22,9 +22,13 @@ costmap_node:
   ros__parameters:
     publish_registered_points: true   # map_node reuses costmap_node's registration
     publish_tf: true                  # TF for viewers and --record (tf2_msgs: make setup)
-    # KISS-ICP poses (the mapping nodes' original pose source; pinned so every run of the
-    # experiment maps the same way while the INS pose source is being finished).
-    pose_source: kiss
+    # The INS poses (costmap_node's default since the INS pose source was finished; it was
+    # pinned to kiss here until then). With kiss, KISS-ICP drifted up to 5 m and 0.27 rad on
+    # the featureless start disc at 5 m/s and smeared the trees 30-40 m away into the course
+    # as lethal cells (620 at 23.7 s): the KBM 4 m run stopped before Goal 9 (NO_PLAN, plan
+    # failed validation: lethal) in two runs; with ins the same run succeeds (docs/results/
+    # figure8.md, 2026-12-17).
+    pose_source: ins
     costmap:
       # 0.5 m (the default) marks 4-5 % of the free, flat course area lethal: KISS-ICP drifts
       # on the simulator's featureless start disc (docs/results/mapping_accuracy.md) and a run
