@@ -1,6 +1,7 @@
 """The solver thread of mppi_node (piaug_nav.ros.worker): one job at a time, never blocking."""
 
 import threading
+import time
 
 from piaug_nav.ros.worker import Worker
 
@@ -76,13 +77,10 @@ def test_close_waits_for_the_running_job_then_refuses_more():
 
 
 def _until(condition, timeout: float = WAIT) -> bool:
-    done = threading.Event()
-    deadline = threading.Timer(timeout, done.set)
-    deadline.start()
-    try:
-        while not condition():
-            if done.wait(0.01):
-                return bool(condition())
-        return True
-    finally:
-        deadline.cancel()
+    """Wait for ``condition`` (a thread hand-over), at most ``timeout`` s; return it."""
+    deadline = time.monotonic() + timeout
+    while not condition():
+        if time.monotonic() > deadline:
+            return False
+        time.sleep(0.01)
+    return True

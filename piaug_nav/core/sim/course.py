@@ -30,13 +30,14 @@ LOW_STOP = (0.3, 1.0, 4.0)  # probability of a stop at a primitive's end, wait r
 LOW_SEEK = (0.45, 0.35)  # probability to seek the steepest / the least-driven surface
 
 
+EDGE_MARGIN = 25.0  # m from the world's edge that drives (and random starts) keep
 START_MARGIN = 10.0  # m beyond the flat disc where a random start may lie
 START_CLEARANCE = 6.0  # m from the start to the nearest obstacle
 START_TRIES = 500
 
 
 def random_start(world: World, rng: np.random.Generator, flat_radius: float,
-                 margin: float = 25.0) -> Tuple[float, float, float]:
+                 margin: float = EDGE_MARGIN) -> Tuple[float, float, float]:
     """Return a random clear start pose (x, y, yaw) outside the flat disc around the origin.
 
     Uniform over the world inside ``margin`` of its edge and beyond ``flat_radius +
@@ -143,7 +144,7 @@ class RouteGenerator:
                  clearance: float) -> None:
         self.world, self.profile, self.rng, self.clearance = world, profile, rng, clearance
         ext = world.extent
-        self.bounds = (ext[:2] + 25.0, ext[2:] - 25.0)
+        self.bounds = (ext[:2] + EDGE_MARGIN, ext[2:] - EDGE_MARGIN)
         self.pace = None
         self.driven = np.zeros(int(world.surface.max()) + 1 if world.surface.size else 1)
 
