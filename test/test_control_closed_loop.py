@@ -7,7 +7,8 @@ import torch
 
 from piaug_nav.core import paths
 from piaug_nav.core.control import config as cc
-from piaug_nav.core.control.controller import Controller, ControllerConfig, Inputs, Status
+from piaug_nav.core.control.controller import (Controller, ControllerConfig, Inputs,
+                                               over_limit, Status)
 from piaug_nav.core.control.mission import Mission
 from piaug_nav.core.dynamics.modelfile import load_model
 from piaug_nav.core.waypoints import Waypoints
@@ -154,3 +155,13 @@ def test_from_rest_beside_a_goal_behind_it_reaches_it_within_15_s(name):
         f' {controller.stalls} stall(s)')
     assert np.linalg.norm(xy[-1] - (-4.0, 3.0)) < 1.0
     assert all(d.status in (Status.OK, Status.DONE) for d in decisions)
+
+
+def test_over_limit_is_the_timeout_up_to_float_rounding_either_way():
+    limit = 0.5
+    age = 0.1 * 6 - 0.1 * 1  # ticks 6 and 1 of a 10 Hz clock: 0.5000000000000001
+    assert age > limit  # over it as floats, at it in nanoseconds
+    assert not over_limit(age, limit) and not over_limit(limit, limit)
+    assert over_limit(limit + 2e-6, limit)
+    # a clock that jumped back makes the input stale by the size of the jump
+    assert over_limit(-0.6, limit) and not over_limit(-0.4, limit)

@@ -39,7 +39,7 @@ import torch
 from piaug_nav.core import paths, validation
 from piaug_nav.core.control import STALL_REASON
 from piaug_nav.core.control.controller import (Controller, ControllerConfig, Decision, Inputs,
-                                               Status)
+                                               over_limit, Status)
 from piaug_nav.core.control.critics import CostGrid
 from piaug_nav.core.control.mission import Mission
 from piaug_nav.core.data.conventions import log_line, OnlineDetector
@@ -150,10 +150,10 @@ class MPPINode(ReasonWarnings, Node):
         """
         now = self.now()
         t = min(validation.stamp(name, msgs.stamp_to_sec(header.stamp), now, self.limits), now)
-        if now - t > timeout:
+        if over_limit(now - t, timeout):  # the same test as the controller's staleness
             raise validation.InvalidInput(f'{name} stamp stale',
                                           f'{now - t:.3f} s old > timeout {timeout:g} s')
-        if t < held and abs(now - held) <= timeout:
+        if t < held and not over_limit(now - held, timeout):
             raise validation.InvalidInput(f'{name} stamp older than the last',
                                           f'{held - t:.3f} s before the one in use')
         return t

@@ -29,6 +29,15 @@ from piaug_nav.core.validation import InputLimits
 STAMP_TOLERANCE = 1e-6
 
 
+def over_limit(age: float, limit: float) -> bool:
+    """Whether an input ``age`` (s) is over its timeout ``limit``, by more than the rounding.
+
+    An age equal to the limit in nanoseconds is not over it (``STAMP_TOLERANCE``); a negative
+    age (a clock that jumped back, e.g. a restarted simulation) counts by its size.
+    """
+    return abs(age) > limit + STAMP_TOLERANCE
+
+
 class Status(enum.IntEnum):
     """Controller status (the constants of piaug_msgs/MPPIStatus)."""
 
@@ -183,11 +192,8 @@ class Controller:
                    self.uses_observations),
                   ('local maps', x.maps_time, self.cfg.observation_timeout,
                    self.uses_observations)]
-        # abs: a clock that jumped back (a restarted simulation) makes every input stale too.
-        # STAMP_TOLERANCE: an age equal to the limit in nanoseconds is not over it, whatever
-        # the float rounding of the two stamps.
         return ', '.join(f'{name} {now - t:.2f} s old' for name, t, limit, needed in checks
-                         if needed and abs(now - t) > limit + STAMP_TOLERANCE)
+                         if needed and over_limit(now - t, limit))
 
     def check(self, now: float, x: Inputs) -> Optional[Decision]:
         """Return the stop (or wait) that missing or stale inputs call for, else None.
