@@ -67,6 +67,24 @@ def test_waypoint_cost_to_go_plus_running_distance_over_two_waypoints():
                                torch.tensor(0.1 * 5.5 / 2, dtype=F64))
 
 
+def test_waypoint_cost_to_go_is_from_the_last_step_to_an_off_axis_waypoint():
+    # one sample driving +y for 3 steps towards (0, 5): 5, 4, 3 m away, never inside 1 m
+    r = _rollout(_states([[[0, 0], [0, 1], [0, 2]]]))
+    scene = Scene(torch.tensor([[0.0, 5.0]], dtype=F64), torch.ones(1, dtype=F64), None)
+    straight = cc.WaypointCost(lookahead=4, running_weight=0.1, turning_radius=0.0)
+    # the straight distance from the last step (not the second: 4; not to (0, -5): 7)
+    # plus the running distance 0.1 (5 + 4 + 3) / 3
+    torch.testing.assert_close(critics.waypoint_cost(r, scene, straight),
+                               torch.tensor([3.0 + 0.4], dtype=F64))
+    # any turning radius > 0, also under 1 m, is the arc-and-tangent length from the last
+    # pose (heading +x): a left turn of radius 0.5 about (0, 2.5), then the tangent to (0, 5):
+    # 0.5 (pi - acos(0.2)) + sqrt(2.5^2 - 0.5^2) = 3.3356
+    turning = dataclasses.replace(straight, turning_radius=0.5)
+    arc = 0.5 * (math.pi - math.acos(0.2)) + math.sqrt(6.0)
+    torch.testing.assert_close(critics.waypoint_cost(r, scene, turning),
+                               torch.tensor([arc + 0.4], dtype=F64))
+
+
 def _grid():
     cells = torch.zeros(4, 4)
     cells[1, 2], cells[3, 3], cells[0, 0] = 50.0, 100.0, -1.0  # row = y, col = x

@@ -226,6 +226,23 @@ EXPLAINED = {
     ('kbm', 'kt, kb, kf, kg, ks, gain = c[1], c[2], c[3], c[4], c[6], c[6]'): 'equivalent in '
     'value: with Ks = steer_gain < 0, kappa < 0 and kbm_scan takes its exact fallback '
     '(kbm_rollout), so only the speed changes (no test checks which path is taken)',
+    ('critics', 'inv = torch.rsqrt(torch.addcmul(c * c, s, s).clamp_min(2e-18))'):
+    'equivalent: the floor only keeps a zero heading vector finite; (r00, r10) of a state has '
+    'squared length cos^2(pitch) >= 0.03 for any pitch the vehicle drives, far above 1e-18',
+    ('critics', 'i = torch.arange(t_len + 2, device=d.device)[:, None]'): 'equivalent: one more '
+    'row of prefix sums (the total again), never gathered: the indices are <= T',
+    ('critics', 'blocked = (start - steps).clamp_(0.0, 2.0).add_(torch.sign(d - radius[m]))'
+     '.add_(1.0)'): 'equivalent: a step before the start is blocked (key >= T) whether the '
+    'clamp gives 1 or 2; only blocked == 0 counts',
+    ('critics', 'continue'): 'equivalent: once no sample reached waypoint m every start is T, '
+    'so the later waypoints add nothing to the running sum or the count; only time is lost',
+    ('critics', 'legs = torch.cat([(wps[1:] - wps[:-1]).norm(dim=+1), wps.new_zeros(1)])'):
+    'equivalent: the differences are (M - 1, 2), so dim 1 is dim -1',
+    ('critics', 'legs = torch.cat([(wps[1:] - wps[:-1]).norm(dim=-1), wps.new_zeros(2)])'):
+    'equivalent: a second zero leg after the last waypoint changes no remaining length '
+    'that is read (j < M)',
+    ('critics', 'if cfg.turning_radius >= 0:'): 'equivalent: a Dubins path of radius 0 is the '
+    'straight distance from the last step, which the else branch computes',
 }
 
 
