@@ -85,6 +85,17 @@ def test_waypoint_cost_to_go_is_from_the_last_step_to_an_off_axis_waypoint():
                                torch.tensor([arc + 0.4], dtype=F64))
 
 
+def test_dubins_cost_to_go_starts_from_the_heading_of_the_last_step():
+    # the same three positions, but the vehicle has turned to face +y at the last step: from
+    # (0, 2) facing the goal (0, 5) the turning path is the straight 3 m (facing +x: 3.3356)
+    states = _states([[[0, 0], [0, 1], [0, 2]]])
+    states[0, 2, 3], states[0, 2, 5] = 0.0, 1.0  # r00, r10: body x axis along +y
+    scene = Scene(torch.tensor([[0.0, 5.0]], dtype=F64), torch.ones(1, dtype=F64), None)
+    cfg = cc.WaypointCost(lookahead=4, running_weight=0.0, turning_radius=0.5)
+    torch.testing.assert_close(critics.waypoint_cost(_rollout(states), scene, cfg),
+                               torch.tensor([3.0], dtype=F64))
+
+
 def _grid():
     cells = torch.zeros(4, 4)
     cells[1, 2], cells[3, 3], cells[0, 0] = 50.0, 100.0, -1.0  # row = y, col = x

@@ -179,6 +179,58 @@ def test_footprint_filter_equals_max_pool_and_the_cache_follows_the_costmap():
     grid.cells[5, 5] = 100.0  # in place: the cached grid must not be reused
     after = critics.footprint_grid(grid, cc.CostmapCost(), cost=True)
     assert before.max() == 0.0 and after.max() == cc.CostmapCost().lethal_penalty
+    # unchanged: the same filtered grid again (the documented cache)
+    assert critics.footprint_grid(grid, cc.CostmapCost(), cost=True) is after
+    # two fresh costmaps (both at in-place version 0), the second with a lethal cell: the
+    # second gets its own grid, not the first one's
+    empty = critics.CostGrid(torch.zeros(10, 10), torch.zeros(2), 0.5)
+    lethal = np.zeros((10, 10), dtype=np.float32)
+    lethal[5, 5] = 100.0
+    walled = critics.CostGrid(torch.from_numpy(lethal), torch.zeros(2), 0.5)
+    assert empty.cells._version == walled.cells._version
+    assert critics.footprint_grid(empty, cc.CostmapCost(), cost=True).max() == 0.0
+    assert critics.footprint_grid(walled, cc.CostmapCost(), cost=True).max() == \
+        cc.CostmapCost().lethal_penalty
+
+
+def _dubins_oracle(ahead, left, r, n=2_000_001):
+    """Shortest turn-then-straight length to a body-frame goal, by search over the turn.
+
+    For a left and a right turn of radius ``r`` from the origin (facing +x): the first turn
+    angle at which the goal lies dead ahead on the tangent, found on a grid of ``n`` angles
+    and refined linearly (or the arc alone, for a goal on the circle); inf when it never is
+    (the goal inside that turning circle).
+    """
+    theta = np.linspace(0.0, 2 * np.pi, n)
+    best = np.inf
+    for d in (1.0, -1.0):
+        px, py = r * np.sin(theta), d * r * (1.0 - np.cos(theta))
+        hx, hy = np.cos(theta), d * np.sin(theta)
+        vx, vy = ahead - px, left - py
+        cross, dot = hx * vy - hy * vx, hx * vx + hy * vy
+        on_arc = np.hypot(vx, vy)
+        if on_arc.min() < 1e-4:  # the goal lies on this turning circle: reached on the arc
+            best = min(best, r * float(theta[np.argmin(on_arc)]))
+        flips = np.nonzero((np.sign(cross[:-1]) != np.sign(cross[1:])) & (dot[:-1] > 0))[0]
+        if cross[0] == 0.0 and dot[0] > 0:
+            return float(np.hypot(ahead, left))
+        if len(flips):
+            i = flips[0]
+            t = theta[i] + (theta[i + 1] - theta[i]) * cross[i] / (cross[i] - cross[i + 1])
+            px, py = r * np.sin(t), d * r * (1.0 - np.cos(t))
+            best = min(best, r * t + float(np.hypot(ahead - px, left - py)))
+    return best
+
+
+def test_dubins_oracle_on_hand_cases():
+    # a quarter turn to a goal on the left circle; dead ahead; the start itself
+    assert _dubins_oracle(5.0, 5.0, 5.0) == pytest.approx(5.0 * np.pi / 2, abs=1e-4)
+    assert _dubins_oracle(10.0, 0.0, 5.0) == pytest.approx(10.0, abs=1e-9)
+    assert _dubins_oracle(0.0, 0.0, 1.0) == 0.0
+    # behind at 2 m, radius 1: left turn to the tangent through (-2, 0), then 2 m straight
+    assert _dubins_oracle(-2.0, 0.0, 1.0) == pytest.approx(
+        np.remainder(np.arctan2(-1.0, -2.0) - np.arccos(1 / np.sqrt(5)) + np.pi / 2,
+                     2 * np.pi) + 2.0, abs=1e-5)
 
 
 def test_dubins_to_point_lengths():
@@ -190,8 +242,11 @@ def test_dubins_to_point_lengths():
     got = critics.dubins_to_point(x, y, c, s, gx, gy, r)
     quarter, half = r * np.pi / 2, r * np.pi
     torch.testing.assert_close(got[:4], torch.tensor([10.0, quarter, half, half]))
-    assert got[4] > 8.0 + half - 1e-3  # behind: at least a half turn, then further
-    assert got[5] > 2 * r  # inside the near turning circle: around the other way
+    # behind, and inside the near turning circle (around the other way): the brute-force
+    # arc-then-straight length
+    torch.testing.assert_close(got[4:], torch.tensor([_dubins_oracle(-8.0, 0.0, r),
+                                                      _dubins_oracle(0.0, 2.0, r)],
+                                                     dtype=got.dtype))
     # rotation and translation invariant; the straight distance is a lower bound
     yaw = 0.7
     rot = critics.dubins_to_point(x + 3.0, y - 1.0, c * np.cos(yaw), s + np.sin(yaw),
@@ -199,6 +254,14 @@ def test_dubins_to_point_lengths():
                                   -1.0 + np.sin(yaw) * gx + np.cos(yaw) * gy, r)
     torch.testing.assert_close(rot, got, rtol=1e-4, atol=1e-4)
     assert (got >= torch.hypot(gx, gy) - 1e-4).all()
+    # dead ahead is the straight distance in either precision (rounding once made it a full
+    # circle more: 3 m ahead at radius 0.5 gave 3 + pi in float64)
+    for dtype in (torch.float32, torch.float64):
+        ahead = torch.tensor([0.5, 3.0, 7.0, 10.0, 40.0], dtype=dtype)
+        zero = torch.zeros_like(ahead)
+        for radius in (0.5, 4.0, 5.0):
+            torch.testing.assert_close(
+                critics.dubins_to_point(zero, zero, zero + 1.0, zero, ahead, zero, radius), ahead)
 
 
 @pytest.mark.parametrize('primitives', [False, True])

@@ -22,8 +22,10 @@ pytestmark = [pytest.mark.ros,  # starts the node graph (real processes)
 def result(tmp_path_factory):
     # The restarted costmap_node takes seconds of wall time to start (imports, DDS
     # discovery), and in lockstep the simulated clock runs faster than real time while the
-    # controller only answers STALE_INPUT: leave it plenty of simulated time.
-    plan = FaultPlan(outage=(2.5, 3.5), kill_at=5.0, restart_at=7.0, duration=30.0,
+    # controller only answers STALE_INPUT: leave it plenty of simulated time. 20 s: the
+    # restart at 7 s plus the costmap bound below (9.9 s) plus 3 s; a run that is not OK
+    # again by then fails that bound anyway, so more simulated time would only cost wall time.
+    plan = FaultPlan(outage=(2.5, 3.5), kill_at=5.0, restart_at=7.0, duration=20.0,
                      wall_limit=300.0)
     return run_faults(plan, tmp_path_factory.mktemp('faults'), progress=print)
 

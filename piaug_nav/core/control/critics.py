@@ -122,6 +122,10 @@ def waypoint_cost(r: Rollout, scene: Scene, cfg: cc.WaypointCost) -> Tensor:
     return to_go + cfg.running_weight * running / x.shape[0]
 
 
+# rad: a rotation to the tangent this close below zero is zero (float rounding, see below)
+DEAD_AHEAD = 1e-5
+
+
 def dubins_to_point(x: Tensor, y: Tensor, c: Tensor, s: Tensor, gx: Tensor, gy: Tensor,
                     radius: float) -> Tensor:
     """
@@ -141,7 +145,11 @@ def dubins_to_point(x: Tensor, y: Tensor, c: Tensor, s: Tensor, gx: Tensor, gy: 
         centre = torch.hypot(ahead, oy)
         tangent = (centre * centre - radius * radius).clamp_min(0.0).sqrt()
         touch = torch.atan2(oy, ahead) - torch.acos((radius / centre).clamp(max=1.0))
-        arc = torch.remainder(touch + 0.5 * math.pi, 2 * math.pi) * radius
+        turn = touch + 0.5 * math.pi  # the rotation to the tangent point, modulo 2 pi
+        # a goal dead ahead needs none, but rounding can leave -1e-16 (-1e-7 in float32),
+        # which the modulo would make a full circle (+2 pi r)
+        turn = torch.where((turn < 0) & (turn > -DEAD_AHEAD), torch.zeros_like(turn), turn)
+        arc = torch.remainder(turn, 2 * math.pi) * radius
         length = torch.where(centre >= radius, arc + tangent, torch.full_like(arc, math.inf))
         best = torch.minimum(best, length)
     return best
