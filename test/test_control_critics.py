@@ -116,6 +116,24 @@ def test_costmap_cost_of_a_point_footprint_on_a_hand_made_grid():
     assert cells[0, :, 0].tolist() == [50.0, 100.0, -1.0, -1.0]
 
 
+def test_costmap_cells_honour_the_origin_per_axis_and_nan_positions_read_the_border():
+    cfg = dataclasses.replace(cc.CostmapCost(), footprint_x=(0.0,), footprint_radius=0.0,
+                              unknown_cost=0.25, lethal_penalty=1e4, lethal_threshold=100)
+    grid = _grid()
+    shifted = Scene(torch.zeros(1, 2), torch.ones(1),
+                    CostGrid(grid.cells, torch.tensor([1.0, 0.0]), 1.0))
+    # origin (1, 0): (3.5, 1.5) is cell row 1, column 2 (50 -> 0.5), not column 3 (0)
+    states = _states([[[3.5, 1.5]]]).float()
+    torch.testing.assert_close(critics.costmap_cost(_rollout(states), shifted, cfg),
+                               torch.tensor([0.5]))
+    # a NaN x or y reads the border (unknown, 0.25), not row or column 0 of the grid, whose
+    # cells here are known and free: (NaN, 1.5) and (1.5, NaN)
+    plain = Scene(torch.zeros(1, 2), torch.ones(1), grid)
+    states = _states([[[math.nan, 1.5]], [[1.5, math.nan]]]).float()
+    torch.testing.assert_close(critics.costmap_cost(_rollout(states), plain, cfg),
+                               torch.tensor([0.25, 0.25]))
+
+
 def test_costmap_footprint_circles_sit_on_the_body_axis_and_are_max_filtered():
     scene = Scene(torch.zeros(1, 2), torch.ones(1), _grid())
     # two circles 1 m behind and ahead of the pose at (1.5, 1.5): cells (1, 0) and (1, 2)

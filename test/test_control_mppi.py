@@ -254,6 +254,11 @@ def test_dubins_to_point_lengths():
                                   -1.0 + np.sin(yaw) * gx + np.cos(yaw) * gy, r)
     torch.testing.assert_close(rot, got, rtol=1e-4, atol=1e-4)
     assert (got >= torch.hypot(gx, gy) - 1e-4).all()
+    # a turn of less than 1 rad to the tangent (about 0.3 rad here), then straight on
+    small = critics.dubins_to_point(x[:1], y[:1], c[:1], s[:1], torch.tensor([10.0]),
+                                    torch.tensor([3.0]), r)
+    torch.testing.assert_close(small, torch.tensor([_dubins_oracle(10.0, 3.0, r)],
+                                                   dtype=small.dtype))
     # dead ahead is the straight distance in either precision (rounding once made it a full
     # circle more: 3 m ahead at radius 0.5 gave 3 + pi in float64)
     for dtype in (torch.float32, torch.float64):

@@ -198,6 +198,12 @@ def _dump(name, path, tree):
 # scope: (module, the mutated line as mutmut writes it, stripped) -> why.
 _NORMALISED = ('equivalent: each candidate row is scaled by one positive factor, which the '
                'normalisation two lines below removes')
+_NAN_HEADING = ('not equivalent in the critic, equivalent for the controller: a NaN heading '
+                'with a finite position puts every footprint circle at the centre (0) or '
+                "along +x (1); with the default turning-radius cost-to-go that sample's "
+                'waypoint cost is NaN too (its final heading), which MPPI turns into inf, '
+                'and a plan with it fails validation; no value is specified, so no test '
+                'pins one')
 EXPLAINED = {
     ('rotations', 'q_abs = torch.sqrt(torch.clamp(four_sq, min=2e-12))  # 2|w|, 2|x|, 2|y|, '
      '2|z|'): 'equivalent: the floor only keeps the never-chosen candidates (the largest '
@@ -243,6 +249,23 @@ EXPLAINED = {
     'that is read (j < M)',
     ('critics', 'if cfg.turning_radius >= 0:'): 'equivalent: a Dubins path of radius 0 is the '
     'straight distance from the last step, which the else branch computes',
+    ('critics', 'touch = torch.atan2(oy, ahead) - torch.acos((radius / centre).clamp(max=2.0))'):
+    'equivalent: a ratio over 1 is a goal inside that turning circle, whose length the '
+    'torch.where below replaces by inf whatever acos gives (NaN)',
+    ('critics', 'if r >= 0:  # separable: the max of 2 r + 1 shifted copies along each axis'):
+    'equivalent: with r = 0 the filter is one copy, the identity; only time is spent',
+    ('critics', 'DEAD_AHEAD = 2e-05'): 'equivalent: any snap between float32 rounding (~1e-7 '
+    'rad) and the smallest real turn a sample makes works alike; the tests check both ends',
+    ('critics', 'turn = torch.where((turn <= 0) & (turn > -DEAD_AHEAD), torch.zeros_like(turn), '
+     'turn)'): 'equivalent: a turn of exactly 0 is set to 0',
+    ('critics', 'turn = torch.where((turn < 0) & (turn >= -DEAD_AHEAD), torch.zeros_like(turn), '
+     'turn)'): 'equivalent: only a turn of exactly -DEAD_AHEAD differs',
+    ('critics', 'if len(_FOOTPRINT_CACHE) >= 8:'): 'equivalent in results: the bound on the '
+    "cache's size (memory) moves by one entry",
+    ('critics', 'if len(_FOOTPRINT_CACHE) > 9:'): 'equivalent in results: the bound on the '
+    "cache's size (memory) moves by one entry",
+    ('critics', 'c, s = c.nan_to_num_(1.0), s.nan_to_num_(0.0)'): _NAN_HEADING,
+    ('critics', 'c, s = c.nan_to_num_(0.0), s.nan_to_num_(1.0)'): _NAN_HEADING,
 }
 
 
