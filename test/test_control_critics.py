@@ -134,6 +134,20 @@ def test_costmap_cells_honour_the_origin_per_axis_and_nan_positions_read_the_bor
                                torch.tensor([0.25, 0.25]))
 
 
+def test_footprint_circle_offsets_are_metres_scaled_by_the_resolution():
+    # 0.5 m cells; one circle 1 m ahead of the body origin: 2 cells ahead, not 0.5
+    cfg = dataclasses.replace(cc.CostmapCost(), footprint_x=(1.0,), footprint_radius=0.0,
+                              unknown_cost=0.25, lethal_penalty=1e4, lethal_threshold=100)
+    cells = torch.zeros(4, 4)
+    cells[0, 2], cells[2, 0] = 50.0, 80.0  # row = y, col = x
+    scene = Scene(torch.zeros(1, 2), torch.ones(1), CostGrid(cells, torch.zeros(2), 0.5))
+    facing_x = _states([[[0.25, 0.25]]]).float()  # the circle at (1.25, 0.25): cell (0, 2)
+    facing_y = facing_x.clone()
+    facing_y[..., 3], facing_y[..., 5] = 0.0, 1.0  # heading +y: the circle at (0.25, 1.25)
+    cost = critics.costmap_cost(_rollout(torch.cat([facing_x, facing_y])), scene, cfg)
+    torch.testing.assert_close(cost, torch.tensor([0.5, 0.8]))
+
+
 def test_costmap_footprint_circles_sit_on_the_body_axis_and_are_max_filtered():
     scene = Scene(torch.zeros(1, 2), torch.ones(1), _grid())
     # two circles 1 m behind and ahead of the pose at (1.5, 1.5): cells (1, 0) and (1, 2)

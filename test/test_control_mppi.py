@@ -110,7 +110,7 @@ def test_footprint_cells_outside_the_grid_are_unknown():
 
 
 def test_unknown_critic_name_is_rejected():
-    with pytest.raises(ValueError, match='unknown critic'):
+    with pytest.raises(ValueError, match='^unknown critic'):
         MPPI(ToyModel(), cc.MPPIConfig(), cc.CostConfig(critics=('waypoints', 'fly')))
 
 

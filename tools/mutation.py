@@ -264,6 +264,8 @@ EXPLAINED = {
     "cache's size (memory) moves by one entry",
     ('critics', 'if len(_FOOTPRINT_CACHE) > 9:'): 'equivalent in results: the bound on the '
     "cache's size (memory) moves by one entry",
+    ('critics', "with torch.profiler.record_function(f'XXmppi.critic.{name}XX'):"):
+    'equivalent in results: a profiler label, read only by `piaug bench mppi --stages`',
     ('critics', 'c, s = c.nan_to_num_(1.0), s.nan_to_num_(0.0)'): _NAN_HEADING,
     ('critics', 'c, s = c.nan_to_num_(0.0), s.nan_to_num_(1.0)'): _NAN_HEADING,
 }
