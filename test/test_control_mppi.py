@@ -201,6 +201,8 @@ def _dubins_oracle(ahead, left, r, n=2_000_001):
     and refined linearly (or the arc alone, for a goal on the circle); inf when it never is
     (the goal inside that turning circle).
     """
+    if left == 0.0 and ahead >= 0.0:  # dead ahead: straight on
+        return float(ahead)
     theta = np.linspace(0.0, 2 * np.pi, n)
     best = np.inf
     for d in (1.0, -1.0):
@@ -212,8 +214,6 @@ def _dubins_oracle(ahead, left, r, n=2_000_001):
         if on_arc.min() < 1e-4:  # the goal lies on this turning circle: reached on the arc
             best = min(best, r * float(theta[np.argmin(on_arc)]))
         flips = np.nonzero((np.sign(cross[:-1]) != np.sign(cross[1:])) & (dot[:-1] > 0))[0]
-        if cross[0] == 0.0 and dot[0] > 0:
-            return float(np.hypot(ahead, left))
         if len(flips):
             i = flips[0]
             t = theta[i] + (theta[i + 1] - theta[i]) * cross[i] / (cross[i] - cross[i + 1])

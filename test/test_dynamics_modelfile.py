@@ -3,6 +3,7 @@
 import json
 import zipfile
 
+from helpers.checks import strings_where
 import pytest
 import torch
 from torch import nn
@@ -152,13 +153,7 @@ def test_export_validates_before_replacing(tmp_path):
 
 def _absolute_strings(value):
     """Return the strings of JSON-like ``value`` that hold an absolute path (a leading '/')."""
-    if isinstance(value, str):
-        return [value] if value.startswith('/') or ' /' in value or '=/' in value else []
-    if isinstance(value, dict):
-        return [s for v in value.values() for s in _absolute_strings(v)]
-    if isinstance(value, list):
-        return [s for v in value for s in _absolute_strings(v)]
-    return []
+    return strings_where(value, lambda s: s.startswith('/') or ' /' in s or '=/' in s)
 
 
 def test_an_export_holds_no_path_of_the_machine_that_wrote_it(tmp_path, monkeypatch):

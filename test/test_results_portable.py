@@ -3,6 +3,7 @@
 import json
 import pathlib
 
+from helpers.checks import strings_where
 import pytest
 
 RESULTS = pathlib.Path(__file__).resolve().parent.parent / 'docs' / 'results'
@@ -11,17 +12,13 @@ MACHINE = ('/tmp/', '/home/', '/root/', '/work/', '/opt/', '/usr/', '/var/', '/m
 
 
 def _machine_paths(value):
-    if isinstance(value, dict):
-        return [s for v in value.values() for s in _machine_paths(v)]
-    if isinstance(value, list):
-        return [s for v in value for s in _machine_paths(v)]
-    return [value] if isinstance(value, str) and value.startswith(MACHINE) else []
+    return strings_where(value, lambda s: s.startswith(MACHINE))
 
 
 def test_machine_path_finder_on_a_hand_made_record():
     record = {'bag': '/tmp/x/a.bag', 'topics': {'/cmd': 1}, 'runs': [{'dir': 'kbm_r1/run1'},
-                                                                     '/work/main/models/k.pt']}
-    assert _machine_paths(record) == ['/tmp/x/a.bag', '/work/main/models/k.pt']
+                                                                     '/home/me/nav/models/k.pt']}
+    assert _machine_paths(record) == ['/tmp/x/a.bag', '/home/me/nav/models/k.pt']
 
 
 @pytest.mark.parametrize('path', sorted(RESULTS.rglob('*.json')),
