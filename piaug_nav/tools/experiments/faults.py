@@ -6,7 +6,12 @@ On the figure-8 in lockstep (sim_node, costmap_node, map_node, mppi_node, monito
 3. at ``restart_at`` s it is started again, at the vehicle's current true pose.
 From the monitor's records: when the controller went to STALE_INPUT after each fault, the
 largest throttle it sent while stale, when it was OK again after the recovery, and whether
-every other process stayed alive. Run: ``python -m piaug_nav.tools.experiments.faults --out DIR``.
+every other process stayed alive. The watchdog's latencies are measured from the inputs'
+own messages (``stale_after``: from the stamp of the silenced input's last message;
+``ok_after_inputs``: from the arrival of the first message that made every required input
+fresh again); the times from the fault window (``stale_after_fault``, ``ok_after_recovery``)
+also hold the supervisor's delay in landing the kill and the new node's start-up.
+Run: ``python -m piaug_nav.tools.experiments.faults --out DIR``.
 """
 
 import argparse
@@ -29,7 +34,14 @@ from piaug_nav.tools.experiments.figure8_report import clean
 from piaug_nav.tools.supervisor import ProcessDied, Supervisor
 
 STALE, OK = 1, 0
-MONITORED = {**f8.MONITORED, '/sim_node/ground_truth': 'nav_msgs/msg/Odometry'}
+ODOMETRY = '/odometry/filtered_odom'  # the simulator's (``OdometryConfig.topic``)
+MONITORED = {**f8.MONITORED, '/sim_node/ground_truth': 'nav_msgs/msg/Odometry',
+             ODOMETRY: 'nav_msgs/msg/Odometry'}
+# The controller's inputs that a fault silences, and every input it needs fresh to be OK.
+# costmap_node's default pose source here is the INS (``params/figure8.yaml``), which is the
+# odometry: an odometry outage silences the costmap too.
+FAULT_INPUT = {'costmap_node killed': '/local_costmap', 'odometry outage': ODOMETRY}
+REQUIRED = (ODOMETRY, '/local_costmap')
 
 
 @dataclasses.dataclass(frozen=True)
@@ -121,6 +133,23 @@ def _window(stamp, values, t0, t1):
     return values[sel]
 
 
+def _last_before(rec, clock0: float, t: float) -> float:
+    """Return the stamp (s from the start) of the last message stamped before ``t``."""
+    if rec is None or not math.isfinite(t):
+        return math.nan
+    stamps = rec.stamp - clock0
+    stamps = stamps[stamps < t]
+    return float(stamps.max()) if len(stamps) else math.nan
+
+
+def _first_after(rec, clock0: float, t: float) -> float:
+    """Return when (node clock, s) the first message stamped at or after ``t`` arrived."""
+    if rec is None or not math.isfinite(t):
+        return math.nan
+    sel = rec.stamp - clock0 >= t - 1e-6
+    return float((rec.clock[sel] - clock0).min()) if sel.any() else math.nan
+
+
 def analyse(out_dir: pathlib.Path, plan: FaultPlan, events: Dict[str, float],
             clock0: float) -> dict:
     """Return, per fault, time to STALE_INPUT, throttle while stale and time to OK again."""
@@ -142,13 +171,19 @@ def analyse(out_dir: pathlib.Path, plan: FaultPlan, events: Dict[str, float],
         stale_thr = _window(ct, thr, t_stale, end) if math.isfinite(t_stale) else np.zeros(0)
         after = _window(ct, thr, t_ok, t_ok + 3.0) if math.isfinite(t_ok) else np.zeros(0)
         before = _window(ct, thr, start - 2.0, start)
+        last = _last_before(rec.get(FAULT_INPUT[name]), clock0, t_stale)
+        back = [_first_after(rec.get(topic), clock0, end) for topic in REQUIRED]
+        back = max(back) if all(map(math.isfinite, back)) else math.nan
         out['faults'][name] = {
-            'start': start, 'end': end, 'stale_after': t_stale - start,
+            'start': start, 'end': end, 'input': FAULT_INPUT[name],
+            'last_input': last, 'stale_after': t_stale - last,
+            'stale_after_fault': t_stale - start,
             'stale_statuses': int(((st >= t_stale) & (st < end) & (code == STALE)).sum())
             if math.isfinite(t_stale) else 0,
             'max_throttle_while_stale': float(stale_thr.max()) if len(stale_thr) else math.nan,
             'commands_while_stale': int(len(stale_thr)),
             'mean_throttle_before': float(before.mean()) if len(before) else math.nan,
+            'inputs_back': back, 'ok_after_inputs': t_ok - back,
             'ok_after_recovery': t_ok - end,
             'max_throttle_after_recovery': float(after.max()) if len(after) else math.nan}
     with np.load(out_dir / 'truth.npz') as truth:
@@ -161,15 +196,18 @@ def analyse(out_dir: pathlib.Path, plan: FaultPlan, events: Dict[str, float],
 
 def markdown(result: dict) -> str:
     """Return the fault-injection table of a ``run_faults`` result."""
-    lines = ['| fault | window (s, sim) | STALE_INPUT after (s) | commands while stale | '
-             'max throttle while stale | mean throttle in the 2 s before | OK again after '
-             'recovery (s) | max throttle in the 3 s after | true speed at recovery (m/s) |',
-             '|---' * 9 + '|']
+    lines = ['| fault | window (s, sim) | silenced input, its last stamp (s) | STALE_INPUT '
+             'after that stamp (s) | STALE_INPUT after the fault (s) | commands while stale | '
+             'max throttle while stale | mean throttle in the 2 s before | inputs fresh again '
+             '(s) | OK again after that (s) | OK again after the window (s) | max throttle in '
+             'the 3 s after | true speed at recovery (m/s) |', '|---' * 13 + '|']
     for name, f in result.get('faults', {}).items():
         lines.append(
-            f'| {name} | {f["start"]:.1f} to {f["end"]:.1f} | {f["stale_after"]:.2f} | '
+            f'| {name} | {f["start"]:.1f} to {f["end"]:.1f} | `{f["input"]}` '
+            f'{f["last_input"]:.2f} | {f["stale_after"]:.2f} | {f["stale_after_fault"]:.2f} | '
             f'{f["commands_while_stale"]} | {f["max_throttle_while_stale"]:.2f} | '
-            f'{f["mean_throttle_before"]:.2f} | {f["ok_after_recovery"]:.2f} | '
+            f'{f["mean_throttle_before"]:.2f} | {f["inputs_back"]:.2f} | '
+            f'{f["ok_after_inputs"]:.2f} | {f["ok_after_recovery"]:.2f} | '
             f'{f["max_throttle_after_recovery"]:.2f} | {f["speed_at_recovery"]:.2f} |')
     deaths = ', '.join(result.get('deaths', [])) or 'none'
     lines += ['', f'Processes that died on their own: {deaths}. Error: '
