@@ -3,11 +3,15 @@
 import math
 
 import numpy as np
+import pytest
+import torch
 
 from piaug_nav.core.data.dataset import Windows
 from piaug_nav.core.data.groups import window_groups, window_stats
 from piaug_nav.core.evaluation import tables
 from piaug_nav.core.evaluation.evaluate import HorizonResult, ModelErrors
+from piaug_nav.core.evaluation.metrics import heading_change, turn_ratio
+from piaug_nav.tools.experiments import turning
 
 DT, T = 0.1, 20
 
@@ -85,3 +89,39 @@ def test_tables_render_markdown_and_csv():
     assert len(sub.splitlines()) == 2 + 4  # header, separator, the 4 non-empty groups
     assert '| low | low | low | 2 | 0.500 | 9.500 |' in sub and '+1800 %' in sub
     assert tables.fmt(float('nan'), 'position') == '-'
+
+
+def _turning(yaw0, yaw_end):
+    """(B, 16) starts and (B, 2, 16) rollouts with rotation columns for the given yaws."""
+    def states(yaw):
+        s = torch.zeros(len(yaw), 16)
+        s[:, 3], s[:, 5] = torch.cos(torch.tensor(yaw)), torch.sin(torch.tensor(yaw))
+        return s
+    return states(yaw0), torch.stack([states(yaw0), states(yaw_end)], dim=1)
+
+
+def test_heading_change_wraps_across_pi():
+    start, rollout = _turning([3.0, 0.0, -3.0], [-3.0, 0.5, 3.0])
+    change = heading_change(start, rollout)
+    assert change.tolist() == pytest.approx([2 * math.pi - 6.0, 0.5, 6.0 - 2 * math.pi],
+                                            abs=1e-6)
+
+
+def test_turn_ratio_is_tighter_above_one_and_ignores_small_turns():
+    truth = torch.tensor([0.5, -0.4, 0.05, 0.0])
+    # turns 20 % more on both turning sequences, whatever it does on the straight ones
+    tighter = torch.tensor([0.6, -0.48, 1.0, -1.0])
+    assert turn_ratio(tighter, truth, min_turn=0.2) == pytest.approx(1.2)
+    # a turn the wrong way counts against the ratio: (0.5 - 0.4) / 0.9
+    assert turn_ratio(torch.tensor([0.5, 0.4, 0.0, 0.0]), truth, 0.2) == pytest.approx(0.1 / 0.9)
+    assert math.isnan(turn_ratio(tighter, truth, min_turn=1.0))
+
+
+def test_turning_table_splits_by_table_i_speed_domains():
+    values = {'speed': np.array([0.0, 3.0, 3.5, 5.0, 6.0, 7.5]),  # 7.5: beyond, in none
+              'truth': np.array([0.4, -0.4, 0.5, 0.5, 0.3, 1.0]),
+              'm': np.array([0.8, -0.4, 0.5, 0.25, 0.3, 9.0])}
+    rows = turning.table(values, ['m'], min_turn=0.2)
+    assert rows['V_low'] == pytest.approx({'n': 2, 'true_change': 0.4, 'm': 1.5})
+    assert rows['V_med'] == pytest.approx({'n': 2, 'true_change': 0.5, 'm': 0.75})
+    assert rows['V_high'] == pytest.approx({'n': 1, 'true_change': 0.3, 'm': 1.0})

@@ -25,3 +25,21 @@ def errors(predicted: Tensor, truth: Tensor) -> Dict[str, Tensor]:
     return {'position': position.mean(-1), 'yaw': dyaw.abs().mean(-1),
             'speed': (predicted[..., 9] - truth[..., 9]).abs().mean(-1),
             'final_position': position[..., -1]}
+
+
+def heading_change(start: Tensor, states: Tensor) -> Tensor:
+    """Return the (B,) wrapped yaw change from (B, 16) ``start`` to the last of (B, T, 16)."""
+    change = _yaw(states[:, -1]) - _yaw(start)
+    return torch.remainder(change + torch.pi, 2 * torch.pi) - torch.pi
+
+
+def turn_ratio(predicted: Tensor, truth: Tensor, min_turn: float) -> float:
+    """Return how much a model turns against the truth: > 1 tighter, < 1 wider turns.
+
+    sum(predicted change * sign(true change)) / sum(|true change|) over the sequences whose
+    true heading change (``heading_change``) exceeds ``min_turn`` rad; NaN if there are none.
+    """
+    keep = truth.abs() > min_turn
+    if not bool(keep.any()):
+        return float('nan')
+    return float((predicted[keep] * truth[keep].sign()).sum() / truth[keep].abs().sum())
