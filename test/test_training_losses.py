@@ -59,6 +59,10 @@ def test_scales_are_one_per_sequence_from_u_2_5_4_and_seeded():
 def test_b_p_shares_actions_and_observations_with_b_d():
     torch.manual_seed(0)
     net = PIAugNet(SMALL).eval()
+    with torch.no_grad():  # normalisation statistics that are not the identity
+        for name in ('image', 'maps', 'state'):
+            getattr(net, f'{name}_mean').uniform_(0.2, 0.8)
+            getattr(net, f'{name}_std').uniform_(0.5, 2.0)
     state = _states(3).float()
     state_aug = losses.augment(state, torch.full((3,), 3.0))
     image, maps = torch.rand(3, 3, 128, 128), torch.rand(3, 7, 64, 64)
@@ -79,6 +83,9 @@ def test_physics_loss_is_zero_when_the_network_reproduces_the_kbm():
     moved = predicted.clone()
     moved[..., 0] += 0.1  # 10 cm off in x at every step: L_P = 0.01
     assert math.isclose(losses.physics_loss(moved, labels, scale).item(), 0.01, rel_tol=1e-9)
+    # divided by the scale: 0.1 m over a scale of 2 m is 0.05, squared 0.0025
+    assert math.isclose(losses.physics_loss(moved, labels, 2 * scale).item(), 0.0025,
+                        rel_tol=1e-9)
 
 
 def test_physics_loss_wraps_yaw():
@@ -94,10 +101,10 @@ def test_physics_loss_wraps_yaw():
 
 
 def test_data_loss_is_the_scaled_squared_norm():
-    targets = torch.zeros(2, 3, 16)
+    targets = torch.full((2, 3, 16), 0.5)
     predicted = targets.clone()
     assert losses.data_loss(predicted, targets, torch.ones(16)).item() == 0.0
-    predicted[..., 0] = 2.0
+    predicted[..., 0] = 2.5  # 2 off in one dimension over a scale of 2: 1 at every step
     assert losses.data_loss(predicted, targets, torch.full((16,), 2.0)).item() == 1.0
     assert losses.total_loss(torch.tensor(1.0), torch.tensor(3.0), 0.5).item() == 2.5
 

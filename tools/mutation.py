@@ -29,6 +29,7 @@ import re
 import shutil
 import signal
 import socket
+import sqlite3
 import subprocess
 import sys
 import time
@@ -176,18 +177,29 @@ def run(modules, log):
             server.wait()
 
 
+STATUSES = {'ok_killed': 'killed', 'bad_survived': 'survived', 'bad_timeout': 'timeout',
+            'ok_suspicious': 'suspicious', 'untested': 'untested', 'skipped': 'skipped'}
+
+
 def _dump(name, path, tree):
-    """Write WORK/NAME.json: the counts and the diff of every survivor (mutmut's cache)."""
-    ids = subprocess.run([str(MUTMUT), 'result-ids', 'survived'], cwd=tree,
-                         capture_output=True, text=True).stdout.split()
-    out = {'module': name, 'path': path, 'counts': {}, 'survived': []}
-    for status in ('killed', 'survived', 'timeout', 'suspicious', 'untested', 'skipped'):
-        found = subprocess.run([str(MUTMUT), 'result-ids', status], cwd=tree,
-                               capture_output=True, text=True).stdout.split()
-        out['counts'][status] = len(found)
-    for mutant in ids:
-        diff = subprocess.run([str(MUTMUT), 'show', mutant], cwd=tree, capture_output=True,
-                              text=True).stdout
+    """Write WORK/NAME.json: the counts and the diff of every survivor (mutmut's cache).
+
+    Only the mutants of ``path`` count: the cache also keeps those of a file's earlier path
+    (the modules moved under ``piaug_nav/core/`` in issue 13), which ``mutmut result-ids``
+    would count with them.
+    """
+    with sqlite3.connect(tree / '.mutmut-cache') as db:
+        rows = db.execute('SELECT m.id, m.status FROM mutant m JOIN line l ON m.line = l.id '
+                          'JOIN sourcefile f ON l.sourcefile = f.id WHERE f.filename = ?',
+                          (path,)).fetchall()
+    out = {'module': name, 'path': path, 'counts': dict.fromkeys(STATUSES.values(), 0),
+           'survived': []}
+    for mutant, status in sorted(rows):
+        out['counts'][STATUSES[status]] += 1
+        if status != 'bad_survived':
+            continue
+        diff = subprocess.run([str(MUTMUT), 'show', str(mutant)], cwd=tree,
+                              capture_output=True, text=True).stdout
         lines = [ln for ln in diff.splitlines() if re.match(r'^[-+@]', ln)
                  and not ln.startswith(('---', '+++'))]
         out['survived'].append({'id': int(mutant), 'diff': lines})
@@ -220,6 +232,10 @@ EXPLAINED = {
     ('losses', 'return kbm_rollout(x0, actions, pitch.unsqueeze(+1), constants.to(state.dtype), '
      'kbm.dt,'): 'equivalent: the pitch of a (B, 16) state is (B,), for which unsqueeze(1) and '
     'unsqueeze(-1) are the same',
+    ('losses', 'observed = torch.cat([net.image_encoder(image), net.maps_encoder(maps)], '
+     'dim=+1)'): 'equivalent: the encoders return (B, F), for which dim 1 is dim -1',
+    ('losses', 'contexts.append(net.fusion(torch.cat([observed, encoded], dim=+1)))'):
+    'equivalent: both parts are (B, F), for which dim 1 is dim -1',
     ('state', 'cp, sp = torch.cos(+pitch), torch.sin(-pitch)'): 'equivalent: cos is even',
     ('state', 'shape = torch.broadcast_tensors(kbm[..., 1], pitch, roll, z)[0].shape'):
     'equivalent: every component of kbm has the same shape',
