@@ -101,6 +101,17 @@ def test_resume_with_other_settings_is_refused(tmp_path, data):
         train(dataclasses.replace(cfg, lr=0.5), resume=True, show_progress=False)
 
 
+def test_resume_may_change_patience_but_not_epochs(tmp_path, data):
+    # patience only decides when to stop: a run stopped early may go on with more of it;
+    # the epochs set the learning-rate schedule
+    cfg = _config(tmp_path, data, 'p')
+    train(cfg, stop_after=1, show_progress=False)
+    with pytest.raises(Exception, match='other settings .*epochs'):
+        train(dataclasses.replace(cfg, epochs=cfg.epochs + 1), resume=True, show_progress=False)
+    summary = train(dataclasses.replace(cfg, patience=3), resume=True, show_progress=False)
+    assert summary['done'] and len(summary['history']) == cfg.epochs
+
+
 def test_cli_user_mistakes_exit_2_without_traceback(tmp_path, data, capsys):
     params = tiny_bag.train_params(tmp_path / 'p.yaml')
     base = ['train', '--method', 'pinn', '--config', str(params), '--quiet']

@@ -12,8 +12,14 @@ from piaug_nav.core.fileio import atomic_path
 from piaug_nav.core.training.config import TrainConfig
 
 
+# Settings that do not change what a run computes: threads, and patience (it only decides
+# when to stop, so a run that stopped early can be continued with more of it; the epochs
+# must stay, they set the learning-rate schedule).
+FREE = ('threads', 'patience')
+
+
 def _comparable(config: Dict[str, Any]) -> Dict[str, Any]:
-    return {k: v for k, v in config.items() if k != 'threads'}
+    return {k: v for k, v in config.items() if k not in FREE}
 
 
 def save(path: pathlib.Path, cfg: TrainConfig, net: PIAugNet, optimiser,

@@ -179,7 +179,7 @@ def train(cfg: TrainConfig, *, resume: bool = False, stop_after: int = 0,
     """
     Train, checkpoint every epoch and (when all epochs are done) export the model file.
 
-    :param resume: continue from the checkpoint (same config, threads aside)
+    :param resume: continue from the checkpoint (same config, threads and patience aside)
     :param stop_after: stop after this many epochs in total (0 = run to ``cfg.epochs``); used
         to test that an interrupted run resumes exactly
     :return: the run's summary (history, metrics, paths)
