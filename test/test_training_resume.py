@@ -112,6 +112,16 @@ def test_resume_may_change_patience_but_not_epochs(tmp_path, data):
     assert summary['done'] and len(summary['history']) == cfg.epochs
 
 
+def test_cli_reports_the_validation_error_of_the_epoch_it_kept(tmp_path, data, capsys):
+    params = tiny_bag.train_params(tmp_path / 'p.yaml')
+    assert cli.main(['train', '--method', 'vanilla', '--config', str(params), '--quiet',
+                     '--data', str(data), '--val-data', str(data), '--patience', '1',
+                     '--out', str(tmp_path / 'v.pt')]) == 0
+    meta = load_model(tmp_path / 'v.pt').metadata
+    kept, val = meta['training']['best_epoch'], meta['metrics']['val_position']
+    assert f'validation position error {val:.3f} m, epoch {kept})' in capsys.readouterr().out
+
+
 def test_cli_user_mistakes_exit_2_without_traceback(tmp_path, data, capsys):
     params = tiny_bag.train_params(tmp_path / 'p.yaml')
     base = ['train', '--method', 'pinn', '--config', str(params), '--quiet']

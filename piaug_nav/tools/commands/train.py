@@ -116,14 +116,15 @@ def run(args: argparse.Namespace) -> int:
     if args.nproc > 1 and not inside_torchrun:
         from piaug_nav.core.training.ddp import torchrun_command
         return subprocess.call(torchrun_command(args.nproc, _argv(args)))
-    from piaug_nav.core.training.train import train
+    from piaug_nav.core.training.train import best_epoch, train
     command = ' '.join(['piaug'] + [shlex.quote(w) for w in _argv(args) if w != '--resume']
                        + ([f'--nproc {args.nproc}'] if args.nproc > 1 else []))
     summary = train(cfg, resume=args.resume, show_progress=not args.quiet, command=command)
     if int(os.environ.get('RANK', '0')) == 0 and summary.get('model') is not None:
-        last = summary['history'][-1]
+        history = summary['history']
+        kept = best_epoch(history, cfg) if cfg.patience else len(history)  # in the file
         print(f'wrote {summary["paths"].model} and its card ({cfg.method}, '
-              f'{len(summary["history"])} epochs, {summary["seconds"]:.0f} s, '
-              f'{last["samples_per_s"]:.0f} samples/s; validation position error '
-              f'{last["val_position"]:.3f} m)', file=sys.stdout)
+              f'{len(history)} epochs, {summary["seconds"]:.0f} s, '
+              f'{history[-1]["samples_per_s"]:.0f} samples/s; validation position error '
+              f'{history[kept - 1]["val_position"]:.3f} m, epoch {kept})', file=sys.stdout)
     return 0
