@@ -42,7 +42,8 @@ REPORT = ROOT / 'docs' / 'results' / 'mutation.md'
 
 # module -> (file mutated, the fast unit tests that cover it)
 MODULES = {
-    'kbm': ('piaug_nav/core/dynamics/kbm.py', ['test/test_dynamics_kbm.py']),
+    'kbm': ('piaug_nav/core/dynamics/kbm.py', ['test/test_dynamics_kbm_scan.py',
+                                               'test/test_dynamics_kbm.py']),
     'losses': ('piaug_nav/core/training/losses.py', ['test/test_training_losses.py']),
     'mppi': ('piaug_nav/core/control/mppi.py', ['test/test_control_mppi.py',
                                                 'test/test_control_mppi_update.py']),
