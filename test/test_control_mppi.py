@@ -56,8 +56,15 @@ def test_turns_towards_a_waypoint_on_the_left():
     for _ in range(3):
         plan = mppi.command(obs, scene([5.0, 8.0]))
     assert plan.validation is Validation.OK
+    assert plan.samples is None and plan.sample_costs is None  # none kept unless asked
     assert plan.states[-1, 1] > 3.0  # the plan ends well to the left
     assert float(plan.actions[:5, 1].mean()) < 0  # steer < 0 turns left (steer_gain < 0)
+
+
+def test_validation_verdicts_are_four_distinct_members():
+    # the controller stops on any verdict but OK; members with equal values would be aliases
+    # (a failed check read as another verdict, or as OK)
+    assert [v.name for v in Validation] == ['OK', 'NON_FINITE', 'OUT_OF_BOUNDS', 'LETHAL']
 
 
 def test_nan_model_gives_a_non_finite_verdict():

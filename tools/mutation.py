@@ -237,6 +237,16 @@ EXPLAINED = {
      'dim=+1)'): 'equivalent: the encoders return (B, F), for which dim 1 is dim -1',
     ('losses', 'contexts.append(net.fusion(torch.cat([observed, encoded], dim=+1)))'):
     'equivalent: both parts are (B, F), for which dim 1 is dim -1',
+    **{('mppi', line): 'equivalent: the verdicts are compared by identity and their values '
+       'are never read; this value is still distinct from the others (one equal to another '
+       "member's would make an alias, which test_validation_verdicts_are_four_distinct_members "
+       'catches)' for line in ('OK = None', 'NON_FINITE = None', 'OUT_OF_BOUNDS = None',
+                               'LETHAL = 4', 'LETHAL = None')},
+    ('mppi', 'return torch.softmax(-(costs + costs.min()) / temperature, dim=0)'):
+    'equivalent: softmax is invariant to adding a constant, and torch.softmax subtracts the '
+    'maximum itself, so no overflow either',
+    ('mppi', '-@torch.jit.script'): 'equivalent in results: TorchScript compilation of '
+    '_rate_limit changes its speed, not its values',
     ('state', 'cp, sp = torch.cos(+pitch), torch.sin(-pitch)'): 'equivalent: cos is even',
     ('state', 'shape = torch.broadcast_tensors(kbm[..., 1], pitch, roll, z)[0].shape'):
     'equivalent: every component of kbm has the same shape',
@@ -352,7 +362,10 @@ def report(out=REPORT, note=''):
 
 
 def _explanation(module, mutant):
+    # keyed by the added line; a mutant that only removes a line, by '-' and the removed one
     added = [ln[1:].strip() for ln in mutant['diff'] if ln.startswith('+')]
+    if not added:
+        added = ['-' + ln[1:].strip() for ln in mutant['diff'] if ln.startswith('-')]
     return next((EXPLAINED[(module, a)] for a in added if (module, a) in EXPLAINED), '')
 
 
