@@ -131,9 +131,10 @@ def test_stall_floor_is_released_after_hold_and_not_armed_while_stopped():
     assert off.stalls == 0 and off.mppi.throttle_floor == 0.0
 
 
-PIAUG_MISS = ('issue 15 target missed (measured): PIAug creeps at a throttle its network '
-              'thinks moves the vehicle, stalls about 7 s in, the watchdog fires 3 s later '
-              'and the loop back takes longer than the 5 s left (within 3 m only at 19 s)')
+PIAUG_MISS = ('issue 15 target missed (measured with the 16-minute PIAug: it creeps at a '
+              'throttle its network thinks moves the vehicle, stalls about 7 s in, the '
+              'watchdog fires 3 s later and the loop back takes longer than the 5 s left; '
+              'the 64-minute PIAug shipped since misses it too, 2026-12-17)')
 
 
 @pytest.mark.parametrize('name', ['kbm', pytest.param(
