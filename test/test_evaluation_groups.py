@@ -117,8 +117,8 @@ def test_turn_ratio_is_tighter_above_one_and_ignores_small_turns():
     assert math.isnan(turn_ratio(tighter, truth, min_turn=1.0))
 
 
-def test_turning_table_splits_by_table_i_speed_domains():
-    values = {'speed': np.array([0.0, 3.0, 3.5, 5.0, 6.0, 7.5]),  # 7.5: beyond, in none
+def test_turning_table_splits_by_the_table_i_v_levels():
+    values = {'V': np.array([0, 0, 1, 1, 2, 3], np.int8),  # 3: beyond, in no domain
               'truth': np.array([0.4, -0.4, 0.5, 0.5, 0.3, 1.0]),
               'm': np.array([0.8, -0.4, 0.5, 0.25, 0.3, 9.0])}
     rows = turning.table(values, ['m'], min_turn=0.2)

@@ -10,6 +10,8 @@ from typing import Dict
 import torch
 from torch import Tensor
 
+from piaug_nav.core.dynamics.rotations import wrap_angle
+
 METRICS = ('position', 'yaw', 'speed', 'final_position')
 UNITS = {'position': 'm', 'yaw': 'rad', 'speed': 'm/s', 'final_position': 'm'}
 
@@ -29,8 +31,7 @@ def errors(predicted: Tensor, truth: Tensor) -> Dict[str, Tensor]:
 
 def heading_change(start: Tensor, states: Tensor) -> Tensor:
     """Return the (B,) wrapped yaw change from (B, 16) ``start`` to the last of (B, T, 16)."""
-    change = _yaw(states[:, -1]) - _yaw(start)
-    return torch.remainder(change + torch.pi, 2 * torch.pi) - torch.pi
+    return wrap_angle(_yaw(states[:, -1]) - _yaw(start))
 
 
 def turn_ratio(predicted: Tensor, truth: Tensor, min_turn: float) -> float:

@@ -19,7 +19,6 @@ import numpy as np
 import torch
 
 from piaug_nav.core.data.dataset import Dataset, relative
-from piaug_nav.core.data.groups import BOUNDS, level
 from piaug_nav.core.dynamics.modelfile import load_model
 from piaug_nav.core.evaluation.metrics import heading_change, turn_ratio
 from piaug_nav.core.fileio import write_text_atomic
@@ -29,15 +28,14 @@ DOMAINS = ('V_low', 'V_med', 'V_high')
 
 def changes(models: Sequence, data: Dataset, horizon: int, stride: int,
             batch: int = 64) -> Dict[str, np.ndarray]:
-    """Return {'truth', 'speed', model name...}: (W,) heading changes and mean speeds."""
+    """Return {'truth', model name...}: (W,) heading changes; 'V': the Table I V levels."""
     windows = data.windows(horizon, 'all', stride)
-    out: Dict[str, List[np.ndarray]] = {'truth': [], 'speed': []}
+    out: Dict[str, List[np.ndarray]] = {'truth': [], 'V': [windows.groups['V']]}
     out.update({m.model_name: [] for m in models})
     with torch.inference_mode():
         for i in range(0, len(windows), batch):
             b = data.batch(windows, np.arange(i, min(i + batch, len(windows))))
             out['truth'].append(heading_change(b.state, b.targets).numpy())
-            out['speed'].append(b.targets[..., 9].abs().mean(-1).numpy())
             for m in models:
                 predicted = m.rollout(m.encode(b.state, b.image, b.maps), b.state, b.actions)
                 out[m.model_name].append(heading_change(b.state, predicted).numpy())
@@ -46,10 +44,9 @@ def changes(models: Sequence, data: Dataset, horizon: int, stride: int,
 
 def table(values: Dict[str, np.ndarray], names: Sequence[str], min_turn: float) -> Dict:
     """Return {domain: {'n', 'true_change', model: ratio}} over the turning sequences."""
-    levels = level(values['speed'], BOUNDS['V'])
     rows = {}
     for index, domain in enumerate(DOMAINS):
-        sel = levels == index
+        sel = values['V'] == index
         turning = sel & (np.abs(values['truth']) > min_turn)
         truth = torch.from_numpy(values['truth'][sel])
         rows[domain] = {'n': int(turning.sum()),
