@@ -3,6 +3,7 @@
 import dataclasses
 import math
 
+from helpers.kbm_scan import scan_vs_loop
 import pytest
 import torch
 
@@ -173,21 +174,6 @@ def test_params_file_is_valid_and_bad_values_are_refused(tmp_path):
     assert KBMConfig().k_gravity == pytest.approx(math.exp(-0.7938), rel=1e-4)
 
 
-def _scan_vs_loop(config, state, actions, pitch):
-    """Return the max difference of ``kbm_scan`` from ``kbm_rollout`` (K, T, 5) and the loop."""
-    c = config.constants()
-    args = (config.dt, config.gravity, config.max_steer, config.min_speed, config.max_speed)
-    x, y, *rest = kbm_mod.kbm_scan(state, actions.permute(2, 1, 0).contiguous(), pitch, c,
-                                   *args)
-    rest, tan_delta = rest[:3], rest[3]
-    assert all(torch.equal(r[0], state[:, i].expand(r.shape[1])) for i, r in zip((2, 3, 4), rest))
-    assert torch.allclose(tan_delta, torch.tan(rest[2]))
-    scan = torch.stack([x, y] + [r[1:] for r in rest], -1).transpose(0, 1)
-    loop = kbm_mod.kbm_rollout(state, actions, pitch.unsqueeze(-1), torch.tensor(c, dtype=F64),
-                               *args)
-    return (scan - loop).abs().amax(dim=(0, 1)), loop
-
-
 @pytest.mark.parametrize('case', ['moving', 'per_sample', 'from_rest', 'fast', 'stiff_steer'])
 def test_scan_rollout_equals_the_step_loop(case):
     """The model file's closed-form rollout gives the step loop's numbers in every regime."""
@@ -211,7 +197,7 @@ def test_scan_rollout_equals_the_step_loop(case):
         pitch = torch.rand(k, generator=g, dtype=F64) * 0.4 - 0.2
     if case == 'stiff_steer':  # kappa outside [0, 1]: the documented fall-back to the loop
         config = dataclasses.replace(config, k_steer=25.0)
-    error, loop = _scan_vs_loop(config, state, actions, pitch)
+    error, loop = scan_vs_loop(config, state, actions, pitch)
     assert error.max() < 1e-9, error
     if case == 'fast':
         assert loop[..., 3].max() == 20.0  # the speed clamp was exercised
@@ -223,7 +209,7 @@ def test_scan_rollout_single_step_and_float32():
     state = torch.tensor([[0.0, 0.0, 0.1, 3.0, 0.1]])
     for t in (1, 2):
         actions = torch.tensor([[[0.5, -0.4]]]).expand(4, t, 2)
-        error, _ = _scan_vs_loop(KBMConfig(), state, actions, torch.zeros(1))
+        error, _ = scan_vs_loop(KBMConfig(), state, actions, torch.zeros(1))
         assert error.max() < 1e-5
 
 

@@ -7,6 +7,7 @@ file first.
 
 import dataclasses
 
+from helpers.kbm_scan import scan_vs_loop
 import pytest
 import torch
 
@@ -25,18 +26,6 @@ def _actions(t, throttle=0.0, steer=0.0):
     return torch.tensor([[throttle, steer]], dtype=F64).expand(t, 2)
 
 
-def _scan_vs_loop(config, state, actions, pitch):
-    """Return the max difference of ``kbm_scan`` from ``kbm_rollout`` over (K, T, 5)."""
-    c = config.constants()
-    args = (config.dt, config.gravity, config.max_steer, config.min_speed, config.max_speed)
-    x, y, psi, v, delta, _ = kbm_mod.kbm_scan(state, actions.permute(2, 1, 0).contiguous(),
-                                              pitch, c, *args)
-    scan = torch.stack([x, y, psi[1:], v[1:], delta[1:]], -1).transpose(0, 1)
-    loop = kbm_mod.kbm_rollout(state, actions, pitch.unsqueeze(-1), torch.tensor(c, dtype=F64),
-                               *args)
-    return (scan - loop).abs().max()
-
-
 def test_scan_takes_the_closed_form_unless_kappa_leaves_0_1(monkeypatch):
     # the closed form is the point of kbm_scan: the step loop runs only as the fall-back
     calls = []
@@ -47,8 +36,8 @@ def test_scan_takes_the_closed_form_unless_kappa_leaves_0_1(monkeypatch):
     for k_steer, falls_back in ((KBMConfig().k_steer, False), (4.0, False), (25.0, True)):
         calls.clear()
         config = dataclasses.replace(KBMConfig(), k_steer=k_steer)
-        error = _scan_vs_loop(config, state, actions, torch.zeros(1, dtype=F64))
-        assert error < 1e-9 and len(calls) == 1 + falls_back, k_steer  # +1: the oracle
+        error, _ = scan_vs_loop(config, state, actions, torch.zeros(1, dtype=F64))
+        assert error.max() < 1e-9 and len(calls) == 1 + falls_back, k_steer  # +1: the oracle
 
 
 def test_steer_commands_are_clamped_to_one_before_the_gain():
