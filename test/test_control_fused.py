@@ -3,7 +3,8 @@
 Same seed, same inputs: the fused step draws the same white noise from the controller's
 generator, so plans agree to float rounding. Tolerance: actions 1e-5 (absolute), costs 1e-4
 (relative). The eager KBM file integrates with kbm_scan (matrix products), the fused step
-step by step (kbm_rollout's order): both are paper Eq. 2b, with different rounding.
+step by step (kbm_rollout's order): both are paper Eq. 2b, with different rounding. The
+compiled step is built by AOTInductor into packages in a cache of the test's own.
 """
 
 import threading
@@ -18,7 +19,7 @@ from piaug_nav.core.control.controller import Controller, ControllerConfig, Inpu
 from piaug_nav.core.control.critics import CostGrid, Scene
 from piaug_nav.core.control.mission import Mission
 from piaug_nav.core.control.mppi import MPPI, Observation
-from piaug_nav.core.dynamics.kbm import KBMModelFile
+from piaug_nav.core.dynamics.kbm import KBMConfig, KBMModelFile
 from piaug_nav.core.dynamics.modelfile import export_model
 from piaug_nav.core.waypoints import Waypoints
 
@@ -79,23 +80,53 @@ def test_hand_fused_step_gives_the_eager_plan(kbm_file, case):
     _assert_same(eager, plans)
 
 
-def test_compiled_step_gives_the_eager_plan(kbm_file):
+def test_compiled_step_gives_the_eager_plan_and_is_cached(kbm_file, monkeypatch, tmp_path):
+    monkeypatch.setenv('TORCHINDUCTOR_CACHE_DIR', str(tmp_path))
+    eager = _plans(MPPI(kbm_file, CONFIGS[0], COSTS[0]))
     log = []
     mppi = fused.FusedMPPI(kbm_file, CONFIGS[0], COSTS[0], log=log.append, background=False)
     assert mppi.state == 'compiled', mppi.reason
-    assert len(log) == 1 and 'compiled by torch.compile' in log[0]
-    _assert_same(_plans(MPPI(kbm_file, CONFIGS[0], COSTS[0])), _plans(mppi))
+    assert len(log) == 1 and 'compiled by AOTInductor' in log[0], log
+    _assert_same(eager, _plans(mppi))
+    packages = sorted(tmp_path.glob('fused_kbm_*.pt2'))
+    assert [p.name.split('_')[2] for p in packages] == ['body', 'finish']
+    # a second start-up loads both packages; a corrupt one is removed and compiled again
+    log.clear()
+    again = fused.FusedMPPI(kbm_file, CONFIGS[0], COSTS[0], log=log.append, background=False)
+    assert again.state == 'compiled' and len(log) == 1 and 'loaded from the cache' in log[0]
+    _assert_same(eager, _plans(again))
+    packages[1].write_bytes(b'not a package')
+    log.clear()
+    third = fused.FusedMPPI(kbm_file, CONFIGS[0], COSTS[0], log=log.append, background=False)
+    assert third.state == 'compiled', third.reason
+    assert 'unreadable' in log[0] and packages[1].name in log[0], log
+    assert 'compiled by AOTInductor' in log[-1], log
+    _assert_same(eager, _plans(third))
+    assert packages[1].stat().st_size > 1000  # the package again, not the garbage
 
 
-def test_failed_compilation_falls_back_to_the_eager_step(kbm_file, monkeypatch):
+def test_the_cache_names_everything_a_package_is_compiled_from():
+    def digest(cfg, costs, kbm=KBMConfig()):
+        step = fused.FusedKBMStep(cfg, costs, kbm, torch.device('cpu'))
+        return step._digest('body', (torch.zeros(3),))
+    base = digest(CONFIGS[0], COSTS[0])
+    assert base == digest(CONFIGS[0], COSTS[0])
+    assert len({base, digest(CONFIGS[1], COSTS[0]), digest(CONFIGS[0], COSTS[1]),
+                digest(CONFIGS[0], COSTS[0], KBMConfig(wheelbase=2.4)),
+                digest(cc.MPPIConfig(num_samples=K + 1, horizon=T), COSTS[0])}) == 5
+
+
+def test_failed_compilation_falls_back_to_the_eager_step(kbm_file, monkeypatch, tmp_path):
     def unavailable(*args, **kwargs):
         raise RuntimeError('no C++ compiler')
-    monkeypatch.setattr(torch, 'compile', unavailable)
+    monkeypatch.setenv('TORCHINDUCTOR_CACHE_DIR', str(tmp_path))  # nothing cached
+    monkeypatch.setattr(torch._inductor, 'aoti_compile_and_package', unavailable)
     log = []
     mppi = fused.FusedMPPI(kbm_file, CONFIGS[0], COSTS[0], log=log.append, background=False)
     assert mppi.state == 'failed' and 'no C++ compiler' in mppi.reason
     assert log == ['MPPI step: eager (fused step compilation failed: RuntimeError: '
                    'no C++ compiler)']
+    assert list(tmp_path.glob('fused_kbm_*')) == []  # no half-written package left
     _assert_same(_plans(MPPI(kbm_file, CONFIGS[0], COSTS[0])), _plans(mppi))
 
 

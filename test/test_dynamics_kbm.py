@@ -174,7 +174,8 @@ def test_params_file_is_valid_and_bad_values_are_refused(tmp_path):
     assert KBMConfig().k_gravity == pytest.approx(math.exp(-0.7938), rel=1e-4)
 
 
-@pytest.mark.parametrize('case', ['moving', 'per_sample', 'from_rest', 'fast', 'stiff_steer'])
+@pytest.mark.parametrize('case', ['moving', 'per_sample', 'from_rest', 'fast', 'stiff_steer',
+                                  'creeping', 'launch'])
 def test_scan_rollout_equals_the_step_loop(case):
     """The model file's closed-form rollout gives the step loop's numbers in every regime."""
     g = torch.Generator().manual_seed(7)
@@ -183,19 +184,23 @@ def test_scan_rollout_equals_the_step_loop(case):
     actions = torch.rand(k, t, 2, generator=g, dtype=F64) * scale - 0.2
     actions[:100, :, 0] = 0.0  # coasting samples stop: sign(v) flips, the friction dithers
     actions[100:150, :, 0] = 1.0  # full throttle: downhill, these reach the speed limit
+    if case == 'launch':  # from rest, every sample on the throttle: sign(0) = 0 at the start
+        actions[..., 0] = actions[..., 0].clamp(0.3, 1.0)
     config = KBMConfig()
-    b = k if case == 'per_sample' else 1
+    b = k if case in ('per_sample', 'stiff_steer') else 1
     state = torch.zeros(b, 5, dtype=F64)
     state[:, 2] = 0.4
-    state[:, 3] = {'moving': 2.0, 'from_rest': 0.0, 'fast': 19.5, 'stiff_steer': 4.0}.get(
+    # creeping: the coasting samples' first midpoint speed is < 0 while v_0 > 0 (the earliest
+    # step that leaves the closed form is one where only the midpoint crosses zero)
+    state[:, 3] = {'moving': 2.0, 'from_rest': 0.0, 'fast': 19.5, 'creeping': 0.01}.get(
         case, 0.0)
     state[:, 4] = 0.6  # beyond max_steer: the first step clamps
-    slope = {'moving': 0.05, 'from_rest': 0.05, 'fast': -0.3}.get(case, -0.15)
+    slope = {'moving': 0.05, 'from_rest': 0.05, 'fast': -0.3, 'creeping': 0.0}.get(case, -0.15)
     pitch = torch.full((b,), slope, dtype=F64)
-    if case == 'per_sample':
+    if case in ('per_sample', 'stiff_steer'):
         state[:, 3] = torch.rand(k, generator=g, dtype=F64) * 24.0 - 2.0
         pitch = torch.rand(k, generator=g, dtype=F64) * 0.4 - 0.2
-    if case == 'stiff_steer':  # kappa outside [0, 1]: the documented fall-back to the loop
+    if case == 'stiff_steer':  # kappa < 0 (h = dt Ks > 2): the documented fall-back to the loop
         config = dataclasses.replace(config, k_steer=25.0)
     error, loop = scan_vs_loop(config, state, actions, pitch)
     assert error.max() < 1e-9, error
@@ -203,6 +208,35 @@ def test_scan_rollout_equals_the_step_loop(case):
         assert loop[..., 3].max() == 20.0  # the speed clamp was exercised
     if case in ('moving', 'from_rest'):
         assert (loop[:100, :, 3] <= 0.05).any()  # coasting samples reached (near) rest
+    if case == 'creeping':  # the midpoint's sign(v) flipped the friction: pushed forward
+        assert (loop[:100, 0, 3] > 0.01).all()
+
+
+def test_derivative_is_eq_1_by_hand():
+    c = KBMConfig()
+    psi, v, delta, throttle, steer, pitch = 0.3, 2.0, 0.2, 0.5, 0.4, 0.25
+    got = kbm_mod.kbm_derivative(_state(1.0, 2.0, psi, v, delta), _state(throttle, steer),
+                                 _state(pitch), torch.tensor(c.constants(), dtype=F64))
+    want = [v * math.cos(psi), v * math.sin(psi), v * math.tan(delta) / c.wheelbase,  # (1a)
+            c.k_throttle * throttle - c.k_gravity * 9.81 * math.sin(pitch) - c.k_brake * v
+            - c.k_friction * math.cos(pitch),  # (1b), sign(v) = 1
+            c.k_steer * (c.steer_gain * steer - delta)]  # (1c)
+    assert got.tolist() == pytest.approx(want, abs=1e-12)
+
+
+def test_every_output_row_is_written(monkeypatch):
+    # torch.empty handing out NaN memory: a row the rollout leaves unwritten shows as NaN
+    full = torch.full
+
+    def empty(*size, **kw):
+        return full(size[0] if len(size) == 1 else size, math.nan, **kw)
+    monkeypatch.setattr(torch, 'empty', empty)
+    state = torch.zeros(1, 16)
+    state[0, [3, 6, 8]] = 1.0  # identity rotation
+    state[0, 9] = 2.0
+    out = kbm_mod.KBMModelFile().rollout(torch.zeros(1, 1), state, torch.rand(4, 6, 2))
+    assert not out.isnan().any()
+    assert (out[..., 10:12] == 0.0).all()  # no lateral or vertical body speed
 
 
 def test_scan_rollout_single_step_and_float32():
@@ -225,15 +259,26 @@ def test_one_step_equals_the_rollout_of_one_step():
     assert shared.shape == (40, 5)
 
 
-@pytest.mark.parametrize('bad', [{'wheelbase': 0.0}, {'dt': 0.0}, {'max_steer': 0.0},
-                                 {'wheelbase': -1.0}, {'k_throttle': -1e-9},
-                                 {'k_brake': -1e-9}, {'k_friction': -1e-9},
-                                 {'k_gravity': -1e-9}, {'k_steer': -1e-9},
-                                 {'min_speed': 5.0, 'max_speed': 5.0},
-                                 {'min_speed': 6.0, 'max_speed': 5.0}])
-def test_config_rejects_non_physical_constants(bad):
-    with pytest.raises(ValueError):
+POSITIVE = '^wheelbase, dt and max_steer must be positive$'
+GAINS = '^k_throttle, k_brake, k_friction, k_gravity, k_steer must be >= 0$'
+SPEEDS = '^min_speed must be below max_speed$'
+
+
+@pytest.mark.parametrize('bad, message', [
+    ({'wheelbase': 0.0}, POSITIVE), ({'dt': 0.0}, POSITIVE), ({'max_steer': 0.0}, POSITIVE),
+    ({'wheelbase': -1.0}, POSITIVE), ({'k_throttle': -1e-9}, GAINS), ({'k_brake': -1e-9}, GAINS),
+    ({'k_friction': -1e-9}, GAINS), ({'k_gravity': -1e-9}, GAINS), ({'k_steer': -1e-9}, GAINS),
+    ({'min_speed': 5.0, 'max_speed': 5.0}, SPEEDS),
+    ({'min_speed': 6.0, 'max_speed': 5.0}, SPEEDS)])
+def test_config_rejects_non_physical_constants(bad, message):
+    with pytest.raises(ValueError, match=message):
         dataclasses.replace(KBMConfig(), **bad)
+
+
+def test_config_is_immutable():
+    # shared as a default argument (KinematicBicycle, KBMModelFile): no caller may change it
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        KBMConfig().wheelbase = 2.0
 
 
 def test_config_accepts_the_boundary_values():
@@ -242,3 +287,19 @@ def test_config_accepts_the_boundary_values():
                                min_speed=-1e-3, max_speed=0.0, **PHYSICS_OFF, k_steer=0.0)
     assert edge.constants() == [1e-3, 0.0, 0.0, 0.0, 0.0, 0.0, -0.52]
     assert KBMConfig().constants() == [3.0, 1.7621, 0.1234, 0.2230, 0.4521, 0.9570, -0.52]
+    # the limits of torch_mpc's KBM: |delta| <= 0.52 rad, |v| <= 20 m/s
+    assert (KBMConfig().max_steer, KBMConfig().min_speed, KBMConfig().max_speed) == (
+        0.52, -20.0, 20.0)
+
+
+def test_the_model_file_scripts_with_encode_and_rollout():
+    model = kbm_mod.KBMModelFile()
+    scripted = torch.jit.script(model)
+    state = torch.zeros(2, 16)
+    state[:, [3, 6, 8]] = 1.0
+    state[:, 9] = torch.tensor([1.0, 3.0])
+    context = scripted.encode(state, torch.zeros(2, 3, 8, 8), torch.zeros(2, 7, 8, 8))
+    assert torch.equal(context, model.encode(state, None, None))
+    actions = torch.rand(2, 5, 2, generator=torch.Generator().manual_seed(1))
+    torch.testing.assert_close(scripted.rollout(context, state, actions),
+                               model.rollout(context, state, actions))

@@ -217,6 +217,12 @@ _NAN_HEADING = ('not equivalent in the critic, equivalent for the controller: a 
                 'waypoint cost is NaN too (its final heading), which MPPI turns into inf, '
                 'and a plan with it fails validation; no value is specified, so no test '
                 'pins one')
+_WIDER = ('equivalent in value: more samples are handed to the exact step loop (kbm_rollout), '
+          "which gives the closed form's numbers where the closed form holds")
+_EARLIER = ('equivalent in value: the exact step loop starts at an earlier step (or the same), '
+            'and the loop is exact from any step')
+_COPY = ('equivalent in value: whether the actions are copied to K-contiguous rows changes the '
+         'speed of the scan, not its numbers')
 EXPLAINED = {
     ('rotations', 'q_abs = torch.sqrt(torch.clamp(four_sq, min=2e-12))  # 2|w|, 2|x|, 2|y|, '
      '2|z|'): 'equivalent: the floor only keeps the never-chosen candidates (the largest '
@@ -259,6 +265,34 @@ EXPLAINED = {
     ('kbm', 'kt, kb, kf, kg, ks, gain = c[1], c[2], c[3], c[4], c[6], c[6]'): 'equivalent in '
     'value: with Ks = steer_gain < 0, kappa < 0 and kbm_scan takes its exact fallback '
     '(kbm_rollout), so only the speed changes (no test checks which path is taken)',
+    ('kbm', 'if kappa <= 0.0:  # not a convex step: the clamp after each step does not '
+     'commute with it'): 'equivalent in value: kappa = 0 (h = 0 or 2) then takes the exact '
+    'loop (kbm_rollout) instead of the closed form; only the speed changes',
+    ('kbm', 'ref = kbm_rollout(state, u.permute(2, 1, 0), pitch.unsqueeze(+1),'):
+    'equivalent: pitch is (B,), for which unsqueeze(1) and unsqueeze(-1) are the same',
+    ('kbm', 'x0, y0, psi0, v0, d0 = state.unbind(+1)'):
+    'equivalent: the KBM state is (B, 5), for which dim 1 is dim -1',
+    ('kbm', 'return network_to_kbm(state)[1].unsqueeze(+1)'): 'equivalent: the pitch of a '
+    '(B, 16) state is (B,), for which unsqueeze(1) and unsqueeze(-1) are the same',
+    **{('kbm', line): _WIDER for line in (
+        'rows = ((torch.minimum(vs.amin(0), vm.amin(0)) <= 1.0) | (v[1:].amax(0) > max_speed)',
+        'rows = ((torch.minimum(vs.amin(0), vm.amin(0)) <= 0.0) | (v[1:].amax(0) >= max_speed)',
+        '| (v[1:].amin(0) <= min_speed))')},
+    **{('kbm', line): _EARLIER for line in (
+        'bad = (vs <= 1.0) | (vm <= 0.0) | (v[1:] > max_speed) | (v[1:] < min_speed)',
+        'bad = (vs <= 0.0) | (vm <= 1.0) | (v[1:] > max_speed) | (v[1:] < min_speed)',
+        'bad = (vs <= 0.0) | (vm <= 0.0) | (v[1:] >= max_speed) | (v[1:] < min_speed)',
+        'bad = (vs <= 0.0) | (vm <= 0.0) | (v[1:] > max_speed) | (v[1:] <= min_speed)')},
+    ('kbm', 'bad = (vs <= 0.0) | (vm < 0.0) | (v[1:] > max_speed) | (v[1:] < min_speed)'):
+    'equivalent unless a midpoint speed is exactly 0.0 at the first step that leaves the '
+    'regime, where sign(0) = 0 and the closed form differ by half a step of friction; no test '
+    'hits that float exactly',
+    **{('kbm', f"if u.stride(2) {op}:  # the scan reads K-rows; MPPI's samples already have "
+        'them'): _COPY for op in ('== 1', '!= 2')},
+    ('kbm', 'out[10:13] = 0.0'): 'equivalent: row 12 is written by the next line',
+    ('kbm', 'torch.mul(v * tan_delta, row2 * (1.0 / wheelbase), out=out[12:16])'):
+    'equivalent: torch resizes the 4-row view to the 3 rows of the product (with a warning), '
+    'rows 12-14 as before',
     ('critics', 'inv = torch.rsqrt(torch.addcmul(c * c, s, s).clamp_min(2e-18))'):
     'equivalent: the floor only keeps a zero heading vector finite; (r00, r10) of a state has '
     'squared length cos^2(pitch) >= 0.03 for any pitch the vehicle drives, far above 1e-18',

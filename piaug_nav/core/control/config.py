@@ -41,9 +41,9 @@ class MPPIConfig:
     # NN_OPT (paper V-C): encode the shared state and observations once for all K samples.
     # False = NN: encode K repeated copies (the unoptimised baseline of Table 2).
     shared_encoding: bool = True
-    # KBM model files: run each iteration as one torch.compile'd fused step
-    # (control/fused.py), compiled in the background at start-up; eager meanwhile and as
-    # the fallback when compilation fails. Other models always run the eager step.
+    # KBM model files: run each iteration as the fused step (control/fused.py), compiled
+    # by AOTInductor in the background at start-up (or loaded from its disk cache); eager
+    # meanwhile and as the fallback when compilation fails. Other models: the eager step.
     fused: bool = False
 
     def __post_init__(self) -> None:

@@ -1,11 +1,11 @@
-"""The fused KBM MPPI step: sampling, KBM rollout, critics and update in one compiled function.
+"""The fused KBM MPPI step: sampling, KBM rollout, critics and update in compiled kernels.
 
 ``MPPI`` (``control/mppi.py``) runs one iteration as ~40 tensor passes over (T, K) memory:
 AR(1) noise, rate limits, the KBM file's rollout, four critics, the control cost and the
 update. For the KBM model file all of that is pointwise over the K samples and sequential
 over the T steps, so :func:`build_step` writes it as one loop over T of (K,) vectors and
-``torch.compile`` (inductor's C++ backend on CPU, Triton on CUDA) fuses the loop into a few
-kernels that keep each sample's state in registers. The numbers are those of the eager step:
+inductor (its C++ backend on CPU, Triton on CUDA) fuses one time step into one kernel that
+keeps each sample's state in registers. The numbers are those of the eager step:
 the same white noise (drawn eagerly from the controller's generator), the same AR(1) filter
 (paper IV, Williams et al. 2017), the same rate limits, the KBM of paper Eq. 1 with the
 midpoint method (Eq. 2b, step by step as ``kbm_rollout``; the eager file uses ``kbm_scan``,
@@ -13,19 +13,30 @@ the same numbers up to float rounding), the same critics and the same update (Wi
 Eq. 9 weights; control cost gamma * lambda * u^T Sigma^-1 eps for the Gaussian samples only:
 the coast sample and the turn primitives are not Gaussian perturbations and get none).
 
+The step is compiled ahead of time by AOTInductor (``torch.export`` + inductor, the
+ahead-of-time mode of the ``torch.compile`` stack), not by ``torch.compile`` at call time: the
+step calls its per-step kernel T = 50 times, and a ``torch.compile``'d function costs 75-90 us
+per call on these CPUs in TorchDynamo's frame evaluation and guards before any kernel runs
+(measured with ``x + 1``: 90 us compiled, 9 us eager, 9.5 us through the AOTInductor runner),
+about 4 ms per step; the AOTInductor runner costs 9.5 us.
+
 :class:`FusedMPPI` is ``MPPI`` with ``_optimize`` replaced; it compiles in a background thread
 at construction (node start-up), runs the eager step until the compiled one is ready, and
-keeps the eager step as the fallback when compilation fails. Compiled code is cached on disk
-(``TORCHINDUCTOR_CACHE_DIR``, by default ``~/.cache/piaug_nav/inductor``), so a later start-up
-only traces and loads. ``make_mppi`` picks the class from ``MPPIConfig.fused``.
+keeps the eager step as the fallback when compilation fails. The compiled packages (``.pt2``)
+are cached on disk (``TORCHINDUCTOR_CACHE_DIR``, by default ``~/.cache/piaug_nav/inductor``),
+named by a digest of everything they were compiled from (torch version, this module's and the
+critics' source, the configurations, K, T, device), so a later start-up only loads them; an
+unreadable package is removed and compiled again. ``make_mppi`` picks the class from
+``MPPIConfig.fused``.
 """
 
+import hashlib
 import math
 import os
 import pathlib
 import threading
 import time
-from typing import Callable, Dict, Optional, Tuple
+from typing import Callable, Dict, List, Optional, Tuple
 
 import torch
 from torch import Tensor
@@ -38,6 +49,7 @@ from piaug_nav.core.dynamics.state import network_to_kbm
 
 Log = Callable[[str], None]
 _DUMMY_GRID = (5, 7)  # warm-up costmap cells: distinct sizes, so both dims stay symbolic
+_SOURCES = (pathlib.Path(__file__), pathlib.Path(critics.__file__))  # the code compiled
 
 
 def cache_dir() -> pathlib.Path:
@@ -80,7 +92,8 @@ class FusedKBMStep:
     ``finish`` adds the cost-to-go, weighs the critics (Nav2's ``(weight * cost) ** power``),
     the control cost (Gaussian samples only) and moves the nominal (Williams et al. Eq. 9).
     Both are compiled separately (``compile_parts``): one step's graph compiles in seconds where
-    the T-step unrolled loop took minutes. Configuration values are compile-time constants.
+    the T-step unrolled loop took minutes. Configuration values are compile-time constants;
+    the costmap's size is the one dynamic shape.
     """
 
     def __init__(self, cfg: cc.MPPIConfig, costs: cc.CostConfig, kbm: KBMConfig,
@@ -102,10 +115,72 @@ class FusedKBMStep:
         self.body: Callable = self._body
         self.finish: Callable = self._finish
 
-    def compile_parts(self) -> None:
-        """Replace ``body`` and ``finish`` by their torch.compile'd versions (lazy)."""
-        self.body = torch.compile(self._body, dynamic=None, fullgraph=True)
-        self.finish = torch.compile(self._finish, dynamic=None, fullgraph=True)
+    def compile_parts(self, inputs: Tuple[Tensor, ...], log: Log) -> Dict[str, str]:
+        """
+        Replace ``body`` and ``finish`` by AOTInductor packages; return where each came from.
+
+        ``inputs`` are example inputs of ``__call__`` (their shapes are compiled in, but the
+        costmap's). A package in the cache (``cache_dir``) with the same digest is loaded;
+        one that cannot be loaded is removed and compiled again.
+        """
+        white, _, nominal, prev, x0, trig, wps, radius, count, remaining, lookup, grid = inputs
+        k, t_len = self.cfg.num_samples, self.cfg.horizon
+        st = self._initial(x0, prev)
+        body_args = (st, white.new_zeros(2, k), nominal[0], self.first, self.kinds, trig, wps,
+                     radius, count, lookup, grid)
+        rows, cols = torch.export.Dim('rows', min=3), torch.export.Dim('cols', min=3)
+        body_dynamic = (tuple([None] * 9 + [{0: rows, 1: cols}, None]),)  # forward(*args)
+        run_body, origin_body = self._package('body', _Part(self._body), body_args,
+                                              body_dynamic, log)
+        finish_args = (st, white.new_zeros(t_len, 2, k), nominal, self.kinds, wps, count,
+                       remaining)
+        run_finish, origin_finish = self._package('finish', _Part(self._finish_flat),
+                                                  finish_args, None, log)
+        self.body = lambda *args: run_body(*args)[0]
+
+        def finish(*args):
+            new, total, finite, *parts = run_finish(*args)
+            return new, total, finite, tuple(parts)
+        self.finish = finish
+        return {'body': origin_body, 'finish': origin_finish}
+
+    def _digest(self, part: str, args: Tuple[Tensor, ...]) -> str:
+        """Return a digest of everything a compiled part depends on."""
+        h = hashlib.sha256()
+        for source in _SOURCES:
+            h.update(source.read_bytes())
+        shapes = [(tuple(a.shape), str(a.dtype), str(a.device)) for a in args]
+        h.update(repr((torch.__version__, part, self.cfg, self.costs, self.kbm,
+                       shapes)).encode())
+        return h.hexdigest()[:24]
+
+    def _package(self, part: str, module: torch.nn.Module, args: Tuple[Tensor, ...],
+                 dynamic, log: Log) -> Tuple[Callable[..., List[Tensor]], str]:
+        """Return (runner, 'cache' | 'compiled') of one part, compiled or from the cache."""
+        path = cache_dir() / f'fused_kbm_{part}_{self._digest(part, args)}.pt2'
+        if path.is_file():
+            try:
+                return _load_package(path), 'cache'
+            except Exception as exc:  # truncated, corrupt, another format: compile again
+                log(f'MPPI step: cached {path.name} unreadable ({type(exc).__name__}), '
+                    f'compiling it again')
+                path.unlink(missing_ok=True)
+        program = torch.export.export(module, args, dynamic_shapes=dynamic)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_name(f'{path.stem}.{os.getpid()}.{threading.get_ident()}.tmp.pt2')
+        try:  # written aside and renamed: a node starting meanwhile never loads half a file
+            torch._inductor.aoti_compile_and_package(program, package_path=str(tmp))
+            os.replace(tmp, path)
+        finally:
+            tmp.unlink(missing_ok=True)
+        return _load_package(path), 'compiled'
+
+    def _initial(self, x0: Tensor, prev: Tensor) -> Tensor:
+        """Return the (16, K) state before the first step: x0 and the last command sent."""
+        st = x0.new_zeros(N_ROWS, self.cfg.num_samples)
+        st[:5] = x0[:, None]
+        st[5:7] = prev[:, None]
+        return st
 
     def __call__(self, white: Tensor, filt: Tensor, nominal: Tensor, prev: Tensor, x0: Tensor,
                  trig: Tensor, wps: Tensor, radius: Tensor, count: Tensor, remaining: Tensor,
@@ -125,9 +200,7 @@ class FusedKBMStep:
         t_len, k = self.cfg.horizon, self.cfg.num_samples
         # AR(1) noise with the marginal sigma: one (T, T) x (T, 2 K) product (MPPI._sample)
         noise = torch.mm(filt, white).view(t_len, 2, k)
-        st = torch.zeros(N_ROWS, k, device=white.device)
-        st[:5] = x0[:, None]
-        st[5:7] = prev[:, None]
+        st = self._initial(x0, prev)
         acts = []
         for t in range(t_len):
             st = self.body(st, noise[t], nominal[t], self.first if t == 0 else self.later,
@@ -253,6 +326,30 @@ class FusedKBMStep:
         new = torch.where(finite, nominal + update.view(t_len, 2), nominal)
         return new, total, finite, tuple(breakdown)
 
+    def _finish_flat(self, *args: Tensor) -> Tuple[Tensor, ...]:
+        new, total, finite, parts = self._finish(*args)
+        return (new, total, finite) + parts
+
+
+class _Part(torch.nn.Module):
+    """A step part as the module ``torch.export`` takes (its inputs are all tensors)."""
+
+    def __init__(self, fn: Callable) -> None:
+        super().__init__()
+        self.fn = fn
+
+    def forward(self, *args: Tensor):
+        return self.fn(*args)
+
+
+def _load_package(path: pathlib.Path) -> Callable[..., List[Tensor]]:
+    """Return a runner of an AOTInductor package: flat tensors in, a list of tensors out."""
+    model = torch._inductor.aoti_load_package(str(path))
+    run = getattr(getattr(model, 'loader', None), 'run', None)
+    if run is None:  # the public call: it flattens its inputs and outputs on every call
+        return lambda *args: torch.utils._pytree.tree_leaves(model(*args))
+    return lambda *args: run(list(args))  # the runner itself: 9.5 us a call, not 48
+
 
 class FusedMPPI(MPPI):
     """MPPI whose iteration is the fused KBM step for KBM model files (module docstring)."""
@@ -306,19 +403,18 @@ class FusedMPPI(MPPI):
             os.environ.setdefault('TORCHINDUCTOR_CACHE_DIR', str(cache_dir()))
             # compile in this thread, no worker pool (2 shared cores; safe off the main thread)
             os.environ.setdefault('TORCHINDUCTOR_COMPILE_THREADS', '1')
-            dynamo = torch._dynamo.config  # one entry per controller instance and shape
-            for name in ('recompile_limit', 'cache_size_limit'):
-                if hasattr(dynamo, name):
-                    setattr(dynamo, name, max(getattr(dynamo, name), 64))
             fn = FusedKBMStep(self.cfg, self.costs, self.kbm, self.device)
-            fn.compile_parts()
             with torch.no_grad():
-                fn(*self._dummy_inputs())
+                inputs = self._dummy_inputs()
+                origin = fn.compile_parts(inputs, self.log)
+                fn(*inputs)
             self.compiled = fn
             self.compile_s = time.perf_counter() - t0
             self.state = 'compiled'
-            self.log(f'MPPI step: fused KBM step compiled by torch.compile (inductor) in '
-                     f'{self.compile_s:.1f} s, cache {os.environ["TORCHINDUCTOR_CACHE_DIR"]}')
+            how = ('loaded from the cache' if set(origin.values()) == {'cache'} else
+                   'compiled by AOTInductor (torch.export + inductor)')
+            self.log(f'MPPI step: fused KBM step {how} in {self.compile_s:.1f} s, cache '
+                     f'{cache_dir()}')
         except Exception as exc:  # no compiler, inductor error, ...: the eager step stays
             self.compile_s = time.perf_counter() - t0
             self.reason = f'{type(exc).__name__}: {str(exc).strip().splitlines()[0][:200]}' \
@@ -330,8 +426,6 @@ class FusedMPPI(MPPI):
         t, k, dev = self.cfg.horizon, self.cfg.num_samples, self.device
         lookahead = self.costs.waypoints.lookahead
         lookup = torch.zeros(_DUMMY_GRID[0] + 2, _DUMMY_GRID[1] + 2, device=dev)
-        torch._dynamo.mark_dynamic(lookup, 0)
-        torch._dynamo.mark_dynamic(lookup, 1)
         return (torch.randn(t, 2 * k, device=dev), self.correlation, torch.zeros(t, 2, device=dev),
                 torch.zeros(2, device=dev), torch.zeros(5, device=dev),
                 torch.tensor([0.0, 1.0], device=dev), torch.zeros(lookahead, 2, device=dev),

@@ -203,8 +203,8 @@ def kbm_scan(state: Tensor, u: Tensor, pitch: Tensor, c: List[float], dt: float,
     kt, kb, kf, kg, ks, gain = c[1], c[2], c[3], c[4], c[5], c[6]
     inv_l, half = 1.0 / c[0], 0.5 * dt
     h = dt * ks
-    kappa = h * (1.0 - 0.5 * h)
-    if kappa < 0.0 or kappa > 1.0:
+    kappa = h * (1.0 - 0.5 * h)  # <= 1/2 for every h; < 0 once h > 2
+    if kappa < 0.0:  # not a convex step: the clamp after each step does not commute with it
         ref = kbm_rollout(state, u.permute(2, 1, 0), pitch.unsqueeze(-1),
                           torch.tensor(c, dtype=u.dtype, device=u.device), dt, gravity,
                           max_steer, min_speed, max_speed).transpose(0, 1)
@@ -223,7 +223,6 @@ def kbm_scan(state: Tensor, u: Tensor, pitch: Tensor, c: List[float], dt: float,
     n = t_len + 1
     # delta (T + 1, K): [delta_0, delta_1 .. delta_T]; delta_1 clamped, then convex steps
     q = torch.empty(n, k, dtype=u.dtype, device=u.device)
-    q[0] = d0
     torch.mul(target, kappa, out=q[1:])
     q[1] = (d0 * (1.0 - kappa) + target[0] * kappa).clamp(-max_steer, max_steer)
     delta = torch.empty_like(q)

@@ -6,8 +6,8 @@ after warm-up, the cases of each target called round-robin (``bench.common.media
 peak allocated by PyTorch during one call (``bench.common.peak_memory``). T = 50 by default.
 - KBM: our ``MPPI.command`` (1 iteration) over the KBM model file with the lab constants;
 - KBM fused: the same through ``FusedMPPI`` (``control/fused.py``, ``mppi.fused``): the
-  torch.compile'd fused step, compiled before timing (its cold start is the row's
-  ``cold_start_s``; the disk cache makes a rerun's much shorter); off with ``--no-fused``;
+  fused step compiled by AOTInductor before timing (its cold start is the row's
+  ``cold_start_s``; a rerun loads the packages from the disk cache); off with ``--no-fused``;
 - pytorch_mppi: ``pytorch_mppi.MPPI.command`` over the same compiled KBM step (the KBM file's
   TorchScript ``KinematicBicycle``, called once per horizon step as pytorch_mppi does) and a
   comparable running cost per step (distance to the next waypoint, the same footprint circles
