@@ -1,11 +1,13 @@
 """MPPI core: weights, bounds, determinism, critics, validation, safety on NaN."""
 
+import time
+
 from helpers.toy_model import state_at, ToyModel
 import numpy as np
 import pytest
 import torch
 
-from piaug_nav.core.control import config as cc, critics
+from piaug_nav.core.control import config as cc, critics, mppi as mppi_mod
 from piaug_nav.core.control.mission import Mission
 from piaug_nav.core.control.mppi import importance_weights, MPPI, Observation, Validation
 from piaug_nav.core.waypoints import Waypoints
@@ -310,3 +312,88 @@ def test_throttle_floor_bounds_every_sample_and_the_plan():
     assert mppi.throttle_floor == 1.0  # never above the upper limit
     mppi.reset()
     assert mppi.throttle_floor == 0.0
+
+
+def test_rate_limit_by_hand():
+    # two samples: one from prev (0.3, 0), one from a prev above the throttle bound
+    raw = torch.tensor([[[0.9, 0.9], [-0.9, -0.9]], [[0.1, 0.1], [0.8, 0.8]],
+                        [[0.5, 0.5], [0.8, 0.8]]])  # (T = 3, 2, K = 2)
+    prev = torch.tensor([0.3, 0.0])
+    out = mppi_mod._rate_limit(raw, prev, torch.tensor([0.2, 0.5]), torch.tensor([0.0, -1.0]),
+                               torch.tensor([1.0, 1.0]))
+    # step 0 within the rate of prev (0.3 + 0.2, 0 - 0.5), then of the step before
+    torch.testing.assert_close(out[:, :, 0], torch.tensor([[0.5, -0.5], [0.3, 0.0], [0.5, 0.5]]))
+    high = mppi_mod._rate_limit(raw, torch.tensor([1.4, 0.0]), torch.tensor([0.2, 0.5]),
+                                torch.tensor([0.0, -1.0]), torch.tensor([1.0, 1.0]))
+    assert high[0, 0, 1] == pytest.approx(1.0)  # 1.4 - 0.2 clamped to the bound
+
+
+def test_validation_checks_both_bounds_of_both_channels():
+    mppi = make()
+    plan = mppi.command(Observation(state_at(0, 0, 0), *EMPTY), scene([10.0, 5.0]))
+    actions = plan.actions.clone()
+    actions[:, 0] = 0.5  # inside
+    assert mppi.validate(plan.states, actions, scene([10.0, 5.0])) is Validation.OK
+    for channel, value in ((0, -0.01), (0, 1.01), (1, -1.01), (1, 1.01)):
+        bad = actions.clone()
+        bad[3, channel] = value
+        assert mppi.validate(plan.states, bad, scene([10.0, 5.0])) is Validation.OUT_OF_BOUNDS
+
+
+def test_throttle_floor_lifts_the_nominal_throttle_not_the_steer():
+    mppi = make()
+    mppi.nominal[:, 0], mppi.nominal[:, 1] = 0.1, -0.5
+    mppi.set_throttle_floor(0.3)
+    assert torch.equal(mppi.nominal[:, 0], torch.full((20,), 0.3))
+    assert torch.equal(mppi.nominal[:, 1], torch.full((20,), -0.5))
+
+
+def test_sample_0_is_the_nominal_and_the_primitives_are_constant():
+    mppi = make(primitives=True, primitive_throttle=0.4, max_rate=(1.0, 2.0))
+    mppi.nominal[:, 0], mppi.nominal[:, 1] = 0.2, 0.1
+    mppi.prev_action = torch.tensor([0.2, 0.1])
+    actions, _ = mppi._sample()
+    assert torch.equal(actions[0], mppi.nominal)  # no noise on sample 0
+    assert torch.equal(actions[1, :, 0], torch.zeros(20))  # sample 1 coasts
+    steers = mppi.cfg.primitive_steers
+    for i, steer in enumerate(steers):
+        assert torch.equal(actions[2 + i], torch.tensor([0.4, steer]).expand(20, 2))
+    first_gaussian = actions[2 + len(steers)]
+    assert not torch.equal(first_gaussian[:, 0], torch.full((20,), 0.4))
+
+
+def test_kept_samples_are_the_lowest_cost_ones_ascending():
+    mppi = make()
+    obs = Observation(state_at(0, 0, 0), *EMPTY)
+    mppi.keep_samples = 1
+    plan = mppi.command(obs, scene([10.0, 5.0]))
+    assert plan.samples.shape == (1, 20, 16) and plan.sample_costs.shape == (1,)
+    assert float(plan.sample_costs[0]) == pytest.approx(plan.min_cost)
+    mppi.keep_samples = 5
+    plan = mppi.command(obs, scene([10.0, 5.0]))
+    assert plan.samples.shape == (5, 20, 16)
+    assert torch.equal(plan.sample_costs, plan.sample_costs.sort().values)
+    assert float(plan.sample_costs[0]) == pytest.approx(plan.min_cost)
+
+
+def test_encode_and_solve_times_are_milliseconds_of_this_call():
+    mppi = make()
+    t0 = time.perf_counter()
+    plan = mppi.command(Observation(state_at(0, 0, 0), *EMPTY), scene([10.0, 5.0]))
+    wall_ms = 1e3 * (time.perf_counter() - t0)
+    assert 0.0 <= plan.encode_ms <= plan.solve_ms <= wall_ms
+
+
+def test_an_iteration_without_a_finite_cost_ends_the_solve():
+    class NaNOnce(ToyModel):  # the first rollout (iteration 1's samples) is all NaN
+        calls = 0
+
+        def rollout(self, context, state, actions):
+            NaNOnce.calls += 1
+            self.nan = NaNOnce.calls == 1
+            return super().rollout(context, state, actions)
+    mppi = MPPI(NaNOnce(), cc.MPPIConfig(num_samples=64, horizon=10, iterations=3),
+                cc.CostConfig())
+    plan = mppi.command(Observation(state_at(0, 0, 0), *EMPTY), scene([10.0, 5.0]))
+    assert NaNOnce.calls == 2  # the NaN samples, then the plan's validation rollout
+    assert torch.equal(plan.actions, torch.zeros(10, 2))  # the nominal was not moved

@@ -2,7 +2,7 @@
 
 The controller stops on stale inputs (throttle 0, STALE_INPUT), the other processes stay
 alive, and it is OK again when the input comes back: costmap_node killed and restarted, the
-simulator's odometry withheld for a while. About a minute on two cores.
+simulator's odometry withheld for a while. About two minutes on two cores.
 """
 
 import math
@@ -13,7 +13,9 @@ from piaug_nav.tools.experiments.faults import FaultPlan, run_faults
 
 # The experiment bounds itself (wall_limit 300 s below); pytest-timeout (300 s per test in
 # setup.cfg, fixture set-up included) must not cut it short: its 300 s plus 120 s to start
-# and stop the processes. Measured: 27 s at load ~1, 225 s at load ~15 (2 cores).
+# and stop the processes. Measured 2026-12-17 at load ~1.5 (2 cores): 242 s, 180 s of it the
+# simulator waiting out figure8.yaml's 30 s barrier timeout three times per fault; 114 s
+# since the experiment takes a silenced party as absent after one missed wait.
 pytestmark = [pytest.mark.ros,  # starts the node graph (real processes)
               pytest.mark.timeout(420)]
 

@@ -63,9 +63,16 @@ def test_b_p_shares_actions_and_observations_with_b_d():
         for name in ('image', 'maps', 'state'):
             getattr(net, f'{name}_mean').uniform_(0.2, 0.8)
             getattr(net, f'{name}_std').uniform_(0.5, 2.0)
+        for encoder in (net.image_encoder, net.maps_encoder):  # 2-channel convolutions of
+            for layer in encoder:  # a fresh net pass no pixel (every ReLU dead): bias them
+                if isinstance(layer, torch.nn.Conv2d):
+                    layer.bias.fill_(1.0)
     state = _states(3).float()
     state_aug = losses.augment(state, torch.full((3,), 3.0))
     image, maps = torch.rand(3, 3, 128, 128), torch.rand(3, 7, 64, 64)
+    for encoder, x in ((net.image_encoder, image), (net.maps_encoder, maps)):
+        features = encoder(x)  # the check below can see the observations
+        assert (features[0] - features[1]).abs().max() > 1e-3
     shared = losses.encode_shared(net, [state, state_aug], image, maps)
     torch.testing.assert_close(shared[0], net.encode(state, image, maps))
     torch.testing.assert_close(shared[1], net.encode(state_aug, image, maps))

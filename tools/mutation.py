@@ -248,6 +248,26 @@ EXPLAINED = {
        "member's would make an alias, which test_validation_verdicts_are_four_distinct_members "
        'catches)' for line in ('OK = None', 'NON_FINITE = None', 'OUT_OF_BOUNDS = None',
                                'LETHAL = 4', 'LETHAL = None')},
+    **{('mppi', line): 'equivalent: command always passes both fields (None when no sample is '
+       'kept), so the defaults are never used' for line in (
+        'samples: Optional[Tensor] = ""  # (n, T, 16) lowest-cost sampled rollouts, if kept',
+        'sample_costs: Optional[Tensor] = ""  # (n,) their costs, ascending')},
+    ('mppi', 'samples = ""  # (states, costs) of the lowest-cost rollouts, for visualisation'):
+    'equivalent: command unpacks it into the two fields, and "" unpacks into none, which '
+    'leaves them None',
+    ('mppi', 'self.device = None'): 'equivalent on the CPU: device None is the default device; '
+    'the CUDA path is not exercised on this machine (no GPU)',
+    **{('mppi', f"with record_function('XXmppi.{label}XX'):{tail}"): 'equivalent in results: a '
+       'profiler label, read only by `piaug bench mppi --stages`' for label, tail in (
+        ('encode', '  # stage labels: piaug bench mppi --stages'), ('sample', ''),
+        ('rollout', ''), ('update', ''))},
+    ('mppi', 'encode_ms = 1001.0 * (time.perf_counter() - t0)'): 'not killed: a unit factor '
+    'off by 0.1 %; the test bounds encode_ms by the solve and the call, which 0.1 % of a '
+    'few milliseconds stays inside',
+    **{('mppi', line): 'equivalent unless an action lies exactly 1e-6 outside a bound '
+       '(float32 equality at the tolerance)' for line in (
+        'if ((actions <= self.low - 1e-6) | (actions > self.high + 1e-6)).any():',
+        'if ((actions < self.low - 1e-6) | (actions >= self.high + 1e-6)).any():')},
     ('mppi', 'return torch.softmax(-(costs + costs.min()) / temperature, dim=0)'):
     'equivalent: softmax is invariant to adding a constant, and torch.softmax subtracts the '
     'maximum itself, so no overflow either',

@@ -84,8 +84,12 @@ def run_faults(plan: FaultPlan, out_dir: pathlib.Path, params_file: Optional[str
     mppi = {**common, 'model_path': str(paths.resolve(plan.model)), 'goal_radius':
             plan.goal_radius, 'waypoint_file': str(out_dir / 'waypoints.yaml'),
             'mppi.num_samples': cfg.num_samples}
+    # absent_after 1: each fault silences a barrier party on purpose (costmap_node skips its
+    # sweeps without odometry, then is killed), and with figure8.yaml's 30 s barrier timeout
+    # the default 3 missed waits cost 90 s of wall time per fault (2026-12-17: 180 of the
+    # run's 242 s). One missed wait marks it absent until it publishes again.
     sim = {'duration': plan.duration, 'odometry_outage': list(plan.outage),
-           'truth_file': str(out_dir / 'truth.npz')}
+           'truth_file': str(out_dir / 'truth.npz'), 'absent_after': 1}
     events: Dict[str, float] = {}
     from piaug_nav.core.sim.metadata import load_sim_config
     t0 = [load_sim_config(paths.params_file('sim.yaml')).start_time]  # the first tick's stamp
