@@ -148,9 +148,7 @@ def run(modules, log):
         tree = _tree(name)
         _sync_tree(tree)
         sock = str(WORK / f'{name}.sock')
-        # no plugin discovery (a second per run in this venv): hypothesis' plugin named below
-        env = dict(os.environ, PYTHONPATH=str(tree), PYTHONDONTWRITEBYTECODE='1',
-                   OMP_NUM_THREADS='1', MKL_NUM_THREADS='1', PYTEST_DISABLE_PLUGIN_AUTOLOAD='1')
+        env = _env(tree)
         if os.path.exists(sock):
             os.unlink(sock)
         server = subprocess.Popen([sys.executable, __file__, 'serve', sock, str(tree)], env=env)
@@ -159,8 +157,7 @@ def run(modules, log):
                 if server.poll() is not None:
                     raise SystemExit(f'mutation: the test server for {name} did not start')
                 time.sleep(0.1)
-            pytest_args = ['-x', '-q', '-p', 'no:cacheprovider', '-p', '_hypothesis_pytestplugin',
-                           '--assert=plain'] + tests
+            pytest_args = _pytest_args(tests)
             runner = ' '.join([str(CLIENT_PY), '-S', __file__, 'client', sock, '--']
                               + pytest_args)
             print(f'[mutation] {name}: {path} with {" ".join(tests)}', file=log, flush=True)
@@ -182,19 +179,75 @@ STATUSES = {'ok_killed': 'killed', 'bad_survived': 'survived', 'bad_timeout': 't
             'ok_suspicious': 'suspicious', 'untested': 'untested', 'skipped': 'skipped'}
 
 
+def _env(tree):
+    """Return the environment the mutants' tests run in (fork server and rechecks alike)."""
+    # no plugin discovery (a second per run in this venv): hypothesis' plugin named in the args
+    return dict(os.environ, PYTHONPATH=str(tree), PYTHONDONTWRITEBYTECODE='1',
+                OMP_NUM_THREADS='1', MKL_NUM_THREADS='1', PYTEST_DISABLE_PLUGIN_AUTOLOAD='1')
+
+
+def _pytest_args(tests):
+    return ['-x', '-q', '-p', 'no:cacheprovider', '-p', '_hypothesis_pytestplugin',
+            '--assert=plain'] + tests
+
+
+def _tests_hash(tree):
+    """Return mutmut's hash of the tree's tests (what a mutant's result was tested against)."""
+    code = 'from mutmut.cache import hash_of_tests; print(hash_of_tests(["test"]))'
+    return subprocess.run([str(CLIENT_PY), '-c', code], cwd=tree, check=True,
+                          capture_output=True, text=True).stdout.strip()
+
+
+def _recheck(name, path, tree, mutant):
+    """Apply one mutant to the tree, run the module's tests; return True when they fail."""
+    source = tree / path
+    original = source.read_bytes()
+    try:
+        # mutmut apply exits 1 after applying some mutants: what counts is that the file changed
+        subprocess.run([str(MUTMUT), 'apply', str(mutant)], cwd=tree, capture_output=True)
+        if source.read_bytes() == original:
+            raise SystemExit(f'mutation: mutmut could not apply mutant {mutant} of {name}')
+        try:
+            result = subprocess.run([sys.executable, '-m', 'pytest']
+                                    + _pytest_args(MODULES[name][1]), cwd=tree,
+                                    env=_env(tree), capture_output=True,
+                                    timeout=5 * CHILD_TIMEOUT)
+        except subprocess.TimeoutExpired:
+            return True  # as mutmut: a mutant that makes the tests hang is detected
+        return result.returncode != 0
+    finally:
+        source.write_bytes(original)
+
+
 def _dump(name, path, tree):
     """Write WORK/NAME.json: the counts and the diff of every survivor (mutmut's cache).
 
     Only the mutants of ``path`` count: the cache also keeps those of a file's earlier path
     (the modules moved under ``piaug_nav/core/`` in issue 13), which ``mutmut result-ids``
-    would count with them.
+    would count with them. A survivor recorded against older tests is run again against the
+    current ones (``_recheck``) and its row updated: mutmut re-tests survivors when the tests
+    change, but misses rows whose line numbers it failed to follow after an edit of the file
+    (seen 2026-12-17 for the three identical ``@torch.jit.export`` lines of kbm.py and for
+    mppi.py's ``break``).
     """
+    current = _tests_hash(tree)
+    query = ('SELECT m.id, m.status, m.tested_against_hash FROM mutant m JOIN line l ON '
+             'm.line = l.id JOIN sourcefile f ON l.sourcefile = f.id WHERE f.filename = ?')
+    db = sqlite3.connect(tree / '.mutmut-cache')
+    try:  # closed while mutmut apply reads it (a pending write would lock it)
+        stale = [m for m, status, tested in db.execute(query, (path,)).fetchall()
+                 if status == 'bad_survived' and tested != current]
+    finally:
+        db.close()
+    results = [('ok_killed' if _recheck(name, path, tree, m) else 'bad_survived', current, m)
+               for m in stale]
     with sqlite3.connect(tree / '.mutmut-cache') as db:
-        rows = db.execute('SELECT m.id, m.status FROM mutant m JOIN line l ON m.line = l.id '
-                          'JOIN sourcefile f ON l.sourcefile = f.id WHERE f.filename = ?',
-                          (path,)).fetchall()
+        db.executemany('UPDATE mutant SET status = ?, tested_against_hash = ? WHERE id = ?',
+                       results)
+        rows = [(m, status) for m, status, _ in db.execute(query, (path,)).fetchall()]
+    db.close()
     out = {'module': name, 'path': path, 'counts': dict.fromkeys(STATUSES.values(), 0),
-           'survived': []}
+           'survived': [], 'rechecked': len(stale)}
     for mutant, status in sorted(rows):
         out['counts'][STATUSES[status]] += 1
         if status != 'bad_survived':
@@ -268,6 +321,9 @@ EXPLAINED = {
        '(float32 equality at the tolerance)' for line in (
         'if ((actions <= self.low - 1e-6) | (actions > self.high + 1e-6)).any():',
         'if ((actions < self.low - 1e-6) | (actions >= self.high + 1e-6)).any():')},
+    ('mppi', 'self.low = torch.tensor([cfg.throttle_limits[1], cfg.steer_limits[0]], '
+     'device=self.device)'): 'equivalent: reset(), the last call of __init__, sets low[0] to '
+    'throttle_limits[0] (no stall floor) before anything reads it',
     ('mppi', 'return torch.softmax(-(costs + costs.min()) / temperature, dim=0)'):
     'equivalent: softmax is invariant to adding a constant, and torch.softmax subtracts the '
     'maximum itself, so no overflow either',
@@ -288,6 +344,9 @@ EXPLAINED = {
     ('kbm', 'if kappa <= 0.0:  # not a convex step: the clamp after each step does not '
      'commute with it'): 'equivalent in value: kappa = 0 (h = 0 or 2) then takes the exact '
     'loop (kbm_rollout) instead of the closed form; only the speed changes',
+    ('kbm', '-@torch.jit.export'): "equivalent (the model file's rollout, mutant of line 319): "
+    'forward calls rollout, so TorchScript compiles it and keeps it callable without the '
+    'decorator; the same removal on encode (not called by forward) is killed',
     ('kbm', 'ref = kbm_rollout(state, u.permute(2, 1, 0), pitch.unsqueeze(+1),'):
     'equivalent: pitch is (B,), for which unsqueeze(1) and unsqueeze(-1) are the same',
     ('kbm', 'x0, y0, psi0, v0, d0 = state.unbind(+1)'):
