@@ -114,6 +114,9 @@ def test_the_cache_names_everything_a_package_is_compiled_from():
     assert len({base, digest(CONFIGS[1], COSTS[0]), digest(CONFIGS[0], COSTS[1]),
                 digest(CONFIGS[0], COSTS[0], KBMConfig(wheelbase=2.4)),
                 digest(cc.MPPIConfig(num_samples=K + 1, horizon=T), COSTS[0])}) == 5
+    # what the compiled parts never read does not name another package (a run's seed)
+    assert digest(cc.MPPIConfig(num_samples=K, horizon=T, seed=7, retry_limit=3), COSTS[0]) \
+        == base
 
 
 def test_failed_compilation_falls_back_to_the_eager_step(kbm_file, monkeypatch, tmp_path):

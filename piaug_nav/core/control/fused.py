@@ -3,7 +3,7 @@
 ``MPPI`` (``control/mppi.py``) runs one iteration as ~40 tensor passes over (T, K) memory:
 AR(1) noise, rate limits, the KBM file's rollout, four critics, the control cost and the
 update. For the KBM model file all of that is pointwise over the K samples and sequential
-over the T steps, so :func:`build_step` writes it as one loop over T of (K,) vectors and
+over the T steps, so :class:`FusedKBMStep` writes it as one loop over T of (K,) vectors and
 inductor (its C++ backend on CPU, Triton on CUDA) fuses one time step into one kernel that
 keeps each sample's state in registers. The numbers are those of the eager step:
 the same white noise (drawn eagerly from the controller's generator), the same AR(1) filter
@@ -17,8 +17,8 @@ The step is compiled ahead of time by AOTInductor (``torch.export`` + inductor, 
 ahead-of-time mode of the ``torch.compile`` stack), not by ``torch.compile`` at call time: the
 step calls its per-step kernel T = 50 times, and a ``torch.compile``'d function costs 75-90 us
 per call on these CPUs in TorchDynamo's frame evaluation and guards before any kernel runs
-(measured with ``x + 1``: 90 us compiled, 9 us eager, 9.5 us through the AOTInductor runner),
-about 4 ms per step; the AOTInductor runner costs 9.5 us.
+(measured with ``x + 1``: 90 us compiled, 9 us eager), about 4 ms per step; a call through
+the AOTInductor package's runner costs 9.5 us.
 
 :class:`FusedMPPI` is ``MPPI`` with ``_optimize`` replaced; it compiles in a background thread
 at construction (node start-up), runs the eager step until the compiled one is ready, and
@@ -30,6 +30,7 @@ unreadable package is removed and compiled again. ``make_mppi`` picks the class 
 ``MPPIConfig.fused``.
 """
 
+import dataclasses
 import hashlib
 import math
 import os
@@ -150,8 +151,10 @@ class FusedKBMStep:
         for source in _SOURCES:
             h.update(source.read_bytes())
         shapes = [(tuple(a.shape), str(a.dtype), str(a.device)) for a in args]
-        h.update(repr((torch.__version__, part, self.cfg, self.costs, self.kbm,
-                       shapes)).encode())
+        # the fields the compiled parts never read: a run with another seed reuses a package
+        cfg = dataclasses.replace(self.cfg, seed=0, iterations=1, retry_limit=0, fused=True,
+                                  shared_encoding=True)
+        h.update(repr((torch.__version__, part, cfg, self.costs, self.kbm, shapes)).encode())
         return h.hexdigest()[:24]
 
     def _package(self, part: str, module: torch.nn.Module, args: Tuple[Tensor, ...],
