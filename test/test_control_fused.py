@@ -95,14 +95,20 @@ def test_compiled_step_gives_the_eager_plan_and_is_cached(kbm_file, monkeypatch,
     again = fused.FusedMPPI(kbm_file, CONFIGS[0], COSTS[0], log=log.append, background=False)
     assert again.state == 'compiled' and len(log) == 1 and 'loaded from the cache' in log[0]
     _assert_same(eager, _plans(again))
+    # a corrupt package is removed and compiled again (here the compiler fails: eager step)
     packages[1].write_bytes(b'not a package')
     log.clear()
+    built = []
+
+    def no_compiler(program, package_path):
+        built.append(package_path)
+        raise RuntimeError('no C++ compiler')
+    monkeypatch.setattr(torch._inductor, 'aoti_compile_and_package', no_compiler)
     third = fused.FusedMPPI(kbm_file, CONFIGS[0], COSTS[0], log=log.append, background=False)
-    assert third.state == 'compiled', third.reason
     assert 'unreadable' in log[0] and packages[1].name in log[0], log
-    assert 'compiled by AOTInductor' in log[-1], log
+    assert len(built) == 1 and 'finish' in built[0]  # only the corrupt part is rebuilt
+    assert third.state == 'failed' and not packages[1].exists()
     _assert_same(eager, _plans(third))
-    assert packages[1].stat().st_size > 1000  # the package again, not the garbage
 
 
 def test_the_cache_names_everything_a_package_is_compiled_from():
