@@ -234,7 +234,8 @@ def test_every_output_row_is_written(monkeypatch):
     state = torch.zeros(1, 16)
     state[0, [3, 6, 8]] = 1.0  # identity rotation
     state[0, 9] = 2.0
-    out = kbm_mod.KBMModelFile().rollout(torch.zeros(1, 1), state, torch.rand(4, 6, 2))
+    actions = torch.rand(4, 6, 2, generator=torch.Generator().manual_seed(2))
+    out = kbm_mod.KBMModelFile().rollout(torch.zeros(1, 1), state, actions)
     assert not out.isnan().any()
     assert (out[..., 10:12] == 0.0).all()  # no lateral or vertical body speed
 
