@@ -199,22 +199,26 @@ def _tests_hash(tree):
 
 
 def _recheck(name, path, tree, mutant):
-    """Apply one mutant to the tree, run the module's tests; return True when they fail."""
+    """Apply one mutant to the tree and run the module's tests; return its new status.
+
+    'ok_killed' when they fail (or hang), 'bad_survived' when they pass, 'skipped' when the
+    mutant no longer applies (its line is gone from the file).
+    """
     source = tree / path
     original = source.read_bytes()
     try:
         # mutmut apply exits 1 after applying some mutants: what counts is that the file changed
         subprocess.run([str(MUTMUT), 'apply', str(mutant)], cwd=tree, capture_output=True)
         if source.read_bytes() == original:
-            raise SystemExit(f'mutation: mutmut could not apply mutant {mutant} of {name}')
+            return 'skipped'
         try:
             result = subprocess.run([sys.executable, '-m', 'pytest']
                                     + _pytest_args(MODULES[name][1]), cwd=tree,
                                     env=_env(tree), capture_output=True,
                                     timeout=5 * CHILD_TIMEOUT)
         except subprocess.TimeoutExpired:
-            return True  # as mutmut: a mutant that makes the tests hang is detected
-        return result.returncode != 0
+            return 'ok_killed'  # as mutmut: a mutant that makes the tests hang is detected
+        return 'ok_killed' if result.returncode != 0 else 'bad_survived'
     finally:
         source.write_bytes(original)
 
@@ -239,8 +243,7 @@ def _dump(name, path, tree):
                  if status == 'bad_survived' and tested != current]
     finally:
         db.close()
-    results = [('ok_killed' if _recheck(name, path, tree, m) else 'bad_survived', current, m)
-               for m in stale]
+    results = [(_recheck(name, path, tree, m), current, m) for m in stale]
     with sqlite3.connect(tree / '.mutmut-cache') as db:
         db.executemany('UPDATE mutant SET status = ?, tested_against_hash = ? WHERE id = ?',
                        results)
