@@ -3,7 +3,8 @@
 import dataclasses
 import math
 
-from helpers.kbm_scan import scan_vs_loop
+from helpers.kbm_scan import constant_actions as _actions, F64, scan_vs_loop, \
+    values64 as _state
 import pytest
 import torch
 
@@ -13,21 +14,11 @@ from piaug_nav.core.dynamics.kbm import KBMConfig, KinematicBicycle
 from piaug_nav.core.errors import ConfigError
 from piaug_nav.core.paths import params_file
 
-F64 = torch.float64
 PHYSICS_OFF = {'k_throttle': 0.0, 'k_brake': 0.0, 'k_friction': 0.0, 'k_gravity': 0.0}
 
 
 def _make(**overrides):
     return KinematicBicycle(dataclasses.replace(KBMConfig(), **overrides))
-
-
-def _state(*values):
-    """Return a (5,) state, (2,) action or, for one value, a 0-d pitch."""
-    return torch.tensor(values if len(values) > 1 else values[0], dtype=F64)
-
-
-def _actions(t, throttle=0.0, steer=0.0):
-    return torch.tensor([[throttle, steer]], dtype=F64).expand(t, 2)
 
 
 def test_straight_line_at_constant_speed():

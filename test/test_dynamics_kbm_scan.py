@@ -7,7 +7,8 @@ file first.
 
 import dataclasses
 
-from helpers.kbm_scan import scan_vs_loop
+from helpers.kbm_scan import constant_actions as _actions, F64, scan_vs_loop, \
+    values64 as _state
 import pytest
 import torch
 
@@ -15,18 +16,8 @@ from piaug_nav.core.dynamics import kbm as kbm_mod
 from piaug_nav.core.dynamics.kbm import KBMConfig, KBMModelFile, KinematicBicycle
 from piaug_nav.core.dynamics.state import kbm_to_network, network_to_kbm
 
-F64 = torch.float64
 
-
-def _state(*values):
-    return torch.tensor(values if len(values) > 1 else values[0], dtype=F64)
-
-
-def _actions(t, throttle=0.0, steer=0.0):
-    return torch.tensor([[throttle, steer]], dtype=F64).expand(t, 2)
-
-
-def test_scan_takes_the_closed_form_unless_kappa_leaves_0_1(monkeypatch):
+def test_scan_takes_the_closed_form_unless_kappa_is_negative(monkeypatch):
     # the closed form is the point of kbm_scan: the step loop runs only as the fall-back
     calls = []
     loop = kbm_mod.kbm_rollout

@@ -1,10 +1,20 @@
-"""The KBM's closed-form scan against its step loop, for the KBM tests."""
+"""The KBM tests' shared helpers: float64 values, constant actions, scan vs loop."""
 
 import torch
 
 from piaug_nav.core.dynamics import kbm as kbm_mod
 
 F64 = torch.float64
+
+
+def values64(*values):
+    """Return a (5,) state, (2,) action or, for one value, a 0-d pitch (float64)."""
+    return torch.tensor(values if len(values) > 1 else values[0], dtype=F64)
+
+
+def constant_actions(t, throttle=0.0, steer=0.0):
+    """Return (T, 2) float64 actions holding one throttle and steer."""
+    return torch.tensor([[throttle, steer]], dtype=F64).expand(t, 2)
 
 
 def scan_vs_loop(config, state, actions, pitch):

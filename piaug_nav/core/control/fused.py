@@ -15,10 +15,9 @@ the coast sample and the turn primitives are not Gaussian perturbations and get 
 
 The step is compiled ahead of time by AOTInductor (``torch.export`` + inductor, the
 ahead-of-time mode of the ``torch.compile`` stack), not by ``torch.compile`` at call time: the
-step calls its per-step kernel T = 50 times, and a ``torch.compile``'d function costs 75-90 us
-per call on these CPUs in TorchDynamo's frame evaluation and guards before any kernel runs
-(measured with ``x + 1``: 90 us compiled, 9 us eager), about 4 ms per step; a call through
-the AOTInductor package's runner costs 9.5 us.
+step calls its per-step kernel T = 50 times, and a ``torch.compile``'d function costs 50-150 us
+more per call than the same work eager on these CPUs, in TorchDynamo before any kernel runs;
+a call through the AOTInductor package's runner costs 10-20 us (``tools/bench_fused_overhead.py``).
 
 :class:`FusedMPPI` is ``MPPI`` with ``_optimize`` replaced; it compiles in a background thread
 at construction (node start-up), runs the eager step until the compiled one is ready, and
@@ -351,7 +350,7 @@ def _load_package(path: pathlib.Path) -> Callable[..., List[Tensor]]:
     run = getattr(getattr(model, 'loader', None), 'run', None)
     if run is None:  # the public call: it flattens its inputs and outputs on every call
         return lambda *args: torch.utils._pytree.tree_leaves(model(*args))
-    return lambda *args: run(list(args))  # the runner itself: 9.5 us a call, not 48
+    return lambda *args: run(list(args))  # the runner itself: 10-19 us a call, not 52-86
 
 
 class FusedMPPI(MPPI):
