@@ -76,14 +76,21 @@ $(VENV)/.stamp-package: $(VENV)/.stamp-tf2 setup.py setup.cfg
 lint: setup
 	$(PY) -m flake8 piaug_nav test tools launch setup.py
 
-# Lint (flake8, the import-linter layer contracts, vulture), then the core tests with every ROS
-# package unimportable (test/no_ros), then the ROS ones. Every test is bounded by
-# pytest-timeout (setup.cfg: timeout); the 10 slowest of each run are listed.
+# Lint (the import-linter layer contracts, vulture; flake8 is test/test_lint.py, as in an
+# ament package), then the core tests with every ROS package unimportable (test/no_ros), then
+# the ROS ones. Every test is bounded by pytest-timeout (setup.cfg: timeout); the 10 slowest
+# of each run are listed. The core tests run in TEST_WORKERS pytest-xdist workers (a module's
+# tests in one worker: --dist loadscope; torch on one thread each; 0 = in this process, one
+# after another). The ROS tests run one after another: their nodes answer in real time, and
+# beside a second worker's node graph a PIAug solve ran over its 500 ms budget (measured).
+TEST_WORKERS ?= 2
+XDIST := -n $(TEST_WORKERS) $(if $(filter 0,$(TEST_WORKERS)),,--dist loadscope)
 test: setup
-	$(PY) -m flake8 piaug_nav test tools launch setup.py
 	$(VENV)/bin/lint-imports --no-cache
 	$(VENV)/bin/vulture piaug_nav test launch tools/vulture_whitelist.py --min-confidence 60
-	PYTHONPATH=$(CURDIR)/test/no_ros$${PYTHONPATH:+:$$PYTHONPATH} $(PY) -m pytest -ra -m 'not ros' --durations=10
+	$(if $(filter 0,$(TEST_WORKERS)),,OMP_NUM_THREADS=$${OMP_NUM_THREADS:-1}) \
+	  PYTHONPATH=$(CURDIR)/test/no_ros$${PYTHONPATH:+:$$PYTHONPATH} \
+	  $(PY) -m pytest -ra -m 'not ros' --durations=10 $(XDIST)
 	$(PY) -m pytest -ra -m ros --durations=10
 
 # Mutation testing (mutmut 2, its own venv) of the modules that carry the paper's equations,

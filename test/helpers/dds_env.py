@@ -37,8 +37,10 @@ def configure_environment() -> None:
     os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
     os.environ['FASTRTPS_DEFAULT_PROFILES_FILE'] = str(REPO / 'config' / 'fastdds_loopback.xml')
     os.environ.setdefault('AMENT_PREFIX_PATH', sys.prefix)
-    if 'PIAUG_TEST_DOMAIN_ID' not in os.environ:
-        os.environ['PIAUG_TEST_DOMAIN_ID'] = str(claim_domain_id())
-    os.environ['ROS_DOMAIN_ID'] = os.environ['PIAUG_TEST_DOMAIN_ID']
+    # a domain of its own for each pytest-xdist worker (they inherit the controller's)
+    key = 'PIAUG_TEST_DOMAIN_ID' + ('_' + os.environ.get('PYTEST_XDIST_WORKER', '')).rstrip('_')
+    if key not in os.environ:
+        os.environ[key] = str(claim_domain_id())
+    os.environ['ROS_DOMAIN_ID'] = os.environ[key]
     os.environ['PYTHONUNBUFFERED'] = '1'
     os.environ.setdefault('RCUTILS_LOGGING_BUFFERED_STREAM', '0')
