@@ -24,4 +24,5 @@ sim_node:
     publish_ground_truth: true  # ~/ground_truth (nav_msgs/Odometry) every step
     truth_frame: vehicle_truth  # and on /tf as odom -> truth_frame (needs tf2_msgs)
     republish_clock: 0.2        # s (wall) between /clock repeats while waiting
+    poll_period: 0.05           # s (wall) between lockstep polls for timeouts (messages advance it at once)
     odometry_outage: [0.0, 0.0]  # s (sim) window without odometry (fault injection); [0, 0] none

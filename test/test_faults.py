@@ -2,7 +2,7 @@
 
 The controller stops on stale inputs (throttle 0, STALE_INPUT), the other processes stay
 alive, and it is OK again when the input comes back: costmap_node killed and restarted, the
-simulator's odometry withheld for a while. About two minutes on two cores.
+simulator's odometry withheld for a while. About a minute on two cores.
 """
 
 import math
@@ -15,7 +15,8 @@ from piaug_nav.tools.experiments.faults import FaultPlan, run_faults
 # setup.cfg, fixture set-up included) must not cut it short: its 300 s plus 120 s to start
 # and stop the processes. Measured 2026-12-17 at load ~1.5 (2 cores): 242 s, 180 s of it the
 # simulator waiting out figure8.yaml's 30 s barrier timeout three times per fault; 114 s
-# since the experiment takes a silenced party as absent after one missed wait.
+# since the experiment takes a silenced party as absent after one missed wait; 44 s since it
+# waits sim_node's default 3 s (FaultPlan.barrier_timeout) instead of 30 s.
 pytestmark = [pytest.mark.ros,  # starts the node graph (real processes)
               pytest.mark.timeout(420)]
 

@@ -155,7 +155,8 @@ class SimNode(Node):
         wall = RclClock(clock_type=ClockType.STEADY_TIME)
         period = 1.0 / self.sim_cfg.control_rate_hz
         self.realtime = self.cfg.mode == 'realtime'
-        self.create_timer(period if self.realtime else 0.005, self.on_timer, clock=wall)
+        self.create_timer(period if self.realtime else self.cfg.poll_period, self.on_timer,
+                          clock=wall)
         self.wall0, self.next_wall, self.overruns = time.monotonic(), time.monotonic(), 0
         self.written, self.listened = False, False
         self.diagnostics = diagnostics.attach(self)  # /diagnostics at 1 Hz

@@ -43,6 +43,10 @@ class SimNodeConfig:
     publish_ground_truth: bool = True  # ~/ground_truth (Odometry) every step
     truth_frame: str = 'vehicle_truth'  # the same truth on /tf: odom -> this frame (tf2_msgs)
     republish_clock: float = 0.2  # s (wall) between /clock repeats while waiting
+    # s (wall) between lockstep polls for timeouts and the start; every barrier, status and
+    # /cmd message advances the loop at once (at 5 ms the polls alone cost sim_node 2/3 of
+    # its CPU in test_faults' run: 41 s against 14 s at 50 ms, the same wall time)
+    poll_period: float = 0.05
     # Fault injection: no odometry published in this window (s of sim time from the start).
     odometry_outage: Tuple[float, float] = (0.0, 0.0)
 
@@ -50,7 +54,8 @@ class SimNodeConfig:
         if self.mode not in ('lockstep', 'realtime'):
             raise ValueError(f'mode must be lockstep or realtime, got {self.mode!r}')
         if min(self.controller_rate, self.controller_timeout, self.barrier_timeout,
-               self.startup_timeout, self.cmd_timeout) <= 0 or self.absent_after < 1:
+               self.startup_timeout, self.cmd_timeout, self.poll_period) <= 0 \
+                or self.absent_after < 1:
             raise ValueError('rates and timeouts must be positive, absent_after >= 1')
         if self.duration < 0 or self.done_hold < 0 or self.cmd_grace < 0:
             raise ValueError('duration, done_hold and cmd_grace must be >= 0')

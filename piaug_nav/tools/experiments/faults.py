@@ -55,6 +55,12 @@ class FaultPlan:
     duration: float = 16.0
     goal_radius: float = 4.0
     wall_limit: float = 900.0
+    # s (wall) the simulator waits for a barrier party's answer to a sweep: sim_node's own
+    # default, not figure8.yaml's 30 s (kept there for 2048-sample PIAug solves and KISS-ICP on
+    # busy cores). Here the mapping is the INS path, 17 ms a sweep (mapping_bench.md), and
+    # each fault silences a barrier party on purpose: each such wait costs the whole timeout
+    # of wall time and no simulated time.
+    barrier_timeout: float = 3.0
 
 
 def _sim_time(graph, t0: list) -> float:
@@ -89,7 +95,8 @@ def run_faults(plan: FaultPlan, out_dir: pathlib.Path, params_file: Optional[str
     # the default 3 missed waits cost 90 s of wall time per fault (2026-12-17: 180 of the
     # run's 242 s). One missed wait marks it absent until it publishes again.
     sim = {'duration': plan.duration, 'odometry_outage': list(plan.outage),
-           'truth_file': str(out_dir / 'truth.npz'), 'absent_after': 1}
+           'truth_file': str(out_dir / 'truth.npz'), 'absent_after': 1,
+           'barrier_timeout': plan.barrier_timeout}
     events: Dict[str, float] = {}
     from piaug_nav.core.sim.metadata import load_sim_config
     t0 = [load_sim_config(paths.params_file('sim.yaml')).start_time]  # the first tick's stamp
