@@ -37,6 +37,12 @@ def test_no_other_process_died(result):
     assert result['error'] == '' and result['deaths'] == [], result
 
 
+def test_the_cpu_of_every_process_is_reported(result):
+    cpu = result['cpu_seconds']  # sim_node's own count, the others' as they were stopped
+    assert set(cpu) == {'sim_node', 'costmap_node', 'map_node', 'mppi_node', 'monitor_node'}
+    assert all(s > 0 for s in cpu.values()), cpu
+
+
 # Per fault, in simulated time (lockstep), each bound = the measured value + a stated margin.
 # The latencies are measured from the inputs' own messages (piaug_nav/tools/experiments/
 # faults.py): ``stale_after`` from the stamp of the silenced input's last message,

@@ -44,8 +44,8 @@ class SimNodeConfig:
     truth_frame: str = 'vehicle_truth'  # the same truth on /tf: odom -> this frame (tf2_msgs)
     republish_clock: float = 0.2  # s (wall) between /clock repeats while waiting
     # s (wall) between lockstep polls for timeouts and the start; every barrier, status and
-    # /cmd message advances the loop at once (at 5 ms the polls alone cost sim_node 2/3 of
-    # its CPU in test_faults' run: 41 s against 14 s at 50 ms, the same wall time)
+    # /cmd message advances the loop at once (at 5 ms sim_node used 30.7 s of CPU in the
+    # faults experiment's run against 14.2 s at 50 ms: docs/results/faults.md)
     poll_period: float = 0.05
     # Fault injection: no odometry published in this window (s of sim time from the start).
     odometry_outage: Tuple[float, float] = (0.0, 0.0)

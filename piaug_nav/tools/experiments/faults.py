@@ -28,6 +28,7 @@ import numpy as np
 from piaug_nav.core import paths
 from piaug_nav.core.fileio import write_text_atomic
 from piaug_nav.core.records import load_records
+from piaug_nav.core.sim.lockstep import SimNodeConfig
 from piaug_nav.core.waypoints import save_waypoints
 from piaug_nav.tools.experiments import figure8 as f8, stack
 from piaug_nav.tools.experiments.figure8_report import clean
@@ -56,11 +57,11 @@ class FaultPlan:
     goal_radius: float = 4.0
     wall_limit: float = 900.0
     # s (wall) the simulator waits for a barrier party's answer to a sweep: sim_node's own
-    # default, not figure8.yaml's 30 s (kept there for 2048-sample PIAug solves and KISS-ICP on
-    # busy cores). Here the mapping is the INS path, 17 ms a sweep (mapping_bench.md), and
-    # each fault silences a barrier party on purpose: each such wait costs the whole timeout
-    # of wall time and no simulated time.
-    barrier_timeout: float = 3.0
+    # default (SimNodeConfig), not figure8.yaml's 30 s (kept there for 2048-sample PIAug
+    # solves and KISS-ICP on busy cores). Here the mapping is the INS path, 17 ms a sweep
+    # (mapping_bench.md), and each fault silences a barrier party on purpose: each such wait
+    # costs the whole timeout of wall time and no simulated time.
+    barrier_timeout: float = SimNodeConfig.barrier_timeout
 
 
 def _sim_time(graph, t0: list) -> float:
@@ -133,6 +134,10 @@ def run_faults(plan: FaultPlan, out_dir: pathlib.Path, params_file: Optional[str
     result = analyse(out_dir, plan, events, t0[0])
     result.update(error=error, deaths=deaths, wall_seconds=time.monotonic() - wall0,
                   plan=dataclasses.asdict(plan))
+    if (out_dir / 'truth.npz').is_file():
+        with np.load(out_dir / 'truth.npz') as truth:
+            sim_cpu = json.loads(str(truth['info']))['cpu_seconds']
+        result['cpu_seconds'] = f8.process_cpu(sup, sim_cpu)
     write_text_atomic(out_dir / 'faults.json', json.dumps(clean(result), indent=1))
     if 'faults' in result:
         write_text_atomic(out_dir / 'faults.md', markdown(result))
@@ -223,6 +228,9 @@ def markdown(result: dict) -> str:
     deaths = ', '.join(result.get('deaths', [])) or 'none'
     lines += ['', f'Processes that died on their own: {deaths}. Error: '
               f'{result.get("error") or "none"}. Wall time {result.get("wall_seconds", 0):.0f} s.']
+    if result.get('cpu_seconds'):
+        lines.append('CPU s: ' + ', '.join(f'{name} {s}' for name, s in
+                                           result['cpu_seconds'].items()) + '.')
     return '\n'.join(lines) + '\n'
 
 

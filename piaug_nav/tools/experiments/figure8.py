@@ -13,7 +13,7 @@ import json
 import math
 import pathlib
 import time
-from typing import Callable, List, NamedTuple, Optional, Sequence, Union
+from typing import Callable, Dict, List, NamedTuple, Optional, Sequence, Union
 
 import numpy as np
 
@@ -175,13 +175,22 @@ def run_once(model_path: str, cfg: Figure8Config, run_dir: pathlib.Path, index: 
         except ProcessDied as exc:
             error = f'{exc.name} died (exit {exc.returncode})'
             progress(f'{label}: {error}; last output:\n{exc.tail[-1500:]}')
-    cpu = {n: round(c.last_cpu, 1) for n, c in sup.children.items() if n != 'sim_node'}
     result = _result(model_path, cfg, run_dir, index, wps, truth_file,
                      time.monotonic() - wall0, error)
     if result.info:
-        result.info['cpu_seconds'] = {'sim_node': round(result.info.get('cpu_seconds', 0), 1),
-                                      **cpu}
+        result.info['cpu_seconds'] = process_cpu(sup, result.info.get('cpu_seconds', 0))
     return result
+
+
+def process_cpu(sup: Supervisor, sim_cpu: float) -> Dict[str, float]:
+    """Return each process's CPU seconds in a finished run (user + system).
+
+    sim_node's is its own count (``sim_cpu``, from its summary: it exits by itself, before the
+    supervisor could read it), the others' as the supervisor stopped them (NaN for one that
+    was gone by then).
+    """
+    return {'sim_node': round(sim_cpu, 1),
+            **{n: round(c.last_cpu, 1) for n, c in sup.children.items() if n != 'sim_node'}}
 
 
 def _result(model_path, cfg, run_dir, index, wps, truth_file, wall, error,
