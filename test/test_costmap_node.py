@@ -222,3 +222,43 @@ def test_a_sweep_that_arrives_before_its_ins_waits_for_it(launch, ros_client):
         ins_pub.publish(ins_message(t))
     assert ros_client.spin_until(lambda: len(grids) == 1, 20.0), node.output()
     assert node.alive() and 'Traceback' not in node.output()
+
+
+def _private_mb(pid: int) -> float:
+    """Return the process's private resident memory (RssAnon, MB)."""
+    for line in open(f'/proc/{pid}/status'):
+        if line.startswith('RssAnon:'):
+            return int(line.split()[1]) / 1024.0
+    raise AssertionError('no RssAnon')
+
+
+def test_a_60_mb_cloud_is_given_back_and_the_node_goes_on(launch, ros_client):
+    """Fast DDS keeps a reader's buffer at its largest sample, even one it never delivers.
+
+    A best-effort 60 MB cloud does not fit the 32 MiB shared-memory segment: it goes out in
+    UDP fragments, no callback runs for it, and the reader held about 60 MB from then on
+    (private memory 58 -> 116 MB before ``LargeMessages``). The node re-creates the reader and
+    still maps the sweeps sent after it.
+    """
+    node = launch('costmap_node', 'costmap_node', params='params/costmap_node.yaml',
+                  ros_args=KISS)
+    grids = ros_client.subscribe(OccupancyGrid, 'local_costmap')
+    pub = _publisher(ros_client)
+    _feed(ros_client, pub, grids, 300.0, node)
+    ros_client.spin_for(2.0)  # let the first sweep's allocations settle
+    before = _private_mb(node.popen.pid)
+    n = 60_000_000 // 22  # the velodyne layout: 22 bytes per point
+    xyz = np.random.default_rng(0).uniform(-50, 50, (n, 3)).astype(np.float32)
+    pub.publish(msgs.arrays_to_pointcloud2(
+        {'x': xyz[:, 0], 'y': xyz[:, 1], 'z': xyz[:, 2], 'time': np.zeros(n, np.float32)},
+        msgs.make_header(300.1, 'velodyne_1')))
+    del xyz
+    assert ros_client.spin_until(lambda: 'reader re-created' in node.output(), 20.0), \
+        node.output()
+    ros_client.spin_for(1.5)  # the trim follows the re-creation in the same tick
+    grown = _private_mb(node.popen.pid) - before
+    assert grown < 20.0, (grown, node.output())  # 58 MB without the re-creation
+    assert ros_client.spin_until(lambda: pub.get_subscription_count() > 0, 10.0)
+    ros_client.spin_for(0.5)  # the new reader matches this publisher
+    _feed(ros_client, pub, grids, 300.2, node)
+    assert node.alive() and 'Traceback' not in node.output()

@@ -24,6 +24,7 @@ import time
 from geometry_msgs.msg import TwistStamped
 from nav_msgs.msg import OccupancyGrid, Odometry, Path
 import numpy as np
+from piaug_msgs.msg import MPPIStatus
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import (DurabilityPolicy, qos_profile_sensor_data, QoSProfile,
@@ -39,6 +40,7 @@ from piaug_nav.ros import msgs  # noqa: E402
 
 BIN = pathlib.Path(sys.executable).parent
 BURST = 2000
+BURSTS = 3  # bursts of BURST messages, 3 s apart
 CLOUD_BYTES = 60_000_000
 
 
@@ -62,6 +64,8 @@ class Client:
         return predicate()
 
     def close(self) -> None:
+        if not self.context.ok():
+            return
         self.executor.shutdown()
         self.node.destroy_node()
         rclpy.try_shutdown(context=self.context)
@@ -84,11 +88,19 @@ def stop(proc: subprocess.Popen) -> None:
             proc.wait(5)
 
 
-def rss_mb(pid: int) -> float:
+def memory_mb(pid: int) -> dict:
+    """Return the process's resident memory (MB): all, private (anon) and shared memory.
+
+    ``shmem`` is mostly the Fast DDS shared-memory segments of the other participants that
+    this process maps to read their samples: their owners' memory, counted here too.
+    """
+    keys = {'VmRSS:': 'rss', 'RssAnon:': 'anon', 'RssShmem:': 'shmem'}
+    out = {}
     for line in pathlib.Path(f'/proc/{pid}/status').read_text().splitlines():
-        if line.startswith('VmRSS:'):
-            return int(line.split()[1]) / 1024.0
-    return float('nan')
+        key = line.split(maxsplit=1)[0] if line else ''
+        if key in keys:
+            out[keys[key]] = int(line.split()[1]) / 1024.0
+    return out
 
 
 def odometry(t: float) -> Odometry:
@@ -99,14 +111,19 @@ def odometry(t: float) -> Odometry:
 
 def bench_burst(root: pathlib.Path, logs: pathlib.Path, samples: int) -> dict:
     """Return /cmd rates (node stamps) at rest and during the 2000-message burst."""
-    proc = start(root, 'mppi_node', ['--params-file', str(REPO / 'params/mppi.yaml'), '-p',
-                                     'device:=cpu', '-p', f'mppi.num_samples:={samples}'],
+    # the conventions given (a standing client cannot let the node detect them: it would
+    # stay STALE_INPUT and its /cmd would be the watchdog's, not the solve's)
+    proc = start(root, 'mppi_node', ['--params-file', str(REPO / 'params/mppi.yaml'),
+                                     '--params-file', str(REPO / 'params/simulator.yaml'),
+                                     '-p', 'device:=cpu', '-p', f'mppi.num_samples:={samples}'],
                  logs / f'mppi_{root.name}.log')
     c = Client()
     try:
         n = c.node
         cmds = []
         n.create_subscription(TwistStamped, 'cmd', cmds.append, 1000)  # none lost in the burst
+        statuses = []
+        n.create_subscription(MPPIStatus, 'mppi/status', statuses.append, 1000)
         odom = n.create_publisher(Odometry, 'odometry/filtered_odom', 10)
         steer = n.create_publisher(Float32, 'ros_talon/current_position', 10)
         grid_pub = n.create_publisher(OccupancyGrid, 'local_costmap', 10)
@@ -134,18 +151,33 @@ def bench_burst(root: pathlib.Path, logs: pathlib.Path, samples: int) -> dict:
             stamps = [msgs.stamp_to_sec(m.header.stamp) for m in cmds]
             inside = [s for s in stamps if t0 <= s <= t1]
             return len(inside) / (t1 - t0), len(inside)
+
+        def ok(t0, t1):  # statuses OK (a plan solved and published) of those in [t0, t1]
+            inside = [m.status for m in statuses if t0 <= msgs.stamp_to_sec(m.header.stamp) <= t1]
+            return sum(s == MPPIStatus.OK for s in inside), len(inside)
+
+        def gap(t0, t1):  # the longest time without a /cmd in [t0, t1] (s)
+            stamps = sorted(msgs.stamp_to_sec(m.header.stamp) for m in cmds)
+            return float(np.diff([t0] + [s for s in stamps if t0 < s < t1] + [t1]).max())
         t0 = time.time()
         c.spin_for(5.0)
         rest = rate(t0, time.time())
-        b0 = time.time()
-        for _ in range(BURST):  # as fast as this client can; /cmd is read afterwards
-            odom.publish(odometry(time.time()))
-        b1 = time.time()
-        c.spin_for(1.0)
-        burst = rate(b0, b1)
-        burst_1s = rate(b0, max(b1, b0 + 1.0))
-        return {'rest_hz': rest[0], 'rest_cmds': rest[1], 'burst_s': b1 - b0,
-                'burst_hz': burst[0], 'burst_cmds': burst[1], 'burst_window_1s_hz': burst_1s[0]}
+        result = {'rest_hz': rest[0], 'rest_cmds': rest[1], 'rest_max_gap_s': gap(t0, time.time()),
+                  'bursts': []}
+        for _ in range(BURSTS):
+            b0 = time.time()
+            for _ in range(BURST):  # as fast as this client can; /cmd is read afterwards
+                odom.publish(odometry(time.time()))
+            b1 = time.time()
+            c.spin_for(1.0)
+            burst, burst_1s = rate(b0, b1), rate(b0, max(b1, b0 + 1.0))
+            result['bursts'].append({
+                'burst_s': b1 - b0, 'burst_hz': burst[0], 'burst_cmds': burst[1],
+                'window_1s_hz': burst_1s[0], 'max_gap_s': gap(b0, b0 + 1.0),
+                'ok_statuses_1s': ok(b0, b0 + 1.0)})
+            c.spin_for(2.0)
+        result['ok_statuses_rest'] = ok(t0, t0 + 5.0)
+        return result
     finally:
         c.close()
         stop(proc)
@@ -161,7 +193,11 @@ def big_cloud(stamp: float) -> PointCloud2:
 
 
 def bench_memory(root: pathlib.Path, exe: str, logs: pathlib.Path, cloud: PointCloud2) -> dict:
-    """Return the node's RSS (MB) before, 3 s and 8 s after one 60 MB cloud."""
+    """Return the node's memory (MB) before, 3 s and 8 s after one 60 MB cloud.
+
+    And 3 s after the sender (this client's participant, with its shared-memory segment)
+    has gone.
+    """
     proc = start(root, exe, ['--params-file', str(REPO / f'params/{exe}.yaml'), '-p',
                              'pose_source:=kiss'] if exe == 'costmap_node' else
                  ['--params-file', str(REPO / f'params/{exe}.yaml')],
@@ -173,15 +209,20 @@ def bench_memory(root: pathlib.Path, exe: str, logs: pathlib.Path, cloud: PointC
         if not c.spin_until(lambda: pub.get_subscription_count() > 0, 60):
             raise RuntimeError(f'{exe} ({root}) did not subscribe')
         c.spin_for(3.0)
-        before = rss_mb(proc.pid)
+        readings = {'before': memory_mb(proc.pid)}
         pub.publish(cloud)
         c.spin_for(3.0)
-        after3 = rss_mb(proc.pid)
+        readings['after_3s'] = memory_mb(proc.pid)
         c.spin_for(5.0)
-        after8 = rss_mb(proc.pid)
-        alive = proc.poll() is None
-        return {'before_mb': before, 'after_3s_mb': after3, 'after_8s_mb': after8,
-                'ratio_3s': after3 / before, 'ratio_8s': after8 / before, 'alive': alive}
+        readings['after_8s'] = memory_mb(proc.pid)
+        c.close()
+        time.sleep(3.0)
+        readings['sender_gone_3s'] = memory_mb(proc.pid)
+        before = readings['before']
+        return {'readings': readings, 'alive': proc.poll() is None,
+                'ratio_8s': readings['after_8s']['rss'] / before['rss'],
+                'ratio_anon_8s': readings['after_8s']['anon'] / before['anon'],
+                'ratio_sender_gone': readings['sender_gone_3s']['rss'] / before['rss']}
     finally:
         c.close()
         stop(proc)
@@ -230,17 +271,35 @@ def main() -> int:
              f'{result["load_start"]:.1f} at the start, {os.getloadavg()[0]:.1f} at the end; '
              f'mppi_node: params/mppi.yaml, KBM on cpu, {args.samples} samples; clouds: '
              'pose_source kiss for costmap_node).', '',
-             '| code | /cmd at rest | /cmd during the 2000-message burst (s) | '
-             'map_node RSS before -> 3 s / 8 s after (ratio) | costmap_node RSS before -> '
-             '3 s / 8 s after (ratio) | alive |', '|---|---|---|---|---|---|']
+             '| code | /cmd at rest (longest gap) | burst | burst length | /cmd during the '
+             'burst | in the 1 s from its start | longest gap in that 1 s | statuses OK in it '
+             '| alive |', '|---|---|---|---|---|---|---|---|---|']
     for name, run in result['runs'].items():
-        b, m, k = run['burst'], run['map_node'], run['costmap_node']
-        lines.append(
-            f'| {name} | {b["rest_hz"]:.1f} Hz | {b["burst_hz"]:.1f} Hz ({b["burst_s"]:.2f} s, '
-            f'{b["burst_cmds"]} cmds; 1 s window {b["burst_window_1s_hz"]:.1f} Hz) | '
-            f'{m["before_mb"]:.0f} -> {m["after_3s_mb"]:.0f} / {m["after_8s_mb"]:.0f} MB '
-            f'({m["ratio_8s"]:.2f}) | {k["before_mb"]:.0f} -> {k["after_3s_mb"]:.0f} / '
-            f'{k["after_8s_mb"]:.0f} MB ({k["ratio_8s"]:.2f}) | {m["alive"] and k["alive"]} |')
+        b = run['burst']
+        alive = all(run[exe]['alive'] for exe in ('map_node', 'costmap_node'))
+        for i, burst in enumerate(b['bursts']):
+            rest = f'{b["rest_hz"]:.1f} Hz ({b["rest_max_gap_s"]:.2f} s)' if i == 0 else ''
+            lines.append(
+                f'| {name if i == 0 else ""} | {rest} | {i + 1} | {burst["burst_s"]:.2f} s | '
+                f'{burst["burst_hz"]:.1f} Hz ({burst["burst_cmds"]} cmds) | '
+                f'{burst["window_1s_hz"]:.1f} Hz | {burst["max_gap_s"]:.2f} s | '
+                + '%d/%d' % tuple(burst['ok_statuses_1s']) + f' | {alive} |')
+    lines += ['', 'Resident memory (MB): all (VmRSS) and, in brackets, private (RssAnon) / '
+              "shared (RssShmem: mostly the sender's Fast DDS shared-memory segment, mapped "
+              'to read its samples).', '',
+              '| code | node | before | 3 s after the cloud | 8 s after | 3 s after the sender '
+              'left | ratio 8 s: all (private) | ratio, sender gone |',
+              '|---|---|---|---|---|---|---|---|']
+
+    def cell(r):
+        return f'{r["rss"]:.0f} ({r["anon"]:.0f} / {r["shmem"]:.0f})'
+    for name, run in result['runs'].items():
+        for exe in ('map_node', 'costmap_node'):
+            m, r = run[exe], run[exe]['readings']
+            lines.append(f'| {name} | {exe} | {cell(r["before"])} | {cell(r["after_3s"])} | '
+                         f'{cell(r["after_8s"])} | {cell(r["sender_gone_3s"])} | '
+                         f'{m["ratio_8s"]:.2f} ({m["ratio_anon_8s"]:.2f}) | '
+                         f'{m["ratio_sender_gone"]:.2f} |')
     write_text_atomic(REPO / f'{args.out}.md', '\n'.join(lines) + '\n')
     write_text_atomic(REPO / f'{args.out}.json', json.dumps(result, indent=1) + '\n')
     return 0

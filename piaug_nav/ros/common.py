@@ -9,11 +9,12 @@ while the context is still valid (mppi_node publishes its stop there); a callbac
 import ctypes
 import functools
 import importlib
+import os
 import re
 import signal
 import struct
 import sys
-from typing import Callable, List, Optional
+from typing import Callable, Dict, List, Optional
 
 import numpy as np
 import rclpy
@@ -178,7 +179,8 @@ def run_node(make_node: Callable[[], Node], args: Optional[List[str]] = None) ->
         rclpy.try_shutdown()
 
 
-TRIM_BYTES = 8 << 20  # a dropped cloud this large: give the freed memory back to the OS
+TRIM_BYTES = 8 << 20  # a message this large: give its memory back (LargeMessages)
+RSS_JUMP = 32 << 20  # resident memory gained in one tick that LargeMessages gives back
 
 
 def read_cloud(msg: PointCloud2, limits: InputLimits = InputLimits()):
@@ -193,25 +195,75 @@ def read_cloud(msg: PointCloud2, limits: InputLimits = InputLimits()):
     return points, columns.get('time')
 
 
-class CloudMemory:
-    """Hand the memory of a large dropped message back to the OS once the callback is over.
+def resident_bytes() -> int:
+    """Return this process's resident memory (bytes); 0 where /proc is not there."""
+    try:
+        with open('/proc/self/statm') as f:
+            return int(f.read().split()[1]) * os.sysconf('SC_PAGE_SIZE')
+    except (OSError, ValueError, IndexError):  # pragma: no cover - not Linux
+        return 0
 
-    rclpy frees the message after the callback returns, so the trim runs on the node's next
-    ``tick`` (a 1 Hz timer): without it glibc keeps the freed heap (90 MB of a 60 MB cloud).
+
+class LargeMessages:
+    """Give the memory of a large message back to the OS: its reader re-created, heap trimmed.
+
+    Two things keep it otherwise. glibc keeps freed heap (rclpy frees a message after its
+    callback returns, so the trim runs on the node's next ``tick``, a 1 Hz timer). And Fast DDS,
+    as rmw_fastrtps configures its readers (history memory PREALLOCATED_WITH_REALLOC), keeps a
+    reader's sample buffer at the largest sample it has received, for the reader's life, even
+    a sample it never delivers: a best-effort 60 MB cloud, too large for the 32 MiB shared
+    memory segment, arrives in UDP fragments, some are lost, no callback runs, and the reader
+    holds 60-90 MB from then on (``docs/results/hostile_bench.md``). Destroying the reader frees
+    it. So the tick re-creates a subscription made here (same type, topic, QoS, callback as
+    ``diagnostics`` wrapped it, and group) after a message of at least ``TRIM_BYTES`` arrived
+    on it, and every one of them when the process's resident memory grew by ``RSS_JUMP``
+    since the last tick with no such message to explain it (which reader holds it cannot be
+    told). A message or two of a re-created topic may be missed while its new reader matches.
     """
 
-    def __init__(self) -> None:
-        self.pending = False
+    def __init__(self, node: Node) -> None:
+        self.node = node
+        self.subscriptions: List = []
+        self.pending: Dict[int, int] = {}  # index in subscriptions -> largest message (bytes)
+        self.recreated = 0  # readers re-created so far
+        self.resident = resident_bytes()
 
-    def dropped(self, msg) -> None:
-        """Note a dropped message; large ones are trimmed on the next tick."""
-        self.pending = self.pending or len(msg.data) >= TRIM_BYTES
+    def subscribe(self, msg_type, topic: str, callback: Callable, qos):
+        """Create a subscription whose large messages are handed back (``tick``)."""
+        index = len(self.subscriptions)
+
+        def noted(msg):
+            try:
+                return callback(msg)
+            finally:
+                size = len(getattr(msg, 'data', b''))
+                if size >= TRIM_BYTES:
+                    self.pending[index] = max(size, self.pending.get(index, 0))
+        sub = self.node.create_subscription(msg_type, topic, noted, qos)
+        self.subscriptions.append(sub)
+        return sub
 
     def tick(self) -> None:
-        """Trim the heap if a large message was dropped since the last tick."""
-        if self.pending:
-            self.pending = False
+        """Re-create the readers that hold a large message's memory; trim the heap."""
+        resident, pending, self.pending = resident_bytes(), self.pending, {}
+        grew, self.resident = resident - self.resident, resident
+        why = {i: f'a {size / 1e6:.0f} MB message' for i, size in pending.items()}
+        if not why and grew >= RSS_JUMP:
+            why = {i: f'{grew / 1e6:.0f} MB resident gained in one tick, no message that '
+                      f'large delivered: one too large to arrive whole?'
+                   for i in range(len(self.subscriptions))}
+        for index, reason in sorted(why.items()):
+            old = self.subscriptions[index]
+            self.node.destroy_subscription(old)
+            self.subscriptions[index] = self.node.create_subscription(
+                old.msg_type, old.topic, old.callback, old.qos_profile,
+                callback_group=old.callback_group, raw=old.raw)
+            self.recreated += 1
+            self.node.get_logger().warning(f'{old.topic}: reader re-created to give memory '
+                                           f'back ({reason})')
+        if why:
             trim_memory()
+            self.resident = resident_bytes()
 
 
 def message_class(msgtype: str):

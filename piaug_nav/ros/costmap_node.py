@@ -29,7 +29,7 @@ from piaug_nav.core.mapping.pipeline import CostmapNodeConfig, CostmapPipeline
 from piaug_nav.core.rig import CameraConfig
 from piaug_nav.core.validation import InvalidInput, reason_of, ReasonLog
 from piaug_nav.ros import diagnostics, msgs
-from piaug_nav.ros.common import (CloudMemory, contained, read_cloud, ReasonWarnings, run_node,
+from piaug_nav.ros.common import (contained, LargeMessages, read_cloud, ReasonWarnings, run_node,
                                   WARN_PERIOD)
 from piaug_nav.ros.params import declare_config
 
@@ -75,7 +75,7 @@ class CostmapNode(ReasonWarnings, Node):
         self.conventions = OnlineDetector(self.config.conventions)  # of the INS odometry
         self.previous: Optional[tuple] = None  # (stamp, vehicle pose) for the twist
         self.pending: collections.deque = collections.deque()  # sweeps waiting for the INS
-        self.memory = CloudMemory()
+        self.memory = LargeMessages(self)
         self.create_timer(1.0, self.memory.tick)
         self.odom_pub = self.create_publisher(Odometry, 'kiss/odometry', RELIABLE)
         self.costmap_pub = self.create_publisher(OccupancyGrid, 'local_costmap', RELIABLE)
@@ -90,8 +90,8 @@ class CostmapNode(ReasonWarnings, Node):
         elif self.config.publish_tf:
             self.tf_pub = self.create_publisher(TFMessage, '/tf', 100)
             self.static_pub = self.create_publisher(TFMessage, '/tf_static', LATCHED)
-        self.create_subscription(PointCloud2, 'velodyne_1/velodyne_points', self.on_cloud,
-                                 qos_profile_sensor_data)
+        self.memory.subscribe(PointCloud2, 'velodyne_1/velodyne_points', self.on_cloud,
+                              qos_profile_sensor_data)
         if self.config.pose_source != 'kiss':
             self.create_subscription(Odometry, self.config.ins.topic, self.on_ins, INS_QOS)
         self.get_logger().info(f'costmap {self.config.grid.cells}^2 cells of '
@@ -135,7 +135,6 @@ class CostmapNode(ReasonWarnings, Node):
         try:
             points, times = read_cloud(msg, self.config.limits)
         except ValueError as exc:
-            self.memory.dropped(msg)
             self.warn('cloud ' + reason_of(exc), f'skipped a malformed cloud: {exc}')
             return
         ins = self.pipeline.ins

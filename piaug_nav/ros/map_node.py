@@ -26,7 +26,7 @@ from piaug_nav.core.mapping.odometry import Skipped
 from piaug_nav.core.mapping.pipeline import MapNodeConfig, MapPipeline
 from piaug_nav.core.validation import reason_of, ReasonLog
 from piaug_nav.ros import diagnostics, markers, msgs
-from piaug_nav.ros.common import (CloudMemory, contained, read_cloud, ReasonWarnings, run_node,
+from piaug_nav.ros.common import (contained, LargeMessages, read_cloud, ReasonWarnings, run_node,
                                   WARN_PERIOD)
 from piaug_nav.ros.params import declare_config
 
@@ -51,21 +51,20 @@ class MapNode(ReasonWarnings, Node):
         self.config: MapNodeConfig = declare_config(self, MapNodeConfig())
         self.pipeline = MapPipeline(self.config)
         self.image: Optional[Tuple[float, np.ndarray]] = None
-        self.memory = CloudMemory()
+        self.memory = LargeMessages(self)
         self.create_timer(1.0, self.memory.tick)
         self.poses = collections.OrderedDict()  # stamp ns -> vehicle pose (registered input)
         self.pending = collections.OrderedDict()  # stamp ns -> odom points awaiting a pose
         self.maps_pub = self.create_publisher(LocalMaps, 'local_maps', RELIABLE)
         sensor = qos_profile_sensor_data
-        self.create_subscription(Image, 'multisense/left/image_rect_color', self.on_image,
-                                 sensor)
+        self.memory.subscribe(Image, 'multisense/left/image_rect_color', self.on_image, sensor)
         if self.config.use_registered_points:
-            self.create_subscription(PointCloud2, 'kiss/registered_points', self.on_registered,
-                                     sensor)
+            self.memory.subscribe(PointCloud2, 'kiss/registered_points', self.on_registered,
+                                  sensor)
             self.create_subscription(Odometry, 'kiss/odometry', self.on_odometry, RELIABLE)
         else:
-            self.create_subscription(PointCloud2, 'velodyne_1/velodyne_points', self.on_cloud,
-                                     sensor)
+            self.memory.subscribe(PointCloud2, 'velodyne_1/velodyne_points', self.on_cloud,
+                                  sensor)
         c = self.config.local_maps
         self.get_logger().info(f'local maps {c.width}x{c.height}, x [{c.x_min}, {c.x_max}] '
                                f'y [{c.y_min}, {c.y_max}] m')
@@ -85,7 +84,6 @@ class MapNode(ReasonWarnings, Node):
             self.image = (msgs.stamp_to_sec(msg.header.stamp),
                           msgs.image_to_rgb(msg, self.config.limits))
         except ValueError as exc:
-            self.memory.dropped(msg)
             self.warn('image ' + reason_of(exc), f'skipped an image: {exc}')
 
     def image_for(self, stamp: float) -> Optional[np.ndarray]:
@@ -103,7 +101,6 @@ class MapNode(ReasonWarnings, Node):
             points, times = read_cloud(msg, self.config.limits)
             registered = self.pipeline.odometry.register(points, times, stamp)
         except ValueError as exc:
-            self.memory.dropped(msg)
             registered = Skipped(stamp, f'malformed cloud: {exc}', 'cloud ' + reason_of(exc))
         if isinstance(registered, Skipped):
             self.warn(registered.kind, f'skipped a cloud at {stamp:.3f}: {registered.reason}')
@@ -115,7 +112,6 @@ class MapNode(ReasonWarnings, Node):
         try:
             points, _ = read_cloud(msg, self.config.limits)
         except ValueError as exc:
-            self.memory.dropped(msg)
             self.warn('registered cloud ' + reason_of(exc),
                       f'skipped a malformed registered cloud: {exc}')
             return
