@@ -17,6 +17,7 @@ from typing import Dict, List
 
 import numpy as np
 from rclpy.clock import Clock, ClockType
+from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 
@@ -28,6 +29,12 @@ from piaug_nav.ros.common import message_class, raw_stamp, run_node
 from piaug_nav.ros.params import declare_config
 
 QOS = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE)
+# No QoS event handlers: rclpy's default ones (incompatible QoS / type warnings) are two
+# waitables per subscription that the executor visits on every message; without them this
+# node's executor costs about a third less CPU per message (12 subscriptions, 3000 messages:
+# 0.75-0.81 s against 1.13-1.25 s). A topic that delivers nothing shows as 0 messages in
+# the record and in the reports built on it.
+NO_EVENTS = SubscriptionEventCallbacks(use_default_callbacks=False)
 
 
 def header_first(cls) -> bool:
@@ -79,7 +86,8 @@ class MonitorNode(Node):
                 callback = self._raw_callback(entry)
             else:
                 callback = self._callback(entry)
-            self.create_subscription(cls, topic, callback, QOS, raw=raw and header_first(cls))
+            self.create_subscription(cls, topic, callback, QOS, raw=raw and header_first(cls),
+                                     event_callbacks=NO_EVENTS)
         wall = Clock(clock_type=ClockType.STEADY_TIME)
         if self.cfg.graph_file:
             self.create_timer(self.cfg.graph_period, self.write_graph, clock=wall)
