@@ -106,3 +106,25 @@ def test_local_maps_from_registered_points(launch, ros_client):
     assert ros_client.spin_until(lambda: got, 20.0), node.output()
     _check_maps(got[-1], coloured=False)
     assert msgs.stamp_to_sec(got[-1].header.stamp) == 70.0
+
+
+def test_a_stream_of_large_images_keeps_its_reader_and_a_pause_gives_it_back(launch,
+                                                                             ros_client):
+    """11 MB images at 5 Hz (a 12 MP camera) keep their reader; a pause gives it back.
+
+    Re-creating the reader while they flow would only lose messages (the next one allocates
+    the same buffer); once they stop, it is re-created (``core.memory.LargeMessagePolicy``).
+    """
+    node = launch('map_node', 'map_node', params='params/map_node.yaml')
+    image_pub, = _publishers(ros_client, [
+        (Image, 'multisense/left/image_rect_color', qos_profile_sensor_data)])
+    big = msgs.numpy_to_image(np.full((1500, 2500, 3), 90, np.uint8), 'bgr8',
+                              msgs.make_header(80.0, 'camera'))
+    for _ in range(20):  # 4 s: three or four of the node's 1 Hz memory ticks
+        image_pub.publish(big)
+        ros_client.spin_for(0.2)
+        assert 'reader re-created' not in node.output(), node.output()
+    assert ros_client.spin_until(lambda: 'reader re-created' in node.output(), 5.0), \
+        node.output()
+    assert 'a 11 MB message, none since' in node.output(), node.output()
+    assert node.alive() and 'Traceback' not in node.output()

@@ -14,7 +14,7 @@ import re
 import signal
 import struct
 import sys
-from typing import Callable, Dict, List, Optional
+from typing import Callable, List, Optional
 
 import numpy as np
 import rclpy
@@ -26,6 +26,7 @@ from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import PointCloud2
 
 from piaug_nav.core.errors import UserError
+from piaug_nav.core.memory import LargeMessagePolicy
 from piaug_nav.core.validation import InputLimits, reason_of, ReasonLog
 from piaug_nav.ros import msgs
 
@@ -179,10 +180,6 @@ def run_node(make_node: Callable[[], Node], args: Optional[List[str]] = None) ->
         rclpy.try_shutdown()
 
 
-TRIM_BYTES = 8 << 20  # a message this large: give its memory back (LargeMessages)
-RSS_JUMP = 32 << 20  # resident memory gained in one tick that LargeMessages gives back
-
-
 def read_cloud(msg: PointCloud2, limits: InputLimits = InputLimits()):
     """Return (points (N, 3), times (N,) or None) of a cloud; raise ValueError if malformed.
 
@@ -215,18 +212,17 @@ class LargeMessages:
     memory segment, arrives in UDP fragments, some are lost, no callback runs, and the reader
     holds 60-90 MB from then on (``docs/results/hostile_bench.md``). Destroying the reader frees
     it. So the tick re-creates a subscription made here (same type, topic, QoS, callback as
-    ``diagnostics`` wrapped it, and group) after a message of at least ``TRIM_BYTES`` arrived
-    on it, and every one of them when the process's resident memory grew by ``RSS_JUMP``
-    since the last tick with no such message to explain it (which reader holds it cannot be
-    told). A message or two of a re-created topic may be missed while its new reader matches.
+    ``diagnostics`` wrapped it, and group) when ``core.memory.LargeMessagePolicy`` says so: its
+    stream went back to messages under half the largest one it holds (a stream of large
+    messages keeps its reader), or resident memory jumped with no large message delivered. A
+    message or two of a re-created topic may be missed while its new reader matches.
     """
 
     def __init__(self, node: Node) -> None:
         self.node = node
         self.subscriptions: List = []
-        self.pending: Dict[int, int] = {}  # index in subscriptions -> largest message (bytes)
+        self.policy = LargeMessagePolicy(resident_bytes())
         self.recreated = 0  # readers re-created so far
-        self.resident = resident_bytes()
 
     def subscribe(self, msg_type, topic: str, callback: Callable, qos):
         """Create a subscription whose large messages are handed back (``tick``)."""
@@ -236,22 +232,14 @@ class LargeMessages:
             try:
                 return callback(msg)
             finally:
-                size = len(getattr(msg, 'data', b''))
-                if size >= TRIM_BYTES:
-                    self.pending[index] = max(size, self.pending.get(index, 0))
+                self.policy.delivered(index, len(getattr(msg, 'data', b'')))
         sub = self.node.create_subscription(msg_type, topic, noted, qos)
         self.subscriptions.append(sub)
         return sub
 
     def tick(self) -> None:
         """Re-create the readers that hold a large message's memory; trim the heap."""
-        resident, pending, self.pending = resident_bytes(), self.pending, {}
-        grew, self.resident = resident - self.resident, resident
-        why = {i: f'a {size / 1e6:.0f} MB message' for i, size in pending.items()}
-        if not why and grew >= RSS_JUMP:
-            why = {i: f'{grew / 1e6:.0f} MB resident gained in one tick, no message that '
-                      f'large delivered: one too large to arrive whole?'
-                   for i in range(len(self.subscriptions))}
+        why = self.policy.period(resident_bytes(), len(self.subscriptions))
         for index, reason in sorted(why.items()):
             old = self.subscriptions[index]
             self.node.destroy_subscription(old)
@@ -263,7 +251,7 @@ class LargeMessages:
                                            f'back ({reason})')
         if why:
             trim_memory()
-            self.resident = resident_bytes()
+            self.policy.recreated(resident_bytes())
 
 
 def message_class(msgtype: str):

@@ -1,0 +1,75 @@
+"""core.memory.LargeMessagePolicy: which readers a node re-creates to give memory back."""
+
+from piaug_nav.core.memory import LargeMessagePolicy, RSS_JUMP, TRIM_BYTES
+
+MB = 1 << 20
+
+
+def test_a_one_off_large_message_is_given_back_once_the_stream_is_small_again():
+    policy = LargeMessagePolicy(resident=100 * MB)
+    policy.delivered(0, 2 * MB)
+    policy.delivered(0, 60 * MB)
+    # the period in which it arrived: the buffer may still be in use by the stream
+    assert policy.period(resident=160 * MB, readers=2) == {}
+    policy.delivered(0, 2 * MB)
+    why = policy.period(resident=160 * MB, readers=2)
+    assert list(why) == [0] and why[0].startswith('a 63 MB message, 2.1 MB ones since')
+    policy.recreated(resident=100 * MB)
+    policy.delivered(0, 2 * MB)
+    assert policy.period(resident=100 * MB, readers=2) == {}  # once only
+
+
+def test_a_large_message_then_silence_is_given_back():
+    policy = LargeMessagePolicy(resident=0)
+    policy.delivered(1, TRIM_BYTES)
+    assert policy.period(resident=0, readers=2) == {}
+    assert policy.period(resident=0, readers=2) == {1: 'a 8 MB message, none since'}
+
+
+def test_a_stream_of_large_messages_keeps_its_reader():
+    """A 12 MB cloud at 10 Hz (a 128-beam lidar): re-creating would only lose messages."""
+    policy = LargeMessagePolicy(resident=0)
+    for second in range(5):
+        for _ in range(10):
+            policy.delivered(0, 12 * MB + second)  # sizes vary a little
+        assert policy.period(resident=0, readers=1) == {}
+    # a spike three times the stream's size is given back; the stream's own size is not
+    policy.delivered(0, 36 * MB)
+    policy.delivered(0, 12 * MB)
+    assert policy.period(resident=0, readers=1) == {}
+    policy.delivered(0, 12 * MB)
+    assert list(policy.period(resident=0, readers=1)) == [0]
+    policy.delivered(0, 12 * MB)
+    assert policy.period(resident=0, readers=1) == {}
+
+
+def test_messages_under_the_threshold_are_never_given_back():
+    policy = LargeMessagePolicy(resident=0)
+    policy.delivered(0, TRIM_BYTES - 1)
+    assert policy.period(resident=0, readers=1) == {}
+    assert policy.period(resident=0, readers=1) == {}
+
+
+def test_a_resident_jump_with_nothing_large_delivered_re_creates_every_reader():
+    policy = LargeMessagePolicy(resident=50 * MB)
+    policy.delivered(0, 1 * MB)
+    why = policy.period(resident=50 * MB + RSS_JUMP, readers=3)
+    assert sorted(why) == [0, 1, 2] and 'one too large to arrive whole' in why[2]
+    # just under the jump: nothing
+    assert policy.period(resident=50 * MB + 2 * RSS_JUMP - 1, readers=3) == {}
+
+
+def test_a_resident_jump_explained_by_a_large_delivery_is_not_a_lost_message():
+    policy = LargeMessagePolicy(resident=0)
+    policy.delivered(0, 40 * MB)
+    assert policy.period(resident=2 * RSS_JUMP, readers=3) == {}
+
+
+def test_the_jump_is_measured_from_the_memory_after_the_re_creation():
+    policy = LargeMessagePolicy(resident=0)
+    policy.delivered(0, 60 * MB)
+    policy.period(resident=60 * MB, readers=1)
+    assert list(policy.period(resident=60 * MB, readers=1)) == [0]
+    policy.recreated(resident=1 * MB)
+    # 60 MB -> 1 MB -> 1 MB + RSS_JUMP: a jump of RSS_JUMP from the trimmed base
+    assert list(policy.period(resident=1 * MB + RSS_JUMP, readers=1)) == [0]
