@@ -25,6 +25,9 @@ def _image(stamp: float) -> Image:
 def _publishers(ros_client, topics):
     pubs = [ros_client.node.create_publisher(tp, name, qos) for tp, name, qos in topics]
     assert ros_client.spin_until(lambda: all(p.get_subscription_count() > 0 for p in pubs), 20)
+    # The node may match these publishers a moment after we see its subscriptions; a
+    # best-effort message sent before that is lost (as in test_costmap_node._publisher).
+    ros_client.spin_for(0.5)
     return pubs
 
 
