@@ -131,10 +131,11 @@ def test_stall_floor_is_released_after_hold_and_not_armed_while_stopped():
     assert off.stalls == 0 and off.mppi.throttle_floor == 0.0
 
 
-PIAUG_MISS = ('issue 15 target missed (measured with the 16-minute PIAug: it creeps at a '
-              'throttle its network thinks moves the vehicle, stalls about 7 s in, the '
-              'watchdog fires 3 s later and the loop back takes longer than the 5 s left; '
-              'the 64-minute PIAug shipped since misses it too, 2026-12-17)')
+PIAUG_MISS = ('issue 15 target missed. The shipped 64-minute PIAug (traced 2026-12-23): no '
+              'stall, but it asks for throttle 0.03-0.35 only and drives at 1-2.8 m/s on a '
+              'left loop of about 5 m radius (steer -0.5 to -0.9): closest 5.0 m, 9 m away '
+              'at 15 s; the KBM drives the same loop at 4-6 m/s and arrives in 7.7 s. The '
+              '16-minute PIAug crept, stalled 7 s in and ran out of time after the watchdog)')
 
 
 @pytest.mark.parametrize('name', ['kbm', pytest.param(
