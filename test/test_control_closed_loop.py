@@ -131,11 +131,12 @@ def test_stall_floor_is_released_after_hold_and_not_armed_while_stopped():
     assert off.stalls == 0 and off.mppi.throttle_floor == 0.0
 
 
-PIAUG_MISS = ('issue 15 target missed. The shipped 64-minute PIAug (traced 2026-12-23): no '
-              'stall, but it asks for throttle 0.03-0.35 only and drives at 1-2.8 m/s on a '
-              'left loop of about 5 m radius (steer -0.5 to -0.9): closest 5.0 m, 9 m away '
-              'at 15 s; the KBM drives the same loop at 4-6 m/s and arrives in 7.7 s. The '
-              '16-minute PIAug crept, stalled 7 s in and ran out of time after the watchdog)')
+PIAUG_MISS = ('issue 15 target missed. The shipped 64-minute PIAug, seeing the simulated camera '
+              'and lidar maps (traced 2026-12-23): no stall, but it asks for throttle 0.04-0.38 '
+              'for 10 s and drives a left loop at 1-1.9 m/s (steer -0.5 to -0.9), then speeds '
+              'up to 4.4 m/s: closest 2.1 m in 15 s (blank image and maps: 5.0 m); the KBM '
+              'drives the same loop at 4-6 m/s and arrives in 7.7 s. The 16-minute PIAug crept, '
+              'stalled 7 s in and ran out of time after the watchdog)')
 
 
 @pytest.mark.parametrize('name', ['kbm', pytest.param(
@@ -145,13 +146,15 @@ def test_from_rest_beside_a_goal_behind_it_reaches_it_within_15_s(name):
 
     The goal lies behind and to the left, 5 m away, radius 1 m. The shipped model files and
     the default controller (turning-radius cost-to-go, turn primitives, stall watchdog),
-    with 256 samples; blank image and maps for PIAug (``helpers.sim_plant``).
+    with 256 samples; PIAug sees the simulator's camera image and the local maps that
+    map_node's mapping core builds from its lidar, as in the figure-8 (``helpers.sim_plant``).
     """
     from helpers.sim_plant import drive
     model = load_model(paths.models_dir() / f'{name}.pt')
     cfg = ControllerConfig(require_costmap=False, require_steering=False,
                            mppi=cc.MPPIConfig(num_samples=256))
-    controller, decisions, xy, speed = drive(model, [(-4.0, 3.0)], 1.0, 15.0, cfg)
+    controller, decisions, xy, speed = drive(model, [(-4.0, 3.0)], 1.0, 15.0, cfg,
+                                             observed=name != 'kbm')
     assert decisions[-1].status is Status.DONE, (
         f'not reached in 15 s: closest {np.linalg.norm(xy - (-4.0, 3.0), axis=1).min():.1f} m,'
         f' {controller.stalls} stall(s)')
@@ -167,3 +170,20 @@ def test_over_limit_is_the_timeout_up_to_float_rounding_either_way():
     assert over_limit(limit + 2e-6, limit)
     # a clock that jumped back makes the input stale by the size of the jump
     assert over_limit(-0.6, limit) and not over_limit(-0.4, limit)
+
+
+def test_the_observed_plant_shows_the_network_a_camera_image_and_lidar_maps():
+    """``helpers.sim_plant.Observations`` is not blank: the PIAug test above depends on it."""
+    from helpers.sim_plant import IMAGE, MAPS, Observations, Simulator, SimConfig, World, \
+        WorldConfig
+    sim = Simulator(SimConfig(), World.flat(WorldConfig(size=120.0)), (0.0, 0.0, 0.0))
+    seen = Observations(sim)
+    for _ in range(10):  # 0.5 s: five sweeps, five images
+        seen.add(sim.step(0.3, 0.0).messages)
+    assert seen.image is not IMAGE and seen.maps is not MAPS
+    assert seen.image.shape == IMAGE.shape and seen.maps.shape == MAPS.shape
+    assert 0.05 < float(seen.image.mean()) < 0.95
+    observed = seen.maps[:3].sum(0) > 0  # coloured cells of the RGB map
+    assert 200 < int(observed.sum()) < 64 * 64
+    heights = seen.maps[3:6][:, observed]  # min, max, mean of the flat ground: about 0
+    assert float(heights.abs().max()) < 0.3
