@@ -174,12 +174,10 @@ def test_over_limit_is_the_timeout_up_to_float_rounding_either_way():
 
 def test_the_observed_plant_shows_the_network_a_camera_image_and_lidar_maps():
     """``helpers.sim_plant.Observations`` is not blank: the PIAug test above depends on it."""
-    from helpers.sim_plant import IMAGE, MAPS, Observations, Simulator, SimConfig, World, \
-        WorldConfig
-    sim = Simulator(SimConfig(), World.flat(WorldConfig(size=120.0)), (0.0, 0.0, 0.0))
-    seen = Observations(sim)
+    from helpers.sim_plant import flat_simulator, IMAGE, MAPS, Observations
+    seen = Observations(flat_simulator())
     for _ in range(10):  # 0.5 s: five sweeps, five images
-        seen.add(sim.step(0.3, 0.0).messages)
+        seen.add(seen.sim.step(0.3, 0.0).messages)
     assert seen.image is not IMAGE and seen.maps is not MAPS
     assert seen.image.shape == IMAGE.shape and seen.maps.shape == MAPS.shape
     assert 0.05 < float(seen.image.mean()) < 0.95

@@ -12,65 +12,14 @@ poses (the ``odometry`` registration of ``piaug extract``); otherwise blank ones
 import math
 
 import numpy as np
-import torch
 
-from piaug_nav.core import paths
 from piaug_nav.core.control.controller import Controller, ControllerConfig, Inputs, Status
 from piaug_nav.core.control.mission import Mission
-from piaug_nav.core.dynamics.state import odometry_to_state
-from piaug_nav.core.sim.config import SimConfig, WorldConfig
-from piaug_nav.core.sim.kinematics import quaternion
-from piaug_nav.core.sim.simulator import Simulator
-from piaug_nav.core.sim.world import World
 from piaug_nav.core.waypoints import Waypoints
+from piaug_nav.tools.experiments.open_loop import (flat_simulator, IMAGE, MAPS, Observations,
+                                                   plant_state)
 
-IMAGE, MAPS = torch.zeros(3, 128, 128), torch.zeros(7, 64, 64)
-
-
-def plant_state(sim: Simulator) -> torch.Tensor:
-    """Return the (16,) network state of the simulator's true vehicle."""
-    s = sim.snapshot()
-    t = [torch.tensor(np.asarray(v, dtype=np.float64), dtype=torch.float32)
-         for v in (s.position, quaternion(*s.euler), s.linear, s.angular)]
-    return odometry_to_state(*t, torch.tensor(float(s.delta)))
-
-
-class Observations:
-    """The network's image and local maps from the simulator's camera and lidar messages."""
-
-    def __init__(self, sim: Simulator) -> None:
-        from piaug_nav.core.config import load_config
-        from piaug_nav.core.data.maps import LidarMaps
-        from piaug_nav.core.mapping.pipeline import MapNodeConfig
-        config = load_config(paths.params_file('map_node.yaml'), 'map_node',
-                             MapNodeConfig)
-        self.sim, self.image, self.maps = sim, IMAGE, MAPS
-        self.rgb = None  # the last camera image (H, W, 3) uint8, for colouring a sweep
-        self.lidar = LidarMaps(config, 'odometry', self.poses)
-
-    def poses(self, stamps_ns: np.ndarray) -> np.ndarray:
-        """Return the true vehicle pose matrices, (N, 4, 4), at the given stamps (ns)."""
-        position, rotation = self.sim.track.interpolate(stamps_ns)
-        out = np.tile(np.eye(4), (len(stamps_ns), 1, 1))
-        out[:, :3, :3], out[:, :3, 3] = rotation, position
-        return out
-
-    def add(self, messages) -> None:
-        """Take the camera images and lidar sweeps among one step's messages."""
-        from piaug_nav.core.dynamics.observations import image_to_tensor
-        from piaug_nav.core.sim.messages import CameraImage, LidarScan
-        for m in messages:
-            if isinstance(m.data, CameraImage):
-                self.rgb = m.data.image
-                self.image = image_to_tensor(self.rgb, 'rgb8')
-            elif isinstance(m.data, LidarScan):
-                p = m.data.points
-                xyz = np.stack([p['x'], p['y'], p['z']], axis=1).astype(np.float64)
-                frame = self.lidar.sweep(m.stamp_ns, xyz, p['time'].astype(np.float64),
-                                         self.rgb)
-                if frame is not None:
-                    self.maps = torch.cat([torch.from_numpy(frame.rgb).float() / 255.0,
-                                           torch.from_numpy(frame.heights).float()])
+__all__ = ['drive', 'IMAGE', 'MAPS', 'Observations', 'plant_state', 'flat_simulator']
 
 
 def drive(model, goals, radius: float, seconds: float, cfg: ControllerConfig,
@@ -81,8 +30,7 @@ def drive(model, goals, radius: float, seconds: float, cfg: ControllerConfig,
     :return: (controller, decisions, true xy (N, 2), true speed (N,)), one entry per 0.1 s
     control step.
     """
-    sim = Simulator(SimConfig(), World.flat(WorldConfig(size=120.0)), (0.0, 0.0, 0.0),
-                    sensors=observed)
+    sim = flat_simulator(sensors=observed)
     seen = Observations(sim) if observed else None
     controller = Controller(model, cfg)
     wps = Waypoints(np.array([[x, y, 0.0] for x, y in goals]), np.zeros(len(goals)),

@@ -1,0 +1,26 @@
+"""tools.experiments.open_loop: held commands on flat ground, models against the vehicle."""
+
+import json
+
+from piaug_nav.tools.experiments import open_loop as ol
+
+
+def test_a_small_run_writes_both_tables_with_the_truth_and_every_model(tmp_path, monkeypatch):
+    monkeypatch.setattr(ol, 'SPEED_THROTTLES', (0.0, 0.6))
+    monkeypatch.setattr(ol, 'SPEED_TIMES', (1.0, 2.0))
+    monkeypatch.setattr(ol, 'TURNS', ((0.45, 0.3, -0.8),))
+    monkeypatch.setattr(ol, 'TURN_SECONDS', 1.0)
+    monkeypatch.chdir(tmp_path)
+    repo = ol.paths.models_dir()
+    assert ol.main(['--models', str(repo / 'kbm.pt'), '--out', 'out']) == 0
+    result = json.loads((tmp_path / 'out/open_loop.json').read_text())
+    idle, full = result['speed']
+    assert idle['truth'] == [0.0, 0.0]  # throttle 0 from rest: the vehicle stands
+    assert 0.1 < full['truth'][0] < full['truth'][1]  # throttle 0.6 accelerates it
+    assert len(full['kbm']) == 2 and all(v > 0 for v in full['kbm'])
+    turn, = result['turning']
+    assert turn['start_speed'] > 0.5 and turn['truth'] > 0.2  # steer < 0: to the left
+    assert turn['kbm'] > 0.0
+    text = (tmp_path / 'out/open_loop.md').read_text()
+    assert '| 0.6 | ' in text and f"({turn['kbm'] / turn['truth']:.2f})" in text
+    assert result['command'].endswith('--out out') and str(tmp_path) not in result['command']
