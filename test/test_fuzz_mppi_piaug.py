@@ -63,3 +63,22 @@ def test_issue_0x0_image_and_local_maps_do_not_crash_piaug(piaug):
     empty.rgb, empty.heights, empty.valid = [], [], []
     piaug.starve('maps', [empty], now)
     assert 'local maps empty' in piaug.node.output() and 'image empty' in piaug.node.output()
+
+
+def test_a_large_image_is_given_back_and_the_controller_goes_on(piaug):
+    """An 11 MB image amid the feed's small ones is given back; the controller plans on.
+
+    A valid 2500 x 1500 rgb8 image amid the 256 x 136 feed: mppi_node's image reader is
+    re-created once the feed is small again (``LargeMessages``).
+    """
+    piaug.wait_ok()
+    before = piaug.node.output().count('reader re-created')
+    piaug.pubs['image'].publish(hostile.image(time.time(), 2500, 1500, 'rgb8'))
+    assert piaug.client.spin_until(
+        lambda: piaug.node.output().count('reader re-created') > before
+        or not piaug.node.alive(), 10.0), piaug.tail()
+    assert 'image_rect_color: reader re-created' in piaug.node.output(), piaug.tail()
+    start = len(piaug.statuses)
+    piaug.wait_ok()
+    assert piaug.client.spin_until(lambda: len(piaug.statuses) > start + 10, 10.0)
+    assert piaug.statuses[-1].status == MPPIStatus.OK, piaug.tail()

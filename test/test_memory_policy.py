@@ -73,3 +73,12 @@ def test_the_jump_is_measured_from_the_memory_after_the_re_creation():
     policy.recreated(resident=1 * MB)
     # 60 MB -> 1 MB -> 1 MB + RSS_JUMP: a jump of RSS_JUMP from the trimmed base
     assert list(policy.period(resident=1 * MB + RSS_JUMP, readers=1)) == [0]
+
+
+def test_without_the_resident_watch_a_jump_re_creates_nothing():
+    """mppi_node: its solve's own first allocations jump; only delivered messages count."""
+    policy = LargeMessagePolicy(resident=0, rss_jump=None)
+    assert policy.period(resident=10 * RSS_JUMP, readers=3) == {}
+    policy.delivered(2, 20 * MB)
+    policy.period(resident=10 * RSS_JUMP, readers=3)
+    assert list(policy.period(resident=20 * RSS_JUMP, readers=3)) == [2]

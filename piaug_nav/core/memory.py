@@ -11,7 +11,7 @@ message too large to arrive whole, which no callback sees; which reader holds it
 told).
 """
 
-from typing import Dict
+from typing import Dict, Optional
 
 TRIM_BYTES = 8 << 20  # a message this large is tracked: its reader may be re-created
 RSS_JUMP = 32 << 20  # resident memory gained in one period with no large message delivered
@@ -20,10 +20,15 @@ RSS_JUMP = 32 << 20  # resident memory gained in one period with no large messag
 class LargeMessagePolicy:
     """Track the messages delivered per reader; say at each period which to re-create."""
 
-    def __init__(self, resident: int) -> None:
+    def __init__(self, resident: int, rss_jump: Optional[int] = RSS_JUMP) -> None:
+        """Start with the process's resident memory (bytes).
+
+        :param rss_jump: the resident memory jump that re-creates every reader; None: never
+            (a process whose own allocations jump, as mppi_node's solve does at its first ticks)
+        """
         self.held: Dict[int, int] = {}  # reader -> largest message (bytes >= TRIM_BYTES) held
         self.recent: Dict[int, int] = {}  # reader -> largest message since the last period
-        self.resident = resident
+        self.resident, self.rss_jump = resident, rss_jump
 
     def delivered(self, reader: int, size: int) -> None:
         """Note a message of ``size`` bytes delivered on ``reader``."""
@@ -46,7 +51,8 @@ class LargeMessagePolicy:
                 why[reader] = (f'a {held / 1e6:.0f} MB message, '
                                + (f'{since / 1e6:.1f} MB ones since' if since else
                                   'none since'))
-        if not why and grew >= RSS_JUMP and max(recent.values(), default=0) < TRIM_BYTES:
+        if not why and self.rss_jump is not None and grew >= self.rss_jump \
+                and max(recent.values(), default=0) < TRIM_BYTES:
             why = {i: f'{grew / 1e6:.0f} MB resident gained in one period, no message that '
                       f'large delivered: one too large to arrive whole?' for i in range(readers)}
         for reader in why:

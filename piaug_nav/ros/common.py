@@ -26,7 +26,7 @@ from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import PointCloud2
 
 from piaug_nav.core.errors import UserError
-from piaug_nav.core.memory import LargeMessagePolicy
+from piaug_nav.core.memory import LargeMessagePolicy, RSS_JUMP
 from piaug_nav.core.validation import InputLimits, reason_of, ReasonLog
 from piaug_nav.ros import msgs
 
@@ -218,21 +218,30 @@ class LargeMessages:
     message or two of a re-created topic may be missed while its new reader matches.
     """
 
-    def __init__(self, node: Node) -> None:
+    def __init__(self, node: Node, watch_resident: bool = True) -> None:
+        """Watch ``node``'s readers made by ``subscribe``.
+
+        :param watch_resident: re-create every reader after a jump of resident memory
+        """
         self.node = node
         self.subscriptions: List = []
-        self.policy = LargeMessagePolicy(resident_bytes())
+        self.policy = LargeMessagePolicy(resident_bytes(),
+                                         RSS_JUMP if watch_resident else None)
         self.recreated = 0  # readers re-created so far
 
-    def subscribe(self, msg_type, topic: str, callback: Callable, qos):
-        """Create a subscription whose large messages are handed back (``tick``)."""
+    def subscribe(self, msg_type, topic: str, callback: Callable, qos,
+                  size: Callable = lambda msg: len(msg.data)):
+        """Create a subscription whose large messages are handed back (``tick``).
+
+        :param size: the bytes of a message (default: its ``data`` field's length)
+        """
         index = len(self.subscriptions)
 
         def noted(msg):
             try:
                 return callback(msg)
             finally:
-                self.policy.delivered(index, len(getattr(msg, 'data', b'')))
+                self.policy.delivered(index, size(msg))
         sub = self.node.create_subscription(msg_type, topic, noted, qos)
         self.subscriptions.append(sub)
         return sub

@@ -50,7 +50,7 @@ from piaug_nav.core.errors import UserError
 from piaug_nav.core.validation import ReasonLog
 from piaug_nav.core.waypoints import load_waypoints, Waypoints
 from piaug_nav.ros import diagnostics, markers, msgs
-from piaug_nav.ros.common import contained, ReasonWarnings, run_node
+from piaug_nav.ros.common import contained, LargeMessages, ReasonWarnings, run_node
 from piaug_nav.ros.params import declare_config
 from piaug_nav.ros.worker import Worker
 
@@ -106,12 +106,18 @@ class MPPINode(ReasonWarnings, Node):
         sensor, topics = qos_profile_sensor_data, self.cfg.topics
         self.create_subscription(Odometry, topics.odometry, self.on_odom, sensor)
         self.create_subscription(Float32, topics.steering, self.on_steering, sensor)
-        self.create_subscription(OccupancyGrid, topics.costmap, self.on_costmap, sensor)
+        # The readers of large messages give a large one's memory back once their stream is
+        # small again (LargeMessages); not on a jump of resident memory, which the solve's own
+        # first allocations make here.
+        self.memory = LargeMessages(self, watch_resident=False)
+        self.create_timer(1.0, self.memory.tick)
+        self.memory.subscribe(OccupancyGrid, topics.costmap, self.on_costmap, sensor)
         self.create_subscription(Path, topics.waypoints, self.on_waypoints, LATCHED)
         self.create_subscription(Bool, topics.intervention, self.on_intervention, 10)
         if self.controller.uses_observations:
-            self.create_subscription(Image, topics.image, self.on_image, sensor)
-            self.create_subscription(LocalMaps, topics.maps, self.on_maps, sensor)
+            self.memory.subscribe(Image, topics.image, self.on_image, sensor)
+            self.memory.subscribe(LocalMaps, topics.maps, self.on_maps, sensor,
+                                  size=lambda m: len(m.rgb) + 4 * len(m.heights) + len(m.valid))
         self.cmd_pub = self.create_publisher(TwistStamped, topics.cmd, 10)
         self.status_pub = self.create_publisher(MPPIStatus, topics.status, 10)
         self.plan_pub = self.create_publisher(Path, topics.plan, 10)
