@@ -52,3 +52,36 @@ def test_bench_lists_its_benchmarks_and_is_honest_about_missing_ones(capsys):
     for name in missing:
         assert cli.main(['bench', name]) == 1
         assert 'not implemented yet' in capsys.readouterr().err
+
+
+def run_in(cwd, *args):
+    """Run the CLI with another working directory than the repository's."""
+    return subprocess.run([sys.executable, '-m', 'piaug_nav', *args], capture_output=True,
+                          text=True, timeout=120, cwd=cwd)
+
+
+def test_the_default_params_are_the_package_s_from_any_directory(tmp_path):
+    """Run outside the repository, the defaults (params/...) are found in the package.
+
+    The error is about the user's input, not 'params/extract.yaml does not exist'.
+    """
+    for args, words in (
+            (['extract', 'none.bag', '--out', 'ds'], 'none.bag does not exist'),
+            (['fit-kbm', '--data', 'none', '--out', 'k.pt'], 'none is not a dataset'),
+            (['train', '--method', 'piaug', '--data', 'none'], 'none is not a dataset'),
+            (['evaluate', '--data', 'none', '--models', 'k.pt', '--out', 'e'],
+             'none is not a dataset')):
+        result = run_in(tmp_path, *args)
+        line = assert_one_error_line(result.returncode, result.stderr, f'piaug {args[0]}: error:')
+        assert words in line and 'params/' not in line, line
+
+
+def test_a_corrupt_model_file_is_refused_before_any_node_starts(tmp_path):
+    (tmp_path / 'bad.pt').write_bytes(b'\x00garbage' * 100)
+    (tmp_path / 'run.bag').write_bytes(b'#ROSBAG V2.0\n')  # replay checks the model first
+    for args in (['figure8', '--model', 'bad.pt', '--goal-radius', '1', '--runs', '1',
+                  '--out', 'f'],
+                 ['replay', 'run.bag', '--model', 'bad.pt', '--out', 'r']):
+        result = run_in(tmp_path, *args)
+        line = assert_one_error_line(result.returncode, result.stderr, f'piaug {args[0]}: error:')
+        assert 'bad.pt is not a TorchScript model file' in line, line

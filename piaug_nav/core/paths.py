@@ -43,3 +43,12 @@ def resolve(path: str) -> pathlib.Path:
     if p.is_absolute() or p.exists():
         return p
     return share_dir() / p
+
+
+def absolute(path: str) -> str:
+    """Return :func:`resolve`'s path made absolute, as a string.
+
+    For a node: its working directory is the share dir, not the user's, and a path relative
+    to the user's must not change meaning there.
+    """
+    return str(resolve(path).resolve())

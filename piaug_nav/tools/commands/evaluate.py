@@ -18,6 +18,7 @@ import shlex
 import sys
 import time
 
+from piaug_nav.core import paths
 from piaug_nav.core.errors import UserError
 
 
@@ -38,7 +39,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def _config(args: argparse.Namespace):
     from piaug_nav.core.config import load_config
     from piaug_nav.core.evaluation.evaluate import EvaluateConfig
-    cfg = load_config(args.params, 'evaluate', EvaluateConfig) if args.params.is_file() \
+    params = paths.resolve(str(args.params))  # else the package's params/
+    cfg = load_config(params, 'evaluate', EvaluateConfig) if params.is_file() \
         else EvaluateConfig()
     changes = {}
     if args.horizon:

@@ -21,6 +21,7 @@ import shlex
 import sys
 import time
 
+from piaug_nav.core import paths
 from piaug_nav.core.errors import UserError
 
 
@@ -39,16 +40,17 @@ def _configs(args: argparse.Namespace):
     from piaug_nav.core.config import load_config
     from piaug_nav.core.data.config import ExtractConfig
     from piaug_nav.core.mapping.pipeline import MapNodeConfig
-    for one in args.params:
+    files = [paths.resolve(str(one)) for one in args.params]  # else the package's params/
+    for given, one in zip(args.params, files):
         if not one.is_file():
-            raise UserError(f'--params {one} does not exist')
-    config = load_config(args.params, 'extract', ExtractConfig)
+            raise UserError(f'--params {given} does not exist')
+    config = load_config(files, 'extract', ExtractConfig)
     node_params = config.maps.map_node_params
     if not node_params:
         return config, MapNodeConfig()
     path = pathlib.Path(node_params)
     if not path.is_absolute() and not path.exists():
-        path = args.params[0].parent.parent / node_params  # relative to the repository root
+        path = files[0].parent.parent / node_params  # relative to the repository root
     return config, load_config(path, 'map_node', MapNodeConfig)
 
 

@@ -21,6 +21,7 @@ import shlex
 import sys
 import time
 
+from piaug_nav.core import paths
 from piaug_nav.core.errors import UserError
 
 STATES = ('x', 'y', 'psi', 'v', 'delta')
@@ -83,10 +84,12 @@ def _load(args: argparse.Namespace):
     from piaug_nav.core.data.dataset import Dataset
     from piaug_nav.core.dynamics.kbm import KBMConfig
     from piaug_nav.core.training.config import FitKBMConfig
-    if not args.config.is_file():
+    config = paths.resolve(str(args.config))  # else the package's params/
+    if not config.is_file():
         raise UserError(f'--config {args.config} does not exist')
-    fit = load_config(args.config, 'fit_kbm', FitKBMConfig)
-    init = load_config(fit.init_params, 'kbm', KBMConfig) if fit.init_params else KBMConfig()
+    fit = load_config(config, 'fit_kbm', FitKBMConfig)
+    init = load_config(paths.resolve(fit.init_params), 'kbm', KBMConfig) if fit.init_params \
+        else KBMConfig()
     return Dataset(args.data), fit, init
 
 

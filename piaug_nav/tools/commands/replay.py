@@ -46,8 +46,10 @@ def run(args: argparse.Namespace) -> int:
     from piaug_nav.tools.replay.run import ReplayRun, run_replay
     if not args.rate > 0 or args.start < 0 or args.duration < 0:
         raise UserError('--rate must be > 0, --start and --duration >= 0')
+    from piaug_nav.core.dynamics.modelfile import load_model
     if not paths.resolve(args.model).is_file():
         raise UserError(f'model file {args.model} does not exist')
+    load_model(paths.resolve(args.model))  # a bad file: one line and exit 2, before any node
     if args.conventions and not paths.resolve(args.conventions).is_file():
         raise UserError(f'conventions file {args.conventions} does not exist')
     if args.waypoints and not pathlib.Path(args.waypoints).is_file():

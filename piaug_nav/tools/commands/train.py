@@ -19,6 +19,7 @@ import shlex
 import subprocess
 import sys
 
+from piaug_nav.core import paths
 from piaug_nav.core.errors import UserError
 
 
@@ -50,9 +51,10 @@ def config_from_args(args: argparse.Namespace):
     """Return the TrainConfig of the params file with the command-line overrides."""
     from piaug_nav.core.config import load_config
     from piaug_nav.core.training.config import TrainConfig
-    if not args.config.is_file():
+    config = paths.resolve(str(args.config))  # else the package's params/
+    if not config.is_file():
         raise UserError(f'--config {args.config} does not exist')
-    cfg = load_config(args.config, 'train', TrainConfig)
+    cfg = load_config(config, 'train', TrainConfig)
     changes = {'method': args.method, 'data': args.data}
     for name in ('out', 'checkpoint'):
         if getattr(args, name):

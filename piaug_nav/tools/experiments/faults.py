@@ -88,7 +88,7 @@ def run_faults(plan: FaultPlan, out_dir: pathlib.Path, params_file: Optional[str
              paths.resolve(params_file or 'params/figure8.yaml').resolve()]
     common = {'use_sim_time': True}
     mapping = {**common, 'initial_pose': [0.0] * 6}
-    mppi = {**common, 'model_path': str(paths.resolve(plan.model)), 'goal_radius':
+    mppi = {**common, 'model_path': paths.absolute(plan.model), 'goal_radius':
             plan.goal_radius, 'waypoint_file': str(out_dir / 'waypoints.yaml'),
             'mppi.num_samples': cfg.num_samples}
     # absent_after 1: each fault silences a barrier party on purpose (costmap_node skips its

@@ -136,7 +136,7 @@ def run_once(model_path: str, cfg: Figure8Config, run_dir: pathlib.Path, index: 
     node_params = {
         'costmap_node': {'use_sim_time': True, 'initial_pose': pose6},
         'map_node': {'use_sim_time': True, 'initial_pose': pose6},
-        'mppi_node': {'use_sim_time': True, 'model_path': str(paths.resolve(model_path)),
+        'mppi_node': {'use_sim_time': True, 'model_path': paths.absolute(model_path),
                       'waypoint_file': str(run_dir / 'waypoints.yaml'),
                       'goal_radius': cfg.goal_radius, 'mppi.seed': index,
                       'costs.speed.target': cfg.max_speed, 'costs.speed.limit': cfg.max_speed,
@@ -249,9 +249,11 @@ def run_experiment(models: Sequence[str], radii: Sequence[float], cfg: Figure8Co
     read back instead of run again (an interrupted experiment goes on where it stopped).
     """
     results = []
-    for model in models:
+    from piaug_nav.core.dynamics.modelfile import load_model
+    for model in models:  # a bad file is one line and exit 2 here, not a failed run
         if not paths.resolve(model).is_file():
             raise UserError(f'model file {model} does not exist')
+        load_model(paths.resolve(model))
     for model in models:
         name = pathlib.Path(model).stem
         for radius in radii:

@@ -156,7 +156,7 @@ def run_replay(run: ReplayRun, out_dir: pathlib.Path,
                          'publish_tf': '/tf' not in counts, **given},  # the bag's own TF, if any
         'map_node': {'use_sim_time': True, 'initial_pose': pose,
                      'use_registered_points': True},
-        'mppi_node': {'use_sim_time': True, 'model_path': str(paths.resolve(run.model)),
+        'mppi_node': {'use_sim_time': True, 'model_path': paths.absolute(run.model),
                       'waypoint_file': str(pathlib.Path(wps_file).resolve()),
                       'goal_radius': run.goal_radius, **given,
                       **({'mppi.num_samples': run.num_samples} if run.num_samples else {})},
