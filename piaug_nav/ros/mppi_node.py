@@ -39,7 +39,7 @@ import torch
 from piaug_nav.core import paths, validation
 from piaug_nav.core.control import STALL_REASON
 from piaug_nav.core.control.controller import (Controller, ControllerConfig, Decision, Inputs,
-                                               over_limit, Status)
+                                               over_limit, pick_device, Status)
 from piaug_nav.core.control.critics import CostGrid
 from piaug_nav.core.control.mission import Mission
 from piaug_nav.core.data.conventions import log_line, OnlineDetector
@@ -57,13 +57,6 @@ from piaug_nav.ros.worker import Worker
 LATCHED = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL,
                      reliability=ReliabilityPolicy.RELIABLE)
 WARN_PERIOD = 5.0  # s between repeats of the same warning
-
-
-def pick_device(name: str) -> str:
-    """Resolve ``auto`` to cuda when available, else cpu."""
-    if name == 'auto':
-        return 'cuda' if torch.cuda.is_available() else 'cpu'
-    return name
 
 
 class MPPINode(ReasonWarnings, Node):

@@ -9,6 +9,7 @@ reliability rules). ``Status`` values equal piaug_msgs/MPPIStatus's constants. A
 import dataclasses
 import enum
 import math
+import re
 from typing import Callable, Optional
 
 import torch
@@ -21,6 +22,7 @@ from piaug_nav.core.control.mission import Mission
 from piaug_nav.core.control.mppi import Observation, Plan, Validation
 from piaug_nav.core.data.conventions import ConventionsConfig
 from piaug_nav.core.dynamics.contract import IMAGE_SHAPE, MAPS_SHAPE
+from piaug_nav.core.errors import UserError
 from piaug_nav.core.validation import InputLimits
 
 
@@ -46,6 +48,27 @@ class Status(enum.IntEnum):
     NO_PLAN = 2
     STOPPED = 3
     DONE = 4
+
+
+DEVICE = re.compile(r'auto|cpu|cuda(:[0-9]+)?')  # what ControllerConfig.device may name
+
+
+def pick_device(name: str) -> str:
+    """Return the torch device of ``device`` (auto: cuda when available, else cpu).
+
+    Raise UserError in one line for a CUDA device this machine does not have.
+    """
+    if name == 'auto':
+        return 'cuda' if torch.cuda.is_available() else 'cpu'
+    if name.startswith('cuda'):
+        if not torch.cuda.is_available():
+            raise UserError(f'device {name}: CUDA is not available on this machine (torch '
+                            f'{torch.__version__}); set device to auto or cpu')
+        index = int(name.partition(':')[2] or 0)
+        if index >= torch.cuda.device_count():
+            raise UserError(f'device {name}: this machine has {torch.cuda.device_count()} '
+                            'CUDA device(s)')
+    return name
 
 
 @dataclasses.dataclass(frozen=True)
@@ -88,6 +111,8 @@ class ControllerConfig:
             raise ValueError('control_rate and every timeout must be positive')
         if self.solve_budget < 0:
             raise ValueError('solve_budget must be >= 0 (0 = odom_timeout)')
+        if not DEVICE.fullmatch(self.device):
+            raise ValueError(f'device must be auto, cpu, cuda or cuda:N, got {self.device!r}')
 
     @property
     def budget(self) -> float:
