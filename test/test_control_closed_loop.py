@@ -135,8 +135,10 @@ PIAUG_MISS = ('issue 15 target missed. The shipped 64-minute PIAug, seeing the s
               'and lidar maps (traced 2026-12-23): no stall, but it asks for throttle 0.04-0.38 '
               'for 10 s and drives a left loop at 1-1.9 m/s (steer -0.5 to -0.9), then speeds '
               'up to 4.4 m/s: closest 2.1 m in 15 s (blank image and maps: 5.0 m); the KBM '
-              'drives the same loop at 4-6 m/s and arrives in 7.7 s. The 16-minute PIAug crept, '
-              'stalled 7 s in and ran out of time after the watchdog)')
+              'drives the same loop at 4-6 m/s and arrives in 7.7 s. Cause: PIAug under-turns '
+              'at speed, so over the 5 s horizon it scores the fast full-lock plans high (throttle'
+              ' 0.6: 17.6 against 7.5 on the vehicle trajectory, docs/results/eval/open_loop_flat)'
+              ' and MPPI keeps to slow ones)')
 
 
 @pytest.mark.parametrize('name', ['kbm', pytest.param(

@@ -2,6 +2,8 @@
 
 import json
 
+import pytest
+
 from piaug_nav.tools.experiments import open_loop as ol
 
 
@@ -10,6 +12,8 @@ def test_a_small_run_writes_both_tables_with_the_truth_and_every_model(tmp_path,
     monkeypatch.setattr(ol, 'SPEED_TIMES', (1.0, 2.0))
     monkeypatch.setattr(ol, 'TURNS', ((0.45, 0.3, -0.8),))
     monkeypatch.setattr(ol, 'TURN_SECONDS', 1.0)
+    monkeypatch.setattr(ol, 'PLAN_THROTTLES', (0.0, 0.6))
+    monkeypatch.setattr(ol, 'PLAN_STEERS', (-1.0,))
     monkeypatch.chdir(tmp_path)
     repo = ol.paths.models_dir()
     assert ol.main(['--models', str(repo / 'kbm.pt'), '--out', 'out']) == 0
@@ -23,4 +27,17 @@ def test_a_small_run_writes_both_tables_with_the_truth_and_every_model(tmp_path,
     assert turn['kbm'] > 0.0
     text = (tmp_path / 'out/open_loop.md').read_text()
     assert '| 0.6 | ' in text and f"({turn['kbm'] / turn['truth']:.2f})" in text
+    stand, go = result['plans']
+    # throttle 0: the vehicle and the KBM stand at the origin for the whole horizon; the cost
+    # is the Dubins cost-to-go from there (4 m radius), the running distance (0.1 x 5 m) and
+    # the speed term (0.01 x (0 - 5)^2) and the smoothness of the first step from the last
+    # command sent, (0, 0), to (0, -1): 0.5 x 1^2
+    zero = ol.torch.zeros(1)
+    to_go = float(ol.critics.dubins_to_point(zero, zero, zero + 1, zero, zero - 4, zero + 3,
+                                             4.0)[0])
+    assert 8.0 < to_go < 20.0  # the goal is inside the left turning circle: a long way round
+    assert stand['truth'] == pytest.approx(to_go + 0.5 + 0.25 + 0.5, abs=1e-3)
+    assert stand['kbm'] == pytest.approx(stand['truth'], abs=0.05)
+    assert go['truth'] != stand['truth'] and go['kbm'] != stand['kbm']
+    assert '| 0.60 | -1.0 | ' in text
     assert result['command'].endswith('--out out') and str(tmp_path) not in result['command']

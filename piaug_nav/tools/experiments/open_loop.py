@@ -6,7 +6,13 @@ the figure-8 (the simulator's camera image and lidar maps, :class:`Observations`
 
 - **speed**: from rest, throttle u held for 5 s, steer 0: the speed at 1, 2, 3 and 5 s;
 - **turning**: after 2 s straight at a start throttle, (throttle, steer) held for 3 s: the
-  heading change, and its ratio to the vehicle's (1 = as tight as the vehicle, > 1 tighter).
+  heading change, and its ratio to the vehicle's (1 = as tight as the vehicle, > 1 tighter);
+- **plans**: what the controller sees at the start of the from-rest closed-loop test (at
+  rest at the origin heading +x, the goal 5 m behind and to the left at ``PLAN_GOAL``,
+  radius 1 m): the default critics' cost of each constant (throttle, steer) plan over the
+  controller's horizon, on the vehicle's own trajectory (truth) and on each model's
+  prediction. A model that ranks the plans as the vehicle does leads MPPI where the vehicle
+  can go; one that scores the fast turns high makes it choose slow ones.
 
 The truth is the simulator's vehicle (``core.sim``, its documented parameters); every model
 is rolled out open loop from the state where the command starts, with the image and maps
@@ -27,6 +33,7 @@ import torch
 
 from piaug_nav.core import paths
 from piaug_nav.core.config import load_config
+from piaug_nav.core.control import config as cc, critics
 from piaug_nav.core.data.dataset import relative
 from piaug_nav.core.data.maps import LidarMaps
 from piaug_nav.core.dynamics.modelfile import load_model
@@ -48,6 +55,9 @@ SPEED_TIMES = (1.0, 2.0, 3.0, 5.0)  # s
 TURNS = ((0.3, 0.3, -0.8), (0.45, 0.3, -0.8), (0.45, 0.3, -0.5), (0.45, 0.35, -1.0),
          (0.6, 0.5, -0.8))
 TURN_SECONDS = 3.0
+PLAN_GOAL = (-4.0, 3.0)  # m: the from-rest closed-loop test's goal (radius 1 m)
+PLAN_THROTTLES = (0.3, 0.45, 0.6, 0.9)
+PLAN_STEERS = (-1.0, -0.8)
 
 
 def flat_simulator(sensors: bool = True) -> Simulator:
@@ -166,7 +176,38 @@ def turn_rows(models: Sequence) -> List[Dict]:
     return rows
 
 
-def report(speeds: List[Dict], turns: List[Dict], names: Sequence[str],
+def plan_rows(models: Sequence) -> List[Dict]:
+    """Return one row per constant plan: the default critics' cost of it, truth and models."""
+    steps = cc.MPPIConfig().horizon
+    costs = cc.CostConfig()
+    scene = critics.Scene(torch.tensor([PLAN_GOAL]), torch.tensor([1.0]), None)
+    seen = Observations(flat_simulator())
+    seen.hold(0.0, 0.0, 3)  # as speed_rows: a first image and map
+    start, observed = plant_state(seen.sim), (seen.image, seen.maps)
+
+    def cost(states: torch.Tensor, actions: torch.Tensor) -> float:
+        rollout = critics.Rollout(states[None], actions[None], torch.zeros(2))
+        return float(critics.evaluate(rollout, scene, costs)[0])
+    rows = []
+    for steer in PLAN_STEERS:
+        for throttle in PLAN_THROTTLES:
+            actions = torch.tensor([[throttle, steer]] * steps, dtype=torch.float32)
+            vehicle = Observations(flat_simulator(sensors=False))
+            vehicle.hold(0.0, 0.0, 3)
+            truth = []
+            for _ in range(steps):
+                vehicle.hold(throttle, steer, 1)
+                truth.append(plant_state(vehicle.sim))
+            row = {'throttle': throttle, 'steer': steer,
+                   'truth': cost(torch.stack(truth), actions)}
+            for m in models:
+                row[m.model_name] = cost(_predict(m, observed, start, throttle, steer, steps),
+                                         actions)
+            rows.append(row)
+    return rows
+
+
+def report(speeds: List[Dict], turns: List[Dict], plans: List[Dict], names: Sequence[str],
            command: str) -> str:
     """Return the Markdown of both tables."""
     times = ', '.join(f'{t:g}' for t in SPEED_TIMES)
@@ -187,6 +228,14 @@ def report(speeds: List[Dict], turns: List[Dict], names: Sequence[str],
         lines.append(f"| {r['start_throttle']:.2f} | {r['throttle']:.2f} | {r['steer']:+.1f} "
                      f"| {r['start_speed']:.2f} | {r['truth']:+.2f} | " + ' | '.join(cells)
                      + ' |')
+    gx, gy = PLAN_GOAL
+    lines += ['', f'## Cost of constant plans from rest, goal ({gx:g}, {gy:g}) radius 1 m '
+              f'({cc.MPPIConfig().horizon} steps, default critics; lower is better)', '',
+              '| throttle | steer | truth | ' + ' | '.join(names) + ' |',
+              '|---|---|---|' + '---|' * len(names)]
+    for r in plans:
+        lines.append(f"| {r['throttle']:.2f} | {r['steer']:+.1f} | "
+                     + ' | '.join(f'{r[k]:.1f}' for k in ['truth', *names]) + ' |')
     return '\n'.join(lines) + '\n'
 
 
@@ -199,13 +248,13 @@ def main(argv=None) -> int:
     torch.manual_seed(0)
     models = [load_model(p) for p in args.models]
     names = [m.model_name for m in models]
-    speeds, turns = speed_rows(models), turn_rows(models)
+    speeds, turns, plans = speed_rows(models), turn_rows(models), plan_rows(models)
     command = ('python -m piaug_nav.tools.experiments.open_loop --models '
                + ' '.join(relative(p) for p in args.models) + f' --out {relative(args.out)}')
     args.out.mkdir(parents=True, exist_ok=True)
     write_text_atomic(args.out / 'open_loop.json', json.dumps(
-        {'command': command, 'speed': speeds, 'turning': turns}, indent=1))
-    text = report(speeds, turns, names, command)
+        {'command': command, 'speed': speeds, 'turning': turns, 'plans': plans}, indent=1))
+    text = report(speeds, turns, plans, names, command)
     write_text_atomic(args.out / 'open_loop.md', text)
     print(text)
     return 0
