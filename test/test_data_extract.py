@@ -177,3 +177,28 @@ def test_ros2_directory_and_ros1_file_are_detected(tiny, tmp_path):
     (tmp_path / 'x.txt').write_text('')
     with pytest.raises(UserError, match='neither'):
         bag_format(tmp_path / 'x.txt')
+
+
+def test_a_damaged_dataset_is_refused_and_non_finite_steps_are_not_used(
+        dataset, tmp_path, capsys):
+    import shutil
+    ds, _ = dataset
+    copy = tmp_path / 'ds'
+    shutil.copytree(ds.path, copy)
+    bag = copy / 'bags' / 'tiny'
+    before = Dataset(copy).windows(5)
+    states = np.load(bag / 'states.npy')
+    states[10, 9] = np.nan  # one valid step's forward speed
+    np.save(bag / 'states.npy', states)
+    damaged = Dataset(copy)
+    assert damaged.non_finite == 1
+    assert 'not used' in capsys.readouterr().err
+    after = damaged.windows(5)
+    # the windows through step 10 of bag 'tiny' (starts 5 .. 10) are gone, the rest kept
+    tiny = damaged.ids.index('tiny')
+    kept = set(after.start[after.bag == tiny])
+    assert kept == set(before.start[before.bag == tiny]) - set(range(5, 11))
+    assert np.isfinite(damaged.states(after)).all()
+    np.save(bag / 'actions.npy', np.load(bag / 'actions.npy')[:-3])  # three steps short
+    with pytest.raises(UserError, match='different lengths'):
+        Dataset(copy)

@@ -55,6 +55,16 @@ def test_coverage_of_a_set_against_itself_and_the_surface_share(data, tmp_path):
     assert coverage.surface_share(ds).tolist() == [0.75, 0.0, 0.0, 0.25]
     text = coverage.markdown(coverage.coverage(ds, [ds]), 'piaug coverage ...')
     assert '| train | 75.0 % | 0.0 % | 0.0 % | 25.0 % |' in text
+    # a damaged sidecar or a meta.json without its source: no truth, not a traceback
+    np.savez(f'{source.rsplit("/", 1)[0]}/{bag}_truth.npz', other=np.zeros(1))
+    assert coverage.surface_share(ds) is None
+    meta = data / 'bags' / bag / 'meta.json'
+    saved = meta.read_text()
+    try:
+        meta.write_text('{}')
+        assert coverage.surface_share(ds) is None
+    finally:
+        meta.write_text(saved)
 
 
 def test_coverage_cli_writes_png_table_json(data, tmp_path):

@@ -17,11 +17,13 @@ the origin): state (B, 16), actions (B, T, 2), targets (B, T, 16), image (B, 3, 
 
 import json
 import pathlib
+import sys
 from typing import Dict, List, NamedTuple, Sequence, Union
 
 import numpy as np
 
 from piaug_nav.core.data.groups import window_groups, window_stats
+from piaug_nav.core.dynamics.contract import IMAGE_SHAPE, MAPS_SHAPE
 from piaug_nav.core.errors import UserError
 
 FORMAT = 'piaug_nav dataset'
@@ -128,14 +130,41 @@ class Dataset:
         self.dt, self.val_fraction = float(params['dt']), float(params['val_fraction'])
         self.label = self.index.get('label', '')
         self.ids = [bag['id'] for bag in self.index['bags']]
+        self.non_finite = 0  # valid steps dropped for a non-finite state or action
         self.arrays: List[Dict[str, np.ndarray]] = [self._open(i) for i in self.ids]
+        if self.non_finite:
+            print(f'{relative(self.path)}: {self.non_finite} step(s) marked valid have a '
+                  'non-finite state or action; they and the sequences through them are not '
+                  'used', file=sys.stderr)
 
     def _open(self, bag: str) -> Dict[str, np.ndarray]:
+        """Open one bag's arrays; a bag whose arrays disagree in length or width is refused.
+
+        A step whose state or action is not finite is not valid (the extractor never marks
+        one valid; a dataset edited or damaged since would otherwise feed NaN to training).
+        """
         folder = self.path / 'bags' / bag
         try:
-            return {name: np.load(folder / f'{name}.npy', mmap_mode='r') for name in ARRAYS}
+            arrays = {name: np.load(folder / f'{name}.npy', mmap_mode='r') for name in ARRAYS}
         except (OSError, ValueError) as exc:
             raise UserError(f'dataset bag {folder} is incomplete: {exc}') from None
+        lengths = {name: a.shape[0] if a.ndim else 0 for name, a in arrays.items()}
+        if len(set(lengths.values())) != 1:
+            raise UserError(f'dataset bag {folder} is damaged: its arrays have different '
+                            f'lengths ({", ".join(f"{k} {v}" for k, v in lengths.items())})')
+        maps = MAPS_SHAPE[1:]
+        shapes = {'states': (16,), 'actions': (2,), 'valid': (), 'image': IMAGE_SHAPE,
+                  'maps_rgb': (3, *maps), 'maps_height': (MAPS_SHAPE[0] - 3, *maps)}
+        wrong = [f'{name} {arrays[name].shape[1:]} (expected {shape})'
+                 for name, shape in shapes.items() if arrays[name].shape[1:] != shape]
+        if wrong:
+            raise UserError(f'dataset bag {folder} is damaged: ' + ', '.join(wrong))
+        finite = (np.isfinite(arrays['states']).all(axis=1)
+                  & np.isfinite(arrays['actions']).all(axis=1))
+        valid = np.asarray(arrays['valid'], dtype=bool)
+        arrays['valid'] = valid & finite
+        self.non_finite += int((valid & ~finite).sum())
+        return arrays
 
     def windows(self, horizon: int, split: str = 'all', stride: int = 1,
                 minutes: float = 0.0) -> Windows:

@@ -10,6 +10,7 @@ reader sees that only speed is extrapolated.
 
 import json
 import pathlib
+import zipfile
 from typing import Dict, List, Optional, Sequence
 
 import numpy as np
@@ -54,16 +55,20 @@ def dataset_values(data: Dataset) -> Dict[str, np.ndarray]:
 def surface_share(data: Dataset) -> Optional[np.ndarray]:
     """Return the share of time on each surface (len(SURFACES),), None without truth.
 
-    The shares come from the bags' ground-truth sidecars; recorded data has none.
+    The shares come from the bags' ground-truth sidecars; recorded data has none, and a bag
+    whose meta.json does not name its source, or whose sidecar is unreadable, counts as none.
     """
     counts = np.zeros(len(SURFACES))
     for bag in data.ids:
-        meta = json.loads((data.path / 'bags' / bag / 'meta.json').read_text())
-        source = pathlib.Path(meta['source']['path'])
-        truth = source.parent / f'{bag}_truth.npz'
-        if not truth.is_file():
+        try:
+            meta = json.loads((data.path / 'bags' / bag / 'meta.json').read_text())
+            source = pathlib.Path(meta['source']['path'])
+            truth = source.parent / f'{bag}_truth.npz'
+            ids = np.load(truth)['surface_front'].astype(int) if truth.is_file() else None
+        except (OSError, ValueError, KeyError, TypeError, zipfile.BadZipFile):
+            ids = None
+        if ids is None:
             return None
-        ids = np.load(truth)['surface_front'].astype(int)
         counts += np.bincount(ids, minlength=len(SURFACES))[:len(SURFACES)]
     return counts / max(counts.sum(), 1.0)
 
