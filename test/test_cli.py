@@ -5,6 +5,7 @@ import sys
 
 from helpers.checks import assert_one_error_line
 
+from piaug_nav.core import paths
 from piaug_nav.tools import cli
 
 DESIGN_COMMANDS = ['simulate', 'extract', 'fit-kbm', 'train', 'evaluate', 'bench', 'figure8',
@@ -85,3 +86,31 @@ def test_a_corrupt_model_file_is_refused_before_any_node_starts(tmp_path):
         result = run_in(tmp_path, *args)
         line = assert_one_error_line(result.returncode, result.stderr, f'piaug {args[0]}: error:')
         assert 'bad.pt is not a TorchScript model file' in line, line
+    (tmp_path / 'wp.yaml').write_text('not: [yaml')  # mppi_node died of it; replay said 0
+    good = str(paths.models_dir() / 'kbm.pt')
+    result = run_in(tmp_path, 'replay', 'run.bag', '--model', good, '--waypoints', 'wp.yaml',
+                    '--out', 'r')
+    line = assert_one_error_line(result.returncode, result.stderr, 'piaug replay: error:')
+    assert 'waypoint file wp.yaml is not valid YAML' in line, line
+    assert not (tmp_path / 'r').exists()
+
+
+def test_replay_exits_1_when_the_run_failed(tmp_path, monkeypatch, capsys):
+    """A node that died mid-run: the report is written and says so, and the exit code is 1."""
+    import json
+    from piaug_nav.tools.replay import run as replay_run
+
+    def failed(spec, out, progress):
+        out.mkdir(parents=True)
+        (out / 'replay.json').write_text(json.dumps({'error': 'mppi_node died (exit 2): # cmd'
+                                                     '\n[INFO] x\n[FATAL] out of luck\n'}))
+        (out / 'replay.md').write_text('# Replay\n')
+        return out / 'replay.md'
+    monkeypatch.setattr(replay_run, 'run_replay', failed)
+    good = str(paths.models_dir() / 'kbm.pt')
+    assert cli.main(['replay', 'x.bag', '--model', good, '--out', str(tmp_path / 'r')]) == 1
+    err = capsys.readouterr().err
+    assert 'the run failed: mppi_node died (exit 2): [FATAL] out of luck' in err, err
+    monkeypatch.setattr(replay_run, 'run_replay', lambda spec, out, progress: (
+        failed(spec, out, progress), (out / 'replay.json').write_text('{"error": ""}'))[0])
+    assert cli.main(['replay', 'x.bag', '--model', good, '--out', str(tmp_path / 's')]) == 0

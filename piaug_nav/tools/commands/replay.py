@@ -12,11 +12,13 @@ keep up with), the node logs and the monitor's records. Example:
 """
 
 import argparse
+import json
 import pathlib
 import sys
 
 from piaug_nav.core import paths
 from piaug_nav.core.errors import UserError
+from piaug_nav.core.waypoints import load_waypoints
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -54,6 +56,8 @@ def run(args: argparse.Namespace) -> int:
         raise UserError(f'conventions file {args.conventions} does not exist')
     if args.waypoints and not pathlib.Path(args.waypoints).is_file():
         raise UserError(f'waypoint file {args.waypoints} does not exist')
+    if args.waypoints:  # a malformed file: one line and exit 2, before any node (mppi_node's
+        load_waypoints(args.waypoints)  # own check would end the run with its exit 2)
     if args.samples < 0 or args.samples == 1:
         raise UserError('--samples must be 0 (params) or at least 2')
     spec = ReplayRun(bag=args.bag, model=args.model, rate=args.rate, start=args.start,
@@ -67,4 +71,10 @@ def run(args: argparse.Namespace) -> int:
     report = run_replay(spec, args.out, progress)
     print(report.read_text())
     print(f'report: {report} (and replay.json)')
+    error = json.loads(report.with_name('replay.json').read_text()).get('error')
+    if error:  # a node died or the bag did not finish: the report says so, the exit code too
+        lines = [line for line in error.splitlines() if line.strip()]
+        what = lines[0] if len(lines) == 1 else f'{lines[0].split(":")[0]}: {lines[-1]}'
+        print(f'piaug replay: the run failed: {what} ({report})', file=sys.stderr)
+        return 1
     return 0
