@@ -1,8 +1,9 @@
 """Start-up errors of every node are one line on stderr and exit code 2, never a traceback.
 
 Cases: a missing and a malformed parameter file (every node), a parameter of the wrong type
-(int, float, bool, string, array), a model path that is a directory or not a model, a
-waypoint file that is a directory. The processes run concurrently (bounded time).
+(int, float, bool, string, array), a NaN or infinite float, an unknown critic, a model path
+that is a directory or not a model, a waypoint file that is a directory. The processes run
+concurrently (bounded time).
 """
 
 import concurrent.futures
@@ -33,6 +34,12 @@ def _cases(tmp_path):
             ('array', 'mppi.noise_sigma:=abc')]
     for kind, arg in mppi:
         cases[f'mppi_node wrong {kind}'] = ('mppi_node', ['-p', arg], arg.split(':=')[0])
+    # NaN passed every 'must be positive' check (NaN <= 0 is false) and reached rclpy's timer
+    cases['mppi_node NaN rate'] = ('mppi_node', ['-p', 'control_rate:=.nan'], 'control_rate')
+    cases['costmap_node infinite float'] = ('costmap_node', ['-p', 'grid.resolution:=.inf'],
+                                            'grid.resolution')
+    cases['mppi_node unknown critic'] = ('mppi_node', ['-p', 'costs.critics:=[nope]'],
+                                         'unknown critic')
     cases['costmap_node wrong int'] = ('costmap_node', ['-p', 'limits.max_points:=abc'],
                                        'limits.max_points')
     cases['map_node wrong int'] = ('map_node', ['-p', 'local_maps.width:=abc'],
@@ -75,4 +82,4 @@ def test_every_startup_error_is_one_line_and_exit_2(results):
                 or words not in fatal[0]:
             bad[name] = (code, (stderr + stdout)[-600:])
     assert not bad, bad
-    assert len(results) == len(NODES) + 3 + 10
+    assert len(results) == len(NODES) + 3 + 13

@@ -8,6 +8,7 @@ reads the same ``params/*.yaml`` file (``node: ros__parameters: {...}``) with
 """
 
 import dataclasses
+import math
 import pathlib
 import typing
 from typing import Any, Dict, Mapping, Type, TypeVar
@@ -66,6 +67,9 @@ def _coerce(name: str, tp: Any, value: Any) -> Any:
         return tuple(_coerce(name, a, v) for a, v in zip(args, value))
     if tp is Any:
         return value
+    if (tp is float or tp is AutoNumber) and isinstance(value, float) \
+            and not math.isfinite(value):  # no parameter has a meaning for NaN or infinity
+        raise ConfigError(f'parameter {name!r} must be a finite number, got {value!r}')
     if tp is AutoNumber:
         if isinstance(value, (int, float)) and not isinstance(value, bool):
             return repr(float(value))

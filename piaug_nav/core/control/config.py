@@ -122,6 +122,12 @@ class CostConfig:
     speed: SpeedCost = SpeedCost()
     smoothness: SmoothnessCost = SmoothnessCost()
 
+    def __post_init__(self) -> None:
+        known = [f.name for f in dataclasses.fields(self) if f.name != 'critics']
+        unknown = [n for n in self.critics if n not in known]
+        if unknown:  # each critic has its section here (and its function in critics.CRITICS)
+            raise ValueError(f'unknown critic(s) {unknown}; known: {sorted(known)}')
+
 
 @dataclasses.dataclass(frozen=True)
 class ValidationConfig:
