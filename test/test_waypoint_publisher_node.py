@@ -36,3 +36,36 @@ def test_bad_waypoint_file_exits_2_with_one_line(tmp_path, ros_client):
     code = proc.wait(timeout=30)
     line = assert_one_error_line(code, proc.output(), 'needs pose.x and pose.y')
     assert line.startswith('[FATAL]') and 'Traceback' not in line
+
+
+def test_ros2_param_set_is_refused_with_the_reason(launch, ros_client):
+    """Parameters are read at start-up: a runtime set must fail, not be accepted and ignored.
+
+    Every node declares its parameters through ``ros.params.declare_config``; this node
+    stands for all of them. ``use_sim_time`` keeps rclpy's own handling.
+    """
+    from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
+    from rcl_interfaces.srv import GetParameters, SetParameters
+    launch('waypoint_publisher', 'waypoint_publisher', params='params/waypoint_publisher.yaml')
+    node = ros_client.node
+    setter = node.create_client(SetParameters, '/waypoint_publisher/set_parameters')
+    getter = node.create_client(GetParameters, '/waypoint_publisher/get_parameters')
+    assert ros_client.spin_until(lambda: setter.service_is_ready() and getter.service_is_ready(),
+                                 30.0)
+
+    def call(client, request):
+        future = client.call_async(request)
+        assert ros_client.spin_until(future.done, 15.0)
+        return future.result()
+    before = call(getter, GetParameters.Request(names=['waypoint_file'])).values[0].string_value
+    value = ParameterValue(type=ParameterType.PARAMETER_STRING, string_value='/elsewhere.yaml')
+    result, = call(setter, SetParameters.Request(
+        parameters=[Parameter(name='waypoint_file', value=value)])).results
+    assert not result.successful
+    assert 'waypoint_file: read at start-up only; restart waypoint_publisher' in result.reason
+    after = call(getter, GetParameters.Request(names=['waypoint_file'])).values[0].string_value
+    assert after == before != '/elsewhere.yaml'
+    sim_time = ParameterValue(type=ParameterType.PARAMETER_BOOL, bool_value=False)
+    result, = call(setter, SetParameters.Request(
+        parameters=[Parameter(name='use_sim_time', value=sim_time)])).results
+    assert result.successful

@@ -3,7 +3,7 @@
 import typing
 from typing import Any, TypeVar
 
-from rcl_interfaces.msg import ParameterDescriptor, ParameterType
+from rcl_interfaces.msg import ParameterDescriptor, ParameterType, SetParametersResult
 from rclpy.node import Node
 
 from piaug_nav.core import config as cfg
@@ -47,4 +47,28 @@ def declare_config(node: Node, default: C) -> C:
         else:
             descriptor = ParameterDescriptor(type=_parameter_type(types[name]))
         values[name] = node.declare_parameter(name, value, descriptor).value
+    _read_only(node, values)
     return cfg.build(type(default), values)
+
+
+def _read_only(node: Node, names) -> None:
+    """Refuse ``ros2 param set`` on the config's parameters: they are read at start-up only.
+
+    Without this, rclpy accepts the new value and the node goes on with the old one, so a
+    user would believe a change took effect that did not. Other parameters (use_sim_time)
+    keep rclpy's own handling.
+    """
+    known = getattr(node, '_piaug_start_up_parameters', None)
+    if known is None:
+        known = node._piaug_start_up_parameters = set()
+
+        def on_set(parameters):
+            static = [p.name for p in parameters if p.name in known]
+            if not static:
+                return SetParametersResult(successful=True)
+            return SetParametersResult(
+                successful=False,
+                reason=f'{", ".join(static)}: read at start-up only; restart '
+                       f'{node.get_name()} with -p {static[0]}:=<value> (or a --params-file)')
+        node.add_on_set_parameters_callback(on_set)
+    known.update(names)
