@@ -137,6 +137,11 @@ def test_same_seed_same_bag_other_seed_other_bag(ros1_run, tmp_path):
 def test_ros2_bag_opens_with_the_jazzy_typestore(ros1_run, tmp_path):
     files = record(CONFIG, 0.5, tmp_path, 'ros2')
     assert files.bag.is_dir() and (files.bag / 'metadata.yaml').exists()
+    # the storage file is named after the bag, not a hidden temporary name
+    assert sorted(f.name for f in files.bag.iterdir()) == [f'{files.bag.name}.db3',
+                                                           'metadata.yaml']
+    assert sorted(f.name for f in tmp_path.iterdir()) == sorted(
+        f.name for f in (files.bag, files.truth, files.metadata))
     types, messages = _read(Reader2(files.bag), _plain_typestore(Stores.ROS2_JAZZY), False)
     assert types == TARTANDRIVE
     for tp in bag.topics(CONFIG):
@@ -154,4 +159,7 @@ def test_an_interrupted_run_leaves_no_files(tmp_path):
 
     with pytest.raises(KeyboardInterrupt):
         record(CONFIG, DURATION, tmp_path, 'ros1', progress=stop)
+    assert list(tmp_path.iterdir()) == []
+    with pytest.raises(KeyboardInterrupt):
+        record(CONFIG, DURATION, tmp_path, 'ros2', progress=stop)
     assert list(tmp_path.iterdir()) == []

@@ -72,9 +72,15 @@ def record(config: SimConfig, duration: float, out_dir: pathlib.Path, fmt: str =
     driver = Driver(config.driver, world, config.vehicle, rng, 1.0 / config.control_rate_hz,
                     start=start)
     steps = int(round(duration * config.control_rate_hz))
-    tmp_bag = out_dir / f'.{files.bag.name}.partial-{os.getpid()}'
-    if tmp_bag.exists():
-        shutil.rmtree(tmp_bag) if tmp_bag.is_dir() else tmp_bag.unlink()
+    # written under its final name inside a private folder, then moved: a ROS 2 bag's storage
+    # file is named after its directory (and metadata.yaml names it), so writing the
+    # directory under a temporary name left a hidden '.<stem>.partial-<pid>.db3' inside the
+    # finished bag, which a 'cp <bag>/*' leaves behind
+    partial = out_dir / f'.{files.bag.name}.partial-{os.getpid()}'
+    if partial.exists():
+        shutil.rmtree(partial) if partial.is_dir() else partial.unlink()
+    partial.mkdir()
+    tmp_bag = partial / files.bag.name
     try:
         with bag.BagWriter(tmp_bag, fmt, config) as writer:
             for k in range(steps):
@@ -90,8 +96,7 @@ def record(config: SimConfig, duration: float, out_dir: pathlib.Path, fmt: str =
                 np.savez_compressed(f, **truth)
         _replace(tmp_bag, files.bag)
     finally:
-        if tmp_bag.exists():
-            shutil.rmtree(tmp_bag) if tmp_bag.is_dir() else tmp_bag.unlink()
+        shutil.rmtree(partial, ignore_errors=True)
     run = _run_info(config, duration, fmt, files, writer.counts, truth, driver, command,
                     start)
     metadata.write_metadata(files.metadata, config, run)
