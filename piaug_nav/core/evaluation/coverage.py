@@ -10,8 +10,8 @@ reader sees that only speed is extrapolated.
 
 import json
 import pathlib
-import zipfile
 from typing import Dict, List, Optional, Sequence
+import zipfile
 
 import numpy as np
 
