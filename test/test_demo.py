@@ -47,3 +47,21 @@ def test_table_iii_of_the_paper_is_printed_beside_ours():
     text = beside_paper(rows, {'piaug': 'PIAug', 'kbm': 'KBM'})
     assert '| 1 | PIAug | 3 | 3.47 | 2/3 | 4.25 |' in text
     assert '| 1 | KBM | 0 | N/A | 0/1 | N/A |' in text
+
+
+def test_a_run_that_did_not_complete_makes_the_demo_exit_1(tmp_path, monkeypatch, capsys):
+    import numpy as np
+
+    from piaug_nav.tools.experiments import figure8 as f8, metrics as mt
+    wps = f8.course(f8.Figure8Config(waypoints=2))
+    m = mt.run_metrics({'t': np.zeros(0), 'x': np.zeros(0), 'y': np.zeros(0),
+                        'vx': np.zeros(0), 'collision': np.zeros(0)},
+                       wps.positions, 1.0, f8.course_line(f8.Figure8Config()), 60.0)
+    died = f8.RunResult('piaug', 1.0, 0, m, np.zeros((0, 2)), tmp_path / 'run1', 3.0, {},
+                        'sim_node exited with code 1')
+    monkeypatch.setattr(f8, 'run_experiment', lambda *a, **k: [died])
+    monkeypatch.setattr(f8, 'plot_path', lambda out, model, radius: out / 'p.png')
+    assert demo.main(['--out', str(tmp_path), '--runs', '1']) == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err[-1] == f'make demo: {f8.run_errors([died])}'
+    assert 'sim_node exited with code 1' in err[-1] and (tmp_path / 'figure8.md').is_file()

@@ -136,3 +136,31 @@ def test_a_finished_run_is_read_back_instead_of_run_again(tmp_path, monkeypatch)
                            progress=lambda line: None)
     assert r.metrics.success and r.wall_seconds == 12.5 and r.info == {'mode': 'lockstep'}
     assert r.run_dir == run_dir.resolve() and r.metrics.goals_reached == 3
+
+
+def test_a_run_that_did_not_complete_makes_figure8_exit_1(tmp_path, monkeypatch, capsys):
+    import argparse
+
+    from piaug_nav.tools.commands import figure8 as command
+    wps = lobe_waypoints()
+    m = mt.run_metrics(circle_drive(speed=4.0), wps, 1.0, f8.course_line(f8.Figure8Config()),
+                       60.0)
+    ok = f8.RunResult('kbm', 1.0, 0, m, np.zeros((0, 2)), tmp_path / 'run1', 10.0, {}, '')
+    died = ok._replace(index=1, run_dir=tmp_path / 'run2',
+                       error='mppi_node died (exit 1)')
+    assert f8.run_errors([ok, ok]) == ''
+    line = f8.run_errors([ok, died])
+    assert line.startswith('1 of 2 runs did not complete') and 'kbm r=1 m run 2' in line
+    assert 'mppi_node died (exit 1)' in line and str(tmp_path / 'run2') in line
+    assert 'and 1 more' in f8.run_errors([died, died._replace(index=2)])
+
+    for results, code in (([ok, ok], 0), ([ok, died], 1)):
+        monkeypatch.setattr(f8, 'run_experiment', lambda *a, results=results, **k: results)
+        args = argparse.Namespace(
+            model=['models/kbm.pt'], goal_radius=[1.0], max_speed=None, runs=2, out=tmp_path,
+            params=['params/figure8.yaml'], waypoints=None, samples=None, time_limit=None,
+            resume=False, record=False, quiet=True)
+        assert command.run(args) == code
+        out, err = capsys.readouterr()
+        assert (tmp_path / 'figure8.md').is_file() and 'report:' in out
+        assert err.strip().splitlines() == ([] if code == 0 else [f'piaug figure8: {line}'])

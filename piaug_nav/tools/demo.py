@@ -87,7 +87,7 @@ def _run(models: List[str], args: argparse.Namespace) -> int:
 
     from piaug_nav.core.config import load_config
     from piaug_nav.tools.experiments.figure8 import Figure8Config, plot_path, run_experiment
-    from piaug_nav.tools.experiments.figure8 import summarise
+    from piaug_nav.tools.experiments.figure8 import run_errors, summarise
     from piaug_nav.tools.experiments.figure8_report import table, write_report
     params = paths.params_file('figure8.yaml')
     cfg = dataclasses.replace(load_config(params, 'figure8', Figure8Config), runs=args.runs)
@@ -116,7 +116,10 @@ def _run(models: List[str], args: argparse.Namespace) -> int:
     for r in rows:
         print(f'plot:   {plot_path(args.out, r["model"], r["goal_radius"])}')
     print(f'wall time: {time.monotonic() - start:.0f} s')
-    return 0
+    errors = run_errors(results)
+    if errors:
+        print(f'make demo: {errors}', file=sys.stderr)
+    return 1 if errors else 0
 
 
 def beside_paper(rows: List[dict], labels: dict) -> str:

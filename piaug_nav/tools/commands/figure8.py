@@ -87,7 +87,7 @@ def command_line(args: argparse.Namespace, cfg, radii) -> str:
 
 def run(args: argparse.Namespace) -> int:
     """Run the experiment; print the table and where the report and plots are."""
-    from piaug_nav.tools.experiments.figure8 import run_experiment, summarise
+    from piaug_nav.tools.experiments.figure8 import run_errors, run_experiment, summarise
     from piaug_nav.tools.experiments.figure8_report import table, write_report
     cfg, params = config(args)
     radii = args.goal_radius or [cfg.goal_radius]
@@ -107,4 +107,7 @@ def run(args: argparse.Namespace) -> int:
     report = write_report(args.out, results, cfg, command)
     print(table(summarise(results)))
     print(f'report: {report}')
-    return 0
+    errors = run_errors(results)
+    if errors:
+        print(f'piaug figure8: {errors}', file=sys.stderr)
+    return 1 if errors else 0

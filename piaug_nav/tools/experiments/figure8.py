@@ -287,6 +287,22 @@ def run_experiment(models: Sequence[str], radii: Sequence[float], cfg: Figure8Co
     return results
 
 
+def run_errors(results: Sequence[RunResult]) -> str:
+    """Return one line naming the runs that did not complete ('' when every run did).
+
+    A run that did not complete (a node process died, the wall limit) is no measurement of the
+    controller: the commands that run the experiment exit 1 on it, after writing the report.
+    """
+    bad = [r for r in results if r.error]
+    if not bad:
+        return ''
+    first = bad[0]
+    return (f'{len(bad)} of {len(results)} runs did not complete, so their rows measure no '
+            f'controller: {first.model} r={first.goal_radius:g} m run {first.index + 1}: '
+            f'{first.error} (node logs in {first.run_dir})'
+            + (f', and {len(bad) - 1} more' if len(bad) > 1 else ''))
+
+
 def summarise(results: Sequence[RunResult]) -> List[dict]:
     """Return one Table III-like row per (model, goal radius)."""
     rows = []
