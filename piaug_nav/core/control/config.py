@@ -73,6 +73,17 @@ class WaypointCost:
     # straight distance, stopping next to a missed goal is a local minimum. 0 = straight.
     # Default 4 m: the simulated Viking's kinematic minimum is 2.1 m / tan(0.52) = 3.7 m.
     turning_radius: float = 4.0
+    # A plan reaches a waypoint within this fraction of its goal radius (the mission, which
+    # says when the vehicle reached it, keeps the whole radius). With 1, the cheapest plans
+    # graze the circle's edge, and at 5-6 m/s the model's error over the last second
+    # (0.2-0.4 m, measured on a recorded 1 m figure-8 run) and the state estimate's put the
+    # vehicle just outside: the margin is the room for those errors. In (0, 1].
+    reach_fraction: float = 0.5
+
+    def __post_init__(self) -> None:
+        if not 0 < self.reach_fraction <= 1:
+            raise ValueError(f'waypoints.reach_fraction must be in (0, 1], got '
+                             f'{self.reach_fraction}')
 
 
 @dataclasses.dataclass(frozen=True)

@@ -260,9 +260,11 @@ class Controller:
         return self._solve(x, self._watch_stall(now, x.state))
 
     def _solve(self, x: Inputs, stall: str = '') -> Decision:
-        wps, radius = self.mission.upcoming(self.cfg.costs.waypoints.lookahead)
-        scene = Scene(torch.as_tensor(wps, dtype=torch.float32),
-                      torch.as_tensor(radius, dtype=torch.float32), x.costmap)
+        waypoints = self.cfg.costs.waypoints
+        wps, radius = self.mission.upcoming(waypoints.lookahead)
+        scene = Scene(torch.as_tensor(wps, dtype=torch.float32),  # plans aim inside the circle
+                      torch.as_tensor(radius * waypoints.reach_fraction, dtype=torch.float32),
+                      x.costmap)
         obs = Observation(x.state, _or_zeros(x.image, IMAGE_SHAPE), _or_zeros(x.maps, MAPS_SHAPE))
         try:
             plan = self.mppi.command(obs, scene)
