@@ -1,4 +1,4 @@
-"""The reach margin: plans count a waypoint reached inside a fraction of its goal radius."""
+"""The reach margin: plans may count a waypoint reached inside a fraction of its radius."""
 
 import dataclasses
 
@@ -35,9 +35,9 @@ def _scene_radius(reach_fraction=None):
     return seen[0].radius.tolist()
 
 
-def test_plans_aim_inside_half_the_goal_radius_by_default_and_the_mission_keeps_it():
-    assert _scene_radius() == [1.5]
-    assert _scene_radius(1.0) == [3.0]  # the controller before the margin
+def test_plans_aim_inside_reach_fraction_of_the_goal_radius_and_the_mission_keeps_it():
+    assert _scene_radius() == [3.0]  # default 1: the whole radius
+    assert _scene_radius(0.5) == [1.5]  # params/figure8_margin.yaml
     assert _scene_radius(0.25) == [0.75]
 
 

@@ -74,11 +74,13 @@ class WaypointCost:
     # Default 4 m: the simulated Viking's kinematic minimum is 2.1 m / tan(0.52) = 3.7 m.
     turning_radius: float = 4.0
     # A plan reaches a waypoint within this fraction of its goal radius (the mission, which
-    # says when the vehicle reached it, keeps the whole radius). With 1, the cheapest plans
-    # graze the circle's edge, and at 5-6 m/s the model's error over the last second
-    # (0.2-0.4 m, measured on a recorded 1 m figure-8 run) and the state estimate's put the
-    # vehicle just outside: the margin is the room for those errors. In (0, 1].
-    reach_fraction: float = 0.5
+    # says when the vehicle reached it, keeps the whole radius). With 1 the cheapest plans
+    # graze the circle's edge, and at 5-6 m/s the model's error over the last second puts the
+    # vehicle just outside (a recorded 1 m figure-8 run with PIAug: plans 0.64-0.85 m from
+    # the goal, the vehicle 1.06 m). A margin (0.5) did not measure better over the 1 m and
+    # 4 m figure-8 (docs/results/figure8.md, 2026-12-23): PIAug 1/3 at 1 m either way, orbiting
+    # the smaller target instead. Default 1 (no margin). In (0, 1].
+    reach_fraction: float = 1.0
 
     def __post_init__(self) -> None:
         if not 0 < self.reach_fraction <= 1:
