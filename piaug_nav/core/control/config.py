@@ -78,8 +78,8 @@ class WaypointCost:
     # graze the circle's edge, and at 5-6 m/s the model's error over the last second puts the
     # vehicle just outside (a recorded 1 m figure-8 run with PIAug: plans 0.64-0.85 m from
     # the goal, the vehicle 1.06 m). A margin (0.5) did not measure better over the 1 m and
-    # 4 m figure-8 (docs/results/figure8.md, 2026-12-23): PIAug 1/3 at 1 m either way, orbiting
-    # the smaller target instead. Default 1 (no margin). In (0, 1].
+    # 4 m figure-8 (docs/results/figure8.md, 2026-12-23): PIAug 1/3 at 1 m with it (one run
+    # orbits the smaller target), 1/3 and 2/3 without. Default 1 (no margin). In (0, 1].
     reach_fraction: float = 1.0
 
     def __post_init__(self) -> None:

@@ -262,7 +262,7 @@ class Controller:
     def _solve(self, x: Inputs, stall: str = '') -> Decision:
         waypoints = self.cfg.costs.waypoints
         wps, radius = self.mission.upcoming(waypoints.lookahead)
-        scene = Scene(torch.as_tensor(wps, dtype=torch.float32),  # plans aim inside the circle
+        scene = Scene(torch.as_tensor(wps, dtype=torch.float32),  # reach_fraction of each radius
                       torch.as_tensor(radius * waypoints.reach_fraction, dtype=torch.float32),
                       x.costmap)
         obs = Observation(x.state, _or_zeros(x.image, IMAGE_SHAPE), _or_zeros(x.maps, MAPS_SHAPE))
