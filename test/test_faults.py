@@ -23,12 +23,14 @@ pytestmark = [pytest.mark.ros,  # starts the node graph (real processes)
 
 @pytest.fixture(scope='module')
 def result(tmp_path_factory):
-    # The restarted costmap_node takes seconds of wall time to start (imports, DDS
-    # discovery), and in lockstep the simulated clock runs faster than real time while the
-    # controller only answers STALE_INPUT: leave it plenty of simulated time. 24 s: the
-    # restart at 7 s (recorded up to 7.9 s) plus the new costmap_node's start-up (measured
-    # 1.1-3.9 s of simulated time at load ~1, 8.3 s at load ~4) plus 7 s of margin.
-    plan = FaultPlan(outage=(2.5, 3.5), kill_at=5.0, restart_at=7.0, duration=24.0,
+    # sim_node holds the simulated clock at the restart until the restarted costmap_node is
+    # heard on /diagnostics (hold_at), so its start-up costs no simulated time; the kill is
+    # landed by the supervisor while the clock runs (recorded 0.1-1.0 s after kill_at, the
+    # later on a fast idle machine, where the simulated clock outruns the experiment's
+    # polling), so the restart comes 5 s after it: the costmap is stale (1.0 s) before the
+    # hold whenever the kill lands within 3.9 s. 14 s after the restart for the recovery
+    # (measured 5.6 s after the window, 2026-12-24).
+    plan = FaultPlan(outage=(2.5, 3.5), kill_at=5.0, restart_at=10.0, duration=24.0,
                      wall_limit=300.0)
     return run_faults(plan, tmp_path_factory.mktemp('faults'), progress=print)
 

@@ -23,8 +23,10 @@ import json
 import math
 import sys
 import time
+from typing import Optional
 
 from builtin_interfaces.msg import Time
+from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import TwistStamped, Vector3
 from nav_msgs.msg import Odometry
 import numpy as np
@@ -152,6 +154,10 @@ class SimNode(Node):
         self.create_subscription(TwistStamped, self.cfg.command_topic, self.on_cmd, QOS)
         self.create_subscription(MPPIStatus, self.cfg.status_topic, self.on_status, QOS)
         self.create_subscription(Bool, '~/drop_odometry', self.on_drop_odometry, QOS)
+        self.held_since: Optional[float] = None  # wall time the hold began (hold_at)
+        self.hold_done = self.cfg.hold_at <= 0
+        if not self.hold_done:
+            self.create_subscription(DiagnosticArray, '/diagnostics', self.on_diagnostics, 10)
         wall = RclClock(clock_type=ClockType.STEADY_TIME)
         period = 1.0 / self.sim_cfg.control_rate_hz
         self.realtime = self.cfg.mode == 'realtime'
@@ -219,6 +225,34 @@ class SimNode(Node):
                                 'odometry withheld (fault injection)' if msg.data else '')
         self.get_logger().warning(f'odometry {"withheld" if msg.data else "restored"}')
 
+    def on_diagnostics(self, msg: DiagnosticArray) -> None:
+        """End the hold once ``hold_for`` is heard (only messages sent while holding)."""
+        if self.held_since is None or self.hold_done:
+            return
+        if any(s.name == self.cfg.hold_for for s in msg.status):
+            self.hold_done = True
+            for gate in self.loop.barriers.values():  # its first output may take a while
+                gate.rejoin()
+            self.get_logger().info(f'heard {self.cfg.hold_for} after '
+                                   f'{time.monotonic() - self.held_since:.1f} s: the clock '
+                                   'runs on, barriers that were absent awaited again')
+            self.on_timer()
+
+    def _holding(self) -> bool:
+        """Tell whether the clock stands at ``hold_at`` waiting for ``hold_for``."""
+        if self.hold_done or (self.loop.now_ns - self.sim.start_ns) * 1e-9 \
+                < self.cfg.hold_at - 1e-9:
+            return False
+        if self.held_since is None:
+            self.held_since = time.monotonic()
+            self.get_logger().info(f'clock held at {self.cfg.hold_at:g} s until '
+                                   f'{self.cfg.hold_for} is heard on /diagnostics')
+        elif time.monotonic() - self.held_since > self.cfg.startup_timeout:
+            self.hold_done = True
+            self.get_logger().warning(f'{self.cfg.hold_for} not heard in '
+                                      f'{self.cfg.startup_timeout:g} s: the clock runs on')
+        return not self.hold_done
+
     # ------------------------------------------------------------ loop
     def on_timer(self) -> None:
         if self.written:
@@ -237,6 +271,8 @@ class SimNode(Node):
                 self.publish_clock(self.loop.now_ns)
         elif self.listened or self.graph_ready():
             self.listened = True
+            if self._holding():
+                return
             self.loop.poll(time.monotonic())
         if self.loop.finished:
             self.finish()

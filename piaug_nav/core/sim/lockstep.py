@@ -49,6 +49,14 @@ class SimNodeConfig:
     poll_period: float = 0.05
     # Fault injection: no odometry published in this window (s of sim time from the start).
     odometry_outage: Tuple[float, float] = (0.0, 0.0)
+    # Fault injection: at this time (s of sim time from the start; 0 = never) the clock stops
+    # until the node named ``hold_for`` is heard on /diagnostics (every node of the stack
+    # publishes there at 1 Hz from start-up), at most ``startup_timeout``; then every barrier
+    # party taken as absent is awaited again as for its first message. A node restarted there
+    # rejoins the lockstep, so how much simulated time passes during its start-up does not
+    # depend on the CPU's speed.
+    hold_at: float = 0.0
+    hold_for: str = ''
 
     def __post_init__(self) -> None:
         if self.mode not in ('lockstep', 'realtime'):
@@ -59,6 +67,8 @@ class SimNodeConfig:
             raise ValueError('rates and timeouts must be positive, absent_after >= 1')
         if self.duration < 0 or self.done_hold < 0 or self.cmd_grace < 0:
             raise ValueError('duration, done_hold and cmd_grace must be >= 0')
+        if self.hold_at < 0 or (self.hold_at > 0 and not self.hold_for):
+            raise ValueError('hold_at must be >= 0, and hold_for name a node when it is > 0')
 
 
 class Gate:
@@ -105,6 +115,11 @@ class Gate:
         self.waited += wall - self.since
         self.target = None
         return True
+
+    def rejoin(self) -> None:
+        """Wait for the party again as for a first message (a restarted node: its start-up)."""
+        if self.absent:
+            self.absent, self.misses, self.last = False, 0, -1
 
     def summary(self) -> dict:
         """Return the counters as plain data."""

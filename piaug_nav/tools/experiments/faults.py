@@ -3,14 +3,16 @@
 On the figure-8 in lockstep (sim_node, costmap_node, map_node, mppi_node, monitor_node):
 1. in ``outage`` the simulator withholds its odometry (``odometry_outage``);
 2. at ``kill_at`` s (sim) costmap_node is killed (SIGKILL);
-3. at ``restart_at`` s it is started again, at the vehicle's current true pose.
+3. at ``restart_at`` s it is started again, at the vehicle's current true pose; the
+   simulated clock stands there until the new node is heard (sim_node's ``hold_at``).
 From the monitor's records: when the controller went to STALE_INPUT after each fault, the
 largest throttle it sent while stale, when it was OK again after the recovery, and whether
 every other process stayed alive. The watchdog's latencies are measured from the inputs'
 own messages (``stale_after``: from the stamp of the silenced input's last message;
 ``ok_after_inputs``: from the arrival of the first message that made every required input
 fresh again); the times from the fault window (``stale_after_fault``, ``ok_after_recovery``)
-also hold the supervisor's delay in landing the kill and the new node's start-up.
+also hold the supervisor's delay in landing the kill and what the new node needs after it is
+heard (its first sweep, each subscriber's discovery of its publisher).
 Run: ``python -m piaug_nav.tools.experiments.faults --out DIR``.
 """
 
@@ -95,9 +97,14 @@ def run_faults(plan: FaultPlan, out_dir: pathlib.Path, params_file: Optional[str
     # sweeps without odometry, then is killed), and with figure8.yaml's 30 s barrier timeout
     # the default 3 missed waits cost 90 s of wall time per fault (2026-12-17: 180 of the
     # run's 242 s). One missed wait marks it absent until it publishes again.
+    # hold_at: the clock stops at the restart until the new costmap_node is heard on
+    # /diagnostics, so its start-up (seconds of wall time) costs no simulated time whatever
+    # the CPU's speed (without it, a fast machine ran the 17 s after the restart out before
+    # the new node published: no recovery, 2026-12-24)
     sim = {'duration': plan.duration, 'odometry_outage': list(plan.outage),
            'truth_file': str(out_dir / 'truth.npz'), 'absent_after': 1,
-           'barrier_timeout': plan.barrier_timeout}
+           'barrier_timeout': plan.barrier_timeout, 'hold_at': plan.restart_at,
+           'hold_for': 'costmap_node'}
     events: Dict[str, float] = {}
     from piaug_nav.core.sim.metadata import load_sim_config
     t0 = [load_sim_config(paths.params_file('sim.yaml')).start_time]  # the first tick's stamp
