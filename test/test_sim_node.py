@@ -92,6 +92,18 @@ def test_lockstep_advances_only_when_the_graph_answered():
     assert len(steps) == 4 and loop.phase == 'barriers'
 
 
+def test_a_hold_is_no_partys_delay():
+    loop, sim, clock, steps = make_loop(controller_timeout=10.0, startup_timeout=10.0,
+                                        absent_after=1)  # the first answer: startup_timeout
+    loop.poll(0.0)  # waits for the controller's answer at t0 from wall 0
+    assert loop.phase == 'controller'
+    loop.held(12.0)  # 12 s of wall spent holding the clock (sim_node's hold_at)
+    loop.poll(12.5)
+    assert loop.controller.timeouts == 0 and not loop.controller.absent
+    loop.poll(22.1)  # 10.1 s of its own waiting: now it is late
+    assert loop.controller.timeouts == 1 and loop.controller.absent
+
+
 def test_a_silent_controller_only_delays_the_clock_by_its_timeouts():
     loop, sim, clock, steps = make_loop(controller_timeout=1.0, startup_timeout=1.0,
                                         absent_after=2, barriers=('',))

@@ -231,6 +231,7 @@ class SimNode(Node):
             return
         if any(s.name == self.cfg.hold_for for s in msg.status):
             self.hold_done = True
+            self.loop.held(time.monotonic() - self.held_since)
             for gate in self.loop.barriers.values():  # its first output may take a while
                 gate.rejoin()
             self.get_logger().info(f'heard {self.cfg.hold_for} after '

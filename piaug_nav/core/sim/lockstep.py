@@ -183,6 +183,15 @@ class SimLoop:
         self.cmd, self.cmd_ns = (throttle, steer), self.now_ns
         self.command.seen(stamp_ns)
 
+    def held(self, seconds: float) -> None:
+        """Take ``seconds`` of wall time spent holding the clock out of every running wait.
+
+        A hold (``hold_at``) is no party's delay: without this, a hold longer than a timeout
+        would count a timeout, and with ``absent_after`` 1 mark the controller absent.
+        """
+        for gate in (*self.barriers.values(), self.controller, self.command):
+            gate.since += seconds
+
     def on_barrier(self, name: str, stamp_ns: int) -> None:
         """Take the header stamp of a barrier topic's message."""
         self.barriers[name].seen(stamp_ns)
