@@ -21,10 +21,11 @@ import numpy as np
 import yaml
 
 from piaug_nav.core import paths, recording
+from piaug_nav.core.geometry import quaternion_to_yaw
 
 
 def _yaw(q) -> float:
-    return math.atan2(2 * (q.w * q.z + q.x * q.y), 1 - 2 * (q.y * q.y + q.z * q.z))
+    return float(quaternion_to_yaw([q.x, q.y, q.z, q.w]))
 
 
 def _stamp(header) -> float:

@@ -230,14 +230,17 @@ class SimNode(Node):
         if self.held_since is None or self.hold_done:
             return
         if any(s.name == self.cfg.hold_for for s in msg.status):
-            self.hold_done = True
-            self.loop.held(time.monotonic() - self.held_since)
-            for gate in self.loop.barriers.values():  # its first output may take a while
-                gate.rejoin()
-            self.get_logger().info(f'heard {self.cfg.hold_for} after '
-                                   f'{time.monotonic() - self.held_since:.1f} s: the clock '
+            held = self._end_hold()
+            self.get_logger().info(f'heard {self.cfg.hold_for} after {held:.1f} s: the clock '
                                    'runs on, barriers that were absent awaited again')
             self.on_timer()
+
+    def _end_hold(self) -> float:
+        """End the hold; return its wall seconds (the lockstep's waits go on without them)."""
+        held = time.monotonic() - self.held_since
+        self.hold_done = True
+        self.loop.held(held)
+        return held
 
     def _holding(self) -> bool:
         """Tell whether the clock stands at ``hold_at`` waiting for ``hold_for``."""
@@ -249,7 +252,7 @@ class SimNode(Node):
             self.get_logger().info(f'clock held at {self.cfg.hold_at:g} s until '
                                    f'{self.cfg.hold_for} is heard on /diagnostics')
         elif time.monotonic() - self.held_since > self.cfg.startup_timeout:
-            self.hold_done = True
+            self._end_hold()
             self.get_logger().warning(f'{self.cfg.hold_for} not heard in '
                                       f'{self.cfg.startup_timeout:g} s: the clock runs on')
         return not self.hold_done

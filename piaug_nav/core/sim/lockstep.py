@@ -184,13 +184,17 @@ class SimLoop:
         self.command.seen(stamp_ns)
 
     def held(self, seconds: float) -> None:
-        """Take ``seconds`` of wall time spent holding the clock out of every running wait.
+        """Go on after ``seconds`` of wall time spent holding the clock (``hold_at``).
 
-        A hold (``hold_at``) is no party's delay: without this, a hold longer than a timeout
-        would count a timeout, and with ``absent_after`` 1 mark the controller absent.
+        The hold is no party's delay: it is taken out of every running wait (else a hold
+        longer than a timeout would count one, and with ``absent_after`` 1 mark the
+        controller absent), and every barrier party taken as absent is awaited again as for
+        its first message (a node restarted during the hold: its first output takes a while).
         """
         for gate in (*self.barriers.values(), self.controller, self.command):
             gate.since += seconds
+        for gate in self.barriers.values():
+            gate.rejoin()
 
     def on_barrier(self, name: str, stamp_ns: int) -> None:
         """Take the header stamp of a barrier topic's message."""

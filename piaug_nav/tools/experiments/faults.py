@@ -29,6 +29,7 @@ import numpy as np
 
 from piaug_nav.core import paths
 from piaug_nav.core.fileio import write_text_atomic
+from piaug_nav.core.geometry import quaternion_to_yaw
 from piaug_nav.core.records import load_records
 from piaug_nav.core.sim.lockstep import SimNodeConfig
 from piaug_nav.core.waypoints import save_waypoints
@@ -74,9 +75,8 @@ def _sim_time(graph, t0: list) -> float:
 
 def _pose(graph) -> list:
     row = graph.read().get('last', {}).get('/sim_node/ground_truth')
-    x, y, z, qx, qy, qz, qw = row[3:10]
-    yaw = math.atan2(2 * (qw * qz + qx * qy), 1 - 2 * (qy * qy + qz * qz))
-    return [x, y, z, 0.0, 0.0, yaw]
+    x, y, z = row[3:6]
+    return [x, y, z, 0.0, 0.0, float(quaternion_to_yaw(row[6:10]))]
 
 
 def run_faults(plan: FaultPlan, out_dir: pathlib.Path, params_file: Optional[str] = None,

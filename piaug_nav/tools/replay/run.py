@@ -22,6 +22,7 @@ import numpy as np
 from piaug_nav.core import paths, recording
 from piaug_nav.core.errors import UserError
 from piaug_nav.core.fileio import write_text_atomic
+from piaug_nav.core.geometry import quaternion_to_yaw
 from piaug_nav.core.graph import GRAPHS
 from piaug_nav.core.records import load_records
 from piaug_nav.core.replay.bag import BagSource, NS, ReplayConfig
@@ -62,11 +63,6 @@ class ReplayRun:
     record: bool = False  # an MCAP bag of the run in <out>/recording (piaug_nav.core.recording)
 
 
-def _yaw(q: np.ndarray) -> np.ndarray:
-    x, y, z, w = q.T
-    return np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
-
-
 def read_odometry(source: BagSource) -> Tuple[rp.RecordedOdometry, np.ndarray]:
     """Return the bag's odometry in the played window and its quaternions (N, 4) x, y, z, w.
 
@@ -84,7 +80,8 @@ def read_odometry(source: BagSource) -> Tuple[rp.RecordedOdometry, np.ndarray]:
         raise UserError(f'bag {source.path} has no {ODOM} odometry in the played window')
     a = np.array(rows)
     a = a[np.argsort(a[:, 0], kind='stable')]
-    return rp.RecordedOdometry(a[:, 0], a[:, 1:4], _yaw(a[:, 4:8]), a[:, 8:11]), a[:, 4:8]
+    yaw = quaternion_to_yaw(a[:, 4:8])
+    return rp.RecordedOdometry(a[:, 0], a[:, 1:4], yaw, a[:, 8:11]), a[:, 4:8]
 
 
 def path_waypoints(odom: rp.RecordedOdometry, spacing: float, radius: float) -> Waypoints:
