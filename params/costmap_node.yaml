@@ -21,6 +21,7 @@ costmap_node:
       max_rotation_correction: 0.0175  # rad (1 deg), the same gate in rotation (0 = no gate)
       sweep_wait: 0.25          # s; a sweep ending up to this after the newest INS waits for it
       pending_sweeps: 3         # at most this many sweeps wait for the INS
+      interpolate: true         # a sweep waits for the INS after its last point (no extrapolation)
     odometry:
       max_range: 100.0          # m
       min_range: 2.5            # m; nearer returns (the vehicle itself) are dropped

@@ -3,6 +3,7 @@
 from helpers import mapping_scenes as ms
 from nav_msgs.msg import OccupancyGrid, Odometry
 import numpy as np
+import pytest
 from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import PointCloud2, PointField
 
@@ -221,6 +222,39 @@ def test_a_sweep_that_arrives_before_its_ins_waits_for_it(launch, ros_client):
     for t in np.arange(200.0, 200.13, 0.02):  # the INS of the sweep arrives late
         ins_pub.publish(ins_message(t))
     assert ros_client.spin_until(lambda: len(grids) == 1, 20.0), node.output()
+    assert node.alive() and 'Traceback' not in node.output()
+
+
+def test_a_sweep_is_placed_by_interpolation_whichever_message_comes_first(launch, ros_client):
+    """A cloud ending within max_extrapolation of the newest INS waits for the INS after it.
+
+    Its pose is interpolated, never the newest twist held, so the costmap does not depend on
+    which of the two messages came first (lockstep runs repeat exactly).
+    """
+    node = launch('costmap_node', 'costmap_node', params='params/costmap_node.yaml',
+                  ros_args=SIM + ['-p', 'ins.smoothing:=0.0'])
+    poses = ros_client.subscribe(Odometry, 'kiss/odometry')
+    pub, ins_pub = _publisher(ros_client), _publisher(ros_client, Odometry, INS, 10)
+
+    def moving(t):  # 1 m/s along x with a zero reported twist: a held twist would stand still
+        return ins_message(t, ms.pose(20.0 + (t - 199.9), -5.0, 1.0, 0.7))
+
+    end = 200.0 + float(ms.static_scan(SCENE, MOUNT, azimuths=900)[1].max())
+    assert 0.06 < end - 200.0 < 0.2
+    stamps = np.arange(199.9, end + 0.05, 0.02)
+    early = stamps < end - 0.02  # the newest INS 0.02-0.04 s before the sweep's end
+    for t in stamps[early]:
+        ins_pub.publish(moving(t))
+    ros_client.spin_for(0.3)
+    pub.publish(sweep_message(200.0))
+    ros_client.spin_for(1.0)
+    assert not poses, 'the sweep was placed by extrapolation instead of waiting'
+    for t in stamps[~early]:
+        ins_pub.publish(moving(t))
+    assert ros_client.spin_until(lambda: len(poses) == 1, 20.0), node.output()
+    got = poses[0].pose.pose.position
+    assert got.x == pytest.approx(20.0 + (end - 199.9), abs=1e-3)
+    assert (got.y, got.z) == (pytest.approx(-5.0, abs=1e-6), pytest.approx(1.0, abs=1e-6))
     assert node.alive() and 'Traceback' not in node.output()
 
 

@@ -101,6 +101,22 @@ def test_history_is_bounded():
     assert ins.samples[0].stamp >= 9.0 - 1e-9 and len(ins.samples) <= 51
 
 
+def test_a_waiting_sweep_goes_when_it_can_be_interpolated():
+    """A sweep ending after the newest sample waits for the next (``interpolate``, default).
+
+    Even where extrapolation would be allowed; without ``interpolate`` the window goes.
+    """
+    ins = track(t0=9.7, t1=10.0)  # newest n ~ 10 s; max_extrapolation 0.05, sweep_wait 0.25
+    n = ins.newest
+    assert ins.ready(n) and not ins.ready(n + 0.01) and ins.worth_waiting(n + 0.01)
+    assert ins.worth_waiting(n + 0.29) and not ins.worth_waiting(n + 0.31)
+    assert not ins.worth_waiting(n)
+    old = track(t0=9.7, t1=10.0, config=InsConfig(interpolate=False))
+    assert old.ready(n + 0.04) and not old.ready(n + 0.06)
+    assert not old.worth_waiting(n + 0.04) and old.worth_waiting(n + 0.06)
+    assert old.worth_waiting(n + 0.29) and not old.worth_waiting(n + 0.31)
+
+
 def test_smoothing_keeps_consistent_motion_and_removes_white_noise():
     exact = track(t0=0.0, t1=4.0, config=InsConfig(smoothing=0.2))
     for t in (1.0, 2.5, 3.99):

@@ -126,7 +126,7 @@ class CostmapNode(ReasonWarnings, Node):
             reason, key = str(exc), 'INS ' + reason_of(exc)
         if reason:
             self.warn(key, f'skipped an INS odometry message: {reason}')
-        while self.pending and self.pipeline.ins.covers(self.pending[0][0]):
+        while self.pending and self.pipeline.ins.ready(self.pending[0][0]):
             self.process(*self.pending.popleft()[1:])
 
     @contained('cloud')

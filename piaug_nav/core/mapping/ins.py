@@ -50,6 +50,12 @@ class InsConfig:
     # moment) waits for the INS instead of being skipped; at most ``pending_sweeps`` wait.
     sweep_wait: float = 0.25
     pending_sweeps: int = 3
+    # Nodes: a sweep waits for the INS sample at or after its last point, so its poses are
+    # interpolated (as tf2's message filters wait for a transform rather than extrapolate);
+    # only a sweep pushed out of the queue (``pending_sweeps``) extrapolates. Without it the
+    # poses of a sweep depended on whether its cloud or the odometry of the same moment came
+    # first, and the same lockstep run gave different costmaps (docs/results/figure8.md).
+    interpolate: bool = True
 
     def __post_init__(self) -> None:
         if min(self.max_gap, self.history) <= 0 or \
@@ -154,10 +160,21 @@ class InsTrack:
         """Return whether a pose at ``t`` needs no more extrapolation than allowed."""
         return t - self.newest <= self.config.max_extrapolation
 
+    def ready(self, t: float) -> bool:
+        """Return whether a waiting sweep ending at ``t`` may go.
+
+        With ``interpolate``: once a sample at or after ``t`` is there; without: once the
+        allowed extrapolation covers ``t``.
+        """
+        return self.newest >= t if self.config.interpolate else self.covers(t)
+
     def worth_waiting(self, t: float) -> bool:
         """Return whether a sweep ending at ``t`` should wait for the next INS samples."""
-        ahead = t - self.newest - self.config.max_extrapolation
-        return 0.0 < ahead <= self.config.sweep_wait
+        ahead = t - self.newest - (0.0 if self.config.interpolate
+                                   else self.config.max_extrapolation)
+        limit = self.config.sweep_wait + (self.config.max_extrapolation
+                                          if self.config.interpolate else 0.0)
+        return 0.0 < ahead <= limit
 
     def add(self, sample: InsSample) -> str:
         """Add a sample; return '' or why it was rejected (non-finite, not newer).
