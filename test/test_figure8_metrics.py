@@ -159,7 +159,7 @@ def test_a_run_that_did_not_complete_makes_figure8_exit_1(tmp_path, monkeypatch,
         args = argparse.Namespace(
             model=['models/kbm.pt'], goal_radius=[1.0], max_speed=None, runs=2, out=tmp_path,
             params=['params/figure8.yaml'], waypoints=None, samples=None, time_limit=None,
-            resume=False, record=False, quiet=True)
+            seed=None, resume=False, record=False, quiet=True)
         assert command.run(args) == code
         out, err = capsys.readouterr()
         assert (tmp_path / 'figure8.md').is_file() and 'report:' in out

@@ -162,5 +162,10 @@ def test_record_flags_reach_the_runs():
     cfg, _ = f8_cmd.config(args)
     assert cfg.record and f8_cmd.command_line(args, cfg, [4.0]).endswith('--record')
     assert not f8_cmd.config(build_parser().parse_args(['figure8']))[0].record
+    args = build_parser().parse_args(['figure8', '--seed', '3'])
+    cfg, _ = f8_cmd.config(args)
+    assert cfg.seed == 3 and '--seed 3' in f8_cmd.command_line(args, cfg, [1.0])
+    cfg, _ = f8_cmd.config(build_parser().parse_args(['figure8']))
+    assert cfg.seed == 0 and '--seed' not in f8_cmd.command_line(args, cfg, [1.0])
     args = build_parser().parse_args(['replay', 'x.bag', '--record'])
     assert args.record is True

@@ -42,6 +42,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help='MPPI samples (default: params, 512; the paper uses 2048)')
     parser.add_argument('--time-limit', type=float, default=None,
                         help='simulated seconds per run (default: params)')
+    parser.add_argument('--seed', type=int, default=None,
+                        help='run k uses simulator seed SEED + k (the sensor noise; MPPI seed '
+                             'k); other seeds than the default 0 show how a result holds '
+                             '(default: params)')
     parser.add_argument('--resume', action='store_true',
                         help='read back the runs that finished earlier in --out instead of '
                              'running them again')
@@ -61,7 +65,8 @@ def config(args: argparse.Namespace):
     cfg = load_config(params, 'figure8', Figure8Config)
     changes = {k: v for k, v in (('max_speed', args.max_speed), ('runs', args.runs),
                                  ('waypoints', args.waypoints), ('num_samples', args.samples),
-                                 ('time_limit', args.time_limit)) if v is not None}
+                                 ('time_limit', args.time_limit), ('seed', args.seed))
+               if v is not None}
     if getattr(args, 'record', False):
         changes['record'] = True
     if args.goal_radius:
@@ -80,6 +85,8 @@ def command_line(args: argparse.Namespace, cfg, radii) -> str:
              '--out', str(args.out)]
     if cfg.waypoints:
         words += ['--waypoints', str(cfg.waypoints)]
+    if cfg.seed:
+        words += ['--seed', str(cfg.seed)]
     if cfg.record:
         words.append('--record')
     return ' '.join(shlex.quote(w) for w in words)
