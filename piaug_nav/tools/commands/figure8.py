@@ -43,9 +43,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--time-limit', type=float, default=None,
                         help='simulated seconds per run (default: params)')
     parser.add_argument('--seed', type=int, default=None,
-                        help='run k uses simulator seed SEED + k (the sensor noise; MPPI seed '
-                             'k); other seeds than the default 0 show how a result holds '
-                             '(default: params)')
+                        help='run k uses simulator seed SEED + k (the simulated world and '
+                             'its sensor noise; MPPI seed k); other seeds than the default 0 '
+                             'show whether a result holds (default: params)')
     parser.add_argument('--resume', action='store_true',
                         help='read back the runs that finished earlier in --out instead of '
                              'running them again')
