@@ -41,5 +41,5 @@ map_node:
     lidar_mount: [1.2, 0.0, 2.0]
     initial_pose: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]  # x y z roll pitch yaw at the first sweep
     use_registered_points: false  # true: costmap_node's kiss/registered_points + kiss/odometry
-    max_image_age: 0.2          # s between the sweep and the image that colours it
+    max_image_age: 0.2          # s; a sweep takes the newest image at or before its end
     odom_frame: odom

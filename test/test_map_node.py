@@ -89,6 +89,25 @@ def test_local_maps_from_raw_sweeps_and_image(launch, ros_client):
     assert 'Traceback' not in node.output()
 
 
+def test_a_sweep_is_coloured_by_the_newest_image_before_its_end(launch, ros_client):
+    """Not by a newer image that came first: the extract's choice, and the same every run."""
+    node = launch('map_node', 'map_node', params='params/map_node.yaml')
+    got = ros_client.subscribe(LocalMaps, 'local_maps')
+    cloud_pub, image_pub = _publishers(ros_client, [
+        (PointCloud2, 'velodyne_1/velodyne_points', qos_profile_sensor_data),
+        (Image, 'multisense/left/image_rect_color', qos_profile_sensor_data)])
+    green = msgs.numpy_to_image(np.full((136, 256, 3), (0, 150, 0), np.uint8), 'bgr8',
+                                msgs.make_header(90.1, 'camera'))
+    for image in (_image(89.95), _image(90.0), green):  # the sweep ends at 90.0999
+        image_pub.publish(image)
+        ros_client.spin_for(0.1)
+    cloud_pub.publish(sweep_message(90.0))
+    assert ros_client.spin_until(lambda: got, 20.0), node.output()
+    _check_maps(got[-1])  # red and blue: the image of 90.0, not the green one of 90.1
+    assert not (msgs.local_maps_to_numpy(got[-1]).rgb == [0, 150, 0]).all(axis=-1).any()
+    assert 'Traceback' not in node.output()
+
+
 def test_local_maps_from_registered_points(launch, ros_client):
     node = launch('map_node', 'map_node', params='params/map_node.yaml',
                   ros_args=['-p', 'use_registered_points:=true'])

@@ -2,9 +2,13 @@
 
 Input, by ``use_registered_points``: false (default) the raw ``velodyne_1/velodyne_points``,
 registered here with its own KISS-ICP; true ``kiss/registered_points`` (odom frame) plus
-``kiss/odometry`` from costmap_node, matched by stamp (no second ICP). The image
-``multisense/left/image_rect_color`` colours the sweep it is closest to, within
-``max_image_age``. All inputs use sensor-data QoS; a bad message gives one throttled warning.
+``kiss/odometry`` from costmap_node, matched by stamp (no second ICP). The FPV image
+``multisense/left/image_rect_color`` that colours a sweep is the newest stamped at or before
+the sweep's end, within ``max_image_age``: the image ``piaug extract`` gives the same sweep
+in the training data, and one that has arrived whichever message comes first (a newer image
+of the same moment may come before or after the sweep; taking it made lockstep runs of the
+PIAug controller differ). All inputs use sensor-data QoS; a bad message gives one throttled
+warning.
 Also ``/diagnostics`` at 1 Hz and, while watched, each height layer as an OccupancyGrid on
 ``local_maps/<min|max|mean|std>`` and the colour on ``local_maps/rgb``
 (``piaug_nav.ros.markers.LocalMapGrids``).
@@ -12,7 +16,7 @@ Also ``/diagnostics`` at 1 Hz and, while watched, each height layer as an Occupa
 
 import collections
 import sys
-from typing import Optional, Tuple
+from typing import List, Optional, Tuple
 
 from nav_msgs.msg import Odometry
 import numpy as np
@@ -32,6 +36,7 @@ from piaug_nav.ros.params import declare_config
 
 RELIABLE = QoSProfile(depth=5, reliability=ReliabilityPolicy.RELIABLE)
 KEEP = 50  # odometry stamps remembered for matching registered clouds
+IMAGES = 4  # FPV images kept at most (those within max_image_age of the newest)
 
 
 def maps_message(maps, frame_id: str) -> LocalMaps:
@@ -50,7 +55,7 @@ class MapNode(ReasonWarnings, Node):
         self.reasons = ReasonLog(WARN_PERIOD)  # dropped inputs by reason (for diagnostics)
         self.config: MapNodeConfig = declare_config(self, MapNodeConfig())
         self.pipeline = MapPipeline(self.config)
-        self.image: Optional[Tuple[float, np.ndarray]] = None
+        self.images: List[Tuple[float, np.ndarray]] = []  # (stamp s, rgb), stamp order
         self.memory = LargeMessages(self)
         self.create_timer(1.0, self.memory.tick)
         self.poses = collections.OrderedDict()  # stamp ns -> vehicle pose (registered input)
@@ -81,18 +86,31 @@ class MapNode(ReasonWarnings, Node):
     @contained('image')
     def on_image(self, msg: Image) -> None:
         try:
-            self.image = (msgs.stamp_to_sec(msg.header.stamp),
-                          msgs.image_to_rgb(msg, self.config.limits))
+            stamp = msgs.stamp_to_sec(msg.header.stamp)
+            rgb = msgs.image_to_rgb(msg, self.config.limits)
         except ValueError as exc:
             self.warn('image ' + reason_of(exc), f'skipped an image: {exc}')
+            return
+        if self.images and stamp < self.images[-1][0] - self.config.max_image_age:
+            self.images.clear()  # the clock jumped back (a replay restarted)
+        self.images = [i for i in self.images if i[0] != stamp] + [(stamp, rgb)]
+        self.images.sort(key=lambda i: i[0])
+        newest = self.images[-1][0]
+        self.images = [i for i in self.images
+                       if i[0] >= newest - self.config.max_image_age][-IMAGES:]
 
     def image_for(self, stamp: float) -> Optional[np.ndarray]:
-        """Return the latest image if it is within ``max_image_age`` of ``stamp``."""
-        if self.image is None or abs(self.image[0] - stamp) > self.config.max_image_age:
-            self.warn('no image', f'no FPV image within {self.config.max_image_age} s of the '
-                                  f'sweep at {stamp:.3f}: the local map is not coloured')
+        """Return the newest image at or before ``stamp`` (a sweep's end), or None.
+
+        None, with a throttled warning, when that image is older than ``max_image_age``.
+        """
+        older = [i for i in self.images if i[0] <= stamp + 1e-6]
+        if not older or stamp - older[-1][0] > self.config.max_image_age:
+            self.warn('no image', f'no FPV image within {self.config.max_image_age} s before '
+                                  f'the end of the sweep at {stamp:.3f}: the local map is not '
+                                  'coloured')
             return None
-        return self.image[1]
+        return older[-1][1]
 
     @contained('cloud')
     def on_cloud(self, msg: PointCloud2) -> None:

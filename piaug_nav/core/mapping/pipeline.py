@@ -78,7 +78,7 @@ class MapNodeConfig:
     # true: take costmap_node's kiss/registered_points + kiss/odometry instead of running
     # KISS-ICP again on the raw lidar.
     use_registered_points: bool = False
-    max_image_age: float = 0.2  # s; an older (or newer) FPV image does not colour a sweep
+    max_image_age: float = 0.2  # s; a sweep takes the newest FPV image at or before its end
     odom_frame: str = 'odom'
     limits: InputLimits = InputLimits()  # input checks (piaug_nav.core.validation), limits.*
 
