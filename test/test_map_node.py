@@ -61,12 +61,18 @@ def _check_maps(msg: LocalMaps, coloured: bool = True) -> None:
         assert (maps.rgb[left] == [200, 0, 0]).all() and (maps.rgb[right] == [0, 0, 100]).all()
 
 
-def test_local_maps_from_raw_sweeps_and_image(launch, ros_client):
+def _raw_node(launch, ros_client):
+    """Start map_node on raw sweeps; return it, its maps and the cloud and image publishers."""
     node = launch('map_node', 'map_node', params='params/map_node.yaml')
     got = ros_client.subscribe(LocalMaps, 'local_maps')
     cloud_pub, image_pub = _publishers(ros_client, [
         (PointCloud2, 'velodyne_1/velodyne_points', qos_profile_sensor_data),
         (Image, 'multisense/left/image_rect_color', qos_profile_sensor_data)])
+    return node, got, cloud_pub, image_pub
+
+
+def test_local_maps_from_raw_sweeps_and_image(launch, ros_client):
+    node, got, cloud_pub, image_pub = _raw_node(launch, ros_client)
     for k in range(3):
         stamp = 50.0 + 0.1 * k
         image_pub.publish(_image(stamp + 0.1))
@@ -91,11 +97,7 @@ def test_local_maps_from_raw_sweeps_and_image(launch, ros_client):
 
 def test_a_sweep_is_coloured_by_the_newest_image_before_its_end(launch, ros_client):
     """Not by a newer image that came first: the extract's choice, and the same every run."""
-    node = launch('map_node', 'map_node', params='params/map_node.yaml')
-    got = ros_client.subscribe(LocalMaps, 'local_maps')
-    cloud_pub, image_pub = _publishers(ros_client, [
-        (PointCloud2, 'velodyne_1/velodyne_points', qos_profile_sensor_data),
-        (Image, 'multisense/left/image_rect_color', qos_profile_sensor_data)])
+    node, got, cloud_pub, image_pub = _raw_node(launch, ros_client)
     green = msgs.numpy_to_image(np.full((136, 256, 3), (0, 150, 0), np.uint8), 'bgr8',
                                 msgs.make_header(90.1, 'camera'))
     for image in (_image(89.95), _image(90.0), green):  # the sweep ends at 90.0999
