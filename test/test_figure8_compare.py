@@ -1,15 +1,12 @@
 """tools/figure8_compare.py on hand-made reports: identical runs, a changed tick, a missing run."""
 
-import importlib.util
 import json
 import pathlib
 
+from helpers.scripts import load_tool
 import numpy as np
 
-_PATH = pathlib.Path(__file__).resolve().parents[1] / 'tools' / 'figure8_compare.py'
-_SPEC = importlib.util.spec_from_file_location('figure8_compare', _PATH)
-fc = importlib.util.module_from_spec(_SPEC)
-_SPEC.loader.exec_module(fc)
+fc = load_tool('figure8_compare')
 
 
 def _run(root: pathlib.Path, name: str, x_shift_at=None, cmd_shift=0.0, wall=1.0) -> None:

@@ -1,15 +1,10 @@
 """tools/figure8_goal_pass.py on hand-made runs: closest approaches, odometry error, ratios."""
 
-import importlib.util
-import pathlib
-
+from helpers.scripts import load_tool
 import numpy as np
 import pytest
 
-_PATH = pathlib.Path(__file__).resolve().parents[1] / 'tools' / 'figure8_goal_pass.py'
-_SPEC = importlib.util.spec_from_file_location('figure8_goal_pass', _PATH)
-gp = importlib.util.module_from_spec(_SPEC)
-_SPEC.loader.exec_module(gp)
+gp = load_tool('figure8_goal_pass')
 
 T0 = 100.0  # s, the first ground-truth stamp
 

@@ -170,11 +170,10 @@ class InsTrack:
 
     def worth_waiting(self, t: float) -> bool:
         """Return whether a sweep ending at ``t`` should wait for the next INS samples."""
-        ahead = t - self.newest - (0.0 if self.config.interpolate
-                                   else self.config.max_extrapolation)
-        limit = self.config.sweep_wait + (self.config.max_extrapolation
-                                          if self.config.interpolate else 0.0)
-        return 0.0 < ahead <= limit
+        c = self.config
+        goes_at_once = 0.0 if c.interpolate else c.max_extrapolation  # past the newest sample
+        ahead = t - self.newest - goes_at_once
+        return 0.0 < ahead <= c.sweep_wait + c.max_extrapolation - goes_at_once
 
     def add(self, sample: InsSample) -> str:
         """Add a sample; return '' or why it was rejected (non-finite, not newer).
