@@ -8,6 +8,7 @@ sim_node:
     controller_rate: 10.0       # Hz; lockstep waits for the controller's status at these ticks
     controller_timeout: 10.0    # s (wall) safety timeout for one controller answer
     startup_timeout: 180.0      # s (wall) for the first status (lockstep), a /clock subscriber (realtime)
+    discovery_timeout: 20.0     # s (wall) for every node's matched endpoints to equal the graph (lockstep)
     barriers: ['local_costmap:nav_msgs/msg/OccupancyGrid', 'local_maps:piaug_msgs/msg/LocalMaps']
     barrier_timeout: 3.0        # s (wall) for a barrier topic to answer a sweep (10x the first)
     cmd_grace: 1.0              # s (wall) for the /cmd that a status announces

@@ -3,6 +3,7 @@
 import json
 import time
 
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import TwistStamped
 from nav_msgs.msg import Odometry
 import numpy as np
@@ -232,3 +233,42 @@ def test_realtime_mode_runs_without_a_controller(launch, ros_client, tmp_path):
     # (a machine that is too slow only makes the wall time longer: this cannot fail of load).
     assert info['mode'] == 'realtime' and info['sim_seconds'] == pytest.approx(3.0, abs=1e-6)
     assert info['wall_seconds'] >= info['sim_seconds'], info
+
+
+def diagnostics_report(name: str, values) -> DiagnosticArray:
+    return DiagnosticArray(status=[DiagnosticStatus(
+        name=name, values=[KeyValue(key=k, value=v) for k, v in values])])
+
+
+@pytest.mark.parametrize('settles', [True, False])
+def test_lockstep_starts_only_once_every_reported_endpoint_matched_the_graph(
+        launch, ros_client, tmp_path, settles):
+    """A node whose subscription is in the graph but not yet matched holds the start.
+
+    The client reports its /clock subscription as unmatched (what a node whose reader its
+    publisher has not yet discovered would say); sim_node must not start the clock until the
+    report agrees with the graph, or until ``discovery_timeout`` has passed (then it says
+    which endpoint it gave up on).
+    """
+    node = ros_client.node
+    node.create_publisher(MPPIStatus, 'mppi/status', 10)  # the controller's status exists
+    clocks = ros_client.subscribe(Clock, '/clock')
+    diag_pub = node.create_publisher(DiagnosticArray, '/diagnostics', 10)
+    matched = {'count': '0'}
+    node.create_timer(0.2, lambda: diag_pub.publish(diagnostics_report(
+        node.get_name(), [('/clock publishers matched', matched['count'])])))
+    timeout = 60.0 if settles else 3.0
+    proc = launch('sim_node', 'sim_node', params=SIM_PARAMS, wait=False,
+                  ros_args=sim_args(duration=1.0, discovery_timeout=timeout))
+    assert ros_client.spin_until(lambda: ros_client.node.count_publishers('/clock') > 0, 30)
+    if settles:
+        ros_client.spin_for(4.0)
+        assert not clocks, 'the clock started while a reported endpoint was unmatched'
+        matched['count'] = '1'
+        assert ros_client.spin_until(lambda: clocks, 30), proc.output()
+        assert 'discovery settled' in proc.output()
+    else:
+        assert ros_client.spin_until(lambda: clocks, 30), proc.output()
+        assert ('discovery not settled in 3 s, the clock starts: test_client subscribes '
+                '/clock: 0 of 1 publishers matched') in proc.output()
+    proc.stop()

@@ -98,6 +98,11 @@ def test_costmap_node_diagnostics_wait_count_and_drop(launch, ros_client):
     values = {kv.key: kv.value for kv in node_status(diags, 'costmap_node')[-1].values}
     assert values[f'{LIDAR} count'] == '3' and values['dropped total'] == '3', values
     assert values['dropped: skipped a malformed cloud'] == '3'
+    # the matched endpoint counts (core.discovery): the client's publisher and its
+    # /diagnostics reader are the only peers; the costmap has no subscriber here
+    assert values[f'/{LIDAR} publishers matched'] == '1', values
+    assert values['/local_costmap subscribers matched'] == '0', values
+    assert not any(k.startswith(('/diagnostics', '/rosout')) for k in values), values
     assert node.alive()
 
 

@@ -6,7 +6,10 @@ callback's duration per topic; the duration per timer), and starts the 1 Hz publ
 bookkeeping is ``piaug_nav.core.health`` (no ROS). A node adds its own verdict and values with
 ``Diagnostics.report`` (mppi_node: ``Diagnostics.controller``) and counts a dropped or
 malformed message by passing its warning text to ``Diagnostics.warned``. The status name is
-the node's name; ``hardware_id`` is empty (this is software health).
+the node's name; ``hardware_id`` is empty (this is software health). Every message also says,
+per topic the node publishes or subscribes, how many endpoints its publishers or
+subscriptions have matched (``piaug_nav.core.discovery``: "/local_costmap subscribers
+matched: 2"), which is what sim_node waits for before its lockstep starts.
 """
 
 import time
@@ -17,7 +20,7 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.subscription import Subscription
 
-from piaug_nav.core import health
+from piaug_nav.core import discovery, health
 from piaug_nav.core.health import Health, HealthConfig
 
 TOPIC = '/diagnostics'
@@ -89,12 +92,21 @@ class Diagnostics:
                            until=self.now() + self.health.config.stale_after, **extra)
 
     # ------------------------------------------------------------------ output
+    def matched(self):
+        """Return the (key, value) pairs of the node's matched endpoint counts."""
+        return discovery.matched_values(
+            [(discovery.PUBLISHES, p.topic_name, p.get_subscription_count())
+             for p in self.node.publishers]
+            + [(discovery.SUBSCRIBES, s.topic_name, s.get_publisher_count())
+               for s in self.node.subscriptions])
+
     def message(self) -> DiagnosticArray:
         """Return the DiagnosticArray of the node's health now."""
         snap = self.health.snapshot(self.now())
         status = DiagnosticStatus(level=bytes([snap.level]), name=self.node.get_name(),
                                   message=snap.message, hardware_id='',
-                                  values=[KeyValue(key=k, value=v) for k, v in snap.values])
+                                  values=[KeyValue(key=k, value=v)
+                                          for k, v in list(snap.values) + self.matched()])
         out = DiagnosticArray(status=[status])
         out.header.stamp = self.node.get_clock().now().to_msg()
         return out

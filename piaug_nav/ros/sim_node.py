@@ -33,7 +33,7 @@ import numpy as np
 from piaug_msgs.msg import MPPIStatus
 from rclpy.clock import Clock as RclClock, ClockType
 from rclpy.node import Node
-from rclpy.qos import QoSProfile, ReliabilityPolicy
+from rclpy.qos import qos_check_compatible, QoSCompatibility, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu, PointCloud2, PointField
 from std_msgs.msg import Bool, Float32, Header
@@ -44,6 +44,7 @@ try:  # tf2_msgs: a ROS install has it; `make setup` builds it where the pip whe
 except ImportError:  # pragma: no cover - depends on the installation
     TFMessage = None
 
+from piaug_nav.core import discovery
 from piaug_nav.core.errors import UserError
 from piaug_nav.core.fileio import atomic_path
 from piaug_nav.core.sim import lockstep, messages as sm
@@ -156,8 +157,9 @@ class SimNode(Node):
         self.create_subscription(Bool, '~/drop_odometry', self.on_drop_odometry, QOS)
         self.held_since: Optional[float] = None  # wall time the hold began (hold_at)
         self.hold_done = self.cfg.hold_at <= 0
-        if not self.hold_done:
-            self.create_subscription(DiagnosticArray, '/diagnostics', self.on_diagnostics, 10)
+        self.reports = {}  # node name -> its matched endpoint counts (core.discovery)
+        self.settling_since: Optional[float] = None  # wall: the other start conditions hold
+        self.create_subscription(DiagnosticArray, '/diagnostics', self.on_diagnostics, 50)
         wall = RclClock(clock_type=ClockType.STEADY_TIME)
         period = 1.0 / self.sim_cfg.control_rate_hz
         self.realtime = self.cfg.mode == 'realtime'
@@ -226,7 +228,12 @@ class SimNode(Node):
         self.get_logger().warning(f'odometry {"withheld" if msg.data else "restored"}')
 
     def on_diagnostics(self, msg: DiagnosticArray) -> None:
-        """End the hold once ``hold_for`` is heard (only messages sent while holding)."""
+        """Keep each node's matched counts; end the hold once ``hold_for`` is heard.
+
+        Only messages sent while holding end the hold.
+        """
+        for s in msg.status:
+            self.reports[s.name] = discovery.parse((kv.key, kv.value) for kv in s.values)
         if self.held_since is None or self.hold_done:
             return
         if any(s.name == self.cfg.hold_for for s in msg.status):
@@ -293,7 +300,56 @@ class SimNode(Node):
         lidar = self.pubs.get(self.lidar_topic)
         if barriers and lidar is not None and lidar.get_subscription_count() == 0:
             return False
-        return all(self.count_publishers(t) > 0 for t in barriers + [self.cfg.status_topic])
+        if not all(self.count_publishers(t) > 0 for t in barriers + [self.cfg.status_topic]):
+            return False
+        return self.discovery_settled()
+
+    def discovery_settled(self) -> bool:
+        """Tell whether every endpoint matched what the graph shows (or discovery_timeout).
+
+        Every node that publishes /diagnostics must have reported, and its matched counts,
+        like sim_node's own, equal the compatible endpoints in this node's graph
+        (``piaug_nav.core.discovery``); else a subscription seen here but not yet matched
+        by its publisher would lose the first messages, and the controller wait for them.
+        """
+        now = time.monotonic()
+        if self.settling_since is None:
+            self.settling_since = now
+        reports = {self.get_name(): discovery.parse(self.diagnostics.matched())}
+        silent = []
+        for info in self.get_publishers_info_by_topic('/diagnostics'):
+            if info.node_name in self.reports:
+                reports[info.node_name] = self.reports[info.node_name]
+            elif info.node_name != self.get_name():
+                silent.append(f'{info.node_name} has not reported')
+        missing = silent + discovery.gaps(reports, self.expected_matches)
+        waited = now - self.settling_since
+        if not missing:
+            self.get_logger().info(f'discovery settled ({len(reports)} nodes reported) after '
+                                   f'{waited:.1f} s: the clock starts')
+            return True
+        if waited > self.cfg.discovery_timeout:
+            self.get_logger().warning(
+                f'discovery not settled in {self.cfg.discovery_timeout:g} s, the clock starts: '
+                + '; '.join(missing[:6]) + (' ...' if len(missing) > 6 else ''))
+            return True
+        return False
+
+    def expected_matches(self, node: str, kind: str, topic: str) -> int:
+        """Return how many compatible endpoints of the other kind ``node``'s can match."""
+        pubs = self.get_publishers_info_by_topic(topic)
+        subs = self.get_subscriptions_info_by_topic(topic)
+        mine, others = (pubs, subs) if kind == discovery.PUBLISHES else (subs, pubs)
+        count = 0
+        for m in mine:
+            if m.node_name != node:
+                continue
+            for o in others:
+                pub, sub = (m, o) if kind == discovery.PUBLISHES else (o, m)
+                if qos_check_compatible(pub.qos_profile, sub.qos_profile)[0] \
+                        != QoSCompatibility.ERROR:
+                    count += 1
+        return count
 
     def info(self) -> dict:
         info = self.loop.summary()

@@ -26,6 +26,9 @@ class SimNodeConfig:
     controller_rate: float = 10.0  # Hz; lockstep waits for the controller at these ticks
     controller_timeout: float = 10.0  # s (wall) for the controller's status at a tick
     startup_timeout: float = 180.0  # s (wall): first status (lockstep) or /clock listener
+    # s (wall) lockstep waits, once the graph's nodes exist, for every node's matched endpoint
+    # counts to equal the graph (core.discovery); then it starts anyway with one warning
+    discovery_timeout: float = 20.0
     barriers: Tuple[str, ...] = ('local_costmap:nav_msgs/msg/OccupancyGrid',
                                  'local_maps:piaug_msgs/msg/LocalMaps')  # [''] = none
     barrier_timeout: float = 3.0  # s (wall) for a barrier topic (10x for its first message)
@@ -62,8 +65,8 @@ class SimNodeConfig:
         if self.mode not in ('lockstep', 'realtime'):
             raise ValueError(f'mode must be lockstep or realtime, got {self.mode!r}')
         if min(self.controller_rate, self.controller_timeout, self.barrier_timeout,
-               self.startup_timeout, self.cmd_timeout, self.poll_period) <= 0 \
-                or self.absent_after < 1:
+               self.startup_timeout, self.discovery_timeout, self.cmd_timeout,
+               self.poll_period) <= 0 or self.absent_after < 1:
             raise ValueError('rates and timeouts must be positive, absent_after >= 1')
         if self.duration < 0 or self.done_hold < 0 or self.cmd_grace < 0:
             raise ValueError('duration, done_hold and cmd_grace must be >= 0')
