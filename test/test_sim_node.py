@@ -9,6 +9,7 @@ from nav_msgs.msg import Odometry
 import numpy as np
 from piaug_msgs.msg import MPPIStatus
 import pytest
+from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Image, PointCloud2
 from std_msgs.msg import Float32, Header
@@ -252,6 +253,9 @@ def test_lockstep_starts_only_once_every_reported_endpoint_matched_the_graph(
     """
     node = ros_client.node
     node.create_publisher(MPPIStatus, 'mppi/status', 10)  # the controller's status exists
+    # never matched by sim_node's reliable reader (incompatible QoS), so not waited for
+    node.create_publisher(TwistStamped, 'cmd', QoSProfile(
+        depth=1, reliability=ReliabilityPolicy.BEST_EFFORT))
     clocks = ros_client.subscribe(Clock, '/clock')
     diag_pub = node.create_publisher(DiagnosticArray, '/diagnostics', 10)
     matched = {'count': '0'}

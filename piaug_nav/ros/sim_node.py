@@ -336,7 +336,10 @@ class SimNode(Node):
         return False
 
     def expected_matches(self, node: str, kind: str, topic: str) -> int:
-        """Return how many compatible endpoints of the other kind ``node``'s can match."""
+        """Return how many endpoints of the other kind ``node``'s can match on ``topic``.
+
+        Those of the same type with a QoS that is not incompatible (DDS matches no others).
+        """
         pubs = self.get_publishers_info_by_topic(topic)
         subs = self.get_subscriptions_info_by_topic(topic)
         mine, others = (pubs, subs) if kind == discovery.PUBLISHES else (subs, pubs)
@@ -346,8 +349,8 @@ class SimNode(Node):
                 continue
             for o in others:
                 pub, sub = (m, o) if kind == discovery.PUBLISHES else (o, m)
-                if qos_check_compatible(pub.qos_profile, sub.qos_profile)[0] \
-                        != QoSCompatibility.ERROR:
+                if o.topic_type == m.topic_type and qos_check_compatible(
+                        pub.qos_profile, sub.qos_profile)[0] != QoSCompatibility.ERROR:
                     count += 1
         return count
 
