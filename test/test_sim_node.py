@@ -15,7 +15,7 @@ from sensor_msgs.msg import Image, PointCloud2
 from std_msgs.msg import Float32, Header
 
 from piaug_nav.core.sim import lockstep as ls
-from piaug_nav.ros import msgs
+from piaug_nav.ros import diagnostics, msgs
 
 MS = 1_000_000
 
@@ -184,6 +184,7 @@ def test_lockstep_node_waits_for_the_controller_and_publishes_tartandrive_topics
               '/multisense/left/image_rect_color': Image, '/ros_talon/current_position': Float32,
               '/sim_node/ground_truth': Odometry, '/sim_node/applied_cmd': TwistStamped}
     got = {t: ros_client.subscribe(tp, t, 50) for t, tp in topics.items()}
+    diagnostics.attach(node)  # the controller reports its matched endpoints, as mppi_node does
     truth = tmp_path / 'truth.npz'
     proc = launch('sim_node', 'sim_node', params=SIM_PARAMS,
                   ros_args=sim_args(truth_file=truth, duration=3.0))

@@ -307,21 +307,24 @@ class SimNode(Node):
     def discovery_settled(self) -> bool:
         """Tell whether every endpoint matched what the graph shows (or discovery_timeout).
 
-        Every node that publishes /diagnostics must have reported, and its matched counts,
-        like sim_node's own, equal the compatible endpoints in this node's graph
-        (``piaug_nav.core.discovery``); else a subscription seen here but not yet matched
-        by its publisher would lose the first messages, and the controller wait for them.
+        Every node that publishes /diagnostics, the controller's status or a barrier topic
+        must have reported (the last two even before this node's graph shows their
+        /diagnostics publisher), and its matched counts, like sim_node's own, equal the
+        compatible endpoints in this node's graph (``piaug_nav.core.discovery``); else a
+        subscription seen here but not yet matched by its publisher would lose the first
+        messages, and the controller wait for them.
         """
         now = time.monotonic()
         if self.settling_since is None:
             self.settling_since = now
         reports = {self.get_name(): discovery.parse(self.diagnostics.matched())}
-        silent = []
-        for info in self.get_publishers_info_by_topic('/diagnostics'):
-            if info.node_name in self.reports:
-                reports[info.node_name] = self.reports[info.node_name]
-            elif info.node_name != self.get_name():
-                silent.append(f'{info.node_name} has not reported')
+        parties = [b.split(':')[0] for b in self.cfg.barriers if b] + [self.cfg.status_topic]
+        required = {info.node_name for topic in ['/diagnostics'] + parties
+                    for info in self.get_publishers_info_by_topic(
+                        self.resolve_topic_name(topic))} - {self.get_name()}
+        silent = [f'{name} has not reported' for name in sorted(required)
+                  if name not in self.reports]
+        reports.update({name: self.reports[name] for name in required if name in self.reports})
         missing = silent + discovery.gaps(reports, self.expected_matches)
         waited = now - self.settling_since
         if not missing:
