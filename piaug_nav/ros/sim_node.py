@@ -6,7 +6,8 @@ names as the simulator's plain data converted by ``piaug_nav.ros.msgs`` (reliabl
 custom ``/wheel_rpm`` type is not installed here and is skipped with one line. ``/clock``
 carries the simulated time (this node itself runs on wall time). Modes:
 - ``lockstep`` (default): the clock advances only when the graph answered
-  (``piaug_nav.core.sim.lockstep``), so results do not depend on the CPU;
+  (``piaug_nav.core.sim.lockstep``), so results do not depend on the CPU; it starts once DDS
+  discovery has settled (:meth:`SimNode.discovery_settled`, ``discovery_timeout``);
 - ``realtime``: one simulator step per control period of wall time, from the moment a
   subscriber listens to /clock (or ``startup_timeout``).
 Also ``~/ground_truth`` (Odometry of the true vehicle origin; the same on ``/tf`` as odom ->
