@@ -147,7 +147,8 @@ class SimNode(Node):
         self.tf_pub = (self.create_publisher(TFMessage, '/tf', 100)
                        if TFMessage is not None and self.cfg.truth_frame else None)
         barriers = [b for b in self.cfg.barriers if b]
-        self.loop = lockstep.SimLoop(self.sim, self.cfg, [b.split(':')[0] for b in barriers],
+        self.barrier_topics = [b.split(':')[0] for b in barriers]
+        self.loop = lockstep.SimLoop(self.sim, self.cfg, self.barrier_topics,
                                      self.publish_step, self.publish_clock, self.lidar_topic)
         for entry in barriers:
             topic, _, msgtype = entry.partition(':')
@@ -231,10 +232,12 @@ class SimNode(Node):
     def on_diagnostics(self, msg: DiagnosticArray) -> None:
         """Keep each node's matched counts; end the hold once ``hold_for`` is heard.
 
-        Only messages sent while holding end the hold.
+        The counts are kept until the lockstep has started (only its start reads them);
+        only messages sent while holding end the hold.
         """
-        for s in msg.status:
-            self.reports[s.name] = discovery.parse((kv.key, kv.value) for kv in s.values)
+        if not self.listened:
+            for s in msg.status:
+                self.reports[s.name] = discovery.parse((kv.key, kv.value) for kv in s.values)
         if self.held_since is None or self.hold_done:
             return
         if any(s.name == self.cfg.hold_for for s in msg.status):
@@ -297,20 +300,20 @@ class SimNode(Node):
         """
         if time.monotonic() - self.wall0 > self.cfg.startup_timeout:
             return True
-        barriers = [b.split(':')[0] for b in self.cfg.barriers if b]
+        parties = self.barrier_topics + [self.cfg.status_topic]
         lidar = self.pubs.get(self.lidar_topic)
-        if barriers and lidar is not None and lidar.get_subscription_count() == 0:
+        if self.barrier_topics and lidar is not None and lidar.get_subscription_count() == 0:
             return False
-        if not all(self.count_publishers(t) > 0 for t in barriers + [self.cfg.status_topic]):
+        if not all(self.count_publishers(t) > 0 for t in parties):
             return False
-        return self.discovery_settled()
+        return self.discovery_settled(parties)
 
-    def discovery_settled(self) -> bool:
+    def discovery_settled(self, parties) -> bool:
         """Tell whether every endpoint matched what the graph shows (or discovery_timeout).
 
-        Every node that publishes /diagnostics, the controller's status or a barrier topic
-        must have reported (the last two even before this node's graph shows their
-        /diagnostics publisher), and its matched counts, like sim_node's own, equal the
+        Every node that publishes /diagnostics or one of ``parties`` (the controller's status
+        and the barrier topics; those even before this node's graph shows their /diagnostics
+        publisher) must have reported, and its matched counts, like sim_node's own, equal the
         compatible endpoints in this node's graph (``piaug_nav.core.discovery``); else a
         subscription seen here but not yet matched by its publisher would lose the first
         messages, and the controller wait for them.
@@ -319,14 +322,15 @@ class SimNode(Node):
         if self.settling_since is None:
             self.settling_since = now
         reports = {self.get_name(): discovery.parse(self.diagnostics.matched())}
-        parties = [b.split(':')[0] for b in self.cfg.barriers if b] + [self.cfg.status_topic]
         required = {info.node_name for topic in ['/diagnostics'] + parties
                     for info in self.get_publishers_info_by_topic(
                         self.resolve_topic_name(topic))} - {self.get_name()}
         silent = [f'{name} has not reported' for name in sorted(required)
                   if name not in self.reports]
         reports.update({name: self.reports[name] for name in required if name in self.reports})
-        missing = silent + discovery.gaps(reports, self.expected_matches)
+        graph = {}  # topic -> (publishers, subscriptions), read once per topic in this call
+        missing = silent + discovery.gaps(
+            reports, lambda node, kind, topic: self.expected_matches(graph, node, kind, topic))
         waited = now - self.settling_since
         if not missing:
             self.get_logger().info(f'discovery settled ({len(reports)} nodes reported) after '
@@ -339,13 +343,16 @@ class SimNode(Node):
             return True
         return False
 
-    def expected_matches(self, node: str, kind: str, topic: str) -> int:
+    def expected_matches(self, graph: dict, node: str, kind: str, topic: str) -> int:
         """Return how many endpoints of the other kind ``node``'s can match on ``topic``.
 
-        Those of the same type with a QoS that is not incompatible (DDS matches no others).
+        Those of the same type with a QoS that is not incompatible (DDS matches no others);
+        ``graph`` caches the endpoints per topic.
         """
-        pubs = self.get_publishers_info_by_topic(topic)
-        subs = self.get_subscriptions_info_by_topic(topic)
+        if topic not in graph:
+            graph[topic] = (self.get_publishers_info_by_topic(topic),
+                            self.get_subscriptions_info_by_topic(topic))
+        pubs, subs = graph[topic]
         mine, others = (pubs, subs) if kind == discovery.PUBLISHES else (subs, pubs)
         count = 0
         for m in mine:
