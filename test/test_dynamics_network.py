@@ -216,3 +216,42 @@ def test_reexport_from_a_file_keeps_its_numbers(tmp_path, capsys):
         assert cli.main(['export', *argv, '--out', str(tmp_path / 'bad.pt')]) == 2
         assert 'error' in capsys.readouterr().err
     assert not (tmp_path / 'bad.pt').exists()
+
+
+def test_tanh_in_sigmoid_form_is_tanh_within_float32_rounding():
+    """``tanh_`` (2 sigmoid(2x) - 1, in place) and ``FastTanh`` against ATen's tanh."""
+    from piaug_nav.core.dynamics.network import FastTanh, tanh_
+    x = torch.cat([torch.linspace(-20, 20, 400_001), torch.linspace(-1e-3, 1e-3, 10_001)])
+    y = x.clone()
+    assert tanh_(y) is y  # in place
+    ulp = torch.finfo(torch.float32).eps  # of 1, the size of tanh's largest values
+    assert float((y - torch.tanh(x)).abs().max()) <= 2 * ulp
+    assert float(y.abs().max()) <= 1.0
+    kept = x.clone()
+    with torch.no_grad():
+        fast = FastTanh()(x)
+    assert torch.equal(x, kept) and torch.equal(fast, y)  # the module keeps its input
+    with torch.enable_grad():  # training: ATen's tanh and its gradient, exactly
+        leaf = x[:1000].clone().requires_grad_()
+        out = FastTanh()(leaf)
+        assert torch.equal(out, torch.tanh(leaf))
+        out.sum().backward()
+    torch.testing.assert_close(leaf.grad, 1 - torch.tanh(x[:1000]) ** 2)
+
+
+def test_fast_rollout_holds_no_input_gates_of_all_steps_at_once():
+    """The input gates are made per step, never one (T K, 3H) tensor for the whole call.
+
+    Its fresh pages cost as much as the recurrent products (rollout_bench.md); the call's
+    peak memory stays far below one such tensor.
+    """
+    from piaug_nav.tools.bench.common import peak_memory
+    net = _net(seed=2)
+    k, t = 512, 50
+    state, (image, maps), actions = _states(1), _obs(1), _actions(k, t)
+    with torch.no_grad():
+        context = net.encode(state, image, maps)
+        peak = peak_memory(lambda: net.rollout(context, state, actions))
+    all_steps = t * k * 3 * net.config.gru_hidden * 4  # bytes of float32 (T K, 3H) gates
+    outputs = 3 * t * k * 16 * 4  # the encoded actions, the states and their (K, T) copy
+    assert peak < outputs + all_steps / 8, (peak, all_steps)

@@ -96,6 +96,25 @@ def rotate_channels(x: Tensor, c: Tensor, s: Tensor) -> Tensor:
     return torch.cat([rotated, x[..., 7:]], dim=-1)
 
 
+def tanh_(x: Tensor) -> Tensor:
+    """Return x overwritten with tanh(x) = 2 sigmoid(2x) - 1 (exact in real arithmetic).
+
+    On CPU ATen's sigmoid is several times cheaper than its tanh (measured 0.2 against 2 ns
+    per element at (2048, 128), AVX512 EPYC), so the four cheap passes win; the two agree to
+    within a few float32 ulps of 1 (``test_dynamics_network``).
+    """
+    return x.mul_(2.0).sigmoid_().mul_(2.0).sub_(1.0)
+
+
+class FastTanh(nn.Module):
+    """``nn.Tanh``; without autograd as 2 sigmoid(2x) - 1 (:func:`tanh_`, input kept)."""
+
+    def forward(self, x: Tensor) -> Tensor:
+        if torch.is_grad_enabled():
+            return torch.tanh(x)
+        return tanh_(torch.mul(x, 1.0))
+
+
 class PIAugNet(nn.Module):
     """The network: ``encode`` -> context h0, ``rollout`` -> (K, T, 16); ``forward`` = both."""
 
@@ -107,7 +126,9 @@ class PIAugNet(nn.Module):
         self.maps_encoder = conv_encoder(MAPS_SHAPE[0], MAPS_SHAPE[1], ch, config.latent)
         self.state_encoder = mlp([STATE_DIM, config.state_hidden, config.state_hidden])
         self.fusion = mlp([2 * config.latent + config.state_hidden, config.gru_hidden])
-        self.action_encoder = mlp([ACTION_DIM, config.action_hidden, config.action_hidden])
+        # run for all K T actions at inference: its tanh is the sigmoid form (FastTanh)
+        self.action_encoder = mlp([ACTION_DIM, config.action_hidden, config.action_hidden],
+                                  FastTanh)
         self.gru = nn.GRU(config.action_hidden, config.gru_hidden)  # time-major
         sizes = [config.gru_hidden] + ([config.decoder_hidden] if config.decoder_hidden else [])
         self.decoder = mlp(sizes, nn.ReLU)  # empty (identity) for a linear readout
@@ -182,16 +203,17 @@ class PIAugNet(nn.Module):
                                .expand(b, 16), c, s)  # (B, 16)
         return weight, bias
 
-    def input_projection(self, x: Tensor) -> Tensor:
+    def input_projection(self, x: Tensor, out: Tensor) -> Tensor:
         """Return the GRU's input gates (N, 3H) of encoded actions (N, A), hidden biases folded.
 
         x W_ih^T + b_ih + [b_hr, b_hz, 0]: the reset and update gates add both biases, so
-        they are added once here for all steps; b_hn (scaled by r) is added per step.
+        they are added here with the input's; b_hn (scaled by r) is added per step. Written
+        into ``out`` when the kernel allows.
         """
         hid = self.gru.weight_hh_l0.shape[1]
         b_hh = self.gru.bias_hh_l0
         bias = self.gru.bias_ih_l0 + torch.cat([b_hh[:2 * hid], torch.zeros_like(b_hh[:hid])])
-        return torch.addmm(bias, x, self.gru.weight_ih_l0.t())
+        return torch.addmm(bias, x, self.gru.weight_ih_l0.t(), out=out)
 
     def recurrent_projection(self, h: Tensor, out: Tensor) -> Tensor:
         """Return h W_hh^T (K, 3H) (no bias), written into ``out`` when the kernel allows."""
@@ -205,23 +227,29 @@ class PIAugNet(nn.Module):
     @torch.jit.export
     def fast_rollout(self, context: Tensor, state: Tensor, actions: Tensor) -> Tensor:
         """
-        ``rollout`` without autograd, at the GEMM floor: nn.GRU's equations step by step.
+        ``rollout`` without autograd, near the GEMM floor: nn.GRU's equations step by step.
 
-        The action encoder and the GRU's input projection run once for all T steps (one
-        (T K, 2) -> (T K, 3H) batched product); each step is then one (K, H) x (H, 3H)
-        product plus in-place pointwise passes into buffers allocated once (PyTorch's GRU:
-        r, z = sigmoid(gi + gh), n = tanh(gi_n + r (gh_n + b_hn)), h' = n + z (h - n)), and
-        the readout is accumulated into the output as the steps go.
+        The action encoder runs once for all T steps ((T K, 2) -> (T K, A), small); each step
+        is then the input projection (K, A) x (A, 3H) and the recurrent product (K, H) x
+        (H, 3H) plus in-place pointwise passes, all into buffers allocated once (PyTorch's
+        GRU: r, z = sigmoid(gi + gh), n = tanh(gi_n + r (gh_n + b_hn)), h' = n + z (h - n)),
+        and the readout is accumulated into the output as the steps go. Two measured choices
+        (``docs/results/rollout_bench.md``): the input gates are made per step, not for all
+        T at once, because a (T K, 3H) tensor (157 MB at K = 2048, T = 50) is fresh memory
+        from the kernel at every call (page faults cost about as much as the recurrent
+        products); tanh is computed as 2 sigmoid(2x) - 1 (:func:`tanh_`), a few times
+        cheaper than ATen's tanh on CPU and equal to it within float32 rounding.
         """
         k = check_rollout(context, state, actions)
         _, c, s = heading_frame(state)
         t, hid = actions.shape[1], context.shape[1]
         u = (actions.transpose(0, 1) - self.action_mean) / self.action_std  # (T, K, 2)
-        gi = self.input_projection(self.action_encoder(u.reshape(t * k, 2))).view(t, k, 3 * hid)
+        e = self.action_encoder(u.reshape(t * k, 2)).view(t, k, -1)  # (T, K, A)
         b_hn = self.candidate_bias()
         # a buffer of its own: h is updated in place, the context must not be (K = 1 aliases)
         h = torch.empty(k, hid, dtype=context.dtype, device=context.device)
         h.copy_(context.expand(k, hid))
+        gi = torch.empty(k, 3 * hid, dtype=h.dtype, device=h.device)
         gh = torch.empty(k, 3 * hid, dtype=h.dtype, device=h.device)
         rz = torch.empty(k, 2 * hid, dtype=h.dtype, device=h.device)
         n = torch.empty(k, hid, dtype=h.dtype, device=h.device)
@@ -229,10 +257,11 @@ class PIAugNet(nn.Module):
         b = state.shape[0]
         out = torch.empty(t, k, 16, dtype=h.dtype, device=h.device)
         for i in range(t):
+            gi = self.input_projection(e[i], gi)
             gh = self.recurrent_projection(h, gh)
-            torch.add(gi[i, :, :2 * hid], gh[:, :2 * hid], out=rz).sigmoid_()
+            torch.add(gi[:, :2 * hid], gh[:, :2 * hid], out=rz).sigmoid_()
             hn = gh[:, 2 * hid:].add_(b_hn)
-            torch.addcmul(gi[i, :, 2 * hid:], rz[:, :hid], hn, out=n).tanh_()
+            tanh_(torch.addcmul(gi[:, 2 * hid:], rz[:, :hid], hn, out=n))
             torch.lerp(n, h, rz[:, hid:], out=h)  # h' = n + z (h - n)
             f = self.decoder(h)
             if b == 1:
@@ -285,8 +314,8 @@ class QuantizedPIAugNet(PIAugNet):
         """Return (K, T, 16) states, as :meth:`PIAugNet.rollout` (always the fast path)."""
         return self.fast_rollout(context, state, actions)
 
-    def input_projection(self, x: Tensor) -> Tensor:
-        """Return the int8 input projection (biases folded)."""
+    def input_projection(self, x: Tensor, out: Tensor) -> Tensor:
+        """Return the int8 input projection (biases folded; a new tensor, no out=)."""
         return self.gru_ih(x)
 
     def recurrent_projection(self, h: Tensor, out: Tensor) -> Tensor:

@@ -10,8 +10,10 @@ One MPPI rollout stage per row, through the model files exactly as the controlle
 - GRU: a bare ``torch.nn.GRU`` with the network's input and hidden sizes, batch K, T steps,
   time-major (the faster layout on CPU), inputs prepared outside the timed call;
 - GEMM floor: the GRU's matrix products alone as plain matmuls, the input projection
-  (T K, A) x (A, 3H) for all steps at once and the recurrent (K, H) x (H, 3H) once per step
-  into a preallocated output: the arithmetic floor of any GRU rollout.
+  (T K, A) x (A, 3H) for all steps at once and the recurrent (K, H) x (H, 3H) once per step,
+  each into an output allocated before the timed call: the arithmetic floor of any GRU
+  rollout (an output allocated in the call would add the page faults of 157 MB of fresh
+  memory at K = 2048, T = 50, which are not arithmetic).
 The network is untrained (random weights, fixed seed): time and memory do not depend on the
 weights. Time is the median of the repeats after warm-up, KBM, NN_OPT and GRU called
 round-robin (``bench.common.median_times``) so that load from other processes hits them
@@ -85,10 +87,11 @@ def gemm_floor(k: int, t: int, inputs: int, hidden: int, device: str, seed: int 
     w_ih = torch.randn(3 * hidden, inputs, generator=g).to(device)
     w_hh = torch.randn(3 * hidden, hidden, generator=g).to(device)
     b_ih = torch.randn(3 * hidden, generator=g).to(device)
+    gi = torch.empty(t * k, 3 * hidden, device=device)
     gh = torch.empty(k, 3 * hidden, device=device)
 
     def run() -> Any:
-        gi = torch.addmm(b_ih, x, w_ih.t())
+        torch.addmm(b_ih, x, w_ih.t(), out=gi)
         for _ in range(t):
             torch.mm(h, w_hh.t(), out=gh)
         return gi, gh
