@@ -122,6 +122,68 @@ def test_online_detector_waits_then_decides_once():
     assert fixed.ready and fixed.resolved == conv.Resolved('child', 0.0, 'params')
 
 
+def _standstill_then(drive, seconds=12.0, rate=50.0):
+    """Return ``drive`` (t, p, q, twist) preceded by ``seconds`` standing at its start."""
+    t, p, q, twist = drive
+    n = int(seconds * rate)
+    return (np.concatenate([np.arange(n) / rate, t + seconds]),
+            np.concatenate([np.repeat(p[:1], n, 0), p]),
+            np.concatenate([np.repeat(q[:1], n, 0), q]),
+            np.concatenate([np.zeros((n, 3)), twist]))
+
+
+def test_online_detector_decides_after_a_standstill_longer_than_its_window():
+    """A vehicle at rest for more than WINDOW s is still decided once it moves.
+
+    Regular stamps keep a full window's sample count fixed; the detectors ran only when
+    that count was a multiple of ``every``, so such a start was never decided.
+    """
+    t, p, q, twist = _standstill_then(circle(math.pi / 2, 'world'))
+    det = conv.OnlineDetector(conv.ConventionsConfig())
+    decided_at = [t[i] for i in range(len(t)) if det.add(t[i], p[i], q[i], twist[i])]
+    assert det.resolved == conv.Resolved('world', math.pi / 2, 'detected')
+    assert len(decided_at) == 1 and 12.0 < decided_at[0] < 14.0
+    assert det.contradiction == ''  # the rest of the drive agrees
+
+
+def _reversed(drive):
+    """Return the same path driven backwards: the yaw turned by pi, the twist unchanged."""
+    t, p, q, twist = drive
+    yaw = np.arctan2(q[:, 2], q[:, 3]) * 2 + math.pi
+    return t, p, _quat(yaw), twist  # world-frame twist: unchanged by the yaw
+
+
+def test_online_detector_warns_when_later_driving_contradicts_what_it_fixed():
+    """A drive begun in reverse fixes the offset + pi; later forward driving says so.
+
+    Odometry alone cannot tell the two apart; ``contradiction`` names it, the value stays.
+    """
+    back = _reversed(circle(math.pi / 2, 'world', duration=12.0))
+    ahead = circle(math.pi / 2, 'world', duration=12.0, yaw0=0.3 + 3.0 / 10.0 * 12.0)
+    ahead = (ahead[0], ahead[1] + back[1][-1], *ahead[2:])  # on from where it stopped
+    t = np.concatenate([back[0], ahead[0] + 12.0])
+    p, q, twist = (np.concatenate([a, b]) for a, b in zip(back[1:], ahead[1:]))
+    det = conv.OnlineDetector(conv.ConventionsConfig())
+    seen = []
+    for i in range(len(t)):
+        det.add(t[i], p[i], q[i], twist[i])
+        seen.append(det.contradiction)
+    assert det.resolved == conv.Resolved('world', -math.pi / 2, 'detected')  # + pi: wrong
+    assert seen[int(10 * 50)] == ''  # while reversing, the windows agree with it
+    assert 'heading offset +1.5708 rad (in force: -1.5708' in seen[-1]
+    assert 'in reverse' in seen[-1] and 'twist frame' not in seen[-1]
+    # a given value the data contradict is named too (and kept)
+    t, p, q, twist = circle(math.pi / 2, 'world', duration=12.0)
+    given = conv.OnlineDetector(conv.ConventionsConfig(twist_frame='child',
+                                                       heading_offset='1.5708'))
+    for i in range(len(t)):
+        given.add(t[i], p[i], q[i], twist[i])
+    assert given.resolved == conv.Resolved('child', 1.5708, 'params')
+    assert given.contradiction.startswith('conventions contradicted by the last 10 s')
+    assert 'twist frame world (in force: child' in given.contradiction
+    assert 'heading offset' not in given.contradiction
+
+
 def test_simulator_metadata_overrides_params_which_override_detection():
     d = conv.detect(*circle(math.pi / 2, 'world'))
     cfg = conv.ConventionsConfig(heading_offset='0.25')

@@ -1,6 +1,8 @@
 """Model files: the KBM behind the contract, export, load_model validation, models/kbm_lab.pt."""
 
 import json
+import pathlib
+import tempfile
 import zipfile
 
 from helpers.checks import strings_where
@@ -168,6 +170,26 @@ def test_an_export_holds_no_path_of_the_machine_that_wrote_it(tmp_path, monkeypa
     names = zipfile.ZipFile(tmp_path / 'm.pt').namelist()
     assert not [n for n in names if n.endswith('.debug_pkl')]
     assert torch.jit.load(str(tmp_path / 'm.pt')).model_name == 'test'  # plain torch loads it
+
+
+def test_portable_names_temporary_and_home_paths_outside_the_roots(tmp_path, monkeypatch):
+    """Paths outside the working directory and the repository: ``<tmp>/`` and ``~/``.
+
+    Not the directories of this machine (a replay of a bag in /tmp, a model from ~/data).
+    """
+    work = tmp_path / 'repo'
+    work.mkdir()
+    monkeypatch.chdir(work)
+    tmp, home = pathlib.Path(tempfile.gettempdir()).resolve(), pathlib.Path.home().resolve()
+    value = {'bag': f'{tmp}/simbag30/a.bag', 'runs': [f'{home}/data/x', f'{work}/m.pt'],
+             'command': f'piaug replay {tmp}/b.bag --out {work}/out', 'n': 3}
+    out = modelfile.portable(value)
+    assert out['runs'][1] == 'm.pt' and out['command'].endswith(' --out out')
+    if tmp_path.resolve().is_relative_to(tmp):  # pytest's tmp_path lies under it: usual
+        assert out['bag'] == '<tmp>/simbag30/a.bag' and '<tmp>/b.bag' in out['command']
+    if home != pathlib.Path('/') and not str(home).startswith(str(tmp)):
+        assert out['runs'][0] == '~/data/x'
+    assert out['n'] == 3 and _absolute_strings(out) == []
 
 
 def test_make_portable_rewrites_an_old_file_and_keeps_its_numbers(tmp_path, monkeypatch):

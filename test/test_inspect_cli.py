@@ -60,3 +60,18 @@ def test_not_ready_and_unreadable_bags(tmp_path):
         result = _inspect(bad)
         assert result.returncode == 2 and len(result.stderr.strip().splitlines()) == 1
         assert result.stderr.startswith('piaug inspect: error: ') and str(bad) in result.stderr
+
+
+def test_a_bad_bag_among_good_ones_still_reports_the_good_ones(bags, tmp_path):
+    """Every readable bag is reported, then the unreadable ones: one line, exit 2."""
+    still, _ = td.write_tartandrive_bag(tmp_path / 'still.bag', duration=3.0, standing=True)
+    (tmp_path / 'junk.bag').write_bytes(b'not a bag' * 50)
+    result = _inspect(bags['tartandrive'], tmp_path / 'junk.bag', bags['simulator'])
+    assert result.returncode == 2 and len(result.stderr.strip().splitlines()) == 1
+    assert str(tmp_path / 'junk.bag') in result.stderr
+    assert result.stdout.count('**Verdict:** READY for extract') == 2
+    # strict JSON: the residuals of an undecidable bag are null, not NaN
+    result = _inspect(still, '--json')
+    assert result.returncode == 0, result.stderr
+    report = json.loads(result.stdout, parse_constant=lambda c: pytest.fail(f'{c} in JSON'))
+    assert report['conventions']['detection']['residual_child'] is None

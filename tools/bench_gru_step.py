@@ -1,10 +1,12 @@
 """Whether fusing the GRU's pointwise gates brings the NN_OPT rollout to its GEMM floor here.
 
 Issue 16 item 2 asks NN_OPT's rollout for <= 1.3x the GEMM floor (the GRU's products alone).
-``PIAugNet.fast_rollout`` already runs the input projection once for all steps and each
-step as one recurrent product plus in-place ATen pointwise passes (sigmoid, tanh, lerp). This
-measures, on one torch thread, T steps at K samples of nn.GRU's recurrence from precomputed
-input gates (``fast_rollout``'s step without the readout):
+When this was written (2026-12-17) ``PIAugNet.fast_rollout`` ran the input projection once
+for all steps and each step as one recurrent product plus in-place ATen pointwise passes
+(sigmoid, tanh, lerp); since 2026-12-24 it makes the input gates per step and its tanh as
+2 sigmoid(2x) - 1 (``docs/results/rollout_bench.md``), and this script, kept as the record of
+the fusing experiment, still times ATen's tanh. It measures, on one torch thread, T steps at
+K samples of nn.GRU's recurrence from precomputed input gates (the step without the readout):
 
 - floor: the recurrent product (K, H) x (H, 3H) alone, T times (``piaug bench rollout``'s
   GEMM floor without its one input projection);

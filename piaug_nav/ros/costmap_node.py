@@ -115,6 +115,8 @@ class CostmapNode(ReasonWarnings, Node):
             if self.conventions.add(o.stamp, o.position, o.quaternion, o.linear):
                 self.get_logger().info(log_line(self.conventions.resolved,
                                                 self.conventions.detection))
+            if self.conventions.checked and self.conventions.contradiction:
+                self.warn('conventions contradicted', self.conventions.contradiction)
             if not self.conventions.ready:
                 return
             linear, angular = self.conventions.child_twist(o.quaternion, o.linear, o.angular)

@@ -176,6 +176,8 @@ class MPPINode(ReasonWarnings, Node):
             if self.conventions.add(odom.stamp, odom.position, odom.quaternion, odom.linear):
                 self.get_logger().info(log_line(self.conventions.resolved,
                                                 self.conventions.detection))
+            if self.conventions.checked and self.conventions.contradiction:
+                self.warn('conventions contradicted', self.conventions.contradiction)
             if not self.conventions.ready:  # auto, not decided yet: on_timer says why
                 return
             self.inputs.state = self._state()

@@ -146,6 +146,10 @@ def _f(v, digits=3) -> str:
     return f'{v:.{digits}f}' if isinstance(v, float) else str(v)
 
 
+def _finite(v) -> bool:
+    return isinstance(v, (int, float)) and bool(np.isfinite(v))
+
+
 def markdown(report: Dict) -> str:
     """Return the Markdown of one bag's inspection."""
     r = report
@@ -171,14 +175,17 @@ def markdown(report: Dict) -> str:
     if d:
         why_t = f': {d["twist_reason"]}' if d['twist_reason'] else ''
         why_h = f': {d["heading_reason"]}' if d['heading_reason'] else ''
-        offset = _f(d['heading_offset'], 4) if d['heading_offset'] is not None else \
-            'undecidable'
-        out += [f'- twist frame detected: {d["twist_frame"] or "undecidable"} (RMS residual '
-                f'child {_f(d["residual_child"])} m/s, world {_f(d["residual_world"])} m/s, '
+        offset = f"{_f(d['heading_offset'], 4)} rad" if d['heading_offset'] is not None \
+            else 'undecidable'
+        measured = _finite(d['travel_minus_yaw'])  # not measured without moving samples
+        twist = (f' (RMS residual child {_f(d["residual_child"])} m/s, world '
+                 f'{_f(d["residual_world"])} m/s, ' if _finite(d['residual_child']) else ' (')
+        heading = (f' (travel - yaw {_f(d["travel_minus_yaw"], 4)} rad, residual '
+                   f'{_f(d["heading_residual"], 4)} rad, spread {_f(d["heading_spread"])} '
+                   f'rad)' if measured else '')
+        out += [f'- twist frame detected: {d["twist_frame"] or "undecidable"}{twist}'
                 f'{d["moving_samples"]} moving samples){why_t}',
-                f'- heading offset detected: {offset} rad (travel - yaw '
-                f'{_f(d["travel_minus_yaw"], 4)} rad, residual {_f(d["heading_residual"], 4)} '
-                f'rad, spread {_f(d["heading_spread"])} rad){why_h}']
+                f'- heading offset detected: {offset}{heading}{why_h}']
     else:
         out.append('- no odometry to detect from')
     if c['simulator_metadata']:

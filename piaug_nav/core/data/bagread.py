@@ -47,6 +47,9 @@ def open_bag(path: pathlib.Path):
     reader = AnyReader([path], default_typestore=store)
     try:
         reader.open()
+    except UnicodeDecodeError:  # rosbags decoding a header of bytes that are no bag's
+        raise BagError(f'cannot read {path}: not a ROS 1 bag or ROS 2 bag directory (its '
+                       'header does not decode)') from None
     except Exception as exc:  # rosbags raises its own errors, struct and OS errors
         raise BagError(f'cannot read {path}: {one_line(exc)}') from None
     return reader

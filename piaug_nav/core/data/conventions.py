@@ -326,9 +326,14 @@ def needs_detection(config: ConventionsConfig, given: Optional[dict] = None) -> 
 class OnlineDetector:
     """The nodes' detector: odometry samples in, the conventions out once decidable.
 
-    ``add`` keeps the last ``WINDOW`` s of samples and, while undecided, runs the detectors
-    every ``every`` samples; the first window that decides both fixes them for good
-    (``resolved``). Until then ``reason`` says what is missing.
+    ``add`` keeps the last ``WINDOW`` s of samples and runs the detectors on them every
+    ``every`` samples added; while undecided, the first window that decides both fixes them
+    for good (``resolved``) and until then ``reason`` says what is missing. Once fixed
+    (detected or given), the later windows are still checked: a window that decides another
+    value than the one in force (a drive that began in reverse gives the heading offset + pi;
+    a wrong ``twist_frame`` in the params) sets ``contradiction`` to one line saying so, and
+    the nodes warn with it after each check (``checked``). The value in force never changes
+    while running.
     """
 
     def __init__(self, config: ConventionsConfig, every: int = 10) -> None:
@@ -336,8 +341,11 @@ class OnlineDetector:
         self.resolved, self.detection = resolve(config)[0], None
         self.reason = '' if self.resolved else 'waiting for moving odometry to detect the ' \
             'conventions'
+        self.contradiction = ''
+        self.checked = False  # whether the last ``add`` ran the detectors
         self._t: List[float] = []
         self._rows: List[Sequence[float]] = []
+        self._added = 0  # samples added since the detectors last ran
 
     @property
     def ready(self) -> bool:
@@ -350,8 +358,7 @@ class OnlineDetector:
 
     def add(self, stamp: float, position, quaternion, linear) -> bool:
         """Add one odometry sample; return True when this sample decided the conventions."""
-        if self.resolved is not None:
-            return False
+        self.checked = False
         if self._t and stamp <= self._t[-1]:
             if stamp < self._t[-1] - WINDOW:  # the clock jumped back: start over
                 self._t.clear()
@@ -363,13 +370,41 @@ class OnlineDetector:
         while self._t[-1] - self._t[0] > WINDOW:
             self._t.pop(0)
             self._rows.pop(0)
-        if len(self._t) % self.every:
+        self._added += 1
+        self.checked = self._added >= self.every
+        if not self.checked:
             return False
+        self._added = 0
         rows = np.asarray(self._rows, np.float64)
-        self.detection = detect(np.asarray(self._t), rows[:, :3], rows[:, 3:7], rows[:, 7:10])
-        self.resolved, why = resolve(self.config, self.detection)
+        detection = detect(np.asarray(self._t), rows[:, :3], rows[:, 3:7], rows[:, 7:10])
+        if self.resolved is not None:
+            self.contradiction = contradiction(self.resolved, detection)
+            return False
+        self.detection = detection
+        self.resolved, why = resolve(self.config, detection)
         if self.resolved is None:
             self.reason = f'conventions undecided: {why}'
             return False
         self.reason = ''
         return True
+
+
+def contradiction(resolved: Resolved, detection: Detection) -> str:
+    """Return one line if ``detection`` decides another value than ``resolved``, else ''."""
+    found = []
+    frame = detection.twist.frame
+    if frame is not None and frame != resolved.twist_frame:
+        t = detection.twist
+        found.append(f'twist frame {frame} (in force: {resolved.twist_frame}; residual child '
+                     f'{t.residual_child:.3f}, world {t.residual_world:.3f} m/s)')
+    offset = detection.heading.offset
+    if offset is not None and abs(float(wrap(offset - resolved.heading_offset))) > \
+            SNAP_TOLERANCE:
+        found.append(f'heading offset {offset:+.4f} rad (in force: '
+                     f'{resolved.heading_offset:+.4f}; a window driven in reverse shows the '
+                     'offset + pi)')
+    if not found:
+        return ''
+    return (f'conventions contradicted by the last {WINDOW:g} s of odometry: '
+            + '; '.join(found) + f'; kept the {resolved.source} values (set twist_frame / '
+            'heading_offset to fix them)')

@@ -18,6 +18,7 @@ import io
 import json
 import os
 import pathlib
+import tempfile
 from typing import Any, Dict, Iterable, Mapping, Union
 import zipfile
 
@@ -204,15 +205,23 @@ def portable(value: Any, roots: Iterable[PathLike] = ()) -> Any:
     """Return JSON-like ``value`` with ``<root>/`` removed from its strings, recursively.
 
     The roots are the working directory, the repository (share dir) and ``roots``: what a
-    command line or a report says about its data reads the same on every machine.
+    command line or a report says about its data reads the same on every machine. A path
+    outside them under the temporary directory or the home directory is written
+    ``<tmp>/...`` or ``~/...``: no report names a directory of the machine that made it.
     """
     prefixes = sorted({f'{pathlib.Path(r).resolve().as_posix().rstrip("/")}/' for r in
                        (os.getcwd(), share_dir(), *roots)}, key=len, reverse=True)
+    placeholders = [(f'{pathlib.Path(d).resolve().as_posix().rstrip("/")}/', name)
+                    for d, name in ((tempfile.gettempdir(), '<tmp>/'),
+                                    (pathlib.Path.home(), '~/'))
+                    if pathlib.Path(d).resolve() != pathlib.Path('/')]
 
     def clean(v: Any) -> Any:
         if isinstance(v, str):
             for prefix in prefixes:
                 v = v.replace(prefix, '')
+            for prefix, name in placeholders:
+                v = v.replace(prefix, name)
             return v
         if isinstance(v, dict):
             return {k: clean(x) for k, x in v.items()}

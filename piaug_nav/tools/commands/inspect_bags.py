@@ -4,7 +4,9 @@ Per bag: duration; every topic with its type, count, rate and largest gap (bag r
 times); image encodings and sizes; point cloud fields; the twist frame and heading offset
 detected from the odometry, with their residuals (docs/conventions.md); whether every stream
 ``piaug extract`` needs (its --params) is present; a one-line verdict. Markdown on stdout, or
-JSON with --json. An unreadable bag is one line on stderr and exit code 2. Example:
+JSON with --json (strict: a value that could not be measured is null). An unreadable bag is
+one line on stderr and exit code 2; the readable bags given with it are still reported. For
+example:
 
   piaug inspect td/run.bag
   piaug inspect runs/bags/*.bag --json > inspect.json
@@ -39,15 +41,20 @@ def run(args: argparse.Namespace) -> int:
         if not one.is_file():
             raise UserError(f'--params {one} does not exist')
     config = load_config(files, 'extract', ExtractConfig)
-    reports = []
+    from piaug_nav.tools.experiments.figure8_report import clean
+    reports, errors = [], []
     for bag in args.bags:
         try:
             reports.append(inspect_bag(bag, config))
         except UserError as exc:
             text = str(exc)
-            raise UserError(text if str(bag) in text else f'{bag}: {text}') from None
-    if args.json:
-        print(json.dumps(reports if len(reports) > 1 else reports[0], indent=1))
-    else:
+            errors.append(text if str(bag) in text else f'{bag}: {text}')
+    if reports and args.json:
+        print(json.dumps(clean(reports if len(reports) > 1 else reports[0]), indent=1))
+    elif reports:
         print('\n'.join(markdown(r) for r in reports))
+    if errors:  # after the readable bags' reports: every unreadable one, one line each
+        raise UserError(errors[0] if len(errors) == 1 else
+                        f'{len(errors)} of {len(args.bags)} bags unreadable: '
+                        + '; '.join(errors))
     return 0

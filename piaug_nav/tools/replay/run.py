@@ -20,6 +20,7 @@ from typing import Callable, Dict, Tuple
 import numpy as np
 
 from piaug_nav.core import paths, recording
+from piaug_nav.core.dynamics.modelfile import portable
 from piaug_nav.core.errors import UserError
 from piaug_nav.core.fileio import write_text_atomic
 from piaug_nav.core.geometry import quaternion_to_yaw
@@ -233,7 +234,8 @@ def _write(run, out_dir, odom, window, counts, resolved, wps_file, cpu, wall, er
                              if '/mppi/plan' in records else {}),
         'replay_node': stats,
         'recording': _recording(out_dir) if run.record else None}
-    write_text_atomic(out_dir / 'replay.json', json.dumps(clean(data), indent=1))
+    data = portable(clean(data))  # no path of this machine in the reports
+    write_text_atomic(out_dir / 'replay.json', json.dumps(data, indent=1))
     from piaug_nav.tools.replay.markdown import replay_markdown
     path = out_dir / 'replay.md'
     write_text_atomic(path, replay_markdown(data))
