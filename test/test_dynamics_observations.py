@@ -49,3 +49,20 @@ def test_larger_maps_average_only_valid_cells():
     assert torch.equal(out[:, 1:, 1:], torch.zeros(7, 63, 63))
     with pytest.raises(ValueError, match='maps need'):
         maps_to_tensor(rgb[:64], heights, valid)
+
+
+@pytest.mark.parametrize('size', [37, 65, 100, 128, 1000])
+def test_seven_channel_maps_of_any_size_are_area_averaged(size):
+    """Seven map channels of any size are resized, in groups of at most four.
+
+    OpenCV's area resize takes at most 4 channels at a non-integer scale (65, 100, 1000:
+    cv2.error before).
+    """
+    from piaug_nav.core.dynamics.observations import _resize
+    a = np.random.default_rng(size).random((size, size, 7), dtype=np.float32)
+    out = _resize(a, 64)
+    assert out.shape == (64, 64, 7) and out.dtype == np.float32
+    np.testing.assert_allclose(out.mean((0, 1)), a.mean((0, 1)), atol=1e-4)  # area weights
+    for c in range(7):  # each channel is the channel's own resize
+        single = _resize(np.ascontiguousarray(a[..., c:c + 1]), 64)
+        np.testing.assert_allclose(out[..., c], single[..., 0], rtol=0, atol=1e-6)

@@ -2,8 +2,10 @@
 
 import os
 import signal
+import time
 
 from fuzz_env import MppiEnv
+from helpers import hostile
 from piaug_msgs.msg import MPPIStatus
 import pytest
 
@@ -43,6 +45,43 @@ def test_a_solve_over_budget_is_dropped_and_never_drives(tmp_path):
         assert env.cmds, 'the watchdog and the dropped solves publish throttle 0'
         assert max(c.twist.linear.x for c in env.cmds) == 0.0
         assert not any(s.status == MPPIStatus.OK for s in env.statuses)
+        env.check_commands()
+    finally:
+        env.close()
+
+
+@pytest.mark.parametrize('poison', ['frame', 'jump'])
+def test_stray_first_odometry_does_not_lock_the_controller_out(tmp_path, poison):
+    """Stray odometry before the real feed (another frame, 9e4 m away) is not kept for good.
+
+    It became the reference that every valid message was measured against: the frame held
+    until a restart, the jump check for 2250 s. Now a stale frame gives way and a
+    relocation that holds for 1 s is taken; status is OK again, the node says why.
+    """
+    env = MppiEnv(tmp_path)
+    try:
+        env.feeding.discard('odometry')
+        pub = env.pubs['odometry']
+
+        def taken() -> bool:  # a status after a stray message that waits no more for it
+            return bool(env.statuses) and 'odometry' not in env.statuses[-1].reason
+
+        sent = 0
+        while not taken() and sent < 400:  # until the node has taken one (discovery)
+            stray = (hostile.odometry(time.time(), frame='map') if poison == 'frame' else
+                     hostile.odometry(time.time(), position=(9e4, 0.0, 0.0)))
+            pub.publish(stray)
+            sent += 1
+            env.client.spin_until(lambda: False, 0.05)
+        assert taken(), env.tail()
+        env.feeding.add('odometry')  # the valid feed: frame odom, at the origin
+        said = 'odometry frame changed to' if poison == 'frame' else 'odometry relocated'
+        assert env.client.spin_until(lambda: said in env.node.output(), 30), env.tail()
+        rejected = 'odometry frame changed:' if poison == 'frame' else 'odometry position jump'
+        assert rejected in env.node.output()  # the stray ones were the reference at first
+        start = len(env.statuses)
+        assert env.client.spin_until(lambda: len(env.statuses) > start + 5, 10), env.tail()
+        assert env.ok(), env.tail()  # on the valid feed now
         env.check_commands()
     finally:
         env.close()

@@ -51,6 +51,15 @@ def _cases(tmp_path):
     cases['waypoint file a directory'] = ('mppi_node', ['-p', 'model_path:=models/kbm_lab.pt',
                                                         '-p', f'waypoint_file:={tmp_path}'],
                                           'waypoint file')
+    # values no check caught once (outside audit, 2026-12-24): now a check, or the catch-all
+    cases['sim_node zero control rate'] = ('sim_node', ['-p', 'control_rate_hz:=0.0'],
+                                           'control_rate_hz must be > 0')
+    cases['sim_node negative seed'] = ('sim_node', ['-p', 'seed:=-1'], 'seed must be >= 0')
+    cases['sim_node barrier without a type'] = ('sim_node', ['-p', 'barriers:=[local_costmap]'],
+                                                'cannot start: ValueError')
+    cases['map_node zero fine resolution'] = ('map_node',
+                                              ['-p', 'local_maps.fine_resolution:=0.0'],
+                                              'resolution')
     return cases
 
 
@@ -82,4 +91,4 @@ def test_every_startup_error_is_one_line_and_exit_2(results):
                 or words not in fatal[0]:
             bad[name] = (code, (stderr + stdout)[-600:])
     assert not bad, bad
-    assert len(results) == len(NODES) + 3 + 13
+    assert len(results) == len(NODES) + 3 + 13 + 4

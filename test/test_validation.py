@@ -44,6 +44,39 @@ def test_jump_check_allows_what_max_speed_allows():
     assert jumps.last[0] == 10.0
 
 
+def test_jump_check_takes_a_relocation_that_holds_for_a_second():
+    """A stray first sample 9e4 m away used to lock the odometry out for 2250 s."""
+    jumps = validation.JumpCheck(LIMITS)
+    assert jumps(0.0, [9e4, 0, 0]) is None  # the stray one became the reference
+    for i in range(1, 51):  # the true track at the origin, 50 Hz: rejected for 1 s
+        with pytest.raises(InvalidInput, match='jump'):
+            jumps(0.02 * i, [0.01 * i, 0, 0])
+    assert jumps(1.02, [0.51, 0, 0]) is True  # 1 s of it, consistent: the new reference
+    assert jumps.last[0] == 1.02 and jumps(1.04, [0.52, 0, 0]) is None
+    # a track that is not self-consistent never relocates: every sample starts it anew
+    flicker = validation.JumpCheck(LIMITS)
+    flicker(0.0, [0, 0, 0])
+    for i in range(1, 100):
+        with pytest.raises(InvalidInput, match='jump'):
+            flicker(0.02 * i, [1e4 * (1 + i % 2), 0, 0])
+    flicker.reset()
+    assert flicker(2.0, [5e4, 0, 0]) is None and flicker.last[0] == 2.0
+
+
+def test_grid_checks_take_float32_fields_and_reject_absurd_origins():
+    res = float(np.float32(0.02))  # the message field: 0.0199999996
+    assert validation.resolution('costmap', res, LIMITS) == res
+    with pytest.raises(InvalidInput, match='resolution out of range'):
+        validation.resolution('costmap', 0.0199, LIMITS)
+    q = [0.0, 0.0, 0.0, 1.0]
+    validation.costmap(10, 10, 100, 0.2, [-50.0, 20.0, 0.0], q)
+    for origin in ([1e6, 1e6, 0.0], [-3e38, 0.0, 0.0]):
+        with pytest.raises(InvalidInput, match='costmap origin implausible'):
+            validation.costmap(10, 10, 100, 0.2, origin, q)
+        with pytest.raises(InvalidInput, match='local maps origin implausible'):
+            validation.local_maps(10, 10, (300, 400, 100), 0.2, origin, q)
+
+
 def test_reason_log_counts_every_reason_and_throttles_each_alone():
     clock = [0.0]
     log = ReasonLog(5.0, clock=lambda: clock[0])

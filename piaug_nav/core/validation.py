@@ -95,12 +95,21 @@ def grid_size(name: str, width: int, height: int, limits: InputLimits) -> None:
 
 def resolution(name: str, value: float, limits: InputLimits) -> float:
     """Return a finite cell size within the limits; else raise."""
-    if not (math.isfinite(value) and
-            limits.costmap_resolution_min <= value <= limits.costmap_resolution_max):
+    slack = 1e-6  # relative: the message field is float32 (0.02 arrives as 0.0199999996)
+    if not (math.isfinite(value) and limits.costmap_resolution_min * (1 - slack) <= value
+            <= limits.costmap_resolution_max * (1 + slack)):
         raise InvalidInput(f'{name} resolution out of range',
                            f'{value!r} m not in [{limits.costmap_resolution_min}, '
                            f'{limits.costmap_resolution_max}]')
     return float(value)
+
+
+def plausible_origin(name: str, position, limits: InputLimits) -> None:
+    """Raise for a grid origin that is non-finite or beyond ``max_position`` of the origin."""
+    finite(f'{name} origin', position)
+    if float(np.abs(np.asarray(position, dtype=np.float64)).max()) > limits.max_position:
+        raise InvalidInput(f'{name} origin implausible',
+                           f'beyond {limits.max_position:g} m of the origin')
 
 
 def costmap(width: int, height: int, length: int, res: float, position, quaternion,
@@ -110,7 +119,7 @@ def costmap(width: int, height: int, length: int, res: float, position, quaterni
     if length != width * height:
         raise InvalidInput('costmap size mismatch', f'{width}x{height} with {length} cells')
     resolution('costmap', res, limits)
-    finite('costmap origin', position)
+    plausible_origin('costmap', position, limits)
     return planar_quaternion('costmap origin', quaternion, limits)
 
 
@@ -123,7 +132,7 @@ def local_maps(width: int, height: int, lengths: Tuple[int, int, int], res: floa
                            f'layers rgb/heights/valid of {tuple(lengths)} values do not match '
                            f'{width}x{height}')
     resolution('local maps', res, limits)
-    finite('local maps origin', position)
+    plausible_origin('local maps', position, limits)
     return planar_quaternion('local maps origin', quaternion, limits)
 
 
@@ -172,23 +181,43 @@ def point_count(width: int, height: int, limits: InputLimits = DEFAULT_LIMITS) -
 class JumpCheck:
     """Rejects an odometry position further from the last accepted one than physics allows.
 
-    Allowed: ``max_jump + max_speed * dt`` with dt the stamp difference, so after a gap (or a
-    relocation that persists) the position is accepted again once it is reachable.
+    Allowed: ``max_jump + max_speed * dt`` with dt the stamp difference, so after a gap the
+    position is accepted again once it is reachable. A relocation that persists (the
+    rejected samples reachable from each other for ``relocate_time`` s: an odometry reset, or
+    a stray first message that became the reference) is taken as the new reference: the
+    call that does so returns True (the node says so), otherwise None.
     """
 
-    def __init__(self, limits: InputLimits = DEFAULT_LIMITS) -> None:
-        self.limits = limits
+    def __init__(self, limits: InputLimits = DEFAULT_LIMITS, relocate_time: float = 1.0) -> None:
+        self.limits, self.relocate_time = limits, relocate_time
         self.last: Optional[Tuple[float, np.ndarray]] = None
+        self._track: Optional[Tuple[float, float, np.ndarray]] = None  # first, last, position
 
-    def __call__(self, stamp: float, position) -> None:
+    def _reachable(self, stamp: float, p: np.ndarray, since: float, q: np.ndarray) -> bool:
+        limit = self.limits.max_jump + self.limits.max_speed * abs(stamp - since)
+        return float(np.linalg.norm(p - q)) <= limit
+
+    def __call__(self, stamp: float, position) -> Optional[bool]:
         """Raise InvalidInput for a jump; remember an accepted sample."""
         p = np.asarray(position, dtype=np.float64)
-        if self.last is not None:
+        if self.last is not None and not self._reachable(stamp, p, *self.last):
+            track = self._track
+            if track is not None and self._reachable(stamp, p, track[1], track[2]):
+                if stamp - track[0] >= self.relocate_time:
+                    self.last, self._track = (stamp, p), None
+                    return True
+                self._track = (track[0], stamp, p)
+            else:
+                self._track = (stamp, stamp, p)
             dt = abs(stamp - self.last[0])
             jump = float(np.linalg.norm(p - self.last[1]))
-            if jump > self.limits.max_jump + self.limits.max_speed * dt:
-                raise InvalidInput('odometry position jump', f'{jump:.3g} m in {dt:.3f} s')
-        self.last = (stamp, p)
+            raise InvalidInput('odometry position jump', f'{jump:.3g} m in {dt:.3f} s')
+        self.last, self._track = (stamp, p), None
+        return None
+
+    def reset(self) -> None:
+        """Forget the reference (the odometry's frame changed)."""
+        self.last = self._track = None
 
 
 def stamp(name: str, stamp_s: float, now: float, limits: InputLimits = DEFAULT_LIMITS) -> float:

@@ -140,8 +140,9 @@ def run_node(make_node: Callable[[], Node], args: Optional[List[str]] = None) ->
 
     A ``UserError`` while building the node (bad parameter, missing or invalid file), a
     parameter file rcl cannot parse and a parameter of the wrong type are printed as one line
-    and give exit code 2, without a traceback. A node may define ``make_executor()`` (default
-    single-threaded) and ``on_exit(reason)``, called before the node is destroyed.
+    and give exit code 2, without a traceback; so is any other exception while building it
+    (a value no check of ours caught), with its type. A node may define ``make_executor()``
+    (default single-threaded) and ``on_exit(reason)``, called before the node is destroyed.
     """
     try:
         rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
@@ -155,6 +156,10 @@ def run_node(make_node: Callable[[], Node], args: Optional[List[str]] = None) ->
             node = make_node()
         except (UserError, RCLError, ParameterException, NameValidationException) as exc:
             print(f'[FATAL] {startup_error(exc)}', file=sys.stderr)
+            return 2
+        except Exception as exc:  # noqa: B902 - a value no check caught: still one line, exit 2
+            print(f'[FATAL] cannot start: {type(exc).__name__}: {_one_line(exc)}',
+                  file=sys.stderr)
             return 2
         executor = (node.make_executor() if hasattr(node, 'make_executor')
                     else SingleThreadedExecutor())

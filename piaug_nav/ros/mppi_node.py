@@ -76,6 +76,7 @@ class MPPINode(ReasonWarnings, Node):
         self.last_cmd: Optional[float] = None
         self.last_throttle = 0.0
         self.odom_frame: Optional[str] = None  # the frame of the first accepted odometry
+        self.odom_time = -math.inf  # when the odometry in use was valid (node clock, s)
         self.jumps = validation.JumpCheck(self.limits)
         device = pick_device(self.cfg.device)
         model = load_model(paths.resolve(self.cfg.model_path), device)
@@ -165,13 +166,20 @@ class MPPINode(ReasonWarnings, Node):
                                 self.cfg.odom_timeout)
             frame = msg.header.frame_id or 'odom'
             if self.odom_frame is not None and frame != self.odom_frame:
-                raise validation.InvalidInput('odometry frame changed',
-                                              f'{frame!r}, was {self.odom_frame!r}')
-            self.jumps(odom.stamp, odom.position)
+                if not over_limit(self.now() - self.odom_time, self.cfg.odom_timeout):
+                    raise validation.InvalidInput('odometry frame changed',
+                                                  f'{frame!r}, was {self.odom_frame!r}')
+                # the frame in use went stale: nothing to protect, take the new one
+                self.warn('odometry frame replaced', f'odometry frame changed to {frame!r} '
+                          f'after {self.odom_frame!r} went stale: taken')
+                self.jumps.reset()
+            if self.jumps(odom.stamp, odom.position):
+                self.warn('odometry relocated', 'odometry relocated: positions far from the '
+                          'last accepted one held for 1 s, taken as the new reference')
         except ValueError as exc:
             return self.reject('odometry', exc)
         with self.lock:
-            self.odom, self.odom_frame = odom, frame
+            self.odom, self.odom_frame, self.odom_time = odom, frame, t
             self.frame_id = frame
             if self.conventions.add(odom.stamp, odom.position, odom.quaternion, odom.linear):
                 self.get_logger().info(log_line(self.conventions.resolved,

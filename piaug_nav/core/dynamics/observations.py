@@ -17,7 +17,12 @@ def _resize(array: np.ndarray, size: int) -> np.ndarray:
     """Resize (H, W[, C]) float32 to (size, size[, C]) with area averaging."""
     if array.shape[:2] == (size, size):
         return array
-    return cv2.resize(array, (size, size), interpolation=cv2.INTER_AREA)
+    if array.ndim == 3 and array.shape[2] > 4:  # OpenCV's area resize takes up to 4 channels
+        parts = [_resize(np.ascontiguousarray(array[..., i:i + 4]), size)
+                 for i in range(0, array.shape[2], 4)]
+        return np.concatenate([q.reshape(size, size, -1) for q in parts], axis=2)
+    out = cv2.resize(array, (size, size), interpolation=cv2.INTER_AREA)
+    return out.reshape(size, size, *array.shape[2:])
 
 
 def image_to_tensor(image: np.ndarray, encoding: str = 'rgb8') -> torch.Tensor:

@@ -9,6 +9,7 @@ what a user changes and every run's metadata YAML (all values) is a valid parame
 """
 
 import dataclasses
+import math
 from typing import Tuple
 
 from piaug_nav.core.rig import CameraConfig, LidarConfig
@@ -240,8 +241,12 @@ class SimConfig:
     def __post_init__(self) -> None:
         if not 0.001 <= self.integration_dt <= 0.02:
             raise ValueError('integration_dt must be in [0.001, 0.02] s (>= 50 Hz)')
+        if not (math.isfinite(self.control_rate_hz) and self.control_rate_hz > 0):
+            raise ValueError(f'control_rate_hz must be > 0, got {self.control_rate_hz}')
+        if self.seed < 0:
+            raise ValueError(f'seed must be >= 0, got {self.seed}')
         ticks = 1.0 / (self.control_rate_hz * self.integration_dt)
-        if self.control_rate_hz <= 0 or abs(ticks - round(ticks)) > 1e-6:
+        if abs(ticks - round(ticks)) > 1e-6:
             raise ValueError('the control period must be a whole number of integration steps')
 
     @property
