@@ -1,16 +1,16 @@
-# mppi_node on a 2-core CPU with a network model (issue 16): the largest K whose PIAug step
-# fits 80 ms of the 100 ms tick. Use: --params-file params/mppi.yaml --params-file
+# mppi_node on a 2-core CPU with a network model (issue 16): the K whose PIAug step holds the
+# 10 Hz tick in the whole stack. Use: --params-file params/mppi.yaml --params-file
 # params/mppi_cpu.yaml -p model_path:=models/piaug.pt (or models/piaug_int8.pt).
-# Measured (docs/results/mppi_bench.md, 2026-12-17, load about 1 on 2 cores, T = 50) with
-#   OMP_NUM_THREADS=1 piaug bench mppi --K 2048 --nn-max-k 0 --repeats 21 --stages 0 --fit-ms 80
-#   piaug bench mppi --K 2048 --nn-max-k 0 --repeats 21 --stages 0 --fit-ms 80   (2 threads)
-# largest K (one / two threads): PIAug NN_OPT 192 / 384, the int8 file 192 / 384, the KBM
-# 7808 / 10432 (the KBM needs no CPU profile: params/mppi.yaml's 2048 fits). 192 because the
-# stack's processes run one torch thread each. In the whole stack on 2 cores (piaug replay
-# at rate 1, docs/results/replay.md): 98 of 300 ticks on 2026-12-17; 299 of 300 on
-# 2026-12-24, a day the same VM ran the PIAug step about 4x faster (then K = 384 still held
-# 297 of 300, K = 576 only 169).
+# Measured 2026-12-24 after the per-step input gates of fast_rollout (docs/results/replay.md):
+#   piaug replay <30 s simulator bag> --model models/piaug.pt --samples K --rate 1
+# answered 297 / 292 / 299 and 298 / 296 / 179 of 300 ticks at K = 192 / 384 / 512 / 768 /
+# 960 (median solve 35 / 51 / 58 and 55 / 77 / 107 ms). 512: the largest K with both runs
+# >= 99 % and its p90 solve under 70 ms, a margin for a slower day (on 2026-12-17 this VM ran
+# the PIAug step about 4x slower). The fit with mppi_node alone on the cores, `piaug bench mppi
+# --fit-ms 80`, the same day: 960 (one thread) / 2048-2112 (two), which the whole stack does
+# not hold (its other processes share the cores). The KBM needs no CPU profile:
+# params/mppi.yaml's 2048 fits (bench fit 16640-22272).
 mppi_node:
   ros__parameters:
     mppi:
-      num_samples: 192
+      num_samples: 512

@@ -60,6 +60,17 @@ def _cases(tmp_path):
     cases['map_node zero fine resolution'] = ('map_node',
                                               ['-p', 'local_maps.fine_resolution:=0.0'],
                                               'resolution')
+    cases['mppi_node zero lookahead'] = ('mppi_node', ['-p', 'costs.waypoints.lookahead:=0'],
+                                         'lookahead must be >= 1')
+    cases['mppi_node negative footprint'] = ('mppi_node',
+                                             ['-p', 'costs.costmap.footprint_radius:=-1.0'],
+                                             'footprint_radius must be > 0')
+    cases['mppi_node a billion samples'] = ('mppi_node', ['-p', 'mppi.num_samples:=1000000000'],
+                                            'num_samples must be at most')
+    cases['map_node zero camera width'] = ('map_node', ['-p', 'camera.width:=0'],
+                                           'camera width, height')
+    cases['monitor_node zero flush period'] = ('monitor_node', ['-p', 'flush_period:=0.0'],
+                                               'flush_period')
     return cases
 
 
@@ -91,4 +102,4 @@ def test_every_startup_error_is_one_line_and_exit_2(results):
                 or words not in fatal[0]:
             bad[name] = (code, (stderr + stdout)[-600:])
     assert not bad, bad
-    assert len(results) == len(NODES) + 3 + 13 + 4
+    assert len(results) == len(NODES) + 3 + 13 + 4 + 5

@@ -169,10 +169,11 @@ def test_any_listed_image_converts_to_rgb(msg):
 @given(hostile.hostile_local_maps(NOW, 1.0))
 def test_every_hostile_local_maps_is_rejected_or_stale(msg):
     try:
-        msgs.local_maps_to_numpy(msg)
+        maps = msgs.local_maps_to_numpy(msg)
     except InvalidInput:
         return
-    assert not -1.0 <= msgs.stamp_to_sec(msg.header.stamp) - NOW <= 0.5
+    # converted: then stale, or in a frame the node rejects (not the odometry's 'odom')
+    assert maps.frame_id != 'odom' or not -1.0 <= msgs.stamp_to_sec(msg.header.stamp) - NOW <= 0.5
 
 
 @settings(max_examples=30, deadline=None, derandomize=True)

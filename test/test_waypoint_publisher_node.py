@@ -42,7 +42,9 @@ def test_ros2_param_set_is_refused_with_the_reason(launch, ros_client):
     """Parameters are read at start-up: a runtime set must fail, not be accepted and ignored.
 
     Every node declares its parameters through ``ros.params.declare_config``; this node
-    stands for all of them. ``use_sim_time`` keeps rclpy's own handling.
+    stands for all of them. A change of ``use_sim_time`` is refused too (a node switched to a
+    /clock nobody publishes stopped its watchdog with the last command in force); setting the
+    value it has is accepted.
     """
     from rcl_interfaces.msg import Parameter, ParameterType, ParameterValue
     from rcl_interfaces.srv import GetParameters, SetParameters
@@ -65,6 +67,10 @@ def test_ros2_param_set_is_refused_with_the_reason(launch, ros_client):
     assert 'waypoint_file: read at start-up only; restart waypoint_publisher' in result.reason
     after = call(getter, GetParameters.Request(names=['waypoint_file'])).values[0].string_value
     assert after == before != '/elsewhere.yaml'
+    sim_time = ParameterValue(type=ParameterType.PARAMETER_BOOL, bool_value=True)
+    result, = call(setter, SetParameters.Request(
+        parameters=[Parameter(name='use_sim_time', value=sim_time)])).results
+    assert not result.successful and 'use_sim_time: read at start-up only' in result.reason
     sim_time = ParameterValue(type=ParameterType.PARAMETER_BOOL, bool_value=False)
     result, = call(setter, SetParameters.Request(
         parameters=[Parameter(name='use_sim_time', value=sim_time)])).results

@@ -37,6 +37,11 @@ class MonitorConfig:
     flush_period: float = 5.0  # s (wall) between record writes
     graph_period: float = 0.5  # s (wall) between graph status writes
 
+    def __post_init__(self) -> None:
+        if not (self.flush_period > 0 and self.graph_period > 0):
+            raise ValueError(f'flush_period and graph_period must be > 0 s, got '
+                             f'{self.flush_period}, {self.graph_period}')
+
 
 def topic_key(topic: str) -> str:
     """Return the npz key stem of a topic name ('/mppi/status' -> 'mppi_status')."""

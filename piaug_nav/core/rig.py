@@ -34,6 +34,12 @@ class CameraConfig:
     def __post_init__(self) -> None:
         if not 0 < self.scale <= 1:
             raise ValueError('camera scale must be in (0, 1]')
+        if min(self.width, self.height) < 1 or not min(self.fx, self.fy) > 0:
+            raise ValueError(f'camera width, height (>= 1 px) and fx, fy (> 0) are required, '
+                             f'got {self.width}x{self.height}, fx {self.fx}, fy {self.fy}')
+        if min(self.size) < 1:
+            raise ValueError(f'camera {self.width}x{self.height} at scale {self.scale} '
+                             'renders no pixel')
 
     @property
     def size(self) -> tuple:

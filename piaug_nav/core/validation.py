@@ -45,6 +45,7 @@ class InputLimits:
     talon_limit: float = TALON_LIMIT  # |steering feedback| in Talon units
     max_points: int = 1_000_000  # of one point cloud
     future_tolerance: float = 0.5  # s a header stamp may lie ahead of the node clock
+    max_height: float = 1000.0  # m, |a local-map height| (min, max, mean, std layers)
 
     def __post_init__(self) -> None:
         if not 0 < self.costmap_resolution_min <= self.costmap_resolution_max:
@@ -53,7 +54,7 @@ class InputLimits:
             raise ValueError('max_cells and max_points must be positive')
         if min(self.quaternion_tolerance, self.planar_tolerance, self.max_position,
                self.max_speed, self.max_angular_rate, self.max_jump, self.talon_limit,
-               self.future_tolerance) <= 0:
+               self.future_tolerance, self.max_height) <= 0:
             raise ValueError('every tolerance and limit must be positive')
 
 
@@ -134,6 +135,15 @@ def local_maps(width: int, height: int, lengths: Tuple[int, int, int], res: floa
     resolution('local maps', res, limits)
     plausible_origin('local maps', position, limits)
     return planar_quaternion('local maps origin', quaternion, limits)
+
+
+def local_map_heights(heights: np.ndarray, limits: InputLimits = DEFAULT_LIMITS) -> None:
+    """Raise for a finite local-map height beyond ``max_height`` (NaN/inf: empty cells)."""
+    finite_values = heights[np.isfinite(heights)]
+    if finite_values.size and float(np.abs(finite_values).max()) > limits.max_height:
+        raise InvalidInput('local maps heights implausible',
+                           f'|height| up to {float(np.abs(finite_values).max()):.3g} m > '
+                           f'{limits.max_height:g} m')
 
 
 def image(width: int, height: int, limits: InputLimits = DEFAULT_LIMITS) -> None:

@@ -228,6 +228,10 @@ class MPPINode(ReasonWarnings, Node):
             t = self.input_time('local maps', msg.header, self.inputs.maps_time,
                                 self.cfg.observation_timeout)
             m = msgs.local_maps_to_numpy(msg, self.limits)  # sizes checked before any resize
+            frame = self.odom_frame or 'odom'
+            if m.frame_id != frame:
+                raise validation.InvalidInput('local maps frame not the odometry frame',
+                                              f'{m.frame_id!r}, odometry is {frame!r}')
             maps = observations.maps_to_tensor(m.rgb, m.heights, m.valid)
         except ValueError as exc:
             return self.reject('local maps', exc)
@@ -288,6 +292,13 @@ class MPPINode(ReasonWarnings, Node):
             if not self.conventions.ready:  # auto, not decided yet: stand still and say why
                 return self.publish(Decision(True, 0.0, 0.0, Status.STALE_INPUT,
                                              self.conventions.reason))
+            mission = self.controller.mission
+            if mission is not None and self.odom_frame is not None \
+                    and mission.frame_id != self.odom_frame:  # goals the vehicle cannot place
+                reason = (f'waypoints in frame {mission.frame_id!r}, odometry in '
+                          f'{self.odom_frame!r}')
+                self.warn('waypoints frame', f'not driving: {reason}')
+                return self.publish(Decision(True, 0.0, 0.0, Status.STALE_INPUT, reason))
             now, inputs = self.now(), copy.copy(self.inputs)  # a snapshot: inputs move on
             self.solve_started = started = now
             if not self.solver.submit(now, inputs, started):  # closing

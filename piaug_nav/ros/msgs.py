@@ -76,15 +76,18 @@ def local_maps_to_numpy(msg: LocalMaps, limits: InputLimits = DEFAULT_LIMITS) ->
     """Return views of a LocalMaps message's layers; raise InvalidInput if a field is bad.
 
     Sizes (non-empty, under the cell limit, layers matching width x height), resolution and
-    origin (finite, unit planar quaternion, normalised) are checked before anything is read.
+    origin (finite, within ``max_position``, unit planar quaternion, normalised) are checked
+    before anything is read; then the finite heights against ``max_height``.
     """
     h, w = msg.height, msg.width
     position, quaternion = _pose_arrays(msg.origin)
     quaternion = validation.local_maps(w, h, (len(msg.rgb), len(msg.heights), len(msg.valid)),
                                        float(msg.resolution), position, quaternion, limits)
+    heights = np.frombuffer(msg.heights, np.float32).reshape(4, h, w)
+    validation.local_map_heights(heights, limits)
     return LocalMapsData(
         rgb=np.frombuffer(msg.rgb, np.uint8).reshape(h, w, 3),
-        heights=np.frombuffer(msg.heights, np.float32).reshape(4, h, w),
+        heights=heights,
         valid=np.frombuffer(msg.valid, np.uint8).reshape(h, w),
         resolution=float(msg.resolution),
         origin_position=position, origin_quaternion=quaternion,

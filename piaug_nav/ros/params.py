@@ -55,15 +55,18 @@ def _read_only(node: Node, names) -> None:
     """Refuse ``ros2 param set`` on the config's parameters: they are read at start-up only.
 
     Without this, rclpy accepts the new value and the node goes on with the old one, so a
-    user would believe a change took effect that did not. Other parameters (use_sim_time)
-    keep rclpy's own handling.
+    user would believe a change took effect that did not. A change of ``use_sim_time`` is
+    refused at run time too (its start-up value stands; setting the same value is fine):
+    switched while running, the node's timers and its watchdog follow a /clock that may not
+    exist, and the last command stays in force.
     """
     known = getattr(node, '_piaug_start_up_parameters', None)
     if known is None:
         known = node._piaug_start_up_parameters = set()
 
         def on_set(parameters):
-            static = [p.name for p in parameters if p.name in known]
+            static = [p.name for p in parameters if p.name in known or (
+                p.name == 'use_sim_time' and p.value != node.get_parameter(p.name).value)]
             if not static:
                 return SetParametersResult(successful=True)
             return SetParametersResult(

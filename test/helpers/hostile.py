@@ -121,7 +121,7 @@ def hostile_costmap(draw, now: float, timeout: float) -> OccupancyGrid:
             st.floats(LIMITS.costmap_resolution_max * 1.01, 1e30)))
     elif kind == 'origin':
         origin = [-50.0, -50.0, 0.0]
-        origin[draw(st.integers(0, 2))] = draw(NONFINITE)
+        origin[draw(st.integers(0, 2))] = draw(st.one_of(NONFINITE, st.floats(1.01e5, 1e38)))
         args['origin'] = origin
     elif kind == 'orientation':
         args['quaternion'] = draw(st.sampled_from([
@@ -214,10 +214,18 @@ def local_maps(t: float, size: int = 64, resolution: float = 0.25,
 def hostile_local_maps(draw, now: float, timeout: float) -> LocalMaps:
     """Draw LocalMaps that must be rejected (or be stale)."""
     kind = draw(st.sampled_from(['empty', 'size', 'resolution', 'origin', 'orientation',
-                                 'stamp']))
+                                 'stamp', 'frame', 'heights']))
     if kind == 'stamp':
         return local_maps(draw(bad_stamp(now, timeout)))
     msg = local_maps(now, size=draw(st.integers(1, 16)))
+    if kind == 'frame':  # not the odometry's frame
+        msg.header.frame_id = draw(st.sampled_from(['map', 'vehicle', '']))
+        return msg
+    if kind == 'heights':  # finite but absurd (beyond limits.max_height)
+        heights = np.zeros((4, msg.height, msg.width), np.float32)
+        heights[draw(st.integers(0, 3))] = draw(st.sampled_from([1e30, -3e4, 1e4]))
+        msg.heights = heights.ravel().tolist()
+        return msg
     if kind == 'empty':
         msg.width, msg.height = draw(st.sampled_from([(0, 0), (0, 4), (4, 0)]))
         msg.rgb, msg.heights, msg.valid = [], [], []
@@ -227,7 +235,7 @@ def hostile_local_maps(draw, now: float, timeout: float) -> LocalMaps:
         msg.resolution = float(draw(st.one_of(NONFINITE, st.floats(-1e30, 0.0199),
                                               st.floats(5.01, 1e30))))
     elif kind == 'origin':
-        msg.origin.position.x = float(draw(NONFINITE))
+        msg.origin.position.x = float(draw(st.one_of(NONFINITE, st.floats(1.01e5, 1e38))))
     else:
         msg.origin.orientation.w = float(draw(st.sampled_from([0.0, 1.5, math.nan])))
     return msg

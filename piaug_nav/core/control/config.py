@@ -8,6 +8,9 @@ import dataclasses
 from typing import Tuple
 
 
+MAX_SAMPLES = 1 << 20  # num_samples' upper bound (K x T x 16 float32 states: 3.4 GB at T = 50)
+
+
 @dataclasses.dataclass(frozen=True)
 class MPPIConfig:
     """The sampling optimizer (Williams et al. 2017, information-theoretic MPPI)."""
@@ -49,6 +52,9 @@ class MPPIConfig:
     def __post_init__(self) -> None:
         if self.num_samples < 2 or self.horizon < 1 or self.iterations < 1:
             raise ValueError('num_samples >= 2, horizon >= 1 and iterations >= 1 are required')
+        if self.num_samples > MAX_SAMPLES:  # beyond it every step only fails to allocate
+            raise ValueError(f'num_samples must be at most {MAX_SAMPLES}, got '
+                             f'{self.num_samples}')
         if self.primitives and self.num_samples < 2 + len(self.primitive_steers):
             raise ValueError('num_samples must leave room for the primitive samples')
         if self.temperature <= 0:
@@ -86,6 +92,11 @@ class WaypointCost:
         if not 0 < self.reach_fraction <= 1:
             raise ValueError(f'waypoints.reach_fraction must be in (0, 1], got '
                              f'{self.reach_fraction}')
+        if self.lookahead < 1:
+            raise ValueError(f'waypoints.lookahead must be >= 1, got {self.lookahead}')
+        if not self.turning_radius >= 0:
+            raise ValueError(f'waypoints.turning_radius must be >= 0 (0 = straight), got '
+                             f'{self.turning_radius}')
 
 
 @dataclasses.dataclass(frozen=True)
@@ -101,6 +112,14 @@ class CostmapCost:
     # rear axle), Nav2-style; together they cover the Viking's ~3.2 x 1.6 m body.
     footprint_x: Tuple[float, ...] = (-0.4, 1.05, 2.5)
     footprint_radius: float = 0.9
+
+    def __post_init__(self) -> None:
+        if not self.footprint_radius > 0 or not self.footprint_x:
+            raise ValueError(f'costmap.footprint_radius must be > 0 and footprint_x not empty, '
+                             f'got {self.footprint_radius}, {list(self.footprint_x)}')
+        if not 1 <= self.lethal_threshold <= 100:
+            raise ValueError(f'costmap.lethal_threshold must be in [1, 100], got '
+                             f'{self.lethal_threshold}')
 
 
 @dataclasses.dataclass(frozen=True)
@@ -146,8 +165,14 @@ class CostConfig:
 class ValidationConfig:
     """Checks on the chosen plan before it is used."""
 
-    # Steps of the plan that must not touch lethal cells (the near future we trust).
+    # Steps of the plan that must not touch lethal cells (the near future we trust; at most
+    # the horizon is checked).
     lethal_check_steps: int = 20
+
+    def __post_init__(self) -> None:
+        if self.lethal_check_steps < 0:
+            raise ValueError(f'validation.lethal_check_steps must be >= 0, got '
+                             f'{self.lethal_check_steps}')
 
 
 @dataclasses.dataclass(frozen=True)

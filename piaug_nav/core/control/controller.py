@@ -111,6 +111,8 @@ class ControllerConfig:
             raise ValueError('control_rate and every timeout must be positive')
         if self.solve_budget < 0:
             raise ValueError('solve_budget must be >= 0 (0 = odom_timeout)')
+        if self.publish_rollouts < 0:
+            raise ValueError(f'publish_rollouts must be >= 0, got {self.publish_rollouts}')
         if not DEVICE.fullmatch(self.device):
             raise ValueError(f'device must be auto, cpu, cuda or cuda:N, got {self.device!r}')
 

@@ -63,6 +63,9 @@ class InsConfig:
                     self.max_rotation_correction) < 0:
             raise ValueError('ins: max_gap and history must be > 0, max_extrapolation, wait, '
                              'smoothing and the corrections >= 0')
+        if self.sweep_wait < 0 or self.pending_sweeps < 0:
+            raise ValueError(f'ins: sweep_wait and pending_sweeps must be >= 0, got '
+                             f'{self.sweep_wait}, {self.pending_sweeps}')
 
 
 class InsSample(NamedTuple):

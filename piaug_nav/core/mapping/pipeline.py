@@ -82,6 +82,10 @@ class MapNodeConfig:
     odom_frame: str = 'odom'
     limits: InputLimits = InputLimits()  # input checks (piaug_nav.core.validation), limits.*
 
+    def __post_init__(self) -> None:
+        if not self.max_image_age >= 0:
+            raise ValueError(f'max_image_age must be >= 0 s, got {self.max_image_age}')
+
 
 def check_pose_source(name: str) -> None:
     """Raise ValueError unless ``name`` is one of :data:`POSE_SOURCES`."""

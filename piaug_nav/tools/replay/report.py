@@ -36,6 +36,7 @@ class RecordedOdometry(NamedTuple):
     position: np.ndarray
     yaw: np.ndarray
     velocity: np.ndarray  # child frame, m/s
+    frame: str = 'odom'  # the header's frame (mppi_node's name for an empty one)
 
 
 def _stats(values) -> Dict[str, float]:

@@ -69,11 +69,12 @@ def read_odometry(source: BagSource) -> Tuple[rp.RecordedOdometry, np.ndarray]:
 
     The velocity is the twist as recorded (its frame is the bag's convention).
     """
-    rows = []
+    rows, frame = [], None
     for plan, _, data in source.messages():
         if plan.name != ODOM or data is None:
             continue
         m = source.jazzy.deserialize_cdr(data, 'nav_msgs/msg/Odometry')
+        frame = m.header.frame_id if frame is None else frame
         p, q, v = m.pose.pose.position, m.pose.pose.orientation, m.twist.twist.linear
         rows.append((m.header.stamp.sec + m.header.stamp.nanosec * 1e-9, p.x, p.y, p.z,
                      q.x, q.y, q.z, q.w, v.x, v.y, v.z))
@@ -82,17 +83,20 @@ def read_odometry(source: BagSource) -> Tuple[rp.RecordedOdometry, np.ndarray]:
     a = np.array(rows)
     a = a[np.argsort(a[:, 0], kind='stable')]
     yaw = quaternion_to_yaw(a[:, 4:8])
-    return rp.RecordedOdometry(a[:, 0], a[:, 1:4], yaw, a[:, 8:11]), a[:, 4:8]
+    return rp.RecordedOdometry(a[:, 0], a[:, 1:4], yaw, a[:, 8:11], frame or 'odom'), a[:, 4:8]
 
 
 def path_waypoints(odom: rp.RecordedOdometry, spacing: float, radius: float) -> Waypoints:
-    """Return waypoints every ``spacing`` m along the recorded path (its end included)."""
+    """Return waypoints every ``spacing`` m along the recorded path (its end included).
+
+    In the odometry's frame: mppi_node does not drive to waypoints of another frame.
+    """
     xy = odom.position[:, :2]
     s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(xy, axis=0), axis=1))])
     marks = np.arange(spacing, s[-1], spacing).tolist() + [s[-1]]
     idx = np.unique(np.searchsorted(s, marks).clip(0, len(s) - 1))
     pos = np.column_stack([xy[idx], odom.position[idx, 2]])
-    return Waypoints(pos, odom.yaw[idx], np.full(len(idx), radius), 'odom')
+    return Waypoints(pos, odom.yaw[idx], np.full(len(idx), radius), odom.frame)
 
 
 def bag_conventions(run: ReplayRun, bag: pathlib.Path, odom: rp.RecordedOdometry,
