@@ -75,3 +75,14 @@ def test_a_bad_bag_among_good_ones_still_reports_the_good_ones(bags, tmp_path):
     assert result.returncode == 0, result.stderr
     report = json.loads(result.stdout, parse_constant=lambda c: pytest.fail(f'{c} in JSON'))
     assert report['conventions']['detection']['residual_child'] is None
+
+
+def test_given_conventions_the_bag_contradicts_are_flagged(bags, tmp_path):
+    wrong = tmp_path / 'wrong.yaml'
+    wrong.write_text('extract:\n  ros__parameters:\n    conventions: '
+                     '{twist_frame: child, heading_offset: 0.0}\n')
+    result = _inspect(bags['tartandrive'], '--params', ROOT / 'params' / 'extract.yaml', wrong)
+    assert result.returncode == 0, result.stderr
+    assert "- WARNING: conventions contradicted by the bag's odometry: twist frame world" \
+        in result.stdout
+    assert 'contradicted' not in _inspect(bags['tartandrive']).stdout  # detected: agrees

@@ -63,8 +63,10 @@ def test_stray_first_odometry_does_not_lock_the_controller_out(tmp_path, poison)
         env.feeding.discard('odometry')
         pub = env.pubs['odometry']
 
-        def taken() -> bool:  # a status after a stray message that waits no more for it
-            return bool(env.statuses) and 'odometry' not in env.statuses[-1].reason
+        def taken() -> bool:  # a status after a stray message: it waits no more for odometry
+            if not env.statuses:
+                return False
+            return 'odometry' not in env.statuses[-1].reason.partition('waiting for ')[2]
 
         sent = 0
         while not taken() and sent < 400:  # until the node has taken one (discovery)

@@ -64,7 +64,7 @@ def _cases(tmp_path):
                                          'lookahead must be >= 1')
     cases['mppi_node negative footprint'] = ('mppi_node',
                                              ['-p', 'costs.costmap.footprint_radius:=-1.0'],
-                                             'footprint_radius must be > 0')
+                                             'footprint_radius must be >= 0')
     cases['mppi_node a billion samples'] = ('mppi_node', ['-p', 'mppi.num_samples:=1000000000'],
                                             'num_samples must be at most')
     cases['map_node zero camera width'] = ('map_node', ['-p', 'camera.width:=0'],

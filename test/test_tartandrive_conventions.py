@@ -109,6 +109,28 @@ def test_an_undecidable_bag_is_refused_in_one_line_unless_given(tmp_path):
     assert given.returncode == 0, given.stderr
 
 
+def test_given_conventions_the_data_contradict_are_named_and_kept(tartandrive):
+    """Conventions set by hand are used, but a bag that says otherwise gets one warning."""
+    root, _, _ = tartandrive
+    (root / 'wrong.yaml').write_text('extract:\n  ros__parameters:\n    conventions: '
+                                     '{twist_frame: child, heading_offset: 0.0}\n')
+    result = _extract(root / 'td.bag', root / 'ds_wrong', root / 'no_maps.yaml',
+                      root / 'wrong.yaml')
+    assert result.returncode == 0, result.stderr
+    lines = [line for line in result.stderr.splitlines() if 'contradicted' in line]
+    assert len(lines) == 1, result.stderr
+    assert "conventions contradicted by the bag's odometry" in lines[0]
+    assert 'twist frame world (in force: child' in lines[0]
+    assert 'heading offset +1.5708 rad (in force: +0.0000' in lines[0]
+    meta = json.loads((root / 'ds_wrong' / 'bags' / 'td' / 'meta.json').read_text())
+    assert meta['twist_frame'] == 'child' and meta['heading_offset'] == 0.0  # as given
+    (root / 'right.yaml').write_text('extract:\n  ros__parameters:\n    conventions: '
+                                     '{twist_frame: world, heading_offset: 1.5707963}\n')
+    right = _extract(root / 'td.bag', root / 'ds_right', root / 'no_maps.yaml',
+                     root / 'right.yaml')
+    assert right.returncode == 0 and 'contradicted' not in right.stderr, right.stderr
+
+
 def test_the_bags_own_map_topics_are_refused_naming_what_differs(tmp_path):
     (tmp_path / 'topic.yaml').write_text(
         'extract:\n  ros__parameters:\n    maps: {source: topic}\n')

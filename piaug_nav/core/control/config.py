@@ -114,9 +114,9 @@ class CostmapCost:
     footprint_radius: float = 0.9
 
     def __post_init__(self) -> None:
-        if not self.footprint_radius > 0 or not self.footprint_x:
-            raise ValueError(f'costmap.footprint_radius must be > 0 and footprint_x not empty, '
-                             f'got {self.footprint_radius}, {list(self.footprint_x)}')
+        if not self.footprint_radius >= 0 or not self.footprint_x:  # 0: point footprint
+            raise ValueError(f'costmap.footprint_radius must be >= 0 and footprint_x not '
+                             f'empty, got {self.footprint_radius}, {list(self.footprint_x)}')
         if not 1 <= self.lethal_threshold <= 100:
             raise ValueError(f'costmap.lethal_threshold must be in [1, 100], got '
                              f'{self.lethal_threshold}')

@@ -118,6 +118,8 @@ def _conventions(resolved, why, detection, given) -> Dict:
            'heading_offset': resolved.heading_offset if resolved else None,
            'source': resolved.source if resolved else None, 'undecided': why,
            'simulator_metadata': given or None}
+    out['contradicted'] = (conv.contradiction(resolved, detection, "the bag's odometry")
+                           if resolved is not None and detection is not None else '')
     if detection is not None:
         tw, hd = detection.twist, detection.heading
         out['detection'] = {
@@ -190,5 +192,7 @@ def markdown(report: Dict) -> str:
         out.append('- no odometry to detect from')
     if c['simulator_metadata']:
         out.append(f'- simulator metadata: {c["simulator_metadata"]}')
+    if c.get('contradicted'):
+        out.append(f'- WARNING: {c["contradicted"]}')
     out += ['', f'**Verdict:** {r["verdict"]}', '']
     return '\n'.join(out)

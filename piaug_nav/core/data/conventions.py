@@ -389,8 +389,9 @@ class OnlineDetector:
         return True
 
 
-def contradiction(resolved: Resolved, detection: Detection) -> str:
-    """Return one line if ``detection`` decides another value than ``resolved``, else ''."""
+def contradiction(resolved: Resolved, detection: Detection,
+                  source: str = f'the last {WINDOW:g} s of odometry') -> str:
+    """Return one line if ``detection`` (of ``source``) decides otherwise than ``resolved``."""
     found = []
     frame = detection.twist.frame
     if frame is not None and frame != resolved.twist_frame:
@@ -405,6 +406,6 @@ def contradiction(resolved: Resolved, detection: Detection) -> str:
                      'offset + pi)')
     if not found:
         return ''
-    return (f'conventions contradicted by the last {WINDOW:g} s of odometry: '
+    return (f'conventions contradicted by {source}: '
             + '; '.join(found) + f'; kept the {resolved.source} values (set twist_frame / '
             'heading_offset to fix them)')

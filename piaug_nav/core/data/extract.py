@@ -115,6 +115,21 @@ def bag_conventions(config: conv.ConventionsConfig, odometry, given: dict
     return resolved, detection
 
 
+def given_contradicted(resolved: conv.Resolved, detection: Optional[conv.Detection],
+                       odometry) -> str:
+    """Return a warning if the data decide otherwise than conventions given, else ''.
+
+    Only for conventions not detected (``detection`` None: all given in params or by a
+    simulator's metadata): the detectors run anyway, and a convention they decide that
+    differs from the one in force is named (the given one is still used).
+    """
+    stamps, values = odometry
+    if detection is not None or len(stamps) < 3:
+        return ''
+    found = conv.detect(stamps * 1e-9, values[:, :3], values[:, 3:7], values[:, 7:10])
+    return conv.contradiction(resolved, found, "the bag's odometry")
+
+
 # ---------------------------------------------------------------- one bag
 def _topics(config: ExtractConfig, selection_topics: List[str]) -> Dict[str, str]:
     """Return {stream name: topic} of the observation topics pass 2 reads."""
@@ -190,6 +205,9 @@ def extract_bag(path: pathlib.Path, folder: pathlib.Path, config: ExtractConfig,
         resolved, detection = bag_conventions(c.conventions, streams['odometry'],
                                               sim_conventions(run))
         (info or warn)(f'{bag_id(path)}: {conv.log_line(resolved, detection)}')
+        contradicted = given_contradicted(resolved, detection, streams['odometry'])
+        if contradicted:
+            warn(f'{bag_id(path)}: {contradicted}')
         heading_offset = resolved.heading_offset
         dt_ns = int(round(c.dt * grid.NS))
         times = grid.grid_times([s[0] for s, _ in streams.values()],
