@@ -4,10 +4,12 @@ import os
 import signal
 import time
 
-from fuzz_env import MppiEnv
+from fuzz_env import MppiEnv, WAYPOINTS
 from helpers import hostile
 from piaug_msgs.msg import MPPIStatus
 import pytest
+
+from piaug_nav.ros import msgs
 
 
 def _driving(env):
@@ -85,5 +87,26 @@ def test_stray_first_odometry_does_not_lock_the_controller_out(tmp_path, poison)
         assert env.client.spin_until(lambda: len(env.statuses) > start + 5, 10), env.tail()
         assert env.ok(), env.tail()  # on the valid feed now
         env.check_commands()
+    finally:
+        env.close()
+
+
+def test_waypoints_of_another_frame_are_not_driven_to(tmp_path):
+    """A mission in 'map' while the odometry is in 'odom': throttle 0 with the reason."""
+    env = MppiEnv(tmp_path)
+    try:
+        _driving(env)
+        env.waypoints.publish(msgs.numpy_to_path(WAYPOINTS, header=msgs.make_header(0, 'map')))
+        first = len(env.cmds)
+        assert env.client.spin_until(lambda: any(
+            "waypoints in frame 'map', odometry in 'odom'" in s.reason
+            for s in env.statuses[-3:]), 20), env.tail()
+        assert env.statuses[-1].status == MPPIStatus.STALE_INPUT
+        start = len(env.cmds)
+        assert env.client.spin_until(lambda: len(env.cmds) > start + 3, 10), env.tail()
+        assert all(c.twist.linear.x == 0.0 for c in env.cmds[start:])
+        env.waypoints.publish(msgs.numpy_to_path(WAYPOINTS, header=msgs.make_header(0, 'odom')))
+        env.wait_ok()
+        env.check_commands(first)
     finally:
         env.close()

@@ -71,6 +71,12 @@ def _cases(tmp_path):
                                            'camera width, height')
     cases['monitor_node zero flush period'] = ('monitor_node', ['-p', 'flush_period:=0.0'],
                                                'flush_period')
+    cases['bag_replay_node stats folder impossible'] = (
+        'bag_replay_node', ['-p', 'bag:=/nonexistent.bag', '-p', 'stats_file:=/proc/no/x.json'],
+        'stats_file')
+    cases['bag_replay_node infinite duration'] = ('bag_replay_node',
+                                                  ['-p', 'bag:=x.bag', '-p', 'duration:=1e308'],
+                                                  'at most 1e9 s')
     return cases
 
 
@@ -102,4 +108,4 @@ def test_every_startup_error_is_one_line_and_exit_2(results):
                 or words not in fatal[0]:
             bad[name] = (code, (stderr + stdout)[-600:])
     assert not bad, bad
-    assert len(results) == len(NODES) + 3 + 13 + 4 + 5
+    assert len(results) == len(NODES) + 3 + 13 + 4 + 5 + 2

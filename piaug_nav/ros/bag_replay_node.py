@@ -12,6 +12,7 @@ bag the node exits 0 (``exit_when_done``), writing ``stats_file``.
 """
 
 import json
+import pathlib
 import sys
 import threading
 import time
@@ -24,6 +25,7 @@ from rosgraph_msgs.msg import Clock
 from std_msgs.msg import String
 
 from piaug_nav.core import health
+from piaug_nav.core.errors import UserError
 from piaug_nav.core.fileio import write_text_atomic
 from piaug_nav.core.replay.bag import BagError, BagSource, ReplayConfig
 from piaug_nav.core.replay.player import play, ReplayStats
@@ -40,6 +42,13 @@ class BagReplayNode(Node):
     def __init__(self) -> None:
         super().__init__('bag_replay_node')
         self.cfg = declare_config(self, ReplayConfig())
+        if self.cfg.stats_file:  # written at exit: a folder it cannot have is a start-up error
+            folder = pathlib.Path(self.cfg.stats_file).resolve().parent
+            try:
+                folder.mkdir(parents=True, exist_ok=True)
+            except OSError as exc:
+                raise UserError(f'stats_file {self.cfg.stats_file}: cannot create {folder} '
+                                f'({exc.strerror or exc})') from None
         self.source = BagSource(self.cfg)
         self.stats = ReplayStats(str(self.source.path), self.cfg.rate)
         self.skip, self.pubs = set(), {}
@@ -142,7 +151,12 @@ class BagReplayNode(Node):
         self.stopping = True
         self.thread.join(timeout=5.0)
         if self.cfg.stats_file:
-            write_text_atomic(self.cfg.stats_file, json.dumps(self.stats.as_dict(), indent=1))
+            try:
+                write_text_atomic(self.cfg.stats_file,
+                                  json.dumps(self.stats.as_dict(), indent=1))
+            except OSError as exc:  # the stats are lost, the node still stops cleanly
+                self.get_logger().error(f'cannot write stats_file {self.cfg.stats_file}: '
+                                        f'{exc.strerror or exc}')
         self.source.close()
         super().destroy_node()
 

@@ -11,6 +11,7 @@ truncated or foreign bag raises ``BagError`` (a ``UserError``) with one line.
 """
 
 import dataclasses
+import math
 import pathlib
 from typing import Dict, Iterator, List, NamedTuple, Optional, Tuple
 
@@ -50,6 +51,9 @@ class ReplayConfig:
     def __post_init__(self) -> None:
         if not self.rate > 0 or self.start_offset < 0 or self.duration < 0:
             raise ValueError('rate must be > 0, start_offset and duration >= 0')
+        if not (math.isfinite(self.rate) and max(self.start_offset, self.duration) <= 1e9):
+            raise ValueError('rate must be finite, start_offset and duration at most 1e9 s '
+                             '(duration 0 = to the end)')
         if self.clock_period <= 0 or self.late_tolerance < 0 or self.queue_depth < 1:
             raise ValueError('clock_period > 0, late_tolerance >= 0, queue_depth >= 1')
         for entry in self.remap:
