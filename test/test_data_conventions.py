@@ -184,6 +184,25 @@ def test_online_detector_warns_when_later_driving_contradicts_what_it_fixed():
     assert 'heading offset' not in given.contradiction
 
 
+def test_a_reversing_stretch_after_a_right_lock_contradicts_only_while_it_lasts():
+    """Forward, 12 s in reverse, forward again: the contradiction comes and goes."""
+    parts, t0, yaw0, start = [], 0.0, 0.3, np.zeros(3)
+    for backwards in (False, True, False):
+        drive = circle(math.pi / 2, 'world', duration=12.0, yaw0=yaw0)
+        drive = _reversed(drive) if backwards else drive
+        parts.append((drive[0] + t0, drive[1] + start, drive[2], drive[3]))
+        t0, yaw0, start = t0 + 12.0, yaw0 + 3.0 / 10.0 * 12.0, parts[-1][1][-1]
+    t, p, q, twist = (np.concatenate(a) for a in zip(*parts))
+    det = conv.OnlineDetector(conv.ConventionsConfig())
+    seen = []
+    for i in range(len(t)):
+        det.add(t[i], p[i], q[i], twist[i])
+        seen.append(bool(det.contradiction))
+    assert det.resolved == conv.Resolved('world', math.pi / 2, 'detected')  # right
+    during = seen[int(23.0 * 50)]  # late in the reversing stretch
+    assert during and not seen[-1]  # contradicted while reversing, not after
+
+
 def test_simulator_metadata_overrides_params_which_override_detection():
     d = conv.detect(*circle(math.pi / 2, 'world'))
     cfg = conv.ConventionsConfig(heading_offset='0.25')

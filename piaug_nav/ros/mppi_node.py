@@ -292,6 +292,9 @@ class MPPINode(ReasonWarnings, Node):
             if not self.conventions.ready:  # auto, not decided yet: stand still and say why
                 return self.publish(Decision(True, 0.0, 0.0, Status.STALE_INPUT,
                                              self.conventions.reason))
+            if self.conventions.contradiction:  # the odometry says otherwise: do not drive
+                return self.publish(Decision(True, 0.0, 0.0, Status.STALE_INPUT,
+                                             self.conventions.contradiction))
             mission = self.controller.mission
             if mission is not None and self.odom_frame is not None \
                     and mission.frame_id != self.odom_frame:  # goals the vehicle cannot place

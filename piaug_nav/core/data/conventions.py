@@ -332,7 +332,8 @@ class OnlineDetector:
     (detected or given), the later windows are still checked: a window that decides another
     value than the one in force (a drive that began in reverse gives the heading offset + pi;
     a wrong ``twist_frame`` in the params) sets ``contradiction`` to one line saying so, and
-    the nodes warn with it after each check (``checked``). The value in force never changes
+    the nodes warn with it after each check (``checked``); mppi_node does not drive while it
+    is set, and it clears when a later window agrees again. The value in force never changes
     while running.
     """
 
