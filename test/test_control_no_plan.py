@@ -81,3 +81,30 @@ def test_non_finite_command_is_no_plan_with_throttle_0():
     d = controller.step(0.5, Inputs(state=state_at(0.0, 0.0, 0.0, 2.0), state_time=0.5))
     _assert_stopped(d, ok, controller, 'non-finite command')
     assert controller.last_steer == ok.steer, 'the NaN steer is not remembered'
+
+
+def test_a_vehicle_outside_its_costmap_is_not_driven():
+    """Odometry far from the costmap (a stray fix, a relocation): throttle 0 with the reason.
+
+    Inside the grid it drives; outside, every cell it would score is unknown, so it stops
+    (STALE_INPUT, published, steer held) until the two agree again.
+    """
+    config = ControllerConfig(require_costmap=True, require_steering=False,
+                              mppi=cc.MPPIConfig(num_samples=64, horizon=15))
+    controller = Controller(ToyModel(), config)
+    controller.set_mission(Mission(Waypoints(np.array([[12.0, 4.0, 0.0]]), np.zeros(1),
+                                             np.full(1, 3.0))))
+    grid = CostGrid(torch.zeros(100, 100), torch.tensor([-25.0, -25.0]), 0.5)  # 50 x 50 m
+
+    def step(i, x, y):
+        return controller.step(0.1 * i, Inputs(state=state_at(x, y, 0.0, 2.0), state_time=0.1 * i,
+                                               costmap=grid, costmap_time=0.1 * i))
+    for i in range(3):
+        assert step(i, 0.0, 0.0).status is Status.OK
+    assert step(3, 24.9, -24.9).status is Status.OK  # still on the grid (its corner cell)
+    far = step(4, 9e4, 0.0)
+    assert far.status is Status.STALE_INPUT and far.publish and far.throttle == 0.0
+    assert far.reason == ('vehicle at (90000.0, 0.0) m outside the costmap [-25.0, 25.0] x '
+                          '[-25.0, 25.0] m')
+    assert step(5, 25.1, 0.0).status is Status.STALE_INPUT  # just off its edge
+    assert step(6, 0.0, 0.0).status is Status.OK  # back on it

@@ -256,6 +256,9 @@ class Controller:
             return self._stop(Status.STALE_INPUT, f'stale input: {stale}')
         if not torch.isfinite(x.state).all():
             return self._stop(Status.STALE_INPUT, 'odometry state is not finite')
+        outside = _outside(x.costmap, x.state) if self.cfg.require_costmap else ''
+        if outside:  # odometry and costmap disagree on where the vehicle is: do not drive
+            return self._stop(Status.STALE_INPUT, outside)
         self.mission.update(x.state[:2].numpy())
         if self.mission.done:
             return self._stop(Status.DONE, 'last waypoint reached')
@@ -289,6 +292,24 @@ class Controller:
 
 def _or_zeros(t: Optional[Tensor], shape) -> Tensor:
     return torch.zeros(shape) if t is None else t
+
+
+def _outside(grid: Optional[CostGrid], state: torch.Tensor) -> str:
+    """Return why the vehicle's position lies outside the costmap, or '' if it lies inside.
+
+    The local costmap is built around the vehicle; odometry outside it (a relocation, a
+    stray message, a costmap of another place) would be scored on unknown cells only.
+    """
+    if grid is None:
+        return ''
+    height, width = grid.cells.shape
+    x, y = float(state[0]), float(state[1])
+    x0, y0 = float(grid.origin[0]), float(grid.origin[1])
+    x1, y1 = x0 + width * grid.resolution, y0 + height * grid.resolution
+    if x0 <= x <= x1 and y0 <= y <= y1:
+        return ''
+    return (f'vehicle at ({x:.1f}, {y:.1f}) m outside the costmap [{x0:.1f}, {x1:.1f}] x '
+            f'[{y0:.1f}, {y1:.1f}] m')
 
 
 def _finite(value: float) -> float:
