@@ -104,10 +104,7 @@ def bag_conventions(config: conv.ConventionsConfig, odometry, given: dict
     :param odometry: (stamps (M,) ns, values (M, 13)) of ``bagread.odometry``
     :raises bagread.BagError: the data cannot decide a convention left ``auto``
     """
-    detection = None
-    if conv.needs_detection(config, given):
-        stamps, values = odometry
-        detection = conv.detect(stamps * 1e-9, values[:, :3], values[:, 3:7], values[:, 7:10])
+    detection = _detect(odometry) if conv.needs_detection(config, given) else None
     resolved, why = conv.resolve(config, detection, given)
     if resolved is None:
         raise bagread.BagError(f'conventions undecidable: {why}; set conventions.twist_frame '
@@ -123,11 +120,15 @@ def given_contradicted(resolved: conv.Resolved, detection: Optional[conv.Detecti
     simulator's metadata): the detectors run anyway, and a convention they decide that
     differs from the one in force is named (the given one is still used).
     """
-    stamps, values = odometry
-    if detection is not None or len(stamps) < 3:
+    if detection is not None or len(odometry[0]) < 3:
         return ''
-    found = conv.detect(stamps * 1e-9, values[:, :3], values[:, 3:7], values[:, 7:10])
-    return conv.contradiction(resolved, found, "the bag's odometry")
+    return conv.contradiction(resolved, _detect(odometry), "the bag's odometry")
+
+
+def _detect(odometry) -> conv.Detection:
+    """Run both detectors on (stamps (M,) ns, values (M, 13)) of ``bagread.odometry``."""
+    stamps, values = odometry
+    return conv.detect(stamps * 1e-9, values[:, :3], values[:, 3:7], values[:, 7:10])
 
 
 # ---------------------------------------------------------------- one bag
