@@ -175,14 +175,29 @@ def test_vectorised_progress_equals_the_step_by_step_walk():
 def test_footprint_filter_equals_max_pool_and_the_cache_follows_the_costmap():
     g = torch.Generator().manual_seed(2)
     cells = torch.randint(-1, 101, (37, 29), generator=g).float()
-    for radius, resolution in ((0.9, 0.5), (0.9, 0.25), (0.2, 0.5)):
+    cells[0, 0] = 99.5  # a value between two integers keeps its cost (0.995)
+
+    def max_pool(x, r):
+        return torch.nn.functional.max_pool2d(x[None, None], 2 * r + 1, 1, r)[0, 0]
+    # r = 2, 4, 0, 1, 3, 5, 7, 8, 20 and 40 cells (a window wider than the grid)
+    for radius, resolution in ((0.9, 0.5), (0.9, 0.25), (0.2, 0.5), (0.9, 0.9), (0.9, 0.3),
+                               (0.9, 0.18), (0.9, 0.13), (0.9, 0.11), (2.0, 0.1), (4.0, 0.1)):
         cfg = cc.CostmapCost(footprint_radius=radius)
         r = int(round(radius / resolution))
-        expected = (torch.nn.functional.max_pool2d(cells[None, None], 2 * r + 1, 1, r)[0, 0]
-                    if r > 0 else cells)
-        got = critics.footprint_grid(critics.CostGrid(cells, torch.zeros(2), resolution), cfg,
-                                     cost=False)
+        expected = max_pool(cells, r) if r > 0 else cells
+        grid = critics.CostGrid(cells, torch.zeros(2), resolution)
+        got = critics.footprint_grid(grid, cfg, cost=False)
         assert torch.equal(got[1:-1, 1:-1], expected) and (got[0] == -1).all()
+        # the cost grid: made from the filtered cells grid (the defaults), or, for an
+        # unknown cost above 0 (no longer the max of the cells), filtered from the costs
+        for unknown in (0.0, -0.5, 0.3):
+            costs = cc.CostmapCost(footprint_radius=radius, unknown_cost=unknown)
+            per_cell = torch.where(cells >= 100, 1e4, torch.where(cells >= 0, cells / 100.0,
+                                                                  unknown))
+            want = max_pool(per_cell, r) if r > 0 else per_cell
+            got = critics.footprint_grid(grid, costs, cost=True)
+            assert torch.equal(got[1:-1, 1:-1], want), (r, unknown)
+            assert (got[0] == unknown).all() and (got[:, -1] == unknown).all()
     grid = critics.CostGrid(torch.zeros(10, 10), torch.zeros(2), 0.5)
     before = critics.footprint_grid(grid, cc.CostmapCost(), cost=True).clone()
     grid.cells[5, 5] = 100.0  # in place: the cached grid must not be reused

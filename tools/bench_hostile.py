@@ -42,6 +42,7 @@ BIN = pathlib.Path(sys.executable).parent
 BURST = 2000
 BURSTS = 3  # bursts of BURST messages, 3 s apart
 CLOUD_BYTES = 60_000_000
+LARGE = (1900, 0.021)  # cells per side, resolution (m): the audit's large costmap
 
 
 class Client:
@@ -109,14 +110,18 @@ def odometry(t: float) -> Odometry:
         'vehicle'))
 
 
-def bench_burst(root: pathlib.Path, logs: pathlib.Path, samples: int) -> dict:
-    """Return /cmd rates (node stamps) at rest and during the 2000-message burst."""
+def bench_burst(root: pathlib.Path, logs: pathlib.Path, samples: int, cells: int = 200,
+                resolution: float = 0.5, bursts: int = BURSTS) -> dict:
+    """Return /cmd rates (node stamps) at rest and during the 2000-message bursts.
+
+    The costmap (5 Hz) is ``cells`` x ``cells`` at ``resolution`` (m), centred on the vehicle.
+    """
     # the conventions given (a standing client cannot let the node detect them: it would
     # stay STALE_INPUT and its /cmd would be the watchdog's, not the solve's)
     proc = start(root, 'mppi_node', ['--params-file', str(REPO / 'params/mppi.yaml'),
                                      '--params-file', str(REPO / 'params/simulator.yaml'),
                                      '-p', 'device:=cpu', '-p', f'mppi.num_samples:={samples}'],
-                 logs / f'mppi_{root.name}.log')
+                 logs / f'mppi_{root.name}_{cells}.log')
     c = Client()
     try:
         n = c.node
@@ -132,8 +137,9 @@ def bench_burst(root: pathlib.Path, logs: pathlib.Path, samples: int) -> dict:
         wps = n.create_publisher(Path, 'waypoints', latched)
         wps.publish(msgs.numpy_to_path(np.array([[300.0, 0], [600.0, 0]]),
                                        header=msgs.make_header(0, 'odom')))
-        grid = msgs.GridData(np.zeros((200, 200), np.int8), 0.5, np.array([-50.0, -50, 0]),
-                             np.array([0.0, 0, 0, 1]), 'odom', 0.0)
+        half = -0.5 * cells * resolution
+        grid = msgs.GridData(np.zeros((cells, cells), np.int8), resolution,
+                             np.array([half, half, 0]), np.array([0.0, 0, 0, 1]), 'odom', 0.0)
 
         def feed():
             t = time.time()
@@ -164,7 +170,7 @@ def bench_burst(root: pathlib.Path, logs: pathlib.Path, samples: int) -> dict:
         rest = rate(t0, time.time())
         result = {'rest_hz': rest[0], 'rest_cmds': rest[1], 'rest_max_gap_s': gap(t0, time.time()),
                   'bursts': []}
-        for _ in range(BURSTS):
+        for _ in range(bursts):
             b0 = time.time()
             for _ in range(BURST):  # as fast as this client can; /cmd is read afterwards
                 odom.publish(odometry(time.time()))
@@ -250,6 +256,9 @@ def main() -> int:
     ap.add_argument('--logs', type=pathlib.Path, default=pathlib.Path('/tmp/bench_hostile'))
     ap.add_argument('--samples', type=int, default=512,
                     help='MPPI samples (figure-8 setting: 2048 do not fit 10 Hz on 2 cores)')
+    ap.add_argument('--large-grid', action='store_true',
+                    help='also the /cmd rate at rest with a 1900 x 1900 costmap at 0.021 m '
+                    '(3.6 M cells, under limits.max_cells: the hostile audit of 2026-12-24)')
     args = ap.parse_args()
     claim_domain()
     args.logs.mkdir(parents=True, exist_ok=True)
@@ -261,11 +270,15 @@ def main() -> int:
               'load_start': os.getloadavg()[0], 'cloud_bytes': len(cloud.data), 'runs': {}}
     for name, root in roots:
         run = {'burst': bench_burst(root, args.logs, args.samples)}
+        if args.large_grid:
+            run['large_grid'] = bench_burst(root, args.logs, args.samples, LARGE[0],
+                                            LARGE[1], bursts=0)
         for exe in ('map_node', 'costmap_node'):
             run[exe] = bench_memory(root, exe, args.logs, cloud)
         result['runs'][name] = run
         print(name, json.dumps(run, indent=1), flush=True)
-    baseline = ' --baseline-root ...' if args.baseline_root else ''
+    baseline = (' --baseline-root ...' if args.baseline_root else '') + (
+        ' --large-grid' if args.large_grid else '')
     lines = ['# Hostile input: /cmd rate under an odometry burst, memory after a 60 MB cloud',
              '', f'`python tools/bench_hostile.py{baseline}` ({os.cpu_count()} cores, load '
              f'{result["load_start"]:.1f} at the start, {os.getloadavg()[0]:.1f} at the end; '
@@ -284,6 +297,14 @@ def main() -> int:
                 f'{burst["burst_hz"]:.1f} Hz ({burst["burst_cmds"]} cmds) | '
                 f'{burst["window_1s_hz"]:.1f} Hz | {burst["max_gap_s"]:.2f} s | '
                 + '%d/%d' % tuple(burst['ok_statuses_1s']) + f' | {alive} |')
+    if args.large_grid:
+        lines += ['', f'/cmd at rest with a {LARGE[0]} x {LARGE[0]} costmap at {LARGE[1]} m '
+                  '(5 Hz, each message a new costmap):', '',
+                  '| code | /cmd at rest | longest gap | statuses OK |', '|---|---|---|---|']
+        for name, run in result['runs'].items():
+            g = run['large_grid']
+            lines.append(f'| {name} | {g["rest_hz"]:.1f} Hz | {g["rest_max_gap_s"]:.2f} s | '
+                         + '%d/%d |' % tuple(g['ok_statuses_rest']))
     lines += ['', 'Resident memory (MB): all (VmRSS) and, in brackets, private (RssAnon) / '
               "shared (RssShmem: mostly the sender's Fast DDS shared-memory segment, mapped "
               'to read its samples).', '',

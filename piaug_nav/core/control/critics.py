@@ -189,7 +189,10 @@ def footprint_grid(grid: CostGrid, cfg: cc.CostmapCost, cost: bool) -> Tensor:
     Costs: lethal -> lethal_penalty, known -> value / 100, unknown -> unknown_cost; the
     border reads unknown_cost (cells: -1). Cached per costmap tensor (held, so that its
     memory cannot be reused by another) and its in-place version: the critic and the
-    validation of one control step, and steps between costmap updates, share it.
+    validation of one control step, and steps between costmap updates, share it. When
+    that cost of a cell never decreases as its value grows (``unknown_cost <= 0`` and
+    ``lethal_penalty >= lethal_threshold / 100``: the defaults), the max of the costs is the
+    cost of the max, so the cost grid is made from the filtered cells grid, not filtered again.
     """
     c = grid.cells
     key = (cost, float(grid.resolution), cfg.footprint_radius, cfg.lethal_threshold,
@@ -198,11 +201,10 @@ def footprint_grid(grid: CostGrid, cfg: cc.CostmapCost, cost: bool) -> Tensor:
     hit = _FOOTPRINT_CACHE.get(key)
     if hit is not None and hit[0] is c and version is not None and hit[1] == version:
         return hit[2]
-    if cost:
-        values = torch.where(c >= cfg.lethal_threshold, torch.full_like(c, cfg.lethal_penalty),
-                             torch.where(c >= 0, c / 100.0,
-                                         torch.full_like(c, cfg.unknown_cost)))
-        out = _footprint_grid(values, grid.resolution, cfg, cfg.unknown_cost)
+    if cost and cfg.unknown_cost <= 0.0 and cfg.lethal_penalty >= cfg.lethal_threshold / 100:
+        out = _cell_costs(footprint_grid(grid, cfg, cost=False), cfg)
+    elif cost:
+        out = _footprint_grid(_cell_costs(c, cfg), grid.resolution, cfg, cfg.unknown_cost)
     else:
         out = _footprint_grid(c, grid.resolution, cfg, -1.0)
     if version is not None:
@@ -210,6 +212,12 @@ def footprint_grid(grid: CostGrid, cfg: cc.CostmapCost, cost: bool) -> Tensor:
             _FOOTPRINT_CACHE.clear()
         _FOOTPRINT_CACHE[key] = (c, version, out)
     return out
+
+
+def _cell_costs(c: Tensor, cfg: cc.CostmapCost) -> Tensor:
+    """Return each cell's cost: lethal -> lethal_penalty, known -> value / 100, else unknown."""
+    return torch.where(c >= 0, c / 100.0, cfg.unknown_cost).masked_fill_(
+        c >= cfg.lethal_threshold, cfg.lethal_penalty)
 
 
 def _footprint_grid(cells: Tensor, resolution: float, cfg: cc.CostmapCost,
@@ -220,15 +228,29 @@ def _footprint_grid(cells: Tensor, resolution: float, cfg: cc.CostmapCost,
     cells), so it is conservative; the border (outside the grid) reads ``fill``.
     """
     r = int(round(cfg.footprint_radius / resolution))
-    if r > 0:  # separable: the max of 2 r + 1 shifted copies along each axis
-        for dim in (0, 1):
-            padded = torch.nn.functional.pad(cells.movedim(dim, 1), (r, r), value=-math.inf)
-            n = cells.shape[dim]
-            out = padded[:, :n]
-            for i in range(1, 2 * r + 1):
-                out = torch.maximum(out, padded[:, i:i + n])
-            cells = out.movedim(1, dim)
+    if r > 0:  # separable: a 1-D max along each axis, the grid padded once with -inf
+        cells = torch.nn.functional.pad(cells, (r, r, r, r), value=-math.inf)
+        cells = _running_max(_running_max(cells, r, 0), r, 1)
     return torch.nn.functional.pad(cells, (1, 1, 1, 1), value=fill).contiguous()
+
+
+def _running_max(x: Tensor, r: int, dim: int) -> Tensor:
+    """Return the max over each 2 r + 1 entries along ``dim``, which is 2 r longer than out.
+
+    By doubling (van Herk's idea in log steps): after k steps entry i holds the max of the
+    2^k entries from i, and two such windows cover any width, so a width of 2 r + 1 costs
+    about log2(2 r) passes, not 2 r + 1. Slices along ``dim`` keep rows contiguous. A
+    1900 x 1900 grid at 0.021 m (r = 43): about 12 ms both axes, against 51 ms with torch's
+    max_pool1d and 220 ms with 2 r + 1 shifted copies (the hostile audit's 2.8 commands a
+    second).
+    """
+    n, width = x.shape[dim] - 2 * r, 2 * r + 1
+    m, w = x, 1
+    while 2 * w <= width:
+        size = m.shape[dim] - w
+        m = torch.maximum(m.narrow(dim, 0, size), m.narrow(dim, w, size))
+        w *= 2
+    return torch.maximum(m.narrow(dim, 0, n), m.narrow(dim, width - w, n))
 
 
 def _cell_index(states: Tensor, grid: CostGrid, cfg: cc.CostmapCost) -> List[Tensor]:

@@ -162,9 +162,7 @@ def _pytorch_mppi(k: int, t: int, scene, obs, device: str) -> Callable:
     pitch_k = pitch.expand(k).contiguous()
     goal, speed, cm = scene.waypoints[0], costs.speed, costs.costmap
     # the footprint cost grid is built once per command, as our critic does
-    c = scene.costmap.cells
-    per_cell = torch.where(c >= cm.lethal_threshold, torch.full_like(c, cm.lethal_penalty),
-                           torch.where(c >= 0, c / 100.0, torch.full_like(c, cm.unknown_cost)))
+    per_cell = critics._cell_costs(scene.costmap.cells, cm)
     lookup = critics._footprint_grid(per_cell, scene.costmap.resolution, cm, cm.unknown_cost)
 
     def dynamics(x, u):
