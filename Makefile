@@ -229,10 +229,16 @@ $(MS)/train-%: $(MS)/fit-kbm
 	  --out $(MODELS_OUT)/$*.pt $$([ -f $$ck ] && echo --resume))
 # the three trainings (MODELS_NPROC processes each) run side by side up to MODELS_JOBS steps
 
+# the paper's KBM baseline: the lab's constants (params/kbm.yaml), no data
+$(MS)/kbm-lab:
+	$(call models_step,export kbm_lab,$(PY) -m piaug_nav export kbm --params params/kbm.yaml \
+	  --out $(MODELS_OUT)/kbm_lab.pt \
+	  --data 'lab fitted constants: torch_mpc configs/old/kbm_50.yaml (TARTANDRIVE.md §3.2)' >/dev/null)
+
 MODELS_FILES := $(MODELS_OUT)/kbm.pt $(MODELS_OUT)/kbm_lab.pt \
   $(addprefix $(MODELS_OUT)/,$(addsuffix .pt,$(MODELS_METHODS)))
-$(MS)/evaluate-a: $(MS)/extract-eval_a $(addprefix $(MS)/train-,$(MODELS_METHODS))
-$(MS)/evaluate-b: $(MS)/extract-eval_b $(addprefix $(MS)/train-,$(MODELS_METHODS))
+$(MS)/evaluate-a: $(MS)/extract-eval_a $(addprefix $(MS)/train-,$(MODELS_METHODS)) $(MS)/kbm-lab
+$(MS)/evaluate-b: $(MS)/extract-eval_b $(addprefix $(MS)/train-,$(MODELS_METHODS)) $(MS)/kbm-lab
 $(MS)/evaluate-a $(MS)/evaluate-b:
 	$(call models_step,evaluate set $(subst evaluate-,,$(notdir $@)),$(PY) -m piaug_nav evaluate --quiet \
 	  --data $(MODELS_BUILD)/data/eval_$(subst evaluate-,,$(notdir $@)) --models $(MODELS_FILES) \

@@ -123,6 +123,18 @@ def test_unknown_critic_name_is_rejected():
         MPPI(ToyModel(), cc.MPPIConfig(), cc.CostConfig(critics=('waypoints', 'fly')))
 
 
+@pytest.mark.parametrize('limits', [{'throttle_limits': (0.0, 5.0)},
+                                    {'throttle_limits': (-0.5, 1.0)},
+                                    {'throttle_limits': (0.6, 0.4)},
+                                    {'steer_limits': (-2.0, 1.0)},
+                                    {'steer_limits': (float('nan'), 1.0)}])
+def test_action_limits_outside_what_cmd_carries_are_rejected(limits):
+    """The node clamps /cmd to [0, 1] / [-1, 1]: a plan beyond it would not be what is sent."""
+    with pytest.raises(ValueError, match='throttle_limits must be low < high'):
+        cc.MPPIConfig(**limits)
+    assert cc.MPPIConfig(throttle_limits=(0.0, 0.6), steer_limits=(-0.5, 0.5))  # inside
+
+
 def test_mission_switches_inside_the_goal_radius():
     wps = Waypoints(np.array([[0.0, 0, 0], [10, 0, 0], [20, 0, 0]]), np.zeros(3), np.full(3, 4.0))
     mission = Mission(wps)

@@ -63,6 +63,11 @@ class MPPIConfig:
             raise ValueError('noise_alpha must be in [0, 1)')
         if min(self.noise_sigma) <= 0 or min(self.max_rate) <= 0:
             raise ValueError('noise_sigma and max_rate must be positive')
+        (t0, t1), (s0, s1) = self.throttle_limits, self.steer_limits
+        if not (0.0 <= t0 < t1 <= 1.0 and -1.0 <= s0 < s1 <= 1.0):  # what /cmd can carry
+            raise ValueError(f'throttle_limits must be low < high within [0, 1] and '
+                             f'steer_limits within [-1, 1], got {list(self.throttle_limits)}, '
+                             f'{list(self.steer_limits)}')
 
 
 @dataclasses.dataclass(frozen=True)

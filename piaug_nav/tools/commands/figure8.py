@@ -39,7 +39,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--waypoints', type=int, default=None,
                         help='use only the first N waypoints (a shortened course)')
     parser.add_argument('--samples', type=int, default=None,
-                        help='MPPI samples (default: params, 512; the paper uses 2048)')
+                        help='MPPI samples (default: params/figure8.yaml: 2048, the '
+                        'paper; 512 is the "fits this CPU" variant)')
     parser.add_argument('--time-limit', type=float, default=None,
                         help='simulated seconds per run (default: params)')
     parser.add_argument('--seed', type=int, default=None,

@@ -3,9 +3,9 @@
 Writes, in --out: the bag (<profile>_seed<N>.bag, or a ROS 2 bag directory with
 --format ros2), <stem>_truth.npz (the true state at every integration step) and <stem>.yaml
 (every simulator parameter, the seed and the topics; World.from_metadata rebuilds the world
-from it). Parameters come from --params (default: the built-in defaults, which
-params/sim.yaml repeats); --profile and --seed override theirs. The same seed gives the same
-messages.
+from it). Parameters come from --params (default: the built-in defaults of SimConfig;
+params/sim.yaml sets only the seed); --profile and --seed override theirs. The same seed
+gives the same messages.
 """
 
 import argparse
