@@ -27,9 +27,14 @@ def test_bench_mapping_writes_table_and_json(tmp_path, capsys):
 
 
 def test_bench_mapping_rejects_bad_counts(capsys):
-    parser = argparse.ArgumentParser()
+    from piaug_nav.tools import cli
+    assert cli.main(['bench', 'mapping', '--scans', '0']) == 2
+    assert '--scans: must be an integer from 1' in capsys.readouterr().err
+    parser = argparse.ArgumentParser()  # a Namespace made in code is checked by run itself
     mapping.add_arguments(parser)
-    assert mapping.run(parser.parse_args(['--scans', '0'])) == 2
+    args = parser.parse_args([])
+    args.scans = 0
+    assert mapping.run(args) == 2
     assert '--scans must be >= 1' in capsys.readouterr().err
 
 

@@ -61,4 +61,5 @@ def test_quick_benchmark_writes_all_cases_and_targets(tmp_path):
 def test_bad_arguments_exit_2():
     result = subprocess.run([sys.executable, '-m', 'piaug_nav', 'bench', 'mppi', '--K', '1'],
                             capture_output=True, text=True, timeout=120)
-    assert_one_error_line(result.returncode, result.stderr, 'piaug bench: error: --K must be')
+    assert_one_error_line(result.returncode, result.stderr,
+                          'piaug bench mppi: error: argument --K: must be an integer from 6')

@@ -1,5 +1,6 @@
 """Figure-8 metrics, config, course and plot, on synthetic trajectories (no ROS)."""
 
+import dataclasses
 import math
 
 import numpy as np
@@ -136,6 +137,24 @@ def test_a_finished_run_is_read_back_instead_of_run_again(tmp_path, monkeypatch)
                            progress=lambda line: None)
     assert r.metrics.success and r.wall_seconds == 12.5 and r.info == {'mode': 'lockstep'}
     assert r.run_dir == run_dir.resolve() and r.metrics.goals_reached == 3
+
+    # saved with its settings: read back only under the same ones (--resume never mixes a
+    # run of another --max-speed, model file or params file into the table)
+    settings = f8.run_settings('models/kbm.pt', cfg, 'params/figure8.yaml')
+    (run_dir / f8.RESULT_FILE).write_text(json.dumps(
+        {'wall_seconds': 12.5, 'error': '', 'info': {}, 'settings': settings}))
+    lines = []
+    assert f8.finished('models/kbm.pt', cfg, run_dir, 0, settings, lines.append) is not None
+    for other in (f8.run_settings('models/kbm.pt', dataclasses.replace(cfg, max_speed=2.0),
+                                  'params/figure8.yaml'),
+                  f8.run_settings('models/piaug.pt', cfg, 'params/figure8.yaml'),
+                  f8.run_settings('models/kbm.pt', cfg, 'params/figure8_turn.yaml')):
+        assert f8.finished('models/kbm.pt', cfg, run_dir, 0, other, lines.append) is None
+    assert len(lines) == 3 and all('made with other settings' in line for line in lines)
+    assert '(config)' in lines[0] and 'model' in lines[1] and '(params)' in lines[2]
+    (run_dir / f8.RESULT_FILE).write_text('{"wall_seconds": 12')  # cut short
+    assert f8.finished('models/kbm.pt', cfg, run_dir, 0, settings, lines.append) is None
+    assert 'unreadable (JSONDecodeError)' in lines[-1]
 
 
 def test_a_run_that_did_not_complete_makes_figure8_exit_1(tmp_path, monkeypatch, capsys):

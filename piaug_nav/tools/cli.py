@@ -1,7 +1,10 @@
 """The ``piaug`` command line: ``python -m piaug_nav <command> ...``.
 
 Every subcommand lives in ``piaug_nav.tools.commands.<module>`` with ``add_arguments(parser)`` and
-``run(args) -> int``. A user mistake (``UserError``) is one line on stderr and exit code 2.
+``run(args) -> int``. A user mistake (``UserError``) is one line on stderr and exit code 2, and
+so is an ``OSError`` that reaches here (a file that could not be read or written: its reason
+and path, not a traceback); the commands check their outputs before long work, so that this
+is a last line of defence, not where a result is lost.
 """
 
 import argparse
@@ -29,9 +32,17 @@ COMMANDS = (
 )
 
 
+class Parser(argparse.ArgumentParser):
+    """argparse's parser whose usage errors are one line (the contract above), exit code 2."""
+
+    def error(self, message: str):
+        """Print ``<prog>: error: <message> (<prog> --help)`` and exit 2, without the usage."""
+        self.exit(2, f'{self.prog}: error: {message} (see {self.prog} --help)\n')
+
+
 def build_parser() -> argparse.ArgumentParser:
-    """Return the top-level parser with one subparser per command."""
-    parser = argparse.ArgumentParser(
+    """Return the top-level parser with one subparser per command (all ``Parser``)."""
+    parser = Parser(
         prog='piaug', description='PIAug navigation stack: simulation, data, training, '
         'evaluation, benchmarks and closed-loop experiments.')
     parser.add_argument('--version', action='version', version=f'piaug_nav {__version__}')
@@ -47,13 +58,21 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: Optional[List[str]] = None) -> int:
     """Run the CLI; return the exit code."""
     parser = build_parser()
-    args, extra = parser.parse_known_args(argv)
-    if extra and not getattr(args, 'takes_any_arguments', False):  # e.g. a missing bench
-        parser.error(f'unrecognized arguments: {" ".join(extra)}')
+    try:  # a usage error (or --help, --version) ends argparse with SystemExit: its code here
+        args, extra = parser.parse_known_args(argv)
+        if extra and not getattr(args, 'takes_any_arguments', False):  # e.g. a missing bench
+            parser.error(f'unrecognized arguments: {" ".join(extra)}')
+    except SystemExit as stop:
+        return stop.code if isinstance(stop.code, int) else 2
     try:
         return int(args.func(args) or 0)
     except UserError as exc:
         print(f'piaug {args.command}: error: {exc}', file=sys.stderr)
+        return 2
+    except OSError as exc:  # a file the command could not read or write (full disk, /proc)
+        where = ' '.join(str(f) for f in (exc.filename, exc.filename2) if f)
+        print(f'piaug {args.command}: error: {exc.strerror or type(exc).__name__}'
+              f'{": " + where if where else ""}', file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print(f'piaug {args.command}: interrupted', file=sys.stderr)

@@ -29,6 +29,7 @@ from piaug_nav.core.mapping.odometry import Skipped
 from piaug_nav.core.mapping.pipeline import (CostmapNodeConfig, CostmapPipeline, MapNodeConfig,
                                              MapPipeline, POSE_SOURCES)
 from piaug_nav.tools.bench import common
+from piaug_nav.tools.commands import argtypes
 
 STAGES = ('kiss_icp_baseline', 'registration', 'gridmap_update', 'costmap', 'costmap_path',
           'local_maps')
@@ -36,10 +37,13 @@ STAGES = ('kiss_icp_baseline', 'registration', 'gridmap_update', 'costmap', 'cos
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Add the benchmark's options."""
-    parser.add_argument('--scans', type=int, default=60, help='sweeps to time (default 60)')
-    parser.add_argument('--warmup', type=int, default=5, help='sweeps before timing starts')
-    parser.add_argument('--seed', type=int, default=0, help='simulator seed')
-    parser.add_argument('--speed', type=float, default=4.0, help='m/s while recording')
+    parser.add_argument('--scans', type=argtypes.integer(1, 100000), default=60,
+                        help='sweeps to time (default 60)')
+    parser.add_argument('--warmup', type=argtypes.integer(0, 100000), default=5,
+                        help='sweeps before timing starts')
+    parser.add_argument('--seed', type=argtypes.seed, default=0, help='simulator seed')
+    parser.add_argument('--speed', type=argtypes.real(0.0, 40.0, low_open=True), default=4.0,
+                        help='m/s while recording')
     parser.add_argument('--pose-source', default='', choices=('',) + POSE_SOURCES,
                         help="costmap pose_source (default: the params file's)")
     parser.add_argument('--json', metavar='PATH', help='write the results as JSON')

@@ -36,12 +36,16 @@ import sys
 import tempfile
 from typing import Any, Callable, Dict, List
 
+from piaug_nav.core.control.config import MAX_SAMPLES, MPPIConfig
+from piaug_nav.tools.commands import argtypes
+
 CASES = ('KBM', 'KBM fused', 'pytorch_mppi', 'PIAug NN_OPT', 'PIAug NN_OPT int8', 'PIAug NN',
          'PIAug rollout')
 # timed round-robin within a group only: the network cases' ~250 MB working set would
 # otherwise evict the KBM cases' caches before every call (the vehicle runs one model)
 GROUPS = (('KBM', 'KBM fused', 'pytorch_mppi'),
           ('PIAug NN_OPT', 'PIAug NN_OPT int8', 'PIAug rollout', 'PIAug NN'))
+MIN_K = 2 + len(MPPIConfig().primitive_steers)  # the nominal, the coast, the primitives
 STAGED = ('KBM', 'PIAug NN_OPT')  # cases whose steps --stages breaks down (record_function)
 TARGETS = (  # name, numerator case, denominator case, limit on numerator / denominator
     ('KBM fused step / pytorch_mppi step', 'KBM fused', 'pytorch_mppi', 0.25),
@@ -52,31 +56,35 @@ TARGETS = (  # name, numerator case, denominator case, limit on numerator / deno
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Add the benchmark options."""
-    parser.add_argument('--K', type=int, nargs='+', default=[1024, 2048, 4096],
+    parser.add_argument('--K', type=argtypes.integer(MIN_K, MAX_SAMPLES), nargs='+',
+                        default=[1024, 2048, 4096],
                         help='numbers of samples (default 1024 2048 4096)')
-    parser.add_argument('--T', type=int, default=50, help='horizon in steps (default 50)')
+    parser.add_argument('--T', type=argtypes.integer(1, 10000), default=50,
+                        help='horizon in steps (default 50)')
     parser.add_argument('--device', choices=('auto', 'cpu', 'cuda'), default='auto',
                         help='auto = cpu, and cuda too when available')
     parser.add_argument('--model', default='', help='network model file (default: '
                         'models/piaug.pt if present, else an untrained PIAugNet)')
-    parser.add_argument('--nn-max-k', type=int, default=2048,
+    parser.add_argument('--nn-max-k', type=argtypes.samples, default=2048,
                         help='largest K for the unoptimised NN case (K image encodings)')
-    parser.add_argument('--repeats', type=int, default=5, help='timed calls per case')
-    parser.add_argument('--warmup', type=int, default=2, help='untimed calls per case')
+    parser.add_argument('--repeats', type=argtypes.integer(1, 100000), default=5,
+                        help='timed calls per case')
+    parser.add_argument('--warmup', type=argtypes.integer(0, 100000), default=2,
+                        help='untimed calls per case')
     parser.add_argument('--quick', action='store_true',
                         help='K 64 128, T 10, 2 repeats, 1 warm-up, no fused case, fit up to '
                              'K 128 (for tests)')
-    parser.add_argument('--stages', type=int, default=10, metavar='N',
+    parser.add_argument('--stages', type=argtypes.integer(0, 100000), default=10, metavar='N',
                         help='profile N steps of the KBM and NN_OPT cases at the target K and '
                              'report the time of each stage (0 = off; default 10)')
     parser.add_argument('--no-fused', action='store_true',
                         help='skip the KBM fused case (it compiles once per process)')
-    parser.add_argument('--fit-ms', type=float, default=80.0, metavar='MS',
+    parser.add_argument('--fit-ms', type=argtypes.nonnegative, default=80.0, metavar='MS',
                         help='search the largest K whose step fits MS ms (0 = off; default 80)')
     parser.add_argument('--fit-fused', action='store_true',
                         help='fit the KBM fused step instead of the eager one (it compiles '
                              'again for the second K: minutes on a loaded CPU)')
-    parser.add_argument('--fit-max-k', type=int, default=65536,
+    parser.add_argument('--fit-max-k', type=argtypes.integer(MIN_K, MAX_SAMPLES), default=65536,
                         help='upper end of the --fit-ms search (default 65536)')
     parser.add_argument('--json', default='', metavar='PATH', help='also write the results')
 
@@ -95,7 +103,7 @@ def _models(tmp: str, device: str, model_path: str) -> Dict[str, Any]:
         # re-exported with the current code (piaug export --from): an older file carries
         # the rollout code it was exported with
         from piaug_nav.tools.commands.export import _from_file
-        fp32, dt, method, meta = _from_file(str(paths.resolve(path)))
+        fp32, dt, method, meta = _from_file(str(paths.resolve(path)), '--model')
         name = load_model(paths.resolve(path)).model_name
     else:
         torch.manual_seed(0)
@@ -337,8 +345,9 @@ def run(args: argparse.Namespace) -> int:
     if args.quick:
         args.K, args.T, args.repeats, args.warmup = [64, 128], 10, 2, 1
         args.fit_max_k, args.no_fused = min(args.fit_max_k, 128), True  # fused: its own tests
-    if min(args.K) < 2 or args.T < 1 or args.repeats < 1 or args.warmup < 0 or args.stages < 0:
-        raise UserError('--K must be >= 2, --T >= 1, --repeats >= 1, --warmup >= 0, '
+    if min(args.K) < MIN_K or args.T < 1 or args.repeats < 1 or args.warmup < 0 or \
+            args.stages < 0:  # argparse checks these; a Namespace built in code may not
+        raise UserError(f'--K must be >= {MIN_K}, --T >= 1, --repeats >= 1, --warmup >= 0, '
                         '--stages >= 0')
     rows = measure(args)
     fits = fit(args) if args.fit_ms > 0 else []

@@ -29,6 +29,9 @@ import sys
 import tempfile
 from typing import Any, Callable, Dict, List
 
+from piaug_nav.core.control.config import MAX_SAMPLES
+from piaug_nav.tools.commands import argtypes
+
 MODELS = ('KBM', 'NN', 'NN_OPT', 'NN_OPT int8', 'GRU', 'GEMM floor')
 TARGETS = (  # name, numerator (model, field), denominator (model, field), limit
     ('NN_OPT time / GEMM floor time', ('NN_OPT', 'time_s'), ('GEMM floor', 'time_s'), 1.3),
@@ -39,15 +42,18 @@ TARGETS = (  # name, numerator (model, field), denominator (model, field), limit
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Add the benchmark options."""
-    parser.add_argument('--K', type=int, nargs='+', default=[1024, 2048, 4096],
+    parser.add_argument('--K', type=argtypes.integer(1, MAX_SAMPLES), nargs='+', default=[1024,
+                        2048, 4096],
                         help='numbers of sampled action sequences (default 1024 2048 4096)')
-    parser.add_argument('--T', type=int, default=50, help='horizon in steps (default 50)')
+    parser.add_argument('--T', type=argtypes.integer(1, 10000), default=50,
+                        help='horizon in steps (default 50)')
     parser.add_argument('--device', choices=('auto', 'cpu', 'cuda'), default='auto',
                         help='auto = cpu, and cuda too when available')
-    parser.add_argument('--repeats', type=int, default=5, help='timed calls per row')
-    parser.add_argument('--warmup', type=int, default=3,
+    parser.add_argument('--repeats', type=argtypes.integer(1, 100000), default=5,
+                        help='timed calls per row')
+    parser.add_argument('--warmup', type=argtypes.integer(0, 100000), default=3,
                         help='untimed calls per row (TorchScript optimises after the first)')
-    parser.add_argument('--nn-repeats', type=int, default=3,
+    parser.add_argument('--nn-repeats', type=argtypes.integer(1, 100000), default=3,
                         help='timed calls of the slow naive NN rows (1 warm-up)')
     parser.add_argument('--quick', action='store_true',
                         help='K 32 64, T 10, 2 repeats, 1 warm-up (for tests)')

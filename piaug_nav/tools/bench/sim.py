@@ -19,6 +19,8 @@ import tempfile
 import time
 from typing import Any, Dict, List
 
+from piaug_nav.tools.commands import argtypes
+
 ROWS = (  # name, enabled sensor groups, write a bag
     ('dynamics', (), False),
     ('lidar', ('lidar',), False),
@@ -34,11 +36,12 @@ TARGETS = {'dynamics': 50.0, 'all sensors': 1.0}
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Add the benchmark options."""
-    parser.add_argument('--duration', type=float, default=10.0,
+    parser.add_argument('--duration', type=argtypes.real(0.0, 1e6, low_open=True), default=10.0,
                         help='simulated seconds per sensor row (default 10)')
-    parser.add_argument('--duration-dynamics', type=float, default=120.0,
+    parser.add_argument('--duration-dynamics', type=argtypes.real(0.0, 1e6, low_open=True),
+                        default=120.0,
                         help='simulated seconds for the dynamics row (default 120)')
-    parser.add_argument('--seed', type=int, default=0, help='world and driver seed')
+    parser.add_argument('--seed', type=argtypes.seed, default=0, help='world and driver seed')
     parser.add_argument('--quick', action='store_true',
                         help='a 60 m world, 1 s rows (for tests; not representative)')
     parser.add_argument('--json', default='', metavar='PATH', help='also write the results')

@@ -10,6 +10,8 @@ import argparse
 import math
 from typing import Callable, Optional
 
+from piaug_nav.core.control.config import MAX_SAMPLES
+
 SEED_LIMIT = 2 ** 63  # numpy and torch seeds: 0 <= seed < 2^63
 COUNT_LIMIT = 2 ** 31  # sizes, epochs, steps: beyond it nothing finishes (or allocates)
 
@@ -56,3 +58,4 @@ nonnegative = real(0.0)
 count = integer(1)
 natural = integer(0)
 seed = integer(0, SEED_LIMIT - 1)
+samples = integer(0, MAX_SAMPLES)  # MPPI samples, 0 = the params file's

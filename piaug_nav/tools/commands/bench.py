@@ -8,6 +8,7 @@ baseline measured in the same run, never absolute times.
 import argparse
 import importlib
 import importlib.util
+import pathlib
 import sys
 
 BENCHES = (
@@ -43,6 +44,28 @@ def _missing(name: str, issue: int):
     return run
 
 
+def check_output(path: str, flag: str = '--json') -> None:
+    """Raise UserError unless a file can be written at ``path`` (checked before measuring).
+
+    By writing and removing a temporary file beside it: permissions alone do not say it
+    (root may write anywhere by the mode bits, but not into /proc).
+    """
+    import tempfile
+
+    from piaug_nav.core.errors import UserError
+    target = pathlib.Path(path)
+    if target.is_dir():
+        raise UserError(f'{flag} {path} is a directory; give a file name')
+    try:
+        target.parent.mkdir(parents=True, exist_ok=True)
+        with tempfile.NamedTemporaryFile(dir=target.parent, prefix=f'.{target.name}.'):
+            pass
+    except OSError as exc:
+        raise UserError(f'{flag} {path}: cannot write there ({exc.strerror})') from None
+
+
 def run(args: argparse.Namespace) -> int:
-    """Run the chosen benchmark."""
+    """Run the chosen benchmark (its --json path checked first: a result is never lost)."""
+    if getattr(args, 'json', ''):
+        check_output(args.json)
     return args.bench_run(args)

@@ -21,6 +21,7 @@ from typing import Any, Dict, Tuple
 
 from piaug_nav.core.errors import UserError
 from piaug_nav.core.fileio import write_text_atomic
+from piaug_nav.tools.commands import argtypes
 
 KINDS = ('kbm', 'network')
 NOTES = {
@@ -49,7 +50,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--name', default='', help='model_name attribute (default: file stem)')
     parser.add_argument('--method', default='piaug', choices=('vanilla', 'pinn', 'piaug'),
                         help='training method recorded for a network (default: piaug)')
-    parser.add_argument('--seed', type=int, default=0, help='initialisation seed (network)')
+    parser.add_argument('--seed', type=argtypes.seed, default=0,
+                        help='initialisation seed (network)')
     parser.add_argument('--data', default='', help='where the constants or weights come from')
     parser.add_argument('--from', dest='source', default='', metavar='PT',
                         help='network: take the weights, method and metadata of this model file')
@@ -108,16 +110,19 @@ def _build_network(args: argparse.Namespace) -> Tuple[Any, float, str, Dict[str,
     return net, dt, method, {**metadata, 'precision': args.precision}
 
 
-def _from_file(source: str) -> Tuple[Any, float, str, Dict[str, Any]]:
-    """Return (PIAugNet with the weights of network file ``source``, dt, method, metadata)."""
+def _from_file(source: str, flag: str = '--from') -> Tuple[Any, float, str, Dict[str, Any]]:
+    """Return (PIAugNet with the weights of network file ``source``, dt, method, metadata).
+
+    ``flag`` is the option that named the file, for the error messages.
+    """
     from piaug_nav.core.dynamics.modelfile import load_model
     from piaug_nav.core.dynamics.network import NetworkConfig, PIAugNet
     loaded = load_model(source)
     meta = dict(loaded.metadata)
     if loaded.method == 'kbm' or not isinstance(meta.get('network'), dict):
-        raise UserError(f'--from {source}: not a network model file (no network sizes)')
+        raise UserError(f'{flag} {source}: not a network model file (no network sizes)')
     if meta.get('precision', 'fp32') != 'fp32':
-        raise UserError(f'--from {source}: re-export from the fp32 file, not an int8 one')
+        raise UserError(f'{flag} {source}: re-export from the fp32 file, not an int8 one')
     fields = NetworkConfig.__dataclass_fields__
     sizes = {k: tuple(v) if isinstance(v, list) else v for k, v in meta['network'].items()
              if k in fields}
@@ -125,7 +130,7 @@ def _from_file(source: str) -> Tuple[Any, float, str, Dict[str, Any]]:
     try:
         net.load_state_dict(loaded.module.state_dict())
     except RuntimeError as exc:
-        raise UserError(f'--from {source}: weights do not fit PIAugNet '
+        raise UserError(f'{flag} {source}: weights do not fit PIAugNet '
                         f'({str(exc).splitlines()[0]})') from None
     for key in ('context_size', 'dt', 'method', 'model_name', 'precision'):
         meta.pop(key, None)

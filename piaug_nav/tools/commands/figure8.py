@@ -19,31 +19,33 @@ import sys
 
 from piaug_nav.core import paths
 from piaug_nav.core.errors import UserError
+from piaug_nav.tools.commands import argtypes
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Add the figure8 options."""
     parser.add_argument('--model', nargs='+', default=['models/piaug.pt'],
                         help='model file(s) (default models/piaug.pt)')
-    parser.add_argument('--goal-radius', nargs='+', type=float, default=None,
+    parser.add_argument('--goal-radius', nargs='+', type=argtypes.positive, default=None,
                         help='goal radius in m, one or more (paper: 4 and 1; default: params)')
-    parser.add_argument('--max-speed', type=float, default=None,
+    parser.add_argument('--max-speed', type=argtypes.positive, default=None,
                         help='speed target and limit in m/s (paper: 5; default: params)')
-    parser.add_argument('--runs', type=int, default=None, help='runs per model and radius')
+    parser.add_argument('--runs', type=argtypes.integer(1, 1000), default=None,
+                        help='runs per model and radius')
     parser.add_argument('--out', type=pathlib.Path, default=pathlib.Path('reports/figure8'),
                         help='output directory (default reports/figure8)')
     parser.add_argument('--params', nargs='+', default=['params/figure8.yaml'],
                         help='experiment params, one or more files, later ones override '
                              '(section figure8; the other sections override those of the '
                              'nodes; default params/figure8.yaml)')
-    parser.add_argument('--waypoints', type=int, default=None,
+    parser.add_argument('--waypoints', type=argtypes.natural, default=None,
                         help='use only the first N waypoints (a shortened course)')
-    parser.add_argument('--samples', type=int, default=None,
+    parser.add_argument('--samples', type=argtypes.samples, default=None,
                         help='MPPI samples (default: params/figure8.yaml: 2048, the '
                         'paper; 512 is the "fits this CPU" variant)')
-    parser.add_argument('--time-limit', type=float, default=None,
+    parser.add_argument('--time-limit', type=argtypes.positive, default=None,
                         help='simulated seconds per run (default: params)')
-    parser.add_argument('--seed', type=int, default=None,
+    parser.add_argument('--seed', type=argtypes.seed, default=None,
                         help='run k uses simulator seed SEED + k (the simulated world and '
                              'its sensor noise; MPPI seed k); other seeds than the default 0 '
                              'show whether a result holds (default: params)')

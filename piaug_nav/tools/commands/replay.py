@@ -19,18 +19,21 @@ import sys
 from piaug_nav.core import paths
 from piaug_nav.core.errors import UserError
 from piaug_nav.core.waypoints import load_waypoints
+from piaug_nav.tools.commands import argtypes
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Add the replay options."""
     parser.add_argument('bag', help='ROS 1 .bag file or ROS 2 bag directory')
     parser.add_argument('--model', default='models/piaug.pt', help='model file')
-    parser.add_argument('--rate', type=float, default=1.0, help='playback rate factor')
-    parser.add_argument('--start', type=float, default=0.0, help='s into the bag')
-    parser.add_argument('--duration', type=float, default=0.0, help='s to play (0 = all)')
+    parser.add_argument('--rate', type=argtypes.positive, default=1.0, help='playback rate factor')
+    parser.add_argument('--start', type=argtypes.real(0.0, 1e9), default=0.0,
+                        help='s into the bag')
+    parser.add_argument('--duration', type=argtypes.real(0.0, 1e9), default=0.0,
+                        help='s to play (0 = all)')
     parser.add_argument('--waypoints', default='',
                         help='mission file (default: every 10 m along the recorded path)')
-    parser.add_argument('--samples', type=int, default=0,
+    parser.add_argument('--samples', type=argtypes.samples, default=0,
                         help='MPPI samples (default: params/mppi.yaml, 2048)')
     parser.add_argument('--conventions', default='params/tartandrive.yaml',
                         help='dataset conventions and topics for every node (default '

@@ -9,6 +9,7 @@ simulator's ground truth (``metrics.run_metrics``). The experiment's parameters 
 """
 
 import dataclasses
+import hashlib
 import json
 import math
 import pathlib
@@ -18,6 +19,7 @@ from typing import Callable, Dict, List, NamedTuple, Optional, Sequence, Union
 import numpy as np
 
 from piaug_nav.core import paths, recording
+from piaug_nav.core.control.config import MAX_SAMPLES
 from piaug_nav.core.errors import UserError
 from piaug_nav.core.fileio import write_text_atomic
 from piaug_nav.core.graph import GRAPHS
@@ -59,14 +61,22 @@ class Figure8Config:
     record: bool = False  # an MCAP bag per run in <run dir>/recording (piaug_nav.core.recording)
 
     def __post_init__(self) -> None:
-        if self.goal_radius <= 0 or self.max_speed <= 0 or self.runs < 1:
-            raise ValueError('goal_radius and max_speed must be positive, runs >= 1')
+        numbers = (self.goal_radius, self.max_speed, self.lobe_radius, self.spacing,
+                   self.time_limit, self.wall_limit, self.startup_timeout, self.corridor)
+        if not all(math.isfinite(v) for v in numbers):  # NaN passes every comparison below
+            raise ValueError(f'figure8 lengths, speeds and times must be finite, got '
+                             f'{[float(v) for v in numbers]}')
+        if self.goal_radius <= 0 or self.max_speed <= 0 or not 1 <= self.runs <= 1000:
+            raise ValueError('goal_radius and max_speed must be positive, runs 1 to 1000')
         if self.waypoints == 1 or self.waypoints < 0:
             raise ValueError('waypoints must be 0 (all) or at least 2')
         if min(self.time_limit, self.wall_limit, self.startup_timeout) <= 0:
             raise ValueError('time limits must be positive')
-        if self.num_samples < 0 or self.num_samples == 1:
-            raise ValueError('num_samples must be 0 (node default) or at least 2')
+        if self.num_samples < 0 or self.num_samples == 1 or self.num_samples > MAX_SAMPLES:
+            raise ValueError(f'num_samples must be 0 (node default) or 2 to {MAX_SAMPLES}, '
+                             f'got {self.num_samples}')
+        if not 0 <= self.seed < 2 ** 63 - self.runs:  # seed + k: a ROS integer (int64)
+            raise ValueError(f'seed must be from 0 to 2^63 - 1 - runs, got {self.seed}')
 
 
 class RunResult(NamedTuple):
@@ -229,15 +239,50 @@ def status_counts(run_dir: pathlib.Path) -> dict:
     return out
 
 
-def finished(model_path: str, cfg: Figure8Config, run_dir: pathlib.Path,
-             index: int) -> Optional[RunResult]:
-    """Return the result of a run that finished earlier in ``run_dir`` (None: not there)."""
+def run_settings(model_path: str, cfg: Figure8Config, params_file: ParamsFiles = None) -> dict:
+    """Return what a run's result depends on: the model file, the config, the params files.
+
+    Files by their content's digest (a re-exported model or an edited params file is another
+    run), so that ``--resume`` never mixes runs of other settings into one table.
+    """
+    files = [] if params_file is None else (
+        [params_file] if isinstance(params_file, (str, pathlib.Path)) else list(params_file))
+
+    def digest(path) -> str:
+        try:
+            return hashlib.sha256(paths.resolve(path).read_bytes()).hexdigest()[:16]
+        except OSError:
+            return 'unreadable'
+    return {'model': str(model_path), 'model_digest': digest(model_path),
+            'config': json.loads(json.dumps(dataclasses.asdict(cfg))),
+            'params': [digest(f) for f in files]}
+
+
+def finished(model_path: str, cfg: Figure8Config, run_dir: pathlib.Path, index: int,
+             settings: Optional[dict] = None, progress: Progress = lambda line: None
+             ) -> Optional[RunResult]:
+    """Return the result of a run that finished earlier in ``run_dir`` (None: not there).
+
+    None too, with a progress line saying why, for a result file that cannot be read (an
+    interrupted write of an older version) or one saved with other ``settings``
+    (``run_settings``) than these; a result file from before settings were saved is taken.
+    """
     done = pathlib.Path(run_dir).resolve() / RESULT_FILE
     if not done.is_file():
         return None
-    saved = json.loads(done.read_text())
+    try:
+        saved = json.loads(done.read_text())
+        wall, error, info = saved['wall_seconds'], saved['error'], saved.get('info')
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        progress(f'{done}: unreadable ({type(exc).__name__}), the run is done again')
+        return None
+    if settings is not None and saved.get('settings', settings) != settings:
+        changed = sorted(k for k in settings if saved['settings'].get(k) != settings[k])
+        progress(f'{done}: made with other settings ({", ".join(changed)}), the run is done '
+                 f'again')
+        return None
     return _result(model_path, cfg, done.parent, index, course(cfg), done.parent / 'truth.npz',
-                   saved['wall_seconds'], saved['error'], saved.get('info'))
+                   wall, error, info)
 
 
 def run_experiment(models: Sequence[str], radii: Sequence[float], cfg: Figure8Config,
@@ -262,13 +307,14 @@ def run_experiment(models: Sequence[str], radii: Sequence[float], cfg: Figure8Co
             for k in range(c.runs):
                 label = f'{name} r={radius:g} m run {k + 1}/{c.runs}'
                 run_dir = out_dir / f'{name}_r{radius:g}' / f'run{k + 1}'
-                r = finished(model, c, run_dir, k) if resume else None
+                settings = run_settings(model, c, params_file)
+                r = finished(model, c, run_dir, k, settings, progress) if resume else None
                 if r is None:
                     progress(f'{label}: starting')
                     r = run_once(model, c, run_dir, k, params_file, progress, label)
                     write_text_atomic(r.run_dir / RESULT_FILE, json.dumps(
-                        {'wall_seconds': r.wall_seconds, 'error': r.error, 'info': r.info},
-                        default=str))
+                        {'wall_seconds': r.wall_seconds, 'error': r.error, 'info': r.info,
+                         'settings': settings}, default=str))
                 else:
                     progress(f'{label}: finished earlier ({run_dir}), not run again')
                 progress(f'{label}: {"success" if r.metrics.success else "FAIL"} '
