@@ -109,14 +109,48 @@ def _flatten_mapping(data: Mapping[str, Any], prefix: str = '') -> Dict[str, Any
     return out
 
 
+def _yaml_problem(exc: Exception) -> str:
+    """Return one line saying where (line, column) and what is wrong with a YAML text."""
+    where = ''
+    if isinstance(exc, yaml.MarkedYAMLError):
+        problem = exc.problem or exc.context or 'syntax error'
+        mark = exc.problem_mark or exc.context_mark
+        if mark is not None:
+            where = f' at line {mark.line + 1}, column {mark.column + 1}'
+    elif isinstance(exc, yaml.reader.ReaderError):
+        problem = 'a character that YAML does not allow'
+        where = f' at character {exc.position + 1}'
+    elif isinstance(exc, RecursionError):
+        problem = 'nested too deeply'
+    else:  # a scalar that the YAML loader cannot convert (e.g. the date 2001-13-45)
+        problem = str(exc) or type(exc).__name__
+    return f'{where}: ' + ' '.join(str(problem).split())
+
+
+def read_yaml(path: typing.Union[str, pathlib.Path], what: str = 'parameter file',
+              error: Type[Exception] = ConfigError) -> Any:
+    """Return the data of a YAML file; raise ``error`` (one line naming the file) if bad.
+
+    :param what: the kind of file, for the message (``parameter file``, ``waypoint file``)
+    """
+    path = pathlib.Path(path)
+    if path.is_dir():
+        raise error(f'{what} {path} is a directory, not a file')
+    try:
+        text = path.read_bytes().decode('utf-8')
+    except OSError as exc:
+        raise error(f'cannot read {what} {path}: {exc.strerror or exc}') from None
+    except UnicodeDecodeError:
+        raise error(f'{what} {path} is not a UTF-8 text file') from None
+    try:
+        return yaml.safe_load(text)
+    except (yaml.YAMLError, ValueError, TypeError, RecursionError) as exc:
+        raise error(f'{what} {path} is not valid YAML{_yaml_problem(exc)}') from None
+
+
 def _sections(path: pathlib.Path, node: str):
     """Return (the ``/**`` parameters, the node's own or None) of a params file, flat."""
-    try:
-        data = yaml.safe_load(path.read_text()) or {}
-    except OSError as exc:
-        raise ConfigError(f'cannot read parameter file {path}: {exc.strerror}') from None
-    except yaml.YAMLError as exc:
-        raise ConfigError(f'parameter file {path} is not valid YAML: {exc}') from None
+    data = read_yaml(path) or {}
     found = []
     for key in ((node, '/' + node), ('/**',)):
         sections = [data.get(k) if isinstance(data, dict) else None for k in key]

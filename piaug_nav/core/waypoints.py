@@ -12,6 +12,7 @@ from typing import Union
 import numpy as np
 import yaml
 
+from piaug_nav.core.config import read_yaml
 from piaug_nav.core.errors import UserError
 from piaug_nav.core.fileio import write_text_atomic
 
@@ -48,12 +49,7 @@ def _entry(path: pathlib.Path, i: int, item: object, default_radius: float):
 def load_waypoints(path: Union[str, pathlib.Path], default_radius: float = 4.0) -> Waypoints:
     """Read a waypoint file; raise UserError with the reason if it is malformed."""
     path = pathlib.Path(path)
-    try:
-        data = yaml.safe_load(path.read_text())
-    except OSError as exc:
-        raise UserError(f'cannot read waypoint file {path}: {exc.strerror}') from None
-    except yaml.YAMLError:
-        raise UserError(f'waypoint file {path} is not valid YAML') from None
+    data = read_yaml(path, 'waypoint file', UserError)
     if isinstance(data, dict):
         data = data.get('waypoints')
     if not isinstance(data, list) or not data:

@@ -16,9 +16,10 @@ the origin): state (B, 16), actions (B, T, 2), targets (B, T, 16), image (B, 3, 
 """
 
 import json
+import math
 import pathlib
 import sys
-from typing import Dict, List, NamedTuple, Sequence, Union
+from typing import Dict, List, NamedTuple, Sequence, Tuple, Union
 
 import numpy as np
 
@@ -111,6 +112,74 @@ def relative(path: Union[str, pathlib.Path]) -> str:
         return path.as_posix()
 
 
+def _number(value: object) -> bool:
+    """Return whether a JSON value is a finite number (not a bool)."""
+    return isinstance(value, (int, float)) and not isinstance(value, bool) \
+        and math.isfinite(value)
+
+
+def _check_index(index: Dict, index_path: pathlib.Path) -> Tuple[float, float]:
+    """Return (dt, val_fraction) of a dataset index; raise UserError saying what is wrong.
+
+    ``index`` is a dict with the dataset format and some bags (checked by the caller).
+    """
+    def damaged(what: str) -> UserError:
+        return UserError(f'{index_path} is damaged: {what}')
+    params = index.get('params')
+    extract = params.get('extract') if isinstance(params, dict) else None
+    if not isinstance(extract, dict):
+        raise damaged('it has no "params": {"extract": {...}} object')
+    dt, val_fraction = extract.get('dt'), extract.get('val_fraction')
+    if not _number(dt) or dt <= 0:
+        raise damaged(f'params.extract.dt must be a positive number of seconds, got {dt!r}')
+    if not _number(val_fraction) or not 0 <= val_fraction < 1:
+        raise damaged(f'params.extract.val_fraction must be a number in [0, 1), got '
+                      f'{val_fraction!r}')
+    bags = index['bags']
+    if not isinstance(bags, list):
+        raise damaged(f'"bags" must be a list, got {type(bags).__name__}')
+    ids = set()
+    for i, bag in enumerate(bags):
+        if not isinstance(bag, dict):
+            raise damaged(f'bag {i} must be an object, got {type(bag).__name__}')
+        bid = bag.get('id')
+        if not isinstance(bid, str) or not bid or bid in ('.', '..') or '/' in bid \
+                or '\\' in bid or bid in ids:
+            raise damaged(f'bag {i} needs a unique "id" that is a folder name, got {bid!r}')
+        ids.add(bid)
+        frames, duration = bag.get('frames'), bag.get('duration_s')
+        if not _number(frames) or frames < 0 or frames != int(frames):
+            raise damaged(f'bag {bid}: "frames" must be a count, got {frames!r}')
+        if not _number(duration) or duration < 0:
+            raise damaged(f'bag {bid}: "duration_s" must be a number >= 0, got {duration!r}')
+    return float(dt), float(val_fraction)
+
+
+NPY_MAGIC = b'\x93NUMPY'
+
+
+def _load_array(folder: pathlib.Path, name: str) -> np.ndarray:
+    """Memory-map ``folder / name.npy``; raise UserError if it is missing or no array file."""
+    path = folder / f'{name}.npy'
+    try:
+        return np.load(path, mmap_mode='r', allow_pickle=False)
+    except FileNotFoundError:
+        raise UserError(f'dataset bag {folder} is incomplete: {name}.npy is missing') from None
+    except IsADirectoryError:
+        raise UserError(f'dataset bag {folder} is damaged: {name}.npy is a directory') from None
+    except OSError as exc:
+        raise UserError(f'dataset bag {folder}: cannot read {name}.npy: '
+                        f'{exc.strerror or exc}') from None
+    except (ValueError, EOFError, TypeError, SyntaxError):  # numpy's header parsing errors
+        try:
+            with open(path, 'rb') as f:
+                npy = f.read(len(NPY_MAGIC)) == NPY_MAGIC
+        except OSError:
+            npy = False
+        what = 'is truncated or damaged' if npy else 'is not a .npy array file'
+        raise UserError(f'dataset bag {folder} is damaged: {name}.npy {what}') from None
+
+
 class Dataset:
     """An extracted dataset; bag arrays are memory-mapped (read-only)."""
 
@@ -122,13 +191,16 @@ class Dataset:
                             'extract first')
         try:
             self.index = json.loads(index_path.read_text())
-        except (OSError, ValueError):
+        except (OSError, ValueError, RecursionError):
             raise UserError(f'{index_path} is not readable JSON') from None
+        if not isinstance(self.index, dict):
+            kind = {list: 'a list', str: 'a string'}.get(type(self.index), 'a single value')
+            raise UserError(f'{index_path} is not a piaug dataset index: it holds {kind}, '
+                            'not a JSON object')
         if self.index.get('format') != FORMAT or not self.index.get('bags'):
             raise UserError(f'{self.path} is not a piaug dataset or holds no bag')
-        params = self.index['params']['extract']
-        self.dt, self.val_fraction = float(params['dt']), float(params['val_fraction'])
-        self.label = self.index.get('label', '')
+        self.dt, self.val_fraction = _check_index(self.index, index_path)
+        self.label = str(self.index.get('label') or '')
         self.ids = [bag['id'] for bag in self.index['bags']]
         self.non_finite = 0  # valid steps dropped for a non-finite state or action
         self.arrays: List[Dict[str, np.ndarray]] = [self._open(i) for i in self.ids]
@@ -144,10 +216,11 @@ class Dataset:
         one valid; a dataset edited or damaged since would otherwise feed NaN to training).
         """
         folder = self.path / 'bags' / bag
-        try:
-            arrays = {name: np.load(folder / f'{name}.npy', mmap_mode='r') for name in ARRAYS}
-        except (OSError, ValueError) as exc:
-            raise UserError(f'dataset bag {folder} is incomplete: {exc}') from None
+        arrays = {name: _load_array(folder, name) for name in ARRAYS}
+        bad = [f'{name}.npy ({a.dtype})' for name, a in arrays.items()
+               if a.dtype.kind not in 'biuf']
+        if bad:
+            raise UserError(f'dataset bag {folder} is damaged: {", ".join(bad)} hold no numbers')
         lengths = {name: a.shape[0] if a.ndim else 0 for name, a in arrays.items()}
         if len(set(lengths.values())) != 1:
             raise UserError(f'dataset bag {folder} is damaged: its arrays have different '
@@ -175,9 +248,11 @@ class Dataset:
         """
         if split not in SPLITS:
             raise UserError(f'split must be one of {", ".join(SPLITS)}, got {split!r}')
-        if minutes < 0:
-            raise UserError(f'minutes must be >= 0, got {minutes}')
-        limit = int(round(minutes * 60.0 / len(self.arrays) / self.dt)) if minutes else 0
+        if not math.isfinite(minutes) or minutes < 0:
+            raise UserError(f'minutes must be a finite number >= 0, got {minutes}')
+        # steps of every bag to keep: at least one for a positive ``minutes`` (0 = no limit)
+        steps = min(minutes * 60.0 / len(self.arrays) / self.dt, 2.0 ** 62)
+        limit = max(1, int(round(steps))) if minutes > 0 else 0
         bags, starts, stats = [], [], []
         for b, arrays in enumerate(self.arrays):
             valid = np.asarray(arrays['valid'])
@@ -191,6 +266,10 @@ class Dataset:
             stats.append(window_stats(states[k[:, None] + np.arange(horizon + 1)], self.dt))
             bags.append(np.full(len(k), b, dtype=np.int64))
             starts.append(k)
+        if limit and not sum(len(k) for k in starts):
+            raise UserError(f'{self.path}: the first {minutes:g} min of driving ({limit} '
+                            f'step(s) of every bag) hold no {split} sequence of {horizon} '
+                            'steps; give more minutes')
         merged = {name: np.concatenate([s[name] for s in stats]) for name in stats[0]}
         return Windows(np.concatenate(bags), np.concatenate(starts), horizon, merged,
                        window_groups(merged))

@@ -16,6 +16,7 @@ import zipfile
 import numpy as np
 
 from piaug_nav.core.data.dataset import Dataset, relative
+from piaug_nav.core.errors import UserError
 from piaug_nav.core.sim.config import SURFACES
 
 QUANTITIES = {'speed': 'm/s', 'pitch': 'rad', 'roll': 'rad', 'yaw_rate': 'rad/s',
@@ -81,6 +82,11 @@ def coverage(train: Dataset, evals: Sequence[Dataset]) -> Dict:
     """
     sets = {'train': train, **{_name(d, i): d for i, d in enumerate(evals)}}
     values = {name: dataset_values(d) for name, d in sets.items()}
+    for name, d in sets.items():
+        if not len(values[name]['speed']):
+            role = 'training' if name == 'train' else 'evaluation'
+            raise UserError(f'{d.path} ({role} set) has no valid frame: every step is marked '
+                            'invalid or has a non-finite state or action')
     out = {'sets': {name: {'path': relative(d.path), 'minutes': round(d.minutes(), 2),
                            'bags': len(d.ids)} for name, d in sets.items()},
            'quantities': {}, 'surfaces': {}}

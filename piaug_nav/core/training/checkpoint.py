@@ -2,6 +2,8 @@
 
 import pathlib
 from typing import Any, Dict, List, Tuple
+import warnings
+import zipfile
 
 import torch
 
@@ -31,23 +33,73 @@ def save(path: pathlib.Path, cfg: TrainConfig, net: PIAugNet, optimiser,
         torch.save(state, tmp)
 
 
+# What ``save`` writes, and the type of each entry.
+KEYS = {'config': dict, 'epoch': int, 'model': dict, 'optimizer': dict, 'history': list,
+        'seconds': (int, float)}
+
+
+def _is_torchscript(path: pathlib.Path) -> bool:
+    """Return whether ``path`` is a TorchScript archive (a model file, not a checkpoint)."""
+    try:
+        with zipfile.ZipFile(path) as archive:
+            return any(name.endswith('/constants.pkl') for name in archive.namelist())
+    except (OSError, zipfile.BadZipFile, ValueError):
+        return False
+
+
+def _read(path: pathlib.Path, keys: Dict[str, Any], what: str,
+          kind: str = 'a piaug train checkpoint') -> Dict[str, Any]:
+    """Return the dict that ``torch.save`` wrote to ``path``; raise UserError if it is not.
+
+    Loaded with ``weights_only``: a checkpoint holds tensors, numbers, strings, lists and
+    dicts only, and unpickling anything else would run code from the file.
+    :param keys: the entries the dict must have, and their types
+    :param what: the start of the message (``--resume: <path>``)
+    :param kind: what the file should be, for the message
+    """
+    try:
+        with warnings.catch_warnings():  # torch warns about a TorchScript archive
+            warnings.simplefilter('ignore')
+            state = torch.load(path, map_location='cpu', weights_only=True)
+    except Exception:
+        if _is_torchscript(path):
+            raise UserError(f'{what} is a TorchScript model file, not {kind}') from None
+        raise UserError(f'{what} is not {kind} (it cannot be read as one)') from None
+    if not isinstance(state, dict):
+        raise UserError(f'{what} is not {kind} (it holds a {type(state).__name__}, not a '
+                        'dict)')
+    missing = [k for k in keys if k not in state]
+    wrong = [k for k, tp in keys.items() if k in state and (
+        not isinstance(state[k], tp) or isinstance(state[k], bool))]
+    if missing or wrong:
+        detail = '; '.join(part for part in (
+            f'no {", ".join(missing)}' if missing else '',
+            f'wrong type of {", ".join(wrong)}' if wrong else '') if part)
+        raise UserError(f'{what} is not {kind} ({detail})')
+    return state
+
+
 def load(path: pathlib.Path, cfg: TrainConfig, net: PIAugNet,
          optimiser) -> Tuple[int, List[Dict], float]:
     """Restore model and optimiser; return (epochs done, history, training seconds)."""
     if not path.is_file():
         raise UserError(f'--resume: no checkpoint at {path}')
-    try:
-        state = torch.load(path, map_location='cpu', weights_only=False)
-    except Exception:
-        raise UserError(f'--resume: {path} is not a readable checkpoint') from None
+    state = _read(path, KEYS, f'--resume: {path}')
+    if state['epoch'] != len(state['history']) or state['epoch'] < 0:
+        raise UserError(f'--resume: {path} is damaged: epoch {state["epoch"]} but '
+                        f'{len(state["history"])} epoch(s) of history')
     if _comparable(state['config']) != _comparable(flatten(cfg)):
         changed = sorted(k for k, v in _comparable(flatten(cfg)).items()
                          if state['config'].get(k) != v)
         raise UserError(f'--resume: the checkpoint was made with other settings '
                         f'({", ".join(changed)})')
-    net.load_state_dict(state['model'])
-    optimiser.load_state_dict(state['optimizer'])
-    return int(state['epoch']), list(state['history']), float(state['seconds'])
+    try:
+        net.load_state_dict(state['model'])
+        optimiser.load_state_dict(state['optimizer'])
+    except (RuntimeError, KeyError, ValueError, TypeError, IndexError) as exc:
+        raise UserError(f'--resume: the weights or optimiser state of {path} do not fit the '
+                        f'network: {str(exc).splitlines()[0] if str(exc) else exc!r}') from None
+    return state['epoch'], list(state['history']), float(state['seconds'])
 
 
 def best_path(path: pathlib.Path) -> pathlib.Path:
@@ -63,11 +115,12 @@ def save_best(path: pathlib.Path, net: PIAugNet, epoch: int) -> None:
 
 def load_best(path: pathlib.Path, net: PIAugNet, epoch: int) -> None:
     """Load the best weights into ``net``; they must be those of ``epoch``."""
-    try:
-        state = torch.load(path, map_location='cpu', weights_only=False)
-    except Exception:
-        raise UserError(f'{path}: the best weights are not readable') from None
-    if int(state['epoch']) != epoch:
+    state = _read(path, {'epoch': int, 'model': dict}, str(path), 'a file of best weights')
+    if state['epoch'] != epoch:
         raise UserError(f'{path} holds epoch {state["epoch"]}, the history says {epoch}: '
                         'delete the run directory and train again')
-    net.load_state_dict(state['model'])
+    try:
+        net.load_state_dict(state['model'])
+    except (RuntimeError, KeyError, ValueError, TypeError) as exc:
+        raise UserError(f'{path}: the best weights do not fit the network: '
+                        f'{str(exc).splitlines()[0] if str(exc) else exc!r}') from None

@@ -7,6 +7,7 @@ and angular velocities scaled by s ~ U(aug_low, aug_high) per sequence (PIAug, I
 """
 
 import dataclasses
+import math
 from typing import Tuple
 
 from piaug_nav.core.dynamics.kbm import CONSTANT_NAMES, KBMConfig
@@ -15,6 +16,9 @@ from piaug_nav.core.dynamics.network import NetworkConfig
 TRAIN_METHODS = ('vanilla', 'pinn', 'piaug')
 LOSS_UNITS = ('raw', 'normalised')
 SELECT = ('val_position', 'val_l_d', 'val_final_position')
+# The largest seed: a run's generators are seeded with seed * 100_003 + epoch + an offset
+# < 10^5 (``training.train``), which must fit torch's 64 bits: 100_003 * 2^47 + 2^61 < 2^64.
+MAX_SEED = 2 ** 47 - 1
 
 
 @dataclasses.dataclass(frozen=True)
@@ -75,6 +79,11 @@ class TrainConfig:
             raise ValueError('steps_per_epoch, warmup_steps and threads must be >= 0')
         if self.patience < 0 or self.data_minutes < 0 or self.weight_decay < 0:
             raise ValueError('patience, data_minutes and weight_decay must be >= 0')
+        if not math.isfinite(self.data_minutes):
+            raise ValueError(f'data_minutes must be a finite number, got {self.data_minutes}')
+        if isinstance(self.seed, bool) or not isinstance(self.seed, int) \
+                or not 0 <= self.seed <= MAX_SEED:
+            raise ValueError(f'seed must be an integer in [0, {MAX_SEED}], got {self.seed!r}')
         if self.select not in SELECT:
             raise ValueError(f'select must be one of {", ".join(SELECT)}')
 

@@ -18,6 +18,7 @@ from torch import Tensor
 from piaug_nav.core.data.dataset import Dataset, Windows
 from piaug_nav.core.dynamics.network import heading_frame, rotate_channels
 from piaug_nav.core.dynamics.state import network_to_kbm
+from piaug_nav.core.errors import UserError
 from piaug_nav.core.training.losses import kbm_residual
 
 CHUNK = 256
@@ -59,6 +60,9 @@ def compute(dataset: Dataset, windows: Windows, count: int, seed: int, units: st
     spread of Y_k - X_k over the horizon (floored at ``MIN_SCALE``).
     :param physics: batch -> (B, T + 1, 16) path of B_P, whose states and deltas are added
     """
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) \
+            or not 0 <= seed < 2 ** 63:
+        raise UserError(f'seed must be an integer in [0, 2^63), got {seed!r}')
     rng = np.random.default_rng(seed)
     pick = np.sort(rng.choice(len(windows), size=min(count, len(windows)), replace=False))
     parts: Dict[str, list] = {k: [] for k in ('state', 'action', 'image', 'maps', 'delta',
