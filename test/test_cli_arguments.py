@@ -86,3 +86,14 @@ def test_an_os_error_reaching_the_cli_is_one_line_and_exit_2(monkeypatch, capsys
 def test_figure8_config_refuses_what_would_fail_in_the_nodes(change):
     with pytest.raises(ValueError):
         f8.Figure8Config(**change)
+
+
+@pytest.mark.parametrize('argv,needle', [
+    (['replay', 'x.bag', '--model', 'models'], 'model file models is a directory, not a file'),
+    (['figure8', '--params', 'params'], 'params file params is a directory, not a file'),
+    (['replay', 'x.bag', '--model', 'models/none.pt'], 'model file models/none.pt does not exist'),
+])
+def test_a_directory_given_for_a_file_is_called_one(argv, needle, capsys):
+    assert cli.main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.count('\n') == 1 and needle in err, err

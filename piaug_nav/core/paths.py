@@ -52,3 +52,8 @@ def absolute(path: str) -> str:
     to the user's must not change meaning there.
     """
     return str(resolve(path).resolve())
+
+
+def not_a_file(path) -> str:
+    """Return why ``path`` is not a file, for a message: a directory, or it does not exist."""
+    return 'is a directory, not a file' if pathlib.Path(path).is_dir() else 'does not exist'

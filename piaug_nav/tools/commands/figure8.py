@@ -64,7 +64,7 @@ def config(args: argparse.Namespace):
     params = [paths.resolve(p) for p in args.params]
     for given, path in zip(args.params, params):
         if not path.is_file():
-            raise UserError(f'params file {given} does not exist')
+            raise UserError(f'params file {given} {paths.not_a_file(path)}')
     cfg = load_config(params, 'figure8', Figure8Config)
     changes = {k: v for k, v in (('max_speed', args.max_speed), ('runs', args.runs),
                                  ('waypoints', args.waypoints), ('num_samples', args.samples),

@@ -39,7 +39,7 @@ def run(args: argparse.Namespace) -> int:
     files = [p if p.is_file() else paths.resolve(str(p)) for p in args.params]
     for one in files:
         if not one.is_file():
-            raise UserError(f'--params {one} does not exist')
+            raise UserError(f'--params {one} {paths.not_a_file(one)}')
     config = load_config(files, 'extract', ExtractConfig)
     from piaug_nav.tools.experiments.figure8_report import clean
     reports, errors = [], []

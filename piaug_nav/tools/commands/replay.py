@@ -53,12 +53,14 @@ def run(args: argparse.Namespace) -> int:
         raise UserError('--rate must be > 0, --start and --duration >= 0')
     from piaug_nav.core.dynamics.modelfile import load_model
     if not paths.resolve(args.model).is_file():
-        raise UserError(f'model file {args.model} does not exist')
+        raise UserError(f'model file {args.model} '
+                        f'{paths.not_a_file(paths.resolve(args.model))}')
     load_model(paths.resolve(args.model))  # a bad file: one line and exit 2, before any node
     if args.conventions and not paths.resolve(args.conventions).is_file():
-        raise UserError(f'conventions file {args.conventions} does not exist')
+        raise UserError(f'conventions file {args.conventions} '
+                        f'{paths.not_a_file(paths.resolve(args.conventions))}')
     if args.waypoints and not pathlib.Path(args.waypoints).is_file():
-        raise UserError(f'waypoint file {args.waypoints} does not exist')
+        raise UserError(f'waypoint file {args.waypoints} {paths.not_a_file(args.waypoints)}')
     if args.waypoints:  # a malformed file: one line and exit 2, before any node (mppi_node's
         load_waypoints(args.waypoints)  # own check would end the run with its exit 2)
     if args.samples < 0 or args.samples == 1:

@@ -297,7 +297,7 @@ def run_experiment(models: Sequence[str], radii: Sequence[float], cfg: Figure8Co
     from piaug_nav.core.dynamics.modelfile import load_model
     for model in models:  # a bad file is one line and exit 2 here, not a failed run
         if not paths.resolve(model).is_file():
-            raise UserError(f'model file {model} does not exist')
+            raise UserError(f'model file {model} {paths.not_a_file(paths.resolve(model))}')
         load_model(paths.resolve(model))
     for model in models:
         name = pathlib.Path(model).stem
