@@ -31,6 +31,7 @@ import json
 import os
 import pathlib
 import shutil
+import tempfile
 import time
 from typing import Callable, Dict, List, NamedTuple, Optional, Tuple
 
@@ -316,7 +317,9 @@ def extract(bags: List[pathlib.Path], out: pathlib.Path, config: ExtractConfig, 
     Extract ``bags`` into the dataset ``out``; return (results, errors).
 
     Bags already in the dataset (same source and parameters) are skipped; a bag that fails
-    is reported in ``errors`` (one line each) and the others are still extracted.
+    is reported in ``errors`` (one line each) and the others are still extracted. An ``out``
+    that cannot be created or written is a UserError before any bag is read; the folders
+    this call created are removed again when no bag made it into the dataset.
     """
     out = pathlib.Path(out)
     params = _params_key(config, map_config)
@@ -324,13 +327,51 @@ def extract(bags: List[pathlib.Path], out: pathlib.Path, config: ExtractConfig, 
     if index is not None and index.get('params') != params:
         raise UserError(f'{out} was extracted with other parameters; use a new --out')
     root = out / 'bags'
-    root.mkdir(parents=True, exist_ok=True)
-    for stale in root.glob('.partial-*'):  # a killed run's unfinished bag
-        shutil.rmtree(stale, ignore_errors=True)
     ids = [bag_id(p) for p in bags]
     duplicates = sorted({i for i in ids if ids.count(i) > 1})
     if duplicates:
         raise UserError(f'several bags are named {", ".join(duplicates)}; rename them')
+    made = _make_dirs(root)  # the folders this run creates: removed again if no bag makes it
+    try:
+        results, errors, metas = _extract_all(bags, out, root, params, config, map_config,
+                                              progress_factory, warn, command, info)
+    except OSError as exc:  # writing the dataset (reading a bag is a UserError of its own)
+        _remove_empty(made)
+        raise UserError(f'cannot write the dataset {out}: {exc.strerror or exc}') from None
+    except BaseException:
+        _remove_empty(made)
+        raise
+    if not metas:
+        _remove_empty(made)
+    return results, errors
+
+
+def _make_dirs(root: pathlib.Path) -> List[pathlib.Path]:
+    """Create ``root`` and its missing parents; return those created (deepest first)."""
+    missing = [p for p in [root, *root.parents] if not p.exists()]
+    try:
+        root.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryFile(dir=root):  # writable? (root may write into 0o555)
+            pass
+    except OSError as exc:
+        _remove_empty(missing)
+        raise UserError(f'cannot create the dataset --out {root.parent}: '
+                        f'{exc.strerror or exc}') from None
+    return missing
+
+
+def _remove_empty(folders: List[pathlib.Path]) -> None:
+    for folder in folders:  # deepest first; a folder that holds something stays
+        try:
+            folder.rmdir()
+        except OSError:
+            return
+
+
+def _extract_all(bags, out, root, params, config, map_config, progress_factory, warn, command,
+                 info):
+    for stale in root.glob('.partial-*'):  # a killed run's unfinished bag
+        shutil.rmtree(stale, ignore_errors=True)
     known = [p.name for p in root.iterdir() if p.is_dir() and not p.name.startswith('.')]
     metas = _existing(out, sorted(set(known)))
     results, errors = [], []
@@ -346,7 +387,7 @@ def extract(bags: List[pathlib.Path], out: pathlib.Path, config: ExtractConfig, 
             meta = extract_bag(path, folder, config, map_config, progress_factory, warn, info)
         except UserError as exc:
             shutil.rmtree(folder, ignore_errors=True)
-            errors.append(f'{path}: {exc}')
+            errors.append(str(exc) if str(path) in str(exc) else f'{path}: {exc}')
             continue
         except BaseException:
             shutil.rmtree(folder, ignore_errors=True)
@@ -361,4 +402,4 @@ def extract(bags: List[pathlib.Path], out: pathlib.Path, config: ExtractConfig, 
                                  meta['seconds'], False))
     if metas:
         _write_index(out, params, [metas[k] for k in sorted(metas)], command)
-    return results, errors
+    return results, errors, metas

@@ -3,10 +3,19 @@
 Files in the report directory, for every horizon T: ``domains_T<T>.csv``,
 ``subgroups_T<T>.csv``, ``fig4_domains_T<T>.png``, ``fig5_kbm_vs_piaug_T<T>.png``; plus
 ``report.md`` (all tables, the data, the command) and ``results.json``.
+
+The files are written into a hidden folder inside the report directory and moved in when all
+are done: first the old ``report.md`` and ``results.json`` and the files of the old report
+that this one does not write are removed, last the new ``results.json`` and ``report.md``
+are moved in. An interrupted run leaves the old report whole, or (in the instant of the swap)
+tables without a ``report.md``: never an old report beside new tables.
 """
 
 import json
+import os
 import pathlib
+import shutil
+import tempfile
 from typing import Dict, List
 
 import numpy as np
@@ -89,10 +98,45 @@ def targets_markdown(rows: List[Dict]) -> str:
                             for r in rows])
 
 
+STAGE_PREFIX = '.report.partial-'  # the hidden folder the files are written into
+SUMMARY_FILES = ('results.json', 'report.md')  # removed first, moved in last (this order)
+REPORT_PATTERNS = ('domains_T*.csv', 'subgroups_T*.csv', 'fig4_domains_T*.png',
+                   'fig5_kbm_vs_piaug_T*.png')  # the other files of a report
+
+
 def write_report(results: List[HorizonResult], data, out: pathlib.Path, command: str,
                  seconds: float) -> Dict:
-    """Write every file and return the JSON summary."""
+    """Write every file and return the JSON summary (the report replaces an old one whole)."""
+    out = pathlib.Path(out)
     out.mkdir(parents=True, exist_ok=True)
+    for stale in out.glob(f'{STAGE_PREFIX}*'):  # a killed run's
+        shutil.rmtree(stale, ignore_errors=True)
+    stage = pathlib.Path(tempfile.mkdtemp(prefix=STAGE_PREFIX, dir=out))
+    try:
+        summary = _write_files(results, data, stage, command, seconds)
+        _move_in(stage, out)
+    finally:
+        shutil.rmtree(stage, ignore_errors=True)
+    return summary
+
+
+def _move_in(stage: pathlib.Path, out: pathlib.Path) -> None:
+    """Replace the report in ``out`` by the files of ``stage`` (the summary files last)."""
+    new = {p.name for p in stage.iterdir()}
+    for name in reversed(SUMMARY_FILES):  # report.md first: it names the other files
+        (out / name).unlink(missing_ok=True)
+    for pattern in REPORT_PATTERNS:
+        for old in out.glob(pattern):
+            if old.name not in new and old.is_file():
+                old.unlink()
+    for name in sorted(new - set(SUMMARY_FILES)):
+        os.replace(stage / name, out / name)
+    for name in SUMMARY_FILES:
+        os.replace(stage / name, out / name)
+
+
+def _write_files(results: List[HorizonResult], data, out: pathlib.Path, command: str,
+                 seconds: float) -> Dict:
     label = data.label or 'recorded data'
     summary = {'label': label, 'data': data.describe(), 'command': command, 'horizons': {}}
     models = ', '.join(f'`{m.name}` ({m.method})' for m in results[0].models) if results else ''

@@ -5,7 +5,10 @@ Files in the output directory, for a stem ``<profile>_seed<seed>``:
   ``<stem>_truth.npz`` (every integration tick: ``simulator.TRUTH_FIELDS`` plus
   ``stamp_ns``, the absolute header-stamp clock),
   ``<stem>.yaml`` (metadata: all parameters and the seed, see ``metadata``).
-Each is written under a temporary name and renamed when complete; the metadata goes last.
+Each is written under a temporary name and renamed when complete: the bag first, the truth
+after it, the metadata last. An existing path of the run is replaced only when it is what
+this tool writes there (a file; for a ROS 2 bag a directory holding only a bag): anything
+else is refused before the drive starts (``check_targets``).
 """
 
 import os
@@ -17,7 +20,7 @@ from typing import Callable, NamedTuple, Optional, Tuple
 import numpy as np
 
 from piaug_nav import __version__
-from piaug_nav.core.fileio import atomic_path
+from piaug_nav.core.errors import UserError
 from piaug_nav.core.sim import bag, metadata
 from piaug_nav.core.sim.config import SimConfig
 from piaug_nav.core.sim.course import figure8_course, random_start
@@ -43,6 +46,55 @@ def run_files(out_dir: pathlib.Path, stem: str, fmt: str) -> RunFiles:
                     out_dir / f'{stem}_truth.npz', out_dir / f'{stem}.yaml')
 
 
+BAG_STORAGE = ('.db3', '.mcap', '.db3-shm', '.db3-wal')  # what a ROS 2 bag directory holds
+
+
+def is_ros2_bag_dir(path: pathlib.Path) -> bool:
+    """Tell whether ``path`` is a directory holding a ROS 2 bag and nothing else (or nothing).
+
+    A bag: ``metadata.yaml`` (rosbag2_bagfile_information) and its storage files, no other
+    file or folder, so replacing it loses nothing that is not a previous bag.
+    """
+    try:
+        entries = list(path.iterdir())
+    except OSError:
+        return False
+    if not entries:
+        return True
+    names = {e.name for e in entries}
+    if 'metadata.yaml' not in names or not all(e.is_file() for e in entries):
+        return False
+    if any(not n.endswith(BAG_STORAGE) for n in names - {'metadata.yaml'}):
+        return False
+    try:
+        with open(path / 'metadata.yaml', 'rb') as f:
+            head = f.read(4096)
+    except OSError:
+        return False
+    return b'rosbag2_bagfile_information' in head
+
+
+def check_targets(files: RunFiles, fmt: str) -> None:
+    """Raise UserError when a path of the run exists and is not what this tool replaces.
+
+    The bag of a ROS 1 run, the truth and the metadata must be files where they exist; a ROS
+    2 bag must be a directory holding only a bag (``is_ros2_bag_dir``): anything else there
+    is the user's and would be lost (or would fail the rename after the whole drive).
+    """
+    if fmt == 'ros2':
+        if files.bag.is_symlink() or (files.bag.exists() and not (
+                files.bag.is_dir() and is_ros2_bag_dir(files.bag))):
+            raise UserError(f'{files.bag} exists and is not a ROS 2 bag directory; it is not '
+                            'replaced: move it away or give another --name')
+    elif files.bag.exists() and not files.bag.is_file():
+        raise UserError(f'{files.bag} exists and is not a file; it is not replaced: move it '
+                        'away or give another --name')
+    for path in (files.truth, files.metadata):
+        if path.exists() and not path.is_file():
+            raise UserError(f'{path} exists and is not a file; it is not replaced: move it '
+                            'away or give another --name')
+
+
 def _replace(tmp: pathlib.Path, final: pathlib.Path) -> None:
     """Rename ``tmp`` onto ``final`` (a ROS 2 bag is a directory: swap it in)."""
     if tmp.is_dir() and final.exists():
@@ -62,9 +114,10 @@ def record(config: SimConfig, duration: float, out_dir: pathlib.Path, fmt: str =
     :param progress: called with the simulated seconds done after every control period
     """
     out_dir = pathlib.Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
     stem = stem or f'{config.driver.profile}_seed{config.seed}'
     files = run_files(out_dir, stem, fmt)
+    check_targets(files, fmt)
+    out_dir.mkdir(parents=True, exist_ok=True)
     world = World.from_config(config)
     start = start_pose(config, world)
     sim = Simulator(config, world, start=start)
@@ -91,10 +144,15 @@ def record(config: SimConfig, duration: float, out_dir: pathlib.Path, fmt: str =
                     progress((k + 1) / config.control_rate_hz)
         truth = sim.truth()
         truth['stamp_ns'] = sim.start_ns + np.round(truth['t'] * 1e9).astype(np.int64)
-        with atomic_path(files.truth) as tmp:
-            with open(tmp, 'wb') as f:
-                np.savez_compressed(f, **truth)
+        tmp_truth = partial / files.truth.name  # staged too: no truth without its bag
+        with open(tmp_truth, 'wb') as f:
+            np.savez_compressed(f, **truth)
+            f.flush()
+            os.fsync(f.fileno())
+        check_targets(files, fmt)  # again: the drive took a while
+        files.metadata.unlink(missing_ok=True)  # a previous run's: never beside the new bag
         _replace(tmp_bag, files.bag)
+        os.replace(tmp_truth, files.truth)
     finally:
         shutil.rmtree(partial, ignore_errors=True)
     run = _run_info(config, duration, fmt, files, writer.counts, truth, driver, command,

@@ -15,11 +15,12 @@ share of each global batch and DDP averages the gradients.
 Run as ``piaug train ...`` (``--nproc N``: under torchrun, ``-m piaug_nav train ...``).
 """
 
+import contextlib
 import math
 import pathlib
 import sys
 import time
-from typing import Any, Dict, NamedTuple, Optional, Tuple
+from typing import Any, Dict, Iterator, NamedTuple, Optional, Tuple
 
 import numpy as np
 import torch
@@ -249,9 +250,10 @@ def train(cfg: TrainConfig, *, resume: bool = False, stop_after: int = 0,
         bar.set_postfix(L_D=f'{row["train_l_d"]:.3f}', L_P=f'{row["train_l_p"]:.3f}',
                         val_pos=f'{row["val_position"]:.2f}m')
         if place.main:
-            if row['best']:
-                checkpoint.save_best(best, net, row['epoch'])
-            checkpoint.save(out.checkpoint, cfg, net, optimiser, history, seconds)
+            with _writing(out.checkpoint):
+                if row['best']:
+                    checkpoint.save_best(best, net, row['epoch'])
+                checkpoint.save(out.checkpoint, cfg, net, optimiser, history, seconds)
         ddp.barrier(place)
         if stop_after and epoch + 1 >= stop_after:
             break
@@ -265,10 +267,20 @@ def train(cfg: TrainConfig, *, resume: bool = False, stop_after: int = 0,
         from piaug_nav.core.training.export import export_network
         if cfg.patience:  # the model file holds the best epoch's weights
             checkpoint.load_best(best, net, summary['best_epoch'])
-        summary['model'] = export_network(net, cfg, data, b_d, summary, kbm, command)
+        with _writing(out.model):
+            summary['model'] = export_network(net, cfg, data, b_d, summary, kbm, command)
     ddp.barrier(place)
     ddp.teardown(place)
     return summary
+
+
+@contextlib.contextmanager
+def _writing(path: pathlib.Path) -> Iterator[None]:
+    """Turn an OSError of writing ``path`` (or the files beside it) into a UserError."""
+    try:
+        yield
+    except OSError as exc:
+        raise UserError(f'cannot write {path}: {exc.strerror or exc}') from None
 
 
 def best_epoch(history, cfg: TrainConfig) -> int:

@@ -30,18 +30,23 @@ def run(args: argparse.Namespace) -> int:
     from piaug_nav.core.data.dataset import Dataset, relative
     from piaug_nav.core.evaluation.coverage import coverage, figure, markdown
     from piaug_nav.core.fileio import write_text_atomic
+    from piaug_nav.tools.commands.evaluate import make_output_dir
     train, evals = Dataset(args.train), [Dataset(d) for d in args.eval]
     names = [d.path.name for d in evals]
     if len(set(names + ['train'])) != len(names) + 1:
         raise UserError('evaluation datasets need distinct directory names other than train')
+    make_output_dir(args.out)  # before the work: a report that cannot be written is lost
     result = coverage(train, evals)
     command = ' '.join(['piaug', 'coverage', '--train', shlex.quote(relative(args.train)),
                         '--eval'] + [shlex.quote(relative(d)) for d in args.eval]
                        + ['--out', relative(args.out)])
-    args.out.mkdir(parents=True, exist_ok=True)
-    figure(result, args.out / 'coverage.png')
-    write_text_atomic(args.out / 'coverage.md', markdown(result, command))
-    write_text_atomic(args.out / 'coverage.json', json.dumps({'command': command, **result},
-                                                             indent=1))
+    try:
+        figure(result, args.out / 'coverage.png')
+        write_text_atomic(args.out / 'coverage.md', markdown(result, command))
+        write_text_atomic(args.out / 'coverage.json',
+                          json.dumps({'command': command, **result}, indent=1))
+    except OSError as exc:
+        raise UserError(f'cannot write the report into --out {args.out}: '
+                        f'{exc.strerror or exc}') from None
     print(f'wrote {args.out}/coverage.md, coverage.png, coverage.json')
     return 0

@@ -16,10 +16,15 @@ import dataclasses
 import pathlib
 import shlex
 import sys
+import tempfile
 import time
 
 from piaug_nav.core import paths
 from piaug_nav.core.errors import UserError
+from piaug_nav.tools.commands import argtypes
+
+DEFAULT_PARAMS = pathlib.Path('params/evaluate.yaml')
+MAX_HORIZON = 100_000  # steps (10 000 s): beyond any bag, and beyond what allocates
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -27,11 +32,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--data', required=True, help='dataset directory (piaug extract)')
     parser.add_argument('--models', nargs='+', required=True, help='model files (.pt)')
     parser.add_argument('--out', required=True, type=pathlib.Path, help='report directory')
-    parser.add_argument('--params', type=pathlib.Path, default=pathlib.Path(
-        'params/evaluate.yaml'), help='settings (default params/evaluate.yaml)')
-    parser.add_argument('--horizon', type=int, nargs='+', default=None,
-                        help='override the horizons T (steps)')
-    parser.add_argument('--stride', type=int, default=0, help='override the stride')
+    parser.add_argument('--params', type=pathlib.Path, default=DEFAULT_PARAMS,
+                        help='settings (default params/evaluate.yaml)')
+    parser.add_argument('--horizon', type=argtypes.integer(1, MAX_HORIZON), nargs='+',
+                        default=None, help='override the horizons T (steps)')
+    parser.add_argument('--stride', type=argtypes.integer(1, MAX_HORIZON), default=0,
+                        help='override the stride')
     parser.add_argument('--split', default='', help='override the split (all, train, val)')
     parser.add_argument('--quiet', action='store_true', help='no progress bar')
 
@@ -40,8 +46,13 @@ def _config(args: argparse.Namespace):
     from piaug_nav.core.config import load_config
     from piaug_nav.core.evaluation.evaluate import EvaluateConfig
     params = paths.resolve(str(args.params))  # else the package's params/
-    cfg = load_config(params, 'evaluate', EvaluateConfig) if params.is_file() \
-        else EvaluateConfig()
+    if params.is_file():
+        cfg = load_config(params, 'evaluate', EvaluateConfig)
+    elif args.params == DEFAULT_PARAMS and not params.exists():
+        cfg = EvaluateConfig()  # no params/ (an installed package without it): the defaults
+    else:
+        raise UserError(f'--params {args.params} ' + ('is a directory, not a file'
+                                                      if params.is_dir() else 'does not exist'))
     changes = {}
     if args.horizon:
         changes['horizons'] = tuple(args.horizon)
@@ -50,9 +61,12 @@ def _config(args: argparse.Namespace):
     if args.split:
         changes['split'] = args.split
     try:
-        return dataclasses.replace(cfg, **changes)
+        cfg = dataclasses.replace(cfg, **changes)
     except ValueError as exc:
         raise UserError(str(exc)) from None
+    if max(cfg.horizons) > MAX_HORIZON:  # from the params file (--horizon is bounded)
+        raise UserError(f'horizons must be at most {MAX_HORIZON} steps, got {max(cfg.horizons)}')
+    return cfg
 
 
 def run(args: argparse.Namespace) -> int:
@@ -74,12 +88,17 @@ def run(args: argparse.Namespace) -> int:
         raise UserError(f'model names must differ, got {", ".join(names)}')
     if cfg.threads:
         torch.set_num_threads(cfg.threads)
-    total = sum(len(data.windows(t, cfg.split, cfg.stride)) for t in cfg.horizons)
-    if total == 0:
-        raise UserError(f'{args.data} has no sequence of {max(cfg.horizons)} steps')
+    counts = {t: len(data.windows(t, cfg.split, cfg.stride)) for t in cfg.horizons}
+    empty = [t for t, n in counts.items() if n == 0]
+    if empty:  # a horizon beyond every bag: no sequence to roll out
+        raise UserError(f'{args.data} has no sequence of {min(empty)} steps '
+                        f'(split {cfg.split}): give a shorter --horizon')
+    total = sum(counts.values())
+    make_output_dir(args.out)  # before the work: a report that cannot be written is lost
     command = ' '.join(['piaug', 'evaluate', '--data', shlex.quote(args.data), '--models']
                        + [shlex.quote(m) for m in args.models] + ['--out', str(args.out)]
-                       + (['--params', str(args.params)] if args.params.is_file() else [])
+                       + (['--params', str(args.params)]
+                          if paths.resolve(str(args.params)).is_file() else [])
                        + (['--horizon'] + [str(t) for t in args.horizon] if args.horizon else [])
                        + (['--stride', str(args.stride)] if args.stride else [])
                        + (['--split', args.split] if args.split else []))
@@ -88,7 +107,32 @@ def run(args: argparse.Namespace) -> int:
               desc='evaluate') as bar:
         results = evaluate(models, data, cfg, bar.update)
     seconds = time.perf_counter() - start
-    write_report(results, data, args.out, command, seconds)
+    try:
+        write_report(results, data, args.out, command, seconds)
+    except OSError as exc:
+        raise UserError(f'cannot write the report into --out {args.out}: '
+                        f'{exc.strerror or exc}') from None
     print(f'wrote {args.out}/report.md ({total} sequences x {len(models)} models in '
           f'{seconds:.0f} s)')
     return 0
+
+
+def make_output_dir(path: pathlib.Path, flag: str = '--out') -> None:
+    """Create the output directory ``path`` and check that a file can be written in it.
+
+    Raise UserError when it cannot be (a file there, /proc, no permission): called before
+    any work, so that no result is lost at the end. Writing and removing a file tells it,
+    the mode bits do not (root passes them, but cannot write into /proc).
+    """
+    path = pathlib.Path(path)
+    if path.exists() and not path.is_dir():
+        raise UserError(f'{flag} {path} exists and is not a directory')
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise UserError(f'cannot create {flag} {path}: {exc.strerror or exc}') from None
+    try:
+        with tempfile.TemporaryFile(dir=path):
+            pass
+    except OSError as exc:
+        raise UserError(f'cannot write into {flag} {path}: {exc.strerror or exc}') from None

@@ -23,6 +23,7 @@ import time
 
 from piaug_nav.core import paths
 from piaug_nav.core.errors import UserError
+from piaug_nav.tools.commands import argtypes
 
 STATES = ('x', 'y', 'psi', 'v', 'delta')
 UNITS = {'x': 'm', 'y': 'm', 'psi': 'rad', 'v': 'm/s', 'delta': 'rad'}
@@ -38,7 +39,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help='sequences of --data to fit on (default train: the time split)')
     parser.add_argument('--val-data', default='', help='validation dataset (held-out worlds; '
                         "default: --data's validation split)")
-    parser.add_argument('--minutes', type=float, default=0.0,
+    parser.add_argument('--minutes', type=argtypes.nonnegative, default=0.0,
                         help='fit on the first M minutes of driving of --data (0 = all)')
 
 

@@ -14,6 +14,7 @@ import pathlib
 import sys
 
 from piaug_nav.core.errors import UserError
+from piaug_nav.tools.commands import argtypes
 
 MAX_DURATION = 24 * 3600.0
 
@@ -21,11 +22,13 @@ MAX_DURATION = 24 * 3600.0
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Add the simulate options."""
     parser.add_argument('--out', required=True, type=pathlib.Path, help='output directory')
-    parser.add_argument('--duration', required=True, type=float, help='simulated seconds')
+    parser.add_argument('--duration', required=True,
+                        type=argtypes.real(0.0, MAX_DURATION, low_open=True),
+                        help='simulated seconds')
     parser.add_argument('--profile', required=True, choices=('low', 'balanced', 'figure8'),
                         help='driver profile: low (<= 3 m/s, training domain), balanced '
                         '(0-7 m/s, evaluation domain) or figure8 (the course of the paper)')
-    parser.add_argument('--seed', type=int, default=0, help='run seed (default 0)')
+    parser.add_argument('--seed', type=argtypes.seed, default=0, help='run seed (default 0)')
     parser.add_argument('--start', choices=('origin', 'random'), default=None,
                         help='origin: (0, 0) in the flat disc; random: a random clear pose '
                         'outside it, so a slow drive meets the whole world (default: the '
@@ -74,7 +77,9 @@ def run(args: argparse.Namespace) -> int:
     config = _config(args)
     from tqdm import tqdm
 
-    from piaug_nav.core.sim.record import record
+    from piaug_nav.core.sim.record import check_targets, record, run_files
+    stem = args.name or f'{config.driver.profile}_seed{config.seed}'
+    check_targets(run_files(args.out, stem, args.format), args.format)  # before any work
     try:
         args.out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
@@ -84,8 +89,12 @@ def run(args: argparse.Namespace) -> int:
               '[{elapsed}<{remaining}, {rate_fmt}]') as bar:
         def progress(done: float) -> None:
             bar.update(done - bar.n)
-        files = record(config, args.duration, args.out, args.format, args.name, progress,
-                       command=_command_line(args))
+        try:
+            files = record(config, args.duration, args.out, args.format, args.name, progress,
+                           command=_command_line(args))
+        except OSError as exc:
+            raise UserError(f'cannot write the run into --out {args.out}: '
+                            f'{exc.strerror or exc}') from None
     for path in files:
         print(path)
     return 0

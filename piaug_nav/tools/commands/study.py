@@ -9,11 +9,16 @@ V_high against minutes of training data for the fitted KBM, Vanilla, PINN and PI
 """
 
 import argparse
+import dataclasses
 import json
 import pathlib
 import sys
 
+from piaug_nav.core import paths
 from piaug_nav.core.errors import UserError
+from piaug_nav.tools.commands import argtypes
+from piaug_nav.tools.commands.evaluate import make_output_dir, MAX_HORIZON
+from piaug_nav.tools.commands.train import epochs_type
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -22,17 +27,44 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--data', required=True, help='training dataset (low speed)')
     parser.add_argument('--val-data', required=True, help='validation dataset (other worlds)')
     parser.add_argument('--eval-data', required=True, help='evaluation dataset')
-    parser.add_argument('--minutes', type=float, nargs='+', required=True,
+    parser.add_argument('--minutes', type=argtypes.positive, nargs='+', required=True,
                         help='minutes of training data per point')
     parser.add_argument('--out', required=True, type=pathlib.Path, help='report directory')
     parser.add_argument('--work', type=pathlib.Path, default=pathlib.Path('runs/scaling'),
                         help='models and point results (resume state), default runs/scaling')
     parser.add_argument('--config', type=pathlib.Path, default=pathlib.Path(
         'params/train.yaml'), help='training parameters (default params/train.yaml)')
-    parser.add_argument('--epochs', type=int, default=10, help='epochs at most per training')
-    parser.add_argument('--patience', type=int, default=3, help='early-stopping patience')
-    parser.add_argument('--nproc', type=int, default=1, help='processes per training')
-    parser.add_argument('--horizon', type=int, default=20, help='evaluation horizon T')
+    parser.add_argument('--epochs', type=epochs_type, default=10,
+                        help='epochs at most per training')
+    parser.add_argument('--patience', type=argtypes.natural, default=3,
+                        help='early-stopping patience')
+    parser.add_argument('--nproc', type=argtypes.count, default=1,
+                        help='processes per training')
+    parser.add_argument('--horizon', type=argtypes.integer(1, MAX_HORIZON), default=20,
+                        help='evaluation horizon T')
+
+
+def _check_config(args: argparse.Namespace) -> None:
+    """Refuse a --config (and --nproc) that the fit or the trainings would refuse later."""
+    from piaug_nav.core.config import load_config
+    from piaug_nav.core.dynamics.kbm import KBMConfig
+    from piaug_nav.core.training.config import FitKBMConfig, TrainConfig
+    config = paths.resolve(str(args.config))  # as fit-kbm and train resolve it
+    if not config.is_file():
+        raise UserError(f'--config {args.config} ' + ('is a directory, not a file'
+                                                      if config.is_dir() else 'does not exist'))
+    fit = load_config(config, 'fit_kbm', FitKBMConfig)
+    if fit.init_params:
+        load_config(paths.resolve(fit.init_params), 'kbm', KBMConfig)
+    train = load_config(config, 'train', TrainConfig)
+    try:
+        train = dataclasses.replace(train, epochs=args.epochs, patience=args.patience,
+                                    data_minutes=min(args.minutes))
+    except ValueError as exc:
+        raise UserError(str(exc)) from None
+    if train.batch_size % args.nproc:
+        raise UserError(f'--nproc {args.nproc} must divide batch_size {train.batch_size} '
+                        f'of {args.config}')
 
 
 def run(args: argparse.Namespace) -> int:
@@ -40,16 +72,36 @@ def run(args: argparse.Namespace) -> int:
     from piaug_nav.core.data.dataset import Dataset, relative
     from piaug_nav.core.fileio import write_text_atomic
     from piaug_nav.tools.experiments import scaling
-    if min(args.minutes) <= 0 or args.epochs < 1 or args.patience < 0 or args.horizon < 1:
-        raise UserError('--minutes > 0, --epochs >= 1, --patience >= 0, --horizon >= 1')
+    # every argument is checked before the first piece runs (a mistake costs no fit)
+    if min(args.minutes) <= 0 or args.epochs < 1 or args.patience < 0 or args.horizon < 1 \
+            or args.nproc < 1:
+        raise UserError('--minutes > 0, --epochs >= 1, --patience >= 0, --horizon >= 1, '
+                        '--nproc >= 1')
+    _check_config(args)
+    from piaug_nav.core.evaluation.evaluate import EvaluateConfig
     available = Dataset(args.data).minutes()
-    for path in (args.val_data, args.eval_data):
-        Dataset(path)
+    Dataset(args.val_data)
+    if not len(Dataset(args.eval_data).windows(args.horizon, 'all', EvaluateConfig().stride)):
+        raise UserError(f'{args.eval_data} has no sequence of {args.horizon} steps: give a '
+                        'shorter --horizon')
     minutes = sorted(set(args.minutes))
     too_many = [m for m in minutes if m > available + 1e-6]
     if too_many:
         raise UserError(f'{args.data} holds {available:.1f} min of driving, fewer than '
                         f'{", ".join(f"{m:g}" for m in too_many)}')
+    for m in minutes:  # models made with other settings: refused before any work
+        scaling.check_point(scaling.point_dir(args.work, m), scaling.settings(m, args))
+    made = [p for p in (args.out, *args.out.parents) if not p.exists()]
+    make_output_dir(args.out)
+    try:
+        make_output_dir(args.work, '--work')
+    except UserError:
+        for folder in made:  # what this run created for --out: nothing is left behind
+            try:
+                folder.rmdir()
+            except OSError:
+                break
+        raise
     points = [scaling.run_point(m, args, lambda text: print(text, file=sys.stderr,
                                                             flush=True)) for m in minutes]
     command = ' '.join(['piaug', 'study', 'scaling', '--data', relative(args.data),
@@ -58,10 +110,14 @@ def run(args: argparse.Namespace) -> int:
                        + [f'{m:g}' for m in minutes]
                        + ['--epochs', str(args.epochs), '--patience', str(args.patience),
                           '--horizon', str(args.horizon), '--out', relative(args.out)])
-    args.out.mkdir(parents=True, exist_ok=True)
-    scaling.figure(points, args.out / 'scaling.png', args.horizon)
-    write_text_atomic(args.out / 'scaling.md', scaling.markdown(points, command, args.horizon))
-    write_text_atomic(args.out / 'scaling.json', json.dumps(
-        {'command': command, 'points': points}, indent=1, default=float))
+    try:
+        scaling.figure(points, args.out / 'scaling.png', args.horizon)
+        write_text_atomic(args.out / 'scaling.md',
+                          scaling.markdown(points, command, args.horizon))
+        write_text_atomic(args.out / 'scaling.json', json.dumps(
+            {'command': command, 'points': points}, indent=1, default=float))
+    except OSError as exc:
+        raise UserError(f'cannot write the report into --out {args.out}: '
+                        f'{exc.strerror or exc}') from None
     print(f'wrote {args.out}/scaling.md, scaling.png ({len(points)} points)')
     return 0

@@ -18,9 +18,14 @@ import pathlib
 import shlex
 import subprocess
 import sys
+import tempfile
 
 from piaug_nav.core import paths
 from piaug_nav.core.errors import UserError
+from piaug_nav.tools.commands import argtypes
+
+MAX_EPOCHS = 100_000
+epochs_type = argtypes.integer(1, MAX_EPOCHS)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -34,16 +39,17 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="KBM model file for L_P (default: the config's kbm_model)")
     parser.add_argument('--val-data', default=None, help='validation dataset of held-out '
                         "worlds (default: the config's val_data; '' = the time split)")
-    parser.add_argument('--minutes', type=float, default=None,
+    parser.add_argument('--minutes', type=argtypes.nonnegative, default=None,
                         help='train on the first M minutes of driving of --data only')
-    parser.add_argument('--patience', type=int, default=None,
+    parser.add_argument('--patience', type=argtypes.natural, default=None,
                         help='early stopping after N epochs without improvement (0 = off)')
-    parser.add_argument('--epochs', type=int, default=0, help='override the epochs')
-    parser.add_argument('--seed', type=int, default=None, help='override the seed')
+    parser.add_argument('--epochs', type=epochs_type, default=0, help='override the epochs')
+    parser.add_argument('--seed', type=argtypes.seed, default=None, help='override the seed')
     parser.add_argument('--checkpoint', default='', help='checkpoint path (default '
                         'runs/train/<stem>/checkpoint.pt)')
     parser.add_argument('--resume', action='store_true', help='continue from the checkpoint')
-    parser.add_argument('--nproc', type=int, default=1, help='processes (torchrun, DDP)')
+    parser.add_argument('--nproc', type=argtypes.count, default=1,
+                        help='processes (torchrun, DDP)')
     parser.add_argument('--quiet', action='store_true', help='no progress bar')
 
 
@@ -91,6 +97,48 @@ def _check(cfg, args: argparse.Namespace) -> None:
     if args.nproc < 1 or cfg.batch_size % args.nproc:
         raise UserError(f'--nproc {args.nproc} must be >= 1 and divide batch_size '
                         f'{cfg.batch_size}')
+    _check_outputs(cfg)
+
+
+def _outputs(cfg) -> dict:
+    """Return {what: path} of every file a run writes."""
+    from piaug_nav.core.training import checkpoint
+    from piaug_nav.core.training.train import paths
+    where = paths(cfg)
+    return {'--out': where.model, 'the model card': where.model.with_suffix('.md'),
+            'the loss curve': where.model.with_name(f'{where.model.stem}_loss.png'),
+            '--checkpoint': where.checkpoint,
+            'the best weights': checkpoint.best_path(where.checkpoint)}
+
+
+def _check_outputs(cfg) -> None:
+    """Refuse outputs that overwrite an input or each other, or that cannot be written.
+
+    Checked before training, so no run is lost at its end: the folders of the model file and
+    the checkpoint are created and a file is written and removed in each.
+    """
+    outputs = _outputs(cfg)
+    inputs = {'--kbm-model': cfg.kbm_model} if cfg.method != 'vanilla' and cfg.kbm_model \
+        else {}
+    seen = {}
+    for what, path in [*inputs.items(), *outputs.items()]:
+        key = pathlib.Path(path).resolve()
+        if key in seen:
+            raise UserError(f'{what} {path} is the same file as {seen[key]}; '
+                            'give another --out or --checkpoint')
+        seen[key] = f'{what} {path}' if what.startswith('--') else what
+    for what in ('--checkpoint', 'the best weights', 'the model card', 'the loss curve'):
+        if outputs[what].is_dir():
+            raise UserError(f'{what} {outputs[what]} is a directory')
+    for what in ('--out', '--checkpoint'):
+        folder = outputs[what].parent
+        try:
+            folder.mkdir(parents=True, exist_ok=True)
+            with tempfile.TemporaryFile(dir=folder):  # mode bits do not say it for root
+                pass
+        except OSError as exc:
+            raise UserError(f'{what} {outputs[what]}: cannot write into {folder} '
+                            f'({exc.strerror or exc})') from None
 
 
 def _argv(args: argparse.Namespace) -> list:

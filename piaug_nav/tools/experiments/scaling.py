@@ -6,17 +6,27 @@ For every M in ``minutes``: the KBM is fitted and the three networks are trained
 M minutes of driving of the training dataset (spread over all of its worlds, ``Dataset.windows
 (minutes=M)``), validated on the held-out worlds, and all four are evaluated at T = horizon on
 the evaluation dataset. Every finished piece (model file, point result) is kept in the work
-directory and skipped when the study runs again: it is resumable.
+directory and skipped when the study runs again: it is resumable. Each point's folder records
+the training settings its models are made with (``settings.json``; the result carries these
+and the evaluation settings): a result made on other evaluation data or at another horizon is
+evaluated again from the kept models; models made with other training settings (data,
+minutes, epochs, patience, the --config file's content) are refused with a message, never
+reused under the new labels.
 """
 
+import hashlib
 import json
 import math
 import pathlib
-from typing import Callable, Dict, List, Sequence
+from typing import Callable, Dict, List, Optional, Sequence
 
 import numpy as np
 
+from piaug_nav.core import paths
+from piaug_nav.core.errors import UserError
 from piaug_nav.core.fileio import write_text_atomic
+
+SETTINGS = 'settings.json'
 
 METHODS = ('kbm', 'vanilla', 'pinn', 'piaug')
 DOMAINS = ('V_low', 'V_high')
@@ -27,14 +37,85 @@ def point_dir(work: pathlib.Path, minutes: float) -> pathlib.Path:
     return work / f'min{minutes:g}'
 
 
+def _digest(path: pathlib.Path) -> str:
+    """Return the SHA-256 of a file's bytes ('' when it cannot be read)."""
+    try:
+        return hashlib.sha256(pathlib.Path(path).read_bytes()).hexdigest()
+    except OSError:
+        return ''
+
+
+def settings(minutes: float, args) -> Dict:
+    """Return what a point's pieces depend on: {'train': {...}, 'evaluate': {...}}.
+
+    Datasets by the digest of their dataset.json (bags, parameters: their content, wherever
+    they are), the --config file by the digest of its bytes.
+    """
+    def dataset(path: str) -> str:
+        return _digest(pathlib.Path(path) / 'dataset.json')
+    return {'train': {'--data': dataset(args.data), '--val-data': dataset(args.val_data),
+                      '--config': _digest(paths.resolve(str(args.config))),
+                      '--minutes': minutes, '--epochs': args.epochs,
+                      '--patience': args.patience},
+            'evaluate': {'--eval-data': dataset(args.eval_data), '--horizon': args.horizon}}
+
+
+def _read_json(path: pathlib.Path) -> Optional[Dict]:
+    try:
+        value = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return None
+    return value if isinstance(value, dict) else None
+
+
+def _changes(old: Dict, new: Dict) -> str:
+    words = []
+    for key, value in new.items():
+        if old.get(key) != value:
+            words.append(f'{key}: other content' if isinstance(value, str)
+                         else f'{key} {old.get(key)} there, {value} now')
+    return ', '.join(words)
+
+
+def check_point(folder: pathlib.Path, wanted: Dict) -> None:
+    """Raise UserError when ``folder`` holds models made with other training settings.
+
+    A folder with pieces but no settings record (an older piaug's, or not the study's) is
+    refused too: what its models were made with is not known.
+    """
+    if not folder.is_dir():
+        return
+    stored = _read_json(folder / SETTINGS)
+    pieces = [p for p in folder.iterdir() if p.name != SETTINGS and not p.name.startswith('.')]
+    if stored is None:
+        if pieces:
+            raise UserError(f'--work {folder} holds results without a record of their '
+                            'settings: delete it or give another --work')
+        return
+    if stored.get('train') != wanted['train']:
+        raise UserError(f'--work {folder} holds models made with other settings '
+                        f'({_changes(stored.get("train") or {}, wanted["train"])}): delete it '
+                        'or give another --work')
+
+
 def run_point(minutes: float, args, log: Callable[[str], None]) -> Dict:
     """Fit, train and evaluate one data size (each piece skipped when already done)."""
     folder = point_dir(args.work, minutes)
+    wanted = settings(minutes, args)
+    check_point(folder, wanted)
     result_path = folder / 'result.json'
     if result_path.is_file():
-        log(f'[scaling] {minutes:g} min: done earlier')
-        return json.loads(result_path.read_text())
+        old = _read_json(result_path)
+        if old is not None and old.get('settings') == wanted:
+            log(f'[scaling] {minutes:g} min: done earlier')
+            return old
+        before = ((old or {}).get('settings') or {}).get('evaluate') or {}
+        log(f'[scaling] {minutes:g} min: the result was made with other settings '
+            f'({_changes(before, wanted["evaluate"]) or "not recorded"}): evaluating again')
+        result_path.unlink()
     folder.mkdir(parents=True, exist_ok=True)
+    if _read_json(folder / SETTINGS) is None:  # what the models here are made with
+        write_text_atomic(folder / SETTINGS, json.dumps({'train': wanted['train']}, indent=1))
     py: List[str] = []  # piaug sub-commands, run in this process (train --nproc > 1: torchrun)
     kbm = folder / 'kbm.pt'
     if not kbm.is_file():
@@ -55,13 +136,13 @@ def run_point(minutes: float, args, log: Callable[[str], None]) -> Dict:
                     '--nproc', str(args.nproc), '--checkpoint', str(ckpt), '--out', str(out)]
               + (['--resume'] if ckpt.is_file() else []))
     log(f'[scaling] {minutes:g} min: evaluate')
-    result = {'minutes': minutes, **evaluate_point(folder, args.eval_data, args.horizon)}
+    result = {'minutes': minutes, **evaluate_point(folder, args.eval_data, args.horizon),
+              'settings': wanted}
     write_text_atomic(result_path, json.dumps(result, indent=1))
     return result
 
 
 def _call(command: List[str]) -> None:
-    from piaug_nav.core.errors import UserError
     from piaug_nav.tools import cli
     code = cli.main(command)
     if code:

@@ -26,7 +26,7 @@ from piaug_nav.core.fileio import write_text_atomic
 from piaug_nav.core.geometry import quaternion_to_yaw
 from piaug_nav.core.graph import GRAPHS
 from piaug_nav.core.records import load_records
-from piaug_nav.core.replay.bag import BagSource, NS, ReplayConfig
+from piaug_nav.core.replay.bag import BagError, BagSource, NS, ReplayConfig
 from piaug_nav.core.waypoints import save_waypoints, Waypoints
 from piaug_nav.tools.experiments import stack
 from piaug_nav.tools.experiments.figure8_report import clean
@@ -128,12 +128,20 @@ def bag_conventions(run: ReplayRun, bag: pathlib.Path, odom: rp.RecordedOdometry
 
 def run_replay(run: ReplayRun, out_dir: pathlib.Path,
                progress: Callable[[str], None] = print) -> pathlib.Path:
-    """Replay the bag through the graph; write replay.md and replay.json; return the .md."""
-    out_dir = pathlib.Path(out_dir).resolve()  # children run in the share dir
-    out_dir.mkdir(parents=True, exist_ok=True)
+    """Replay the bag through the graph; write replay.md and replay.json; return the .md.
+
+    The bag and its conventions are checked before ``out_dir`` is created (a bad bag leaves
+    no folder); an ``out_dir`` that cannot be created or written is a UserError before any
+    node starts.
+    """
+    from piaug_nav.tools.commands.evaluate import make_output_dir
+    given_out = pathlib.Path(out_dir)
+    if given_out.exists() and not given_out.is_dir():
+        raise UserError(f'--out {given_out} exists and is not a directory')
+    out_dir = given_out.resolve()  # children run in the share dir
     cfg = ReplayConfig(bag=str(pathlib.Path(run.bag).resolve()), rate=run.rate,
                        start_offset=run.start, duration=run.duration)
-    source = BagSource(cfg)
+    source = open_source(cfg, pathlib.Path(run.bag))
     try:
         (odom, quaternions), window = read_odometry(source), source.duration
         counts = _window_counts(source)
@@ -141,6 +149,7 @@ def run_replay(run: ReplayRun, out_dir: pathlib.Path,
         source.close()
     from piaug_nav.core.data.conventions import log_line, twist_to_child
     resolved, detection = bag_conventions(run, pathlib.Path(run.bag), odom, quaternions)
+    make_output_dir(given_out)
     progress(log_line(resolved, detection))
     offset = resolved.heading_offset
     linear, _ = twist_to_child(quaternions, odom.velocity, odom.velocity, resolved.twist_frame)
@@ -199,6 +208,29 @@ def run_replay(run: ReplayRun, out_dir: pathlib.Path,
         pass
     return _write(run, out_dir, odom, window, counts, resolved, wps_file, cpu,
                   time.monotonic() - wall0, error)
+
+
+def open_source(cfg: ReplayConfig, given: pathlib.Path) -> BagSource:
+    """Open the bag to play; a bag that cannot be read is a UserError in plain words.
+
+    A path that is no bag (a directory without metadata.yaml, a file of other bytes) is
+    named as such, in the words of ``piaug extract``'s reader, not by the exception of the
+    bag library ("'utf-8' codec can't decode ...", "Expected metadata file ...").
+    """
+    from piaug_nav.core.data import bagread
+    try:
+        return BagSource(cfg)
+    except BagError:
+        path = pathlib.Path(cfg.bag)
+        if not path.exists():
+            raise UserError(f'bag {given} does not exist') from None
+        try:
+            bagread.open_bag(path).close()
+        except bagread.BagError as exc:
+            reason = str(exc).replace(f'cannot read {path}: ', '').replace(f'{path} ', '')
+            raise UserError(f'bag {given} {reason}' if reason.startswith('is ')
+                            else f'cannot read bag {given}: {reason}') from None
+        raise
 
 
 def _window_counts(source: BagSource) -> Dict[str, int]:
