@@ -286,3 +286,11 @@ def test_replay_checks_the_bag_and_out_before_making_anything(tmp_path, sim_para
                          'models/kbm_lab.pt', '--out', out, '--quiet')
         assert_one_error_line(code, err, needle)
     assert afile.read_text() == 'x'
+
+
+def test_an_out_folder_whose_dataset_json_is_a_list_is_not_a_dataset(tmp_path):
+    from piaug_nav.core.data import extract
+    from piaug_nav.core.errors import UserError
+    (tmp_path / 'dataset.json').write_text('[1, 2]')  # valid JSON, not an index
+    with pytest.raises(UserError, match='holds something else than a piaug dataset'):
+        extract._load_index(tmp_path)

@@ -282,7 +282,7 @@ def _load_index(out: pathlib.Path) -> Optional[Dict]:
         index = json.loads(path.read_text())
     except (OSError, ValueError):
         raise UserError(f'{path} is not a readable dataset index') from None
-    if index.get('format') != FORMAT:
+    if not isinstance(index, dict) or index.get('format') != FORMAT:
         raise UserError(f'{out} holds something else than a piaug dataset')
     return index
 
