@@ -19,6 +19,7 @@ import time
 from typing import List, NamedTuple, Optional
 
 from piaug_nav.core import paths
+from piaug_nav.tools.commands import argtypes
 
 RADII = (4.0, 1.0)
 # The paper's Table III (real Viking, 3 runs each): (goal radius, model) -> (successes, m/s)
@@ -57,8 +58,10 @@ def choose_models(models_dir: pathlib.Path) -> List[Choice]:
 def main(argv: Optional[List[str]] = None) -> int:
     """Run the demo; return the exit code."""
     parser = argparse.ArgumentParser(prog='make demo', description=__doc__.splitlines()[0])
-    parser.add_argument('--runs', type=int, default=int(os.environ.get('DEMO_RUNS', '1')))
-    parser.add_argument('--samples', type=int, default=int(os.environ.get('DEMO_SAMPLES', '0')),
+    parser.add_argument('--runs', type=argtypes.integer(1, 1000),
+                        default=os.environ.get('DEMO_RUNS', '1'))  # a string: checked by the type
+    parser.add_argument('--samples', type=argtypes.samples,
+                        default=os.environ.get('DEMO_SAMPLES', '0'),
                         help="MPPI samples (default: params/figure8.yaml, the paper's 2048)")
     parser.add_argument('--out', type=pathlib.Path, default=OUT)
     parser.add_argument('--dry-run', action='store_true', help='print the plan, run nothing')

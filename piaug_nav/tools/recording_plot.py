@@ -21,6 +21,7 @@ import numpy as np
 from piaug_nav.core import paths, recording
 from piaug_nav.core.errors import UserError
 from piaug_nav.core.fileio import atomic_path
+from piaug_nav.tools.commands import argtypes
 
 TOPICS = ('/local_costmap', '/mppi/markers', '/mppi/status', '/cmd', '/sim_node/ground_truth',
           '/odometry/filtered_odom', '/kiss/odometry', '/diagnostics')
@@ -166,7 +167,7 @@ def main(argv=None) -> int:
                                      description=__doc__.split('\n\n')[0])
     parser.add_argument('bag', help='ROS 2 bag directory written by --record')
     parser.add_argument('--out', required=True, help='PNG to write')
-    parser.add_argument('--at', type=float, default=None,
+    parser.add_argument('--at', type=argtypes.nonnegative, default=None,
                         help='s from the start of the recording (default: the last plan)')
     args = parser.parse_args(argv)
     if args.at is not None and not (math.isfinite(args.at) and args.at >= 0):

@@ -22,6 +22,7 @@ from piaug_nav.core.data.dataset import Dataset, relative
 from piaug_nav.core.dynamics.modelfile import load_model
 from piaug_nav.core.evaluation.metrics import heading_change, turn_ratio
 from piaug_nav.core.fileio import write_text_atomic
+from piaug_nav.tools.commands import argtypes
 
 DOMAINS = ('V_low', 'V_med', 'V_high')
 
@@ -73,9 +74,10 @@ def main(argv=None) -> int:
     parser.add_argument('--data', required=True, type=pathlib.Path)
     parser.add_argument('--models', required=True, nargs='+', type=pathlib.Path)
     parser.add_argument('--out', required=True, type=pathlib.Path)
-    parser.add_argument('--horizon', type=int, default=20)
-    parser.add_argument('--stride', type=int, default=1)
-    parser.add_argument('--min-turn', type=float, default=0.2, help='rad over the horizon')
+    parser.add_argument('--horizon', type=argtypes.integer(1, 100000), default=20)
+    parser.add_argument('--stride', type=argtypes.integer(1, 100000), default=1)
+    parser.add_argument('--min-turn', type=argtypes.nonnegative, default=0.2,
+                        help='rad over the horizon')
     args = parser.parse_args(argv)
     models = [load_model(p) for p in args.models]
     names = [m.model_name for m in models]

@@ -28,6 +28,8 @@ from typing import Dict, List, Sequence
 
 import numpy as np
 
+from piaug_nav.tools.commands import argtypes
+
 BANDS = {  # paper Table 1: low, med, high upper bounds of mean |v|, |pitch|, |yaw rate|
     'V': (3.0, 5.0, 7.0), 'Theta': (0.05, 0.12, 1.57), 'Psi': (0.05, 0.12, 1.57)}
 LEVELS = ('low', 'med', 'high')
@@ -207,9 +209,11 @@ def main(argv: List[str] = None) -> int:
     """Run the check and write the report."""
     parser = argparse.ArgumentParser(prog='python -m piaug_nav.tools.harness.kbm_check',
                                      description=__doc__.split('\n')[0])
-    parser.add_argument('--train-duration', type=float, default=1200.0)
-    parser.add_argument('--eval-duration', type=float, default=2400.0)
-    parser.add_argument('--seed', type=int, default=0)
+    parser.add_argument('--train-duration', type=argtypes.real(0.0, 1e6, low_open=True),
+                        default=1200.0)
+    parser.add_argument('--eval-duration', type=argtypes.real(0.0, 1e6, low_open=True),
+                        default=2400.0)
+    parser.add_argument('--seed', type=argtypes.seed, default=0)
     parser.add_argument('--out', type=pathlib.Path,
                         default=pathlib.Path('docs/results/sim_kbm_error.md'))
     args = parser.parse_args(argv)

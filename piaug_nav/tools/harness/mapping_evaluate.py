@@ -45,6 +45,7 @@ from piaug_nav.core.mapping.ins import vehicle_sample
 from piaug_nav.core.mapping.odometry import reference_offset, Skipped, usable_times
 from piaug_nav.core.mapping.pipeline import (CostmapNodeConfig, CostmapPipeline, MapNodeConfig,
                                              MapPipeline, pose_from_values, POSE_SOURCES)
+from piaug_nav.tools.commands import argtypes
 
 LOOKAHEAD = 8.0  # m, pure pursuit along the test line
 WORLDS = {'default': {}, 'features': {'clear_radius': 10.0}}  # WorldConfig overrides
@@ -302,10 +303,12 @@ def report(results: List[Dict], command: str) -> str:
 def main(argv=None) -> int:
     """Entry point: ``python -m piaug_nav.tools.harness.mapping_evaluate``."""
     parser = argparse.ArgumentParser(description=__doc__.split('\n')[0])
-    parser.add_argument('--seed', type=int, nargs='+', default=[0])
-    parser.add_argument('--duration', type=float, default=30.0, help='s of driving per run')
-    parser.add_argument('--speed', type=float, default=4.0, help='m/s')
-    parser.add_argument('--range', type=float, default=20.0, dest='max_range',
+    parser.add_argument('--seed', type=argtypes.seed, nargs='+', default=[0])
+    parser.add_argument('--duration', type=argtypes.real(0.0, 1e6, low_open=True), default=30.0,
+                        help='s of driving per run')
+    parser.add_argument('--speed', type=argtypes.real(0.0, 40.0, low_open=True), default=4.0,
+                        help='m/s')
+    parser.add_argument('--range', type=argtypes.positive, default=20.0, dest='max_range',
                         help='m around the vehicle in which cells are scored')
     parser.add_argument('--pose-source', nargs='+', default=[''], choices=('',) + POSE_SOURCES,
                         help="costmap pose_source(s) to run (default: the params file's)")
