@@ -83,12 +83,19 @@ def test_binary_params_file_is_a_config_error_naming_it(tmp_path):  # D1
     assert str(path) in str(info.value)
 
 
-def test_binary_params_file_on_the_cli_is_one_line_exit_2(tmp_path):  # D1
-    path = tmp_path / 'garbage.bin'
-    path.write_bytes(BINARY)
+@pytest.mark.parametrize('name,content,needle', [
+    ('garbage.bin', 'binary', 'UTF-8'),  # D1
+    ('bad.yaml', 'syntax', 'line 5, column 1'),  # D3
+])
+def test_a_bad_params_file_on_the_cli_is_one_line_exit_2(tmp_path, name, content, needle):
+    path = tmp_path / name
+    if content == 'binary':
+        path.write_bytes(BINARY)
+    else:
+        path.write_text(SYNTAX)
     result = run('simulate', '--out', tmp_path / 'sim', '--duration', '0.2', '--profile', 'low',
                  '--params', path)
-    assert_user_error(result, str(path), 'UTF-8')
+    assert_user_error(result, str(path), needle)
     assert not (tmp_path / 'sim').exists() or not any((tmp_path / 'sim').iterdir())
 
 
@@ -113,14 +120,6 @@ def test_yaml_syntax_error_is_one_line_with_the_file_line_and_column(tmp_path): 
     with pytest.raises(UserError) as info:
         load_waypoints(wp)
     assert f'waypoint file {wp} is not valid YAML at line 2, column 1' in str(info.value)
-
-
-def test_yaml_syntax_error_on_the_cli_is_one_line(tmp_path):  # D3
-    path = tmp_path / 'bad.yaml'
-    path.write_text(SYNTAX)
-    result = run('simulate', '--out', tmp_path / 'sim', '--duration', '0.2', '--profile', 'low',
-                 '--params', path)
-    assert_user_error(result, str(path), 'line 5, column 1')
 
 
 @pytest.mark.parametrize('text, words', [
