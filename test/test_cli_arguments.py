@@ -97,3 +97,27 @@ def test_a_directory_given_for_a_file_is_called_one(argv, needle, capsys):
     assert cli.main(argv) == 2
     err = capsys.readouterr().err
     assert err.count('\n') == 1 and needle in err, err
+
+
+@pytest.mark.parametrize('argv', [
+    ['simulate', '--out', '', '--duration', '1', '--profile', 'low'],
+    ['extract', 'x.bag', '--out', ''],
+    ['evaluate', '--data', '', '--models', 'm.pt', '--out', 'r'],
+    ['replay', ''], ['replay', 'x.bag', '--model', ''],
+])
+def test_an_empty_path_is_refused_not_taken_for_the_current_folder(argv, capsys, tmp_path,
+                                                                   monkeypatch):
+    monkeypatch.chdir(tmp_path)  # simulate --out '' wrote its bag here
+    assert cli.main(argv) == 2
+    assert 'must not be empty' in capsys.readouterr().err and not list(tmp_path.iterdir())
+
+
+def test_a_fifo_for_a_params_file_or_a_bag_is_refused_without_blocking(tmp_path, capsys):
+    import os
+    fifo = tmp_path / 'params.yaml'
+    os.mkfifo(fifo)  # reading it would wait for a writer forever
+    assert cli.main(['export', 'kbm', '--out', str(tmp_path / 'k.pt'), '--params',
+                     str(fifo)]) == 2
+    assert 'is not a regular file' in capsys.readouterr().err
+    assert cli.main(['replay', str(fifo)]) == 2
+    assert 'bag' in capsys.readouterr().err

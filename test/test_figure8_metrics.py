@@ -127,7 +127,8 @@ def test_a_finished_run_is_read_back_instead_of_run_again(tmp_path, monkeypatch)
              collision=np.zeros(len(t)), info=json.dumps({'mode': 'lockstep'}))
     assert f8.finished('models/kbm.pt', cfg, run_dir, 0) is None  # no result file yet
     (run_dir / f8.RESULT_FILE).write_text(json.dumps(
-        {'wall_seconds': 12.5, 'error': '', 'info': {'mode': 'lockstep'}}))
+        {'wall_seconds': 12.5, 'error': '', 'info': {'mode': 'lockstep'},
+         'settings': f8.run_settings('models/kbm.pt', cfg)}))
 
     def never(*args, **kwargs):
         raise AssertionError('a finished run was run again')
@@ -152,6 +153,10 @@ def test_a_finished_run_is_read_back_instead_of_run_again(tmp_path, monkeypatch)
         assert f8.finished('models/kbm.pt', cfg, run_dir, 0, other, lines.append) is None
     assert len(lines) == 3 and all('made with other settings' in line for line in lines)
     assert '(config)' in lines[0] and 'model' in lines[1] and '(params)' in lines[2]
+    (run_dir / f8.RESULT_FILE).write_text(json.dumps(  # an older version's: no settings
+        {'wall_seconds': 12.5, 'error': '', 'info': {}}))
+    assert f8.finished('models/kbm.pt', cfg, run_dir, 0, settings, lines.append) is None
+    assert 'saved without its settings' in lines[-1]
     (run_dir / f8.RESULT_FILE).write_text('{"wall_seconds": 12')  # cut short
     assert f8.finished('models/kbm.pt', cfg, run_dir, 0, settings, lines.append) is None
     assert 'unreadable (JSONDecodeError)' in lines[-1]

@@ -369,3 +369,12 @@ def test_coverage_of_a_training_set_without_a_valid_frame_is_a_user_error(tmp_pa
         coverage.coverage(nan, [good])
     with pytest.raises(UserError, match=f'{nan.path} \\(evaluation set\\) has no valid frame'):
         coverage.coverage(good, [nan])
+
+
+def test_a_value_given_for_a_group_of_parameters_is_called_a_group(tmp_path):  # M4
+    path = tmp_path / 'sim.yaml'
+    path.write_text('sim_node:\n  ros__parameters:\n    vehicle: 3\n')
+    from piaug_nav.core.sim.config import SimConfig
+    with pytest.raises(ConfigError, match=r'vehicle of sim_node is a group of parameters '
+                                          r'\(vehicle\.\*\), not a value'):
+        load_config(path, 'sim_node', SimConfig)

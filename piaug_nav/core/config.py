@@ -136,6 +136,8 @@ def read_yaml(path: typing.Union[str, pathlib.Path], what: str = 'parameter file
     path = pathlib.Path(path)
     if path.is_dir():
         raise error(f'{what} {path} is a directory, not a file')
+    if path.exists() and not path.is_file():  # a FIFO would block the read
+        raise error(f'{what} {path} is not a regular file')
     try:
         text = path.read_bytes().decode('utf-8')
     except OSError as exc:
@@ -197,6 +199,10 @@ def load_config(path: typing.Union[str, pathlib.Path, typing.Sequence[pathlib.Pa
                               'section')
         own = {k: v for k, v in (own or {}).items() if not _ros_owned(k)}
         unknown = sorted(set(own) - known)
+        groups = [k for k in unknown if any(name.startswith(k + '.') for name in known)]
+        if groups:  # 'vehicle: 3' where vehicle.* are the parameters
+            raise ConfigError(f'{one}: {", ".join(groups)} of {node} is a group of parameters '
+                              f'({groups[0]}.*), not a value')
         if unknown:
             raise ConfigError(f'{one}: unknown parameter(s) for {node}: {", ".join(unknown)}')
         # a ``/**`` section is for every node: names this node does not have are not its own

@@ -56,4 +56,7 @@ def absolute(path: str) -> str:
 
 def not_a_file(path) -> str:
     """Return why ``path`` is not a file, for a message: a directory, or it does not exist."""
-    return 'is a directory, not a file' if pathlib.Path(path).is_dir() else 'does not exist'
+    path = pathlib.Path(path)
+    if path.is_dir():
+        return 'is a directory, not a file'
+    return 'is not a regular file' if path.exists() else 'does not exist'

@@ -63,7 +63,7 @@ def main(argv: Optional[List[str]] = None) -> int:
     parser.add_argument('--samples', type=argtypes.samples,
                         default=os.environ.get('DEMO_SAMPLES', '0'),
                         help="MPPI samples (default: params/figure8.yaml, the paper's 2048)")
-    parser.add_argument('--out', type=pathlib.Path, default=OUT)
+    parser.add_argument('--out', type=argtypes.path, default=OUT)
     parser.add_argument('--dry-run', action='store_true', help='print the plan, run nothing')
     args = parser.parse_args(argv)
     choices = choose_models(paths.models_dir())

@@ -165,7 +165,7 @@ def main(argv=None) -> int:
     """Command line: bag directory, --out PNG, --at seconds."""
     parser = argparse.ArgumentParser(prog='python -m piaug_nav.tools.recording_plot',
                                      description=__doc__.split('\n\n')[0])
-    parser.add_argument('bag', help='ROS 2 bag directory written by --record')
+    parser.add_argument('bag', type=argtypes.name, help='ROS 2 bag directory written by --record')
     parser.add_argument('--out', required=True, help='PNG to write')
     parser.add_argument('--at', type=argtypes.nonnegative, default=None,
                         help='s from the start of the recording (default: the last plan)')

@@ -81,6 +81,8 @@ def _open_reader(path: pathlib.Path):
     from rosbags.typesys import get_typestore, Stores
     if not path.exists():
         raise BagError(f'bag {path} does not exist')
+    if not (path.is_file() or path.is_dir()):  # a FIFO or device: the reader would block
+        raise BagError(f'bag {path} is not a regular file or a bag directory')
     try:
         reader = AnyReader([path], default_typestore=get_typestore(Stores.ROS2_JAZZY))
         reader.open()

@@ -8,6 +8,7 @@ with a traceback, or not at all.
 
 import argparse
 import math
+import pathlib
 from typing import Callable, Optional
 
 from piaug_nav.core.control.config import MAX_SAMPLES
@@ -59,3 +60,15 @@ count = integer(1)
 natural = integer(0)
 seed = integer(0, SEED_LIMIT - 1)
 samples = integer(0, MAX_SAMPLES)  # MPPI samples, 0 = the params file's
+
+
+def name(text: str) -> str:
+    """Return a non-empty path or name as given (an empty one would mean the current folder)."""
+    if not text.strip():
+        raise argparse.ArgumentTypeError('must not be empty')
+    return text
+
+
+def path(text: str) -> pathlib.Path:
+    """Return the text as a ``pathlib.Path``, refusing the empty text (the current folder)."""
+    return pathlib.Path(name(text))

@@ -10,17 +10,19 @@ range (Markdown), and JSON. Example:
 
 import argparse
 import json
-import pathlib
 import shlex
 
 from piaug_nav.core.errors import UserError
+from piaug_nav.tools.commands import argtypes
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Add the coverage options."""
-    parser.add_argument('--train', required=True, help='training dataset (piaug extract)')
-    parser.add_argument('--eval', nargs='+', required=True, help='evaluation datasets')
-    parser.add_argument('--out', required=True, type=pathlib.Path, help='report directory')
+    parser.add_argument('--train', required=True, type=argtypes.name,
+                        help='training dataset (piaug extract)')
+    parser.add_argument('--eval', nargs='+', required=True, type=argtypes.name,
+                        help='evaluation datasets')
+    parser.add_argument('--out', required=True, type=argtypes.path, help='report directory')
 
 
 def run(args: argparse.Namespace) -> int:

@@ -29,10 +29,12 @@ MAX_HORIZON = 100_000  # steps (10 000 s): beyond any bag, and beyond what alloc
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Add the evaluate options."""
-    parser.add_argument('--data', required=True, help='dataset directory (piaug extract)')
-    parser.add_argument('--models', nargs='+', required=True, help='model files (.pt)')
-    parser.add_argument('--out', required=True, type=pathlib.Path, help='report directory')
-    parser.add_argument('--params', type=pathlib.Path, default=DEFAULT_PARAMS,
+    parser.add_argument('--data', required=True, type=argtypes.name,
+                        help='dataset directory (piaug extract)')
+    parser.add_argument('--models', nargs='+', required=True, type=argtypes.name,
+                        help='model files (.pt)')
+    parser.add_argument('--out', required=True, type=argtypes.path, help='report directory')
+    parser.add_argument('--params', type=argtypes.path, default=DEFAULT_PARAMS,
                         help='settings (default params/evaluate.yaml)')
     parser.add_argument('--horizon', type=argtypes.integer(1, MAX_HORIZON), nargs='+',
                         default=None, help='override the horizons T (steps)')

@@ -23,14 +23,16 @@ import time
 
 from piaug_nav.core import paths
 from piaug_nav.core.errors import UserError
+from piaug_nav.core.paths import not_a_file
+from piaug_nav.tools.commands import argtypes
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Add the extract options."""
-    parser.add_argument('bags', nargs='+', type=pathlib.Path,
+    parser.add_argument('bags', nargs='+', type=argtypes.path,
                         help='ROS 1 .bag files and/or ROS 2 bag directories')
-    parser.add_argument('--out', required=True, type=pathlib.Path, help='dataset directory')
-    parser.add_argument('--params', type=pathlib.Path, nargs='+', default=[pathlib.Path(
+    parser.add_argument('--out', required=True, type=argtypes.path, help='dataset directory')
+    parser.add_argument('--params', type=argtypes.path, nargs='+', default=[pathlib.Path(
         'params/extract.yaml')], help='extraction parameters, later files override earlier '
         'ones (default params/extract.yaml)')
     parser.add_argument('--quiet', action='store_true', help='no progress bars')
@@ -43,7 +45,7 @@ def _configs(args: argparse.Namespace):
     files = [paths.resolve(str(one)) for one in args.params]  # else the package's params/
     for given, one in zip(args.params, files):
         if not one.is_file():
-            raise UserError(f'--params {given} does not exist')
+            raise UserError(f'--params {given} {not_a_file(one)}')
     config = load_config(files, 'extract', ExtractConfig)
     node_params = config.maps.map_node_params
     if not node_params:

@@ -24,7 +24,7 @@ from piaug_nav.tools.commands import argtypes
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Add the figure8 options."""
-    parser.add_argument('--model', nargs='+', default=['models/piaug.pt'],
+    parser.add_argument('--model', nargs='+', default=['models/piaug.pt'], type=argtypes.name,
                         help='model file(s) (default models/piaug.pt)')
     parser.add_argument('--goal-radius', nargs='+', type=argtypes.positive, default=None,
                         help='goal radius in m, one or more (paper: 4 and 1; default: params)')
@@ -32,7 +32,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help='speed target and limit in m/s (paper: 5; default: params)')
     parser.add_argument('--runs', type=argtypes.integer(1, 1000), default=None,
                         help='runs per model and radius')
-    parser.add_argument('--out', type=pathlib.Path, default=pathlib.Path('reports/figure8'),
+    parser.add_argument('--out', type=argtypes.path, default=pathlib.Path('reports/figure8'),
                         help='output directory (default reports/figure8)')
     parser.add_argument('--params', nargs='+', default=['params/figure8.yaml'],
                         help='experiment params, one or more files, later ones override '

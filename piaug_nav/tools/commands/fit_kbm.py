@@ -23,6 +23,7 @@ import time
 
 from piaug_nav.core import paths
 from piaug_nav.core.errors import UserError
+from piaug_nav.core.paths import not_a_file
 from piaug_nav.tools.commands import argtypes
 
 STATES = ('x', 'y', 'psi', 'v', 'delta')
@@ -31,9 +32,10 @@ UNITS = {'x': 'm', 'y': 'm', 'psi': 'rad', 'v': 'm/s', 'delta': 'rad'}
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Add the fit-kbm options."""
-    parser.add_argument('--data', required=True, help='dataset directory (piaug extract)')
+    parser.add_argument('--data', required=True, type=argtypes.name,
+                        help='dataset directory (piaug extract)')
     parser.add_argument('--out', default='models/kbm.pt', help='model file (models/kbm.pt)')
-    parser.add_argument('--config', type=pathlib.Path, default=pathlib.Path(
+    parser.add_argument('--config', type=argtypes.path, default=pathlib.Path(
         'params/train.yaml'), help='parameters, node fit_kbm (default params/train.yaml)')
     parser.add_argument('--split', choices=('train', 'all'), default='train',
                         help='sequences of --data to fit on (default train: the time split)')
@@ -87,7 +89,7 @@ def _load(args: argparse.Namespace):
     from piaug_nav.core.training.config import FitKBMConfig
     config = paths.resolve(str(args.config))  # else the package's params/
     if not config.is_file():
-        raise UserError(f'--config {args.config} does not exist')
+        raise UserError(f'--config {args.config} {not_a_file(config)}')
     fit = load_config(config, 'fit_kbm', FitKBMConfig)
     init = load_config(paths.resolve(fit.init_params), 'kbm', KBMConfig) if fit.init_params \
         else KBMConfig()

@@ -17,13 +17,14 @@ import json
 import pathlib
 
 from piaug_nav.core.errors import UserError
+from piaug_nav.tools.commands import argtypes
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Add the inspect options."""
-    parser.add_argument('bags', nargs='+', type=pathlib.Path,
+    parser.add_argument('bags', nargs='+', type=argtypes.path,
                         help='ROS 1 .bag files and/or ROS 2 bag directories')
-    parser.add_argument('--params', type=pathlib.Path, nargs='+', default=[
+    parser.add_argument('--params', type=argtypes.path, nargs='+', default=[
         pathlib.Path('params/extract.yaml'), pathlib.Path('params/tartandrive.yaml')],
         help='extract parameters: topics and conventions (default params/extract.yaml '
         'params/tartandrive.yaml)')

@@ -24,8 +24,9 @@ from piaug_nav.tools.commands import argtypes
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Add the replay options."""
-    parser.add_argument('bag', help='ROS 1 .bag file or ROS 2 bag directory')
-    parser.add_argument('--model', default='models/piaug.pt', help='model file')
+    parser.add_argument('bag', type=argtypes.name, help='ROS 1 .bag file or ROS 2 bag directory')
+    parser.add_argument('--model', default='models/piaug.pt', type=argtypes.name,
+                        help='model file')
     parser.add_argument('--rate', type=argtypes.positive, default=1.0, help='playback rate factor')
     parser.add_argument('--start', type=argtypes.real(0.0, 1e9), default=0.0,
                         help='s into the bag')
@@ -39,7 +40,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help='dataset conventions and topics for every node (default '
                         'params/tartandrive.yaml: twist frame and heading offset auto = '
                         'detected from the bag; the metadata of a simulator bag sets its own)')
-    parser.add_argument('--out', type=pathlib.Path, default=pathlib.Path('reports/replay'),
+    parser.add_argument('--out', type=argtypes.path, default=pathlib.Path('reports/replay'),
                         help='output directory (default reports/replay)')
     parser.add_argument('--record', action='store_true',
                         help='write an MCAP ROS 2 bag of the run (<out>/recording)')

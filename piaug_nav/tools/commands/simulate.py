@@ -10,7 +10,6 @@ gives the same messages.
 
 import argparse
 import dataclasses
-import pathlib
 import sys
 
 from piaug_nav.core.errors import UserError
@@ -21,7 +20,7 @@ MAX_DURATION = 24 * 3600.0
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Add the simulate options."""
-    parser.add_argument('--out', required=True, type=pathlib.Path, help='output directory')
+    parser.add_argument('--out', required=True, type=argtypes.path, help='output directory')
     parser.add_argument('--duration', required=True,
                         type=argtypes.real(0.0, MAX_DURATION, low_open=True),
                         help='simulated seconds')
@@ -35,7 +34,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         "params' driver.start, origin)")
     parser.add_argument('--format', choices=('ros1', 'ros2'), default='ros1',
                         help='ros1 .bag like TartanDrive (default) or a ROS 2 bag')
-    parser.add_argument('--params', type=pathlib.Path, default=None,
+    parser.add_argument('--params', type=argtypes.path, default=None,
                         help='simulator parameter file (node sim_node), e.g. params/sim.yaml')
     parser.add_argument('--name', default='', help='file stem (default <profile>_seed<N>)')
     parser.add_argument('--quiet', action='store_true', help='no progress bar')

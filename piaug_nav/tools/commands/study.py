@@ -24,15 +24,18 @@ from piaug_nav.tools.commands.train import epochs_type
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Add the study options."""
     parser.add_argument('study', choices=('scaling',), help='which study')
-    parser.add_argument('--data', required=True, help='training dataset (low speed)')
-    parser.add_argument('--val-data', required=True, help='validation dataset (other worlds)')
-    parser.add_argument('--eval-data', required=True, help='evaluation dataset')
+    parser.add_argument('--data', required=True, type=argtypes.name,
+                        help='training dataset (low speed)')
+    parser.add_argument('--val-data', required=True, type=argtypes.name,
+                        help='validation dataset (other worlds)')
+    parser.add_argument('--eval-data', required=True, type=argtypes.name,
+                        help='evaluation dataset')
     parser.add_argument('--minutes', type=argtypes.positive, nargs='+', required=True,
                         help='minutes of training data per point')
-    parser.add_argument('--out', required=True, type=pathlib.Path, help='report directory')
-    parser.add_argument('--work', type=pathlib.Path, default=pathlib.Path('runs/scaling'),
+    parser.add_argument('--out', required=True, type=argtypes.path, help='report directory')
+    parser.add_argument('--work', type=argtypes.path, default=pathlib.Path('runs/scaling'),
                         help='models and point results (resume state), default runs/scaling')
-    parser.add_argument('--config', type=pathlib.Path, default=pathlib.Path(
+    parser.add_argument('--config', type=argtypes.path, default=pathlib.Path(
         'params/train.yaml'), help='training parameters (default params/train.yaml)')
     parser.add_argument('--epochs', type=epochs_type, default=10,
                         help='epochs at most per training')

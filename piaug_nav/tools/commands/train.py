@@ -22,6 +22,7 @@ import tempfile
 
 from piaug_nav.core import paths
 from piaug_nav.core.errors import UserError
+from piaug_nav.core.paths import not_a_file
 from piaug_nav.tools.commands import argtypes
 
 MAX_EPOCHS = 100_000
@@ -31,8 +32,9 @@ epochs_type = argtypes.integer(1, MAX_EPOCHS)
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """Add the train options."""
     parser.add_argument('--method', required=True, choices=('vanilla', 'pinn', 'piaug'))
-    parser.add_argument('--data', required=True, help='dataset directory (piaug extract)')
-    parser.add_argument('--config', type=pathlib.Path, default=pathlib.Path(
+    parser.add_argument('--data', required=True, type=argtypes.name,
+                        help='dataset directory (piaug extract)')
+    parser.add_argument('--config', type=argtypes.path, default=pathlib.Path(
         'params/train.yaml'), help='training parameters (default params/train.yaml)')
     parser.add_argument('--out', default='', help='model file (default models/<method>.pt)')
     parser.add_argument('--kbm-model', default=None,
@@ -59,7 +61,7 @@ def config_from_args(args: argparse.Namespace):
     from piaug_nav.core.training.config import TrainConfig
     config = paths.resolve(str(args.config))  # else the package's params/
     if not config.is_file():
-        raise UserError(f'--config {args.config} does not exist')
+        raise UserError(f'--config {args.config} {not_a_file(config)}')
     cfg = load_config(config, 'train', TrainConfig)
     changes = {'method': args.method, 'data': args.data}
     for name in ('out', 'checkpoint'):
@@ -87,7 +89,8 @@ def _check(cfg, args: argparse.Namespace) -> None:
     if cfg.val_data:
         Dataset(cfg.val_data)
     if cfg.method != 'vanilla' and cfg.kbm_model and not pathlib.Path(cfg.kbm_model).is_file():
-        raise UserError(f'KBM model {cfg.kbm_model} does not exist: run piaug fit-kbm first '
+        raise UserError(f'KBM model {cfg.kbm_model} {not_a_file(cfg.kbm_model)}: run piaug '
+                        'fit-kbm first '
                         '(or set kbm_model: "" to use the kbm.* parameters)')
     out = paths(cfg).model
     if out.suffix != '.pt' or out.is_dir():

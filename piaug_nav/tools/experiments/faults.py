@@ -33,6 +33,7 @@ from piaug_nav.core.geometry import quaternion_to_yaw
 from piaug_nav.core.records import load_records
 from piaug_nav.core.sim.lockstep import SimNodeConfig
 from piaug_nav.core.waypoints import save_waypoints
+from piaug_nav.tools.commands import argtypes
 from piaug_nav.tools.experiments import figure8 as f8, stack
 from piaug_nav.tools.experiments.figure8_report import clean
 from piaug_nav.tools.supervisor import ProcessDied, Supervisor
@@ -245,7 +246,7 @@ def main(argv=None) -> int:
     """Run the fault sequence from the command line and print the result."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--model', default='models/kbm_lab.pt')
-    parser.add_argument('--out', type=pathlib.Path, required=True)
+    parser.add_argument('--out', type=argtypes.path, required=True)
     args = parser.parse_args(argv)
     result = run_faults(FaultPlan(model=args.model), args.out)
     print(json.dumps(clean(result), indent=1))

@@ -265,7 +265,8 @@ def finished(model_path: str, cfg: Figure8Config, run_dir: pathlib.Path, index: 
 
     None too, with a progress line saying why, for a result file that cannot be read (an
     interrupted write of an older version) or one saved with other ``settings``
-    (``run_settings``) than these; a result file from before settings were saved is taken.
+    (``run_settings``) than these, or without settings (an older version: what it was run
+    with cannot be told). Without ``settings`` given, any readable result file is taken.
     """
     done = pathlib.Path(run_dir).resolve() / RESULT_FILE
     if not done.is_file():
@@ -276,7 +277,11 @@ def finished(model_path: str, cfg: Figure8Config, run_dir: pathlib.Path, index: 
     except (OSError, ValueError, KeyError, TypeError) as exc:
         progress(f'{done}: unreadable ({type(exc).__name__}), the run is done again')
         return None
-    if settings is not None and saved.get('settings', settings) != settings:
+    if settings is not None and not isinstance(saved.get('settings'), dict):
+        progress(f'{done}: saved without its settings (an older version), the run is done '
+                 f'again')
+        return None
+    if settings is not None and saved['settings'] != settings:
         changed = sorted(k for k in settings if saved['settings'].get(k) != settings[k])
         progress(f'{done}: made with other settings ({", ".join(changed)}), the run is done '
                  f'again')

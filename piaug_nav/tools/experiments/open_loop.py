@@ -25,7 +25,6 @@ Run: ``python -m piaug_nav.tools.experiments.open_loop --models A.pt B.pt --out 
 import argparse
 import json
 import math
-import pathlib
 from typing import Dict, List, Sequence
 
 import numpy as np
@@ -46,6 +45,7 @@ from piaug_nav.core.sim.kinematics import quaternion
 from piaug_nav.core.sim.messages import CameraImage, LidarScan
 from piaug_nav.core.sim.simulator import Simulator
 from piaug_nav.core.sim.world import World
+from piaug_nav.tools.commands import argtypes
 
 IMAGE, MAPS = torch.zeros(3, 128, 128), torch.zeros(7, 64, 64)  # blank observations
 DT = 0.1  # s per model step (two of the simulator's 20 Hz control periods)
@@ -242,8 +242,8 @@ def report(speeds: List[Dict], turns: List[Dict], plans: List[Dict], names: Sequ
 def main(argv=None) -> int:
     """Entry point: ``python -m piaug_nav.tools.experiments.open_loop``."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument('--models', type=pathlib.Path, nargs='+', required=True)
-    parser.add_argument('--out', type=pathlib.Path, required=True)
+    parser.add_argument('--models', type=argtypes.path, nargs='+', required=True)
+    parser.add_argument('--out', type=argtypes.path, required=True)
     args = parser.parse_args(argv)
     torch.manual_seed(0)
     models = [load_model(p) for p in args.models]

@@ -12,7 +12,6 @@ Run: ``python -m piaug_nav.tools.experiments.turning --data D --models A.pt B.pt
 
 import argparse
 import json
-import pathlib
 from typing import Dict, List, Sequence
 
 import numpy as np
@@ -71,9 +70,9 @@ def markdown(rows: Dict, names: Sequence[str], head: str) -> str:
 def main(argv=None) -> int:
     """Write the turn ratios of some model files on one dataset."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument('--data', required=True, type=pathlib.Path)
-    parser.add_argument('--models', required=True, nargs='+', type=pathlib.Path)
-    parser.add_argument('--out', required=True, type=pathlib.Path)
+    parser.add_argument('--data', required=True, type=argtypes.path)
+    parser.add_argument('--models', required=True, nargs='+', type=argtypes.path)
+    parser.add_argument('--out', required=True, type=argtypes.path)
     parser.add_argument('--horizon', type=argtypes.integer(1, 100000), default=20)
     parser.add_argument('--stride', type=argtypes.integer(1, 100000), default=1)
     parser.add_argument('--min-turn', type=argtypes.nonnegative, default=0.2,

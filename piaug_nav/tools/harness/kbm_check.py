@@ -214,7 +214,7 @@ def main(argv: List[str] = None) -> int:
     parser.add_argument('--eval-duration', type=argtypes.real(0.0, 1e6, low_open=True),
                         default=2400.0)
     parser.add_argument('--seed', type=argtypes.seed, default=0)
-    parser.add_argument('--out', type=pathlib.Path,
+    parser.add_argument('--out', type=argtypes.path,
                         default=pathlib.Path('docs/results/sim_kbm_error.md'))
     args = parser.parse_args(argv)
     args.command = ('python -m piaug_nav.tools.harness.kbm_check ' + ' '.join(
