@@ -57,6 +57,7 @@ def test_an_unwritable_json_path_is_refused_before_the_benchmark_runs(tmp_path, 
         assert cli.main(['bench', 'mppi', '--quick', '--json', path]) == 2
         err = capsys.readouterr().err
         assert err.count('\n') == 1 and needle in err and 'Traceback' not in err, err
+        assert err.startswith('piaug bench mppi: error: --json'), err  # which benchmark
 
 
 def test_bench_mppi_names_its_own_option_for_a_kbm_file(capsys):

@@ -64,16 +64,17 @@ def main(argv: Optional[List[str]] = None) -> int:
             parser.error(f'unrecognized arguments: {" ".join(extra)}')
     except SystemExit as stop:
         return stop.code if isinstance(stop.code, int) else 2
+    name = ' '.join(str(n) for n in (args.command, getattr(args, 'bench', None)) if n)
     try:
         return int(args.func(args) or 0)
     except UserError as exc:
-        print(f'piaug {args.command}: error: {exc}', file=sys.stderr)
+        print(f'piaug {name}: error: {exc}', file=sys.stderr)
         return 2
     except OSError as exc:  # a file the command could not read or write (full disk, /proc)
         where = ' '.join(str(f) for f in (exc.filename, exc.filename2) if f)
-        print(f'piaug {args.command}: error: {exc.strerror or type(exc).__name__}'
+        print(f'piaug {name}: error: {exc.strerror or type(exc).__name__}'
               f'{": " + where if where else ""}', file=sys.stderr)
         return 2
     except KeyboardInterrupt:
-        print(f'piaug {args.command}: interrupted', file=sys.stderr)
+        print(f'piaug {name}: interrupted', file=sys.stderr)
         return 130
