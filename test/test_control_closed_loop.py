@@ -131,30 +131,23 @@ def test_stall_floor_is_released_after_hold_and_not_armed_while_stopped():
     assert off.stalls == 0 and off.mppi.throttle_floor == 0.0
 
 
-PIAUG_MISS = ('issue 15 target missed. The shipped 64-minute PIAug, seeing the simulated camera '
-              'and lidar maps (traced 2026-12-23): no stall, but it asks for throttle 0.04-0.38 '
-              'for 10 s and drives a left loop at 1-1.9 m/s (steer -0.5 to -0.9), then speeds '
-              'up to 4.4 m/s: closest 2.1 m in 15 s (blank image and maps: 5.0 m); the KBM '
-              'drives the same loop at 4-6 m/s and arrives in 7.7 s. Cause: PIAug under-turns '
-              'at speed, so over the 5 s horizon it scores the fast full-lock plans high (throttle'
-              ' 0.6: 17.6 against 7.5 on the vehicle trajectory, docs/results/eval/open_loop_flat)'
-              ' and MPPI keeps to slow ones)')
-
-
-@pytest.mark.parametrize('name', ['kbm', pytest.param(
-    'piaug', marks=pytest.mark.xfail(strict=True, reason=PIAUG_MISS))])
+@pytest.mark.parametrize('name', ['kbm', 'piaug'])
 def test_from_rest_beside_a_goal_behind_it_reaches_it_within_15_s(name):
     """The simulator's truth vehicle (CVT dead band, throttle delay) as the plant, from rest.
 
     The goal lies behind and to the left, 5 m away, radius 1 m. The shipped model files and
-    the default controller (turning-radius cost-to-go, turn primitives, stall watchdog),
-    with 256 samples; PIAug sees the simulator's camera image and the local maps that
-    map_node's mapping core builds from its lidar, as in the figure-8 (``helpers.sim_plant``).
+    the default controller (turning-radius cost-to-go, turn primitives, stall watchdog, the
+    paper's 2048 samples); PIAug sees the simulator's camera image and the local maps that
+    map_node's mapping core builds from its lidar, as in the figure-8
+    (``helpers.sim_plant``). Measured 2026-12-24 over MPPI seeds 0-7: PIAug arrives in
+    13.7-14.7 s at 2048 samples in all 8, and in none of seeds 0-4 at 256 samples (closest
+    2.1-5.0 m: it loops slowly, 1-1.9 m/s, because it predicts the fast tight turns wider
+    than the vehicle drives them, README "Dynamics models"); the KBM in 7.5-8.0 s at both.
     """
     from helpers.sim_plant import drive
     model = load_model(paths.models_dir() / f'{name}.pt')
-    cfg = ControllerConfig(require_costmap=False, require_steering=False,
-                           mppi=cc.MPPIConfig(num_samples=256))
+    cfg = ControllerConfig(require_costmap=False, require_steering=False)
+    assert cfg.mppi.num_samples == 2048  # the default, as on the vehicle
     controller, decisions, xy, speed = drive(model, [(-4.0, 3.0)], 1.0, 15.0, cfg,
                                              observed=name != 'kbm')
     assert decisions[-1].status is Status.DONE, (

@@ -1,0 +1,18 @@
+"""tools/from_rest_seeds.py runs the from-rest case and reports each run."""
+
+import json
+
+from helpers.scripts import load_tool
+
+tool = load_tool('from_rest_seeds')
+
+
+def test_it_reports_each_run_of_the_kbm(tmp_path, capsys):
+    out = tmp_path / 'runs.json'
+    assert tool.main(['--model', 'models/kbm.pt', '--samples', '64', '--seeds', '0', '1',
+                      '--json', str(out)]) == 0
+    rows = json.loads(out.read_text())
+    assert [(r['samples'], r['seed']) for r in rows] == [(64, 0), (64, 1)]
+    for r in rows:  # the KBM arrives (7.5-8 s at 256 and 2048 samples)
+        assert r['status'] == 'DONE' and r['closest_m'] < 1.0 and r['sim_s'] < 15.0, r
+    assert capsys.readouterr().out.count('models/kbm.pt K=64') == 2
