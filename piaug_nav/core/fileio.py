@@ -1,10 +1,17 @@
-"""Atomic file writing: a killed job leaves the old file or the new one, never half of one."""
+"""Atomic file writing: a killed job leaves the old file or the new one, never half of one.
+
+And the checks made before long work, so that its result is not lost at the end: can a file
+be written into a folder (``probe_write``, ``make_output_dir``), and a file's digest.
+"""
 
 import contextlib
+import hashlib
 import os
 import pathlib
 import tempfile
 from typing import Iterator, Union
+
+from piaug_nav.core.errors import UserError
 
 PathLike = Union[str, os.PathLike]
 
@@ -37,3 +44,36 @@ def write_text_atomic(path: PathLike, text: str) -> None:
     """Write ``text`` to ``path`` atomically."""
     with atomic_path(path) as tmp:
         tmp.write_text(text)
+
+
+def probe_write(folder: PathLike) -> None:
+    """Raise OSError unless a file can be created in ``folder`` (one is written and removed).
+
+    The mode bits do not say it: root passes them, but cannot write into /proc.
+    """
+    with tempfile.TemporaryFile(dir=folder):
+        pass
+
+
+def make_output_dir(path: PathLike, flag: str = '--out') -> None:
+    """Create the output directory ``path`` and check that a file can be written in it.
+
+    Raise UserError when it cannot be (a file there, /proc, no permission): called before
+    any work, so that no result is lost at the end.
+    """
+    path = pathlib.Path(path)
+    if path.exists() and not path.is_dir():
+        raise UserError(f'{flag} {path} exists and is not a directory')
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise UserError(f'cannot create {flag} {path}: {exc.strerror or exc}') from None
+    try:
+        probe_write(path)
+    except OSError as exc:
+        raise UserError(f'cannot write into {flag} {path}: {exc.strerror or exc}') from None
+
+
+def file_digest(path: PathLike) -> str:
+    """Return the SHA-256 (hex) of a file's bytes; OSError if it cannot be read."""
+    return hashlib.sha256(pathlib.Path(path).read_bytes()).hexdigest()

@@ -239,10 +239,9 @@ def _running_max(x: Tensor, r: int, dim: int) -> Tensor:
 
     By doubling (van Herk's idea in log steps): after k steps entry i holds the max of the
     2^k entries from i, and two such windows cover any width, so a width of 2 r + 1 costs
-    about log2(2 r) passes, not 2 r + 1. Slices along ``dim`` keep rows contiguous. A
-    1900 x 1900 grid at 0.021 m (r = 43): about 12 ms both axes, against 51 ms with torch's
-    max_pool1d and 220 ms with 2 r + 1 shifted copies (the hostile audit's 2.8 commands a
-    second).
+    about log2(2 r) passes, not 2 r + 1. Slices along ``dim`` keep rows contiguous. What it
+    changed for a 1900 x 1900 costmap at 0.021 m (r = 43), on the node:
+    ``python tools/bench_hostile.py --large-grid`` (docs/results/hostile_bench_2026-12-24.md).
     """
     n, width = x.shape[dim] - 2 * r, 2 * r + 1
     m, w = x, 1

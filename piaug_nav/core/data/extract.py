@@ -31,7 +31,6 @@ import json
 import os
 import pathlib
 import shutil
-import tempfile
 import time
 from typing import Callable, Dict, List, NamedTuple, Optional, Tuple
 
@@ -44,7 +43,7 @@ from piaug_nav.core.data.maps import LidarMaps
 from piaug_nav.core.data.observe import observe, Observer
 from piaug_nav.core.data.streams import pose_function, read_streams, states_on_grid
 from piaug_nav.core.errors import UserError
-from piaug_nav.core.fileio import write_text_atomic
+from piaug_nav.core.fileio import probe_write, write_text_atomic
 
 Warn = Callable[[str], None]
 Progress = Callable[[int], None]  # called with the number of messages just processed
@@ -351,8 +350,7 @@ def _make_dirs(root: pathlib.Path) -> List[pathlib.Path]:
     missing = [p for p in [root, *root.parents] if not p.exists()]
     try:
         root.mkdir(parents=True, exist_ok=True)
-        with tempfile.TemporaryFile(dir=root):  # writable? (root may write into 0o555)
-            pass
+        probe_write(root)
     except OSError as exc:
         _remove_empty(missing)
         raise UserError(f'cannot create the dataset --out {root.parent}: '

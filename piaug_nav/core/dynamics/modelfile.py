@@ -29,7 +29,7 @@ from piaug_nav.core.dynamics.contract import ATTRIBUTES, IMAGE_SHAPE, MAPS_SHAPE
 from piaug_nav.core.dynamics.state import ACTION_DIM, STATE_DIM
 from piaug_nav.core.errors import UserError
 from piaug_nav.core.fileio import atomic_path
-from piaug_nav.core.paths import share_dir
+from piaug_nav.core.paths import not_a_file, share_dir
 
 PathLike = Union[str, pathlib.Path]
 PROBE_K, PROBE_T = 3, 4
@@ -148,10 +148,8 @@ def _validate(module: Any, device: Union[str, torch.device]) -> Dict[str, Any]:
 def load_model(path: PathLike, device: Union[str, torch.device] = 'cpu') -> LoadedModel:
     """Load and validate a model file; raise UserError with a one-line reason if it is bad."""
     path = pathlib.Path(path)
-    if path.is_dir():
-        raise UserError(f'model file {path} is a directory, not a file')
     if not path.is_file():
-        raise UserError(f'model file {path} does not exist')
+        raise UserError(f'model file {path} {not_a_file(path)}')
     if not os.access(path, os.R_OK):
         raise UserError(f'model file {path} is not readable (permission denied)')
     try:

@@ -45,21 +45,15 @@ def _missing(name: str, issue: int):
 
 
 def check_output(path: str, flag: str = '--json') -> None:
-    """Raise UserError unless a file can be written at ``path`` (checked before measuring).
-
-    By writing and removing a temporary file beside it: permissions alone do not say it
-    (root may write anywhere by the mode bits, but not into /proc).
-    """
-    import tempfile
-
+    """Raise UserError unless a file can be written at ``path`` (checked before measuring)."""
     from piaug_nav.core.errors import UserError
+    from piaug_nav.core.fileio import probe_write
     target = pathlib.Path(path)
     if target.is_dir():
         raise UserError(f'{flag} {path} is a directory; give a file name')
     try:
         target.parent.mkdir(parents=True, exist_ok=True)
-        with tempfile.NamedTemporaryFile(dir=target.parent, prefix=f'.{target.name}.'):
-            pass
+        probe_write(target.parent)
     except OSError as exc:
         raise UserError(f'{flag} {path}: cannot write there ({exc.strerror})') from None
 

@@ -32,7 +32,7 @@ def run(args: argparse.Namespace) -> int:
     from piaug_nav.core.data.dataset import Dataset, relative
     from piaug_nav.core.evaluation.coverage import coverage, figure, markdown
     from piaug_nav.core.fileio import write_text_atomic
-    from piaug_nav.tools.commands.evaluate import make_output_dir
+    from piaug_nav.core.fileio import make_output_dir
     train, evals = Dataset(args.train), [Dataset(d) for d in args.eval]
     names = [d.path.name for d in evals]
     if len(set(names + ['train'])) != len(names) + 1:

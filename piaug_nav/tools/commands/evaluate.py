@@ -16,11 +16,11 @@ import dataclasses
 import pathlib
 import shlex
 import sys
-import tempfile
 import time
 
 from piaug_nav.core import paths
 from piaug_nav.core.errors import UserError
+from piaug_nav.core.fileio import make_output_dir
 from piaug_nav.tools.commands import argtypes
 
 DEFAULT_PARAMS = pathlib.Path('params/evaluate.yaml')
@@ -53,8 +53,7 @@ def _config(args: argparse.Namespace):
     elif args.params == DEFAULT_PARAMS and not params.exists():
         cfg = EvaluateConfig()  # no params/ (an installed package without it): the defaults
     else:
-        raise UserError(f'--params {args.params} ' + ('is a directory, not a file'
-                                                      if params.is_dir() else 'does not exist'))
+        raise UserError(f'--params {args.params} {paths.not_a_file(params)}')
     changes = {}
     if args.horizon:
         changes['horizons'] = tuple(args.horizon)
@@ -117,24 +116,3 @@ def run(args: argparse.Namespace) -> int:
     print(f'wrote {args.out}/report.md ({total} sequences x {len(models)} models in '
           f'{seconds:.0f} s)')
     return 0
-
-
-def make_output_dir(path: pathlib.Path, flag: str = '--out') -> None:
-    """Create the output directory ``path`` and check that a file can be written in it.
-
-    Raise UserError when it cannot be (a file there, /proc, no permission): called before
-    any work, so that no result is lost at the end. Writing and removing a file tells it,
-    the mode bits do not (root passes them, but cannot write into /proc).
-    """
-    path = pathlib.Path(path)
-    if path.exists() and not path.is_dir():
-        raise UserError(f'{flag} {path} exists and is not a directory')
-    try:
-        path.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise UserError(f'cannot create {flag} {path}: {exc.strerror or exc}') from None
-    try:
-        with tempfile.TemporaryFile(dir=path):
-            pass
-    except OSError as exc:
-        raise UserError(f'cannot write into {flag} {path}: {exc.strerror or exc}') from None

@@ -16,8 +16,9 @@ import sys
 
 from piaug_nav.core import paths
 from piaug_nav.core.errors import UserError
+from piaug_nav.core.fileio import make_output_dir
 from piaug_nav.tools.commands import argtypes
-from piaug_nav.tools.commands.evaluate import make_output_dir, MAX_HORIZON
+from piaug_nav.tools.commands.evaluate import MAX_HORIZON
 from piaug_nav.tools.commands.train import epochs_type
 
 
@@ -54,8 +55,7 @@ def _check_config(args: argparse.Namespace) -> None:
     from piaug_nav.core.training.config import FitKBMConfig, TrainConfig
     config = paths.resolve(str(args.config))  # as fit-kbm and train resolve it
     if not config.is_file():
-        raise UserError(f'--config {args.config} ' + ('is a directory, not a file'
-                                                      if config.is_dir() else 'does not exist'))
+        raise UserError(f'--config {args.config} {paths.not_a_file(config)}')
     fit = load_config(config, 'fit_kbm', FitKBMConfig)
     if fit.init_params:
         load_config(paths.resolve(fit.init_params), 'kbm', KBMConfig)

@@ -18,10 +18,10 @@ import pathlib
 import shlex
 import subprocess
 import sys
-import tempfile
 
 from piaug_nav.core import paths
 from piaug_nav.core.errors import UserError
+from piaug_nav.core.fileio import probe_write
 from piaug_nav.core.paths import not_a_file
 from piaug_nav.tools.commands import argtypes
 
@@ -137,8 +137,7 @@ def _check_outputs(cfg) -> None:
         folder = outputs[what].parent
         try:
             folder.mkdir(parents=True, exist_ok=True)
-            with tempfile.TemporaryFile(dir=folder):  # mode bits do not say it for root
-                pass
+            probe_write(folder)
         except OSError as exc:
             raise UserError(f'{what} {outputs[what]}: cannot write into {folder} '
                             f'({exc.strerror or exc})') from None

@@ -9,7 +9,6 @@ simulator's ground truth (``metrics.run_metrics``). The experiment's parameters 
 """
 
 import dataclasses
-import hashlib
 import json
 import math
 import pathlib
@@ -21,7 +20,7 @@ import numpy as np
 from piaug_nav.core import paths, recording
 from piaug_nav.core.control.config import MAX_SAMPLES
 from piaug_nav.core.errors import UserError
-from piaug_nav.core.fileio import write_text_atomic
+from piaug_nav.core.fileio import file_digest, write_text_atomic
 from piaug_nav.core.graph import GRAPHS
 from piaug_nav.core.records import load_records, VALUE_FIELDS
 from piaug_nav.core.waypoints import save_waypoints, Waypoints
@@ -250,7 +249,7 @@ def run_settings(model_path: str, cfg: Figure8Config, params_file: ParamsFiles =
 
     def digest(path) -> str:
         try:
-            return hashlib.sha256(paths.resolve(path).read_bytes()).hexdigest()[:16]
+            return file_digest(paths.resolve(path))[:16]
         except OSError:
             return 'unreadable'
     return {'model': str(model_path), 'model_digest': digest(model_path),

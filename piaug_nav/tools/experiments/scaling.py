@@ -14,7 +14,6 @@ minutes, epochs, patience, the --config file's content) are refused with a messa
 reused under the new labels.
 """
 
-import hashlib
 import json
 import math
 import pathlib
@@ -24,7 +23,7 @@ import numpy as np
 
 from piaug_nav.core import paths
 from piaug_nav.core.errors import UserError
-from piaug_nav.core.fileio import write_text_atomic
+from piaug_nav.core.fileio import file_digest, write_text_atomic
 
 SETTINGS = 'settings.json'
 
@@ -40,7 +39,7 @@ def point_dir(work: pathlib.Path, minutes: float) -> pathlib.Path:
 def _digest(path: pathlib.Path) -> str:
     """Return the SHA-256 of a file's bytes ('' when it cannot be read)."""
     try:
-        return hashlib.sha256(pathlib.Path(path).read_bytes()).hexdigest()
+        return file_digest(path)
     except OSError:
         return ''
 

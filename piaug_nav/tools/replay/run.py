@@ -134,7 +134,7 @@ def run_replay(run: ReplayRun, out_dir: pathlib.Path,
     no folder); an ``out_dir`` that cannot be created or written is a UserError before any
     node starts.
     """
-    from piaug_nav.tools.commands.evaluate import make_output_dir
+    from piaug_nav.core.fileio import make_output_dir
     given_out = pathlib.Path(out_dir)
     if given_out.exists() and not given_out.is_dir():
         raise UserError(f'--out {given_out} exists and is not a directory')
