@@ -190,6 +190,10 @@ $(MS)/sim-eval_a-%: | $(MODELS_BUILD)/sim.yaml
 $(MS)/sim-eval_b-%: | $(MODELS_BUILD)/sim.yaml
 	$(call models_step,simulate eval_b $*,$(call models_sim,balanced,$*,$(MODELS_EVAL_B_SECONDS),eval_b))
 
+# the simulation stamps are intermediate to make (pattern rules); keep them, so a run killed
+# while extracting a bag goes on with that bag's extraction instead of simulating it again
+.PRECIOUS: $(MS)/sim-train-% $(MS)/sim-val-% $(MS)/sim-eval_a-% $(MS)/sim-eval_b-%
+
 # extract <set>: every bag on its own (in parallel, a finished bag is kept), then the bags are
 # moved into $(MODELS_BUILD)/data/<set> and indexed (piaug extract skips finished bags)
 models_bag = $(MODELS_BUILD)/bags/$(1)/$(2)_seed$(3).bag
