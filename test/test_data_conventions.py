@@ -108,6 +108,65 @@ def test_detection_survives_a_small_bias_and_position_noise(offset, frame, bias,
     assert d.twist.frame == frame or (d.twist.frame is None and 'equally' in d.twist.reason)
 
 
+def test_the_opposite_share_counts_the_reversed_samples_and_warns():
+    t, p, q, twist = circle(math.pi / 2, 'world', duration=10)
+    assert conv.detect_heading_offset(t, p, q).opposite == 0.0
+    assert conv.detect_heading_offset(t, p, q).reverse_warning() == ''
+    n = len(t) // 4  # the first quarter driven backwards along the same path: yaw + pi
+    q[:n] = _quat(np.arctan2(q[:n, 2], q[:n, 3]) * 2 + math.pi)
+    h = conv.detect_heading_offset(t, p, q)
+    moving = conv._moving(t, p)[0]  # the samples the detector used
+    assert h.opposite == pytest.approx(np.mean(moving < n), abs=1e-9)
+    assert 'off by pi' in h.reverse_warning() and f'{h.opposite:.0%}' in h.reverse_warning()
+    assert 'travelling the opposite way' in h.describe()
+    # half and half: refused, and the reason says reversing
+    q[:len(t) // 2] = _quat(np.arctan2(q[:len(t) // 2, 2], q[:len(t) // 2, 3]) * 2
+                            + math.pi * (np.arange(len(t) // 2) >= n))
+    half = conv.detect_heading_offset(t, p, q)
+    assert half.offset is None and 'partly in reverse' in half.reason, half.reason
+
+
+def test_a_zero_twist_matches_neither_frame_and_a_given_frame_is_contradicted():
+    t, p, q, twist = circle(math.pi / 2, 'world')
+    d = conv.detect(t, p, q, np.zeros_like(twist))
+    assert d.twist.frame is None and 'neither frame matches' in d.twist.reason
+    # both residuals are the speed itself (3 m/s): "equally well" would be the wrong reason
+    assert d.twist.residual_child == pytest.approx(3.0, rel=1e-3) == d.twist.residual_world
+    given = conv.Resolved('world', math.pi / 2, 'params')
+    line = conv.contradiction(given, d)
+    assert 'the twist read in frame world does not match the motion' in line, line
+    assert 'heading offset' not in line  # the offset in force is the one the poses show
+
+
+def test_a_quarter_turn_contradiction_does_not_blame_reversing():
+    d = conv.detect(*circle(math.pi / 2, 'world'))
+    quarter = conv.contradiction(conv.Resolved('world', 0.0, 'params'), d)
+    assert 'heading offset +1.5708 rad (in force: +0.0000)' in quarter
+    assert 'reverse' not in quarter
+    half = conv.contradiction(conv.Resolved('world', -math.pi / 2, 'params'), d)
+    assert 'in reverse' in half
+
+
+def test_undecidable_lines_without_moving_samples_carry_no_nan():
+    t = np.arange(0, 5, 0.02)
+    still = conv.detect(t, np.zeros((len(t), 3)), _quat(0 * t + 1.0), np.zeros((len(t), 3)))
+    for line in (still.twist.describe(), still.heading.describe()):
+        assert 'nan' not in line and 'only 0 odometry samples' in line
+    p = np.stack([3 * t, 0 * t, 0 * t], axis=1)
+    straight = conv.detect_heading_offset(t, p, _quat(0 * t))
+    assert straight.spread == 0.0 and '-0.000' not in straight.describe()
+
+
+def test_online_detector_names_a_contradiction_on_the_window_that_decides():
+    t, p, q, twist = circle(math.pi / 2, 'world')
+    det = conv.OnlineDetector(conv.ConventionsConfig(heading_offset='0.0'))  # twist auto
+    for i in range(len(t)):
+        if det.add(t[i], p[i], q[i], twist[i]):
+            break
+    assert det.ready and det.resolved.twist_frame == 'world'
+    assert 'heading offset +1.5708 rad (in force: +0.0000)' in det.contradiction
+
+
 def test_online_detector_waits_then_decides_once():
     t, p, q, twist = circle(math.pi / 2, 'world')
     det = conv.OnlineDetector(conv.ConventionsConfig())

@@ -202,3 +202,51 @@ def test_a_damaged_dataset_is_refused_and_non_finite_steps_are_not_used(
     np.save(bag / 'actions.npy', np.load(bag / 'actions.npy')[:-3])  # three steps short
     with pytest.raises(UserError, match='different lengths'):
         Dataset(copy)
+
+
+def test_a_broken_type_definition_costs_its_topic_only(tmp_path):
+    """A bag with one garbled definition (rosbags refuses it) opens without that one."""
+    from rosbags.rosbag1 import Writer
+    from rosbags.typesys import get_typestore, Stores
+
+    from piaug_nav.core.data import bagread
+    store = get_typestore(Stores.ROS1_NOETIC)
+    msg = store.types['std_msgs/msg/Float32'](data=1.5)
+    with Writer(tmp_path / 'broken.bag') as writer:
+        good = writer.add_connection('/steer', 'std_msgs/msg/Float32', typestore=store)
+        bad = writer.add_connection('/wheel_rpm', 'racepak/msg/rp_wheel_encoders',
+                                    msgdef='float32 front_left\nthis is ] not a msg ((\n',
+                                    md5sum='0' * 32)
+        for i in range(3):
+            writer.write(good, 10 ** 9 * (2000 + i), store.serialize_ros1(msg, good.msgtype))
+            writer.write(bad, 10 ** 9 * (2000 + i), b'\0' * 4)
+    reader = bagread.open_bag(tmp_path / 'broken.bag')
+    try:
+        assert len(reader.broken) == 1 and reader.broken[0].startswith(
+            '/wheel_rpm (racepak/msg/rp_wheel_encoders): ')
+        sel = bagread.select(reader, ['/steer', '/wheel_rpm'])
+        assert sel.undecodable == ['/wheel_rpm (racepak/msg/rp_wheel_encoders)']
+        steer = sel.connections['/steer']
+        values = [bagread.scalar(m) for _, _, m in bagread.messages(reader, steer)]
+        assert values == [1.5, 1.5, 1.5]
+    finally:
+        reader.close()
+    with Writer(tmp_path / 'clean.bag') as writer:  # a well-formed bag: rosbags' own reader
+        good = writer.add_connection('/steer', 'std_msgs/msg/Float32', typestore=store)
+        writer.write(good, 10 ** 9 * 2000, store.serialize_ros1(msg, good.msgtype))
+    reader = bagread.open_bag(tmp_path / 'clean.bag')
+    assert reader.broken == [] and type(reader).__name__ == 'AnyReader'
+    reader.close()
+
+
+def test_stamps_running_backwards_or_shared_are_named():
+    from piaug_nav.core.data.streams import stamp_disorder
+    ns = 10 ** 9
+    stamps = np.array([0, 1, 2, 3, 2, 5]) * ns // 10  # one step back by 0.1 s
+    values = np.arange(6.0)[:, None]
+    line = stamp_disorder(stamps, values)
+    assert '1 header stamps run backwards in bag order (by up to 0.100 s)' in line
+    assert '1 messages share a stamp with another of different content' in line
+    same = stamp_disorder(np.array([0, 1, 1, 2]) * ns, np.array([[0.0], [1.0], [1.0], [2.0]]))
+    assert same == ''  # a duplicated message is harmless
+    assert stamp_disorder(np.arange(5) * ns, np.arange(5.0)[:, None]) == ''

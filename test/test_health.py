@@ -47,6 +47,15 @@ def test_rate_window_forgets_old_arrivals():
     assert float(values(h.snapshot(10.2))['x rate Hz']) == pytest.approx(5.0)
 
 
+def test_the_rate_of_an_input_that_stopped_falls_to_zero():
+    h = Health(HealthConfig(rate_window=1.0))
+    for k in range(11):
+        h.received('x', 0.1 * k)
+    assert float(values(h.snapshot(1.0))['x rate Hz']) == pytest.approx(10.0)
+    assert float(values(h.snapshot(1.05))['x rate Hz']) == pytest.approx(10.0)  # 0.1 .. 1.0
+    assert float(values(h.snapshot(2.5))['x rate Hz']) == 0.0  # nothing in (1.5, 2.5]
+
+
 def test_drops_and_warnings_are_counted_by_kind():
     h = Health()
     h.warned('dropped odometry: quaternion is not unit')

@@ -86,3 +86,17 @@ def test_given_conventions_the_bag_contradicts_are_flagged(bags, tmp_path):
     assert "- WARNING: conventions contradicted by the bag's odometry: twist frame world" \
         in result.stdout
     assert 'contradicted' not in _inspect(bags['tartandrive']).stdout  # detected: agrees
+
+
+def test_every_reason_a_bag_is_not_ready_is_in_the_verdict(bags, tmp_path):
+    """A stream slower than its max_age and a contradicted convention: both named."""
+    params = tmp_path / 'strict.yaml'
+    params.write_text('extract:\n  ros__parameters:\n    image: {max_age: 0.05}\n'
+                      '    conventions: {heading_offset: 0.0}\n')
+    result = _inspect(bags['tartandrive'], '--params', ROOT / 'params' / 'extract.yaml', params)
+    assert result.returncode == 0, result.stderr
+    verdict = [line for line in result.stdout.splitlines() if line.startswith('**Verdict')]
+    assert len(verdict) == 1 and 'NOT READY for extract: ' in verdict[0]
+    assert 'FPV image (/multisense/left/image_rect_color) at 10.0' in verdict[0]
+    assert 'exceeds max_age 0.05 s' in verdict[0]
+    assert 'heading offset +1.5708 rad (in force: +0.0000)' in verdict[0]

@@ -124,6 +124,8 @@ def test_writer_renames_only_when_closed(tmp_path):
     assert recording.read_counts(tmp_path / 'b') == {'/x': 3}
     got = [(t, m.data) for _, t, m in recording.read_messages(tmp_path / 'b', ['/x'])]
     assert got == [(10, 0.0), (11, 1.0), (12, 2.0)]
+    assert list(recording.read_messages(tmp_path / 'b', ['/not/there'])) == []  # not all
+    assert recording_plot.main([str(tmp_path / 'b'), '--out', str(tmp_path / 'x.png')]) == 2
     with pytest.raises(ValueError, match='no definition'):
         recording.BagWriter(tmp_path / 'c', {'/y': 'nope_msgs/msg/Nope'})
 

@@ -7,7 +7,7 @@ import pytest
 
 from piaug_nav.core.errors import UserError
 from piaug_nav.tools.replay import report as rp
-from piaug_nav.tools.replay.run import bag_conventions, ReplayRun
+from piaug_nav.tools.replay.run import bag_conventions, odometry_topic, ReplayRun
 
 
 def _odometry(offset, frame, speed=3.0):
@@ -39,3 +39,12 @@ def test_a_simulator_bag_takes_its_metadata_and_a_still_bag_is_refused(tmp_path)
     still = odom._replace(position=np.zeros_like(odom.position))
     with pytest.raises(UserError, match='conventions undecidable.*--conventions'):
         bag_conventions(run, tmp_path / 'other.bag', still, q)
+
+
+def test_the_odometry_topic_is_the_conventions_files(tmp_path):
+    assert odometry_topic(ReplayRun(bag='b.bag', model='m.pt')) == '/odometry/filtered_odom'
+    assert odometry_topic(ReplayRun(bag='b.bag', model='m.pt', conventions='')) == \
+        '/odometry/filtered_odom'
+    own = tmp_path / 'conventions.yaml'
+    own.write_text('mppi_node:\n  ros__parameters:\n    topics: {odometry: odom}\n')
+    assert odometry_topic(ReplayRun(bag='b.bag', model='m.pt', conventions=str(own))) == '/odom'

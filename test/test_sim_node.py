@@ -219,10 +219,22 @@ def test_realtime_mode_runs_without_a_controller(launch, ros_client, tmp_path):
     ros_client.node.create_subscription(Clock, '/clock', lambda m: clocks.append(
         msgs.stamp_to_sec(m.clock)), 50)
     truth = tmp_path / 'truth.npz'
+    # commands far faster than the control rate: in real time they must not step the clock
+    cmd_pub = ros_client.node.create_publisher(TwistStamped, '/cmd', 10)
+
+    def send_cmd():
+        msg = TwistStamped()
+        msg.twist.linear.x = 0.3
+        cmd_pub.publish(msg)
+    sender = ros_client.node.create_timer(0.005, send_cmd)
     proc = launch('sim_node', 'sim_node', params=SIM_PARAMS, wait=False,  # may end first
                   ros_args=sim_args(mode='realtime', duration=3.0, truth_file=truth,
                                     **{'lidar.enabled': False, 'camera.enabled': False}))
-    assert ros_client.spin_until(lambda: not proc.alive(), 60), proc.output()
+    try:
+        assert ros_client.spin_until(lambda: not proc.alive(), 60), proc.output()
+    finally:
+        ros_client.node.destroy_timer(sender)
+        ros_client.node.destroy_publisher(cmd_pub)
     ros_client.spin_for(0.5)
     assert proc.wait(10) == 0 and clocks, proc.output()
     assert clocks[-1] == pytest.approx(1.7e9 + 3.0, abs=1e-6), 'ran for its duration'

@@ -131,6 +131,33 @@ def test_given_conventions_the_data_contradict_are_named_and_kept(tartandrive):
     assert right.returncode == 0 and 'contradicted' not in right.stderr, right.stderr
 
 
+def test_a_given_offset_is_checked_while_the_twist_frame_is_detected(tartandrive):
+    """Only one convention given, the other ``auto``: the given one is still checked."""
+    root, _, _ = tartandrive
+    (root / 'offset0.yaml').write_text('extract:\n  ros__parameters:\n    conventions: '
+                                       '{heading_offset: 0.0}\n')
+    result = _extract(root / 'td.bag', root / 'ds_offset0', root / 'no_maps.yaml',
+                      root / 'offset0.yaml')
+    assert result.returncode == 0, result.stderr
+    lines = [line for line in result.stderr.splitlines() if 'contradicted' in line]
+    assert len(lines) == 1, result.stderr
+    assert 'heading offset +1.5708 rad (in force: +0.0000)' in lines[0]
+    assert 'reverse' not in lines[0] and 'twist frame world (in force' not in lines[0]
+
+
+def test_a_bag_without_one_valid_sequence_is_an_error_naming_the_stream(tartandrive):
+    root, _, _ = tartandrive
+    (root / 'stale_image.yaml').write_text('extract:\n  ros__parameters:\n    image: '
+                                           '{max_age: 0.001}\n')  # images 20 ms after a step
+    result = _extract(root / 'td.bag', root / 'ds_stale', root / 'no_maps.yaml',
+                      root / 'stale_image.yaml')
+    assert result.returncode == 2, result.stderr
+    errors = [line for line in result.stderr.splitlines() if 'error:' in line]
+    assert len(errors) == 1 and 'no sequence of 20 valid steps' in errors[0], result.stderr
+    assert 'odometry, steering or cmd missing or stale: ' in errors[0]
+    assert 'no fresh decodable image: ' in errors[0]
+
+
 def test_the_bags_own_map_topics_are_refused_naming_what_differs(tmp_path):
     (tmp_path / 'topic.yaml').write_text(
         'extract:\n  ros__parameters:\n    maps: {source: topic}\n')

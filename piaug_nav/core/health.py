@@ -142,6 +142,8 @@ class Health:
             values: List[Tuple[str, str]] = []
             for name, e in self.inputs.items():
                 age = now - e.last
+                while e.recent and e.recent[0] < now - self.config.rate_window:
+                    e.recent.popleft()  # an input that stopped: its rate falls to 0
                 values += [(f'{name} age s', _fmt(age) if e.count else 'never'),
                            (f'{name} rate Hz', _fmt(rate(e.recent))),
                            (f'{name} count', str(e.count)),

@@ -145,6 +145,8 @@ def read_messages(path, topics: Iterable[str],
     wanted = set(topics)
     with _open(path, Reader) as reader:
         conns = [c for c in reader.connections if c.topic in wanted]
+        if not conns:  # rosbags reads every connection for an empty list
+            return
         for conn, t_ns, raw in reader.messages(connections=conns):
             yield conn.topic, t_ns, store.deserialize_cdr(raw, conn.msgtype)
 

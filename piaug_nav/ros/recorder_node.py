@@ -7,7 +7,11 @@ node clock (the simulated or bag clock under use_sim_time; what arrives before t
 /clock is held and written at the first clock time, so a bag has one time base). Types of
 piaug_msgs are
 registered from the installed .msg files. The bag gets its final name at exit (SIGINT);
-a topic whose type is not installed is left out with one warning. Run it as
+a topic whose type is not installed is left out with one warning. Subscriptions are reliable,
+as rosbag2's are by default, and follow the publishers as rosbag2 does: once a publisher of
+a topic offers only best effort (sensor drivers do), that topic is subscribed best effort
+instead (checked every second, one log line), since a reliable subscription would get none
+of its messages. Run it as
 ``python -m piaug_nav.ros.recorder_node --ros-args -p bag:=... -p topics:=[...]``.
 """
 
@@ -24,6 +28,7 @@ from piaug_nav.ros.common import message_class, run_node
 from piaug_nav.ros.params import declare_config
 
 QOS = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE)
+BEST_EFFORT = QoSProfile(depth=50, reliability=ReliabilityPolicy.BEST_EFFORT)
 LATCHED = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
 
@@ -56,11 +61,33 @@ class RecorderNode(Node):
         self.held = []  # (topic, raw) received before the clock started
         self.writer = recording.BagWriter(self.cfg.bag, {t: wanted[t] for t in topics},
                                           installed_definitions(), self.cfg.latched)
-        for topic, cls in topics.items():
-            self.create_subscription(cls, topic, self._callback(topic),
-                                     LATCHED if topic in self.cfg.latched else QOS, raw=True)
+        self.subscriptions_by_topic = {
+            topic: self.create_subscription(cls, topic, self._callback(topic),
+                                            LATCHED if topic in self.cfg.latched else QOS,
+                                            raw=True)
+            for topic, cls in topics.items()}
+        self.classes = topics
+        self.best_effort = set()  # topics subscribed best effort (a publisher offers no more)
+        self.create_timer(1.0, self.adapt_qos)
+        self.adapt_qos()
         self.diagnostics = diagnostics.attach(self)
         self.get_logger().info(f'recording {len(topics)} topics to {self.cfg.bag}')
+
+    def adapt_qos(self) -> None:
+        """Subscribe a topic best effort once one of its publishers offers only that."""
+        for topic, sub in list(self.subscriptions_by_topic.items()):
+            if topic in self.best_effort or topic in self.cfg.latched:
+                continue
+            offered = [p.qos_profile.reliability for p in
+                       self.get_publishers_info_by_topic(topic)]
+            if ReliabilityPolicy.BEST_EFFORT not in offered:
+                continue
+            self.destroy_subscription(sub)
+            self.subscriptions_by_topic[topic] = self.create_subscription(
+                self.classes[topic], topic, self._callback(topic), BEST_EFFORT, raw=True)
+            self.best_effort.add(topic)
+            self.get_logger().info(f'recording {topic} best effort: a publisher offers no '
+                                   'more')
 
     def _callback(self, topic: str):
         def on_raw(raw: bytes) -> None:

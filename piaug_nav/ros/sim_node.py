@@ -206,7 +206,7 @@ class SimNode(Node):
     def _barrier(self, topic: str):
         def on_raw(raw: bytes) -> None:
             self.loop.on_barrier(topic, int(round(raw_stamp(raw) * 1e9)))
-            self.on_timer()
+            self._answered()
         return on_raw
 
     def on_cmd(self, msg: TwistStamped) -> None:
@@ -216,12 +216,21 @@ class SimNode(Node):
             return
         stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
         self.loop.on_cmd(stamp, throttle, steer)
-        self.on_timer()
+        self._answered()
 
     def on_status(self, msg: MPPIStatus) -> None:
         stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
         self.loop.on_status(stamp, msg.status, msg.reason)
-        self.on_timer()
+        self._answered()
+
+    def _answered(self) -> None:
+        """In lockstep, an answer may let the clock go on at once; real time keeps its timer.
+
+        (In real time a step here would be one more than the control period allows: every
+        command would advance the simulation, which then ran faster than the wall clock.)
+        """
+        if not self.realtime:
+            self.on_timer()
 
     def on_drop_odometry(self, msg: Bool) -> None:
         self.drop_odometry = bool(msg.data)

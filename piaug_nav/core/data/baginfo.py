@@ -29,6 +29,39 @@ def _needed(config: ExtractConfig, topics: List[str]) -> Dict[str, str]:
     return out
 
 
+def _max_ages(config: ExtractConfig) -> Dict[str, float]:
+    """Return {stream: max_age s} of the streams of :func:`_needed` (the held value's age)."""
+    c = config
+    return {'odometry': c.odometry.max_age, 'steering feedback': c.steering.max_age,
+            'cmd': c.cmd.max_age, 'FPV image': c.image.max_age, 'lidar': c.maps.max_age}
+
+
+def _problems(topics: Dict[str, Dict], needed: Dict[str, str], present: Dict[str, bool],
+              config: ExtractConfig) -> List[str]:
+    """Return what keeps extract from making sequences of the streams that are there.
+
+    An image encoding or cloud layout extract cannot decode (first message), and a stream
+    whose mean period exceeds its ``max_age``: most grid steps would be invalid.
+    """
+    found = []
+    ages = _max_ages(config)
+    for name, topic in needed.items():
+        if not present[name]:
+            continue
+        t = topics[topic]
+        if name == 'FPV image' and 'encoding' in t and \
+                t['encoding'] not in bagread.IMAGE_ENCODINGS:
+            found.append(f'{name} ({topic}) encoding {t["encoding"]!r} is not one extract '
+                         f'decodes ({", ".join(bagread.IMAGE_ENCODINGS)})')
+        if name == 'lidar' and 'fields' in t and not {'x', 'y', 'z'} <= set(t['fields']):
+            found.append(f'{name} ({topic}) has no x, y, z fields (has '
+                         f'{" ".join(t["fields"]) or "none"})')
+        if t['rate_hz'] > 0 and 1.0 / t['rate_hz'] > ages[name]:
+            found.append(f'{name} ({topic}) at {t["rate_hz"]:.2f} Hz: its period exceeds '
+                         f'max_age {ages[name]:g} s, most steps would be invalid')
+    return found
+
+
 def _first(reader, con):
     for _, _, raw in reader.messages(connections=[con]):
         return reader.deserialize(raw, con.msgtype)
@@ -87,12 +120,16 @@ def inspect_bag(path, config: ExtractConfig) -> Dict:
         stamps, values = odometry
         detection = conv.detect(stamps * NS, values[:, :3], values[:, 3:7], values[:, 7:10])
     resolved, why = conv.resolve(config.conventions, detection, given)
+    conventions = _conventions(resolved, why, detection, given)
     return {'bag': str(path), 'format': bagread.bag_format(path),
             'duration_s': (end - start) * NS, 'topics': topics,
             'extract_needs': {name: {'topic': needed[name], 'present': ok}
                               for name, ok in present.items()},
-            'conventions': _conventions(resolved, why, detection, given),
-            'verdict': _verdict(present, needed, resolved, why)}
+            'conventions': conventions,
+            'verdict': _verdict(present, needed, resolved, why,
+                                _problems(topics, needed, present, config)
+                                + ([conventions['contradicted']]
+                                   if conventions['contradicted'] else []))}
 
 
 def _odometry(reader, topic: str):
@@ -119,7 +156,11 @@ def _conventions(resolved, why, detection, given) -> Dict:
            'source': resolved.source if resolved else None, 'undecided': why,
            'simulator_metadata': given or None}
     out['contradicted'] = (conv.contradiction(resolved, detection, "the bag's odometry")
-                           if resolved is not None and detection is not None else '')
+                           if resolved is not None and detection is not None
+                           and resolved.source != 'detected' else '')
+    out['reversing'] = (detection.heading.reverse_warning() if detection is not None
+                        and resolved is not None and 'detected' in resolved.source
+                        and given.get('heading_offset') is None else '')
     if detection is not None:
         tw, hd = detection.twist, detection.heading
         out['detection'] = {
@@ -131,13 +172,17 @@ def _conventions(resolved, why, detection, given) -> Dict:
     return out
 
 
-def _verdict(present, needed, resolved, why) -> str:
+def _verdict(present, needed, resolved, why, problems: List[str]) -> str:
+    """Return READY or NOT READY with every reason found, joined by '; '."""
+    reasons = []
     missing = [f'{name} ({needed[name]})' for name, ok in present.items() if not ok]
     if missing:
-        return f'NOT READY for extract: no {", ".join(missing)}'
+        reasons.append(f'no {", ".join(missing)}')
     if resolved is None:
-        return (f'NOT READY for extract: {why}; set conventions.twist_frame / '
-                'conventions.heading_offset')
+        reasons.append(f'{why}; set conventions.twist_frame / conventions.heading_offset')
+    reasons += problems
+    if reasons:
+        return 'NOT READY for extract: ' + '; '.join(reasons)
     return (f'READY for extract: twist frame {resolved.twist_frame}, heading offset '
             f'{resolved.heading_offset:+.4f} rad ({resolved.source})')
 
@@ -194,5 +239,7 @@ def markdown(report: Dict) -> str:
         out.append(f'- simulator metadata: {c["simulator_metadata"]}')
     if c.get('contradicted'):
         out.append(f'- WARNING: {c["contradicted"]}')
+    if c.get('reversing'):
+        out.append(f'- WARNING: {c["reversing"]}')
     out += ['', f'**Verdict:** {r["verdict"]}', '']
     return '\n'.join(out)

@@ -8,6 +8,7 @@ skipped (one warning lists them). A message's time is its header stamp when it h
 1000 s (the lab converter's test), else the bag's receive time.
 """
 
+import functools
 import pathlib
 from typing import Dict, Iterator, List, NamedTuple, Optional, Tuple
 
@@ -20,6 +21,7 @@ _IMAGE_CHANNELS = {'rgb8': (0, 1, 2), 'bgr8': (2, 1, 0), 'rgba8': (0, 1, 2),
                    'bgra8': (2, 1, 0), 'mono8': (0, 0, 0), '8UC3': (0, 1, 2),
                    '8UC1': (0, 0, 0)}
 _IMAGE_DEPTH = {'rgb8': 3, 'bgr8': 3, 'rgba8': 4, 'bgra8': 4, 'mono8': 1, '8UC3': 3, '8UC1': 1}
+IMAGE_ENCODINGS = tuple(_IMAGE_CHANNELS)  # what :func:`image` decodes
 MIN_STAMP_NS = 1000 * 10 ** 9
 
 
@@ -39,20 +41,100 @@ def bag_format(path: pathlib.Path) -> str:
 
 
 def open_bag(path: pathlib.Path):
-    """Return an opened ``AnyReader`` for a bag; raise BagError with a one-line reason."""
-    from rosbags.highlevel import AnyReader
+    """Return an opened ``AnyReader`` for a bag; raise BagError with a one-line reason.
+
+    A bag whose stored type definitions do not all parse is opened again without the broken
+    ones (:func:`open_any`): their topics are then undecodable, the rest reads as usual.
+    """
     from rosbags.typesys import get_typestore, Stores
     fmt = bag_format(path)
     store = get_typestore(Stores.ROS1_NOETIC if fmt == 'ros1' else Stores.ROS2_JAZZY)
-    reader = AnyReader([path], default_typestore=store)
     try:
-        reader.open()
+        return open_any(path, store)
     except UnicodeDecodeError:  # rosbags decoding a header of bytes that are no bag's
         raise BagError(f'cannot read {path}: not a ROS 1 bag or ROS 2 bag directory (its '
                        'header does not decode)') from None
     except Exception as exc:  # rosbags raises its own errors, struct and OS errors
         raise BagError(f'cannot read {path}: {one_line(exc)}') from None
+
+
+def open_any(path: pathlib.Path, default_typestore):
+    """Return an opened ``AnyReader`` of one bag, tolerant of broken type definitions.
+
+    rosbags' reader refuses the whole bag when one connection's stored definition does not
+    parse or does not match its digest (a garbled custom type on a topic nobody uses). Then
+    the bag is opened again by a subclass (:func:`_tolerant_reader`) that registers every
+    definition it can and lists the others in ``reader.broken`` ('topic (type): reason');
+    otherwise ``reader.broken`` is empty. Other errors propagate as rosbags raises them.
+    """
+    from rosbags.highlevel import AnyReader
+    from rosbags.typesys import TypesysError
+    reader = AnyReader([path], default_typestore=default_typestore)
+    try:
+        reader.open()
+        reader.broken = []
+        return reader
+    except Exception as exc:  # noqa: B902 - AnyReaderError wraps the typesys errors
+        if not isinstance(exc.__cause__ or exc.__context__, TypesysError) and \
+                'hash mismatch' not in str(exc) and 'is unknown' not in str(exc):
+            raise
+    reader = _tolerant_reader()([path], default_typestore=default_typestore)
+    reader.open()
     return reader
+
+
+def _connection_types(connection) -> dict:
+    """Return the types of one connection's stored definition (rosbags' parsers)."""
+    from rosbags.interfaces import MessageDefinitionFormat
+    from rosbags.typesys import get_types_from_idl, get_types_from_msg
+    definition = connection.msgdef
+    if definition.format == MessageDefinitionFormat.MSG:
+        return get_types_from_msg(definition.data, connection.msgtype)
+    sep = '=' * 80 + '\n'
+    types: dict = {}
+    parts = definition.data.split(sep)[1:] if definition.data.startswith(f'{sep}IDL: ') \
+        else ['IDL: \n' + definition.data]
+    for part in parts:
+        types.update(get_types_from_idl(part.split('\n', 1)[1]))
+    return types
+
+
+@functools.lru_cache(maxsize=None)
+def _tolerant_reader():
+    """Return the ``AnyReader`` subclass of :func:`open_any` (made once, rosbags loaded late)."""
+    from rosbags.highlevel import AnyReader
+    from rosbags.interfaces import MessageDefinitionFormat
+    from rosbags.typesys import get_typestore, Stores
+
+    class TolerantReader(AnyReader):
+        """``AnyReader`` whose typestore holds every stored definition that parses."""
+
+        def _open(self) -> None:
+            for sub in self.readers:
+                self.stack.enter_context(sub)
+            self.connections = [c for sub in self.readers for c in sub.connections]
+            types: dict = {}
+            self.broken: List[str] = []
+            for con in self.connections:
+                if con.msgdef.format == MessageDefinitionFormat.NONE:
+                    continue
+                try:  # the definition parses, its types register and match the digest
+                    candidate = {**types, **_connection_types(con)}
+                    store = get_typestore(Stores.EMPTY)
+                    store.register(candidate)
+                    digest = store.hash_rihs01(con.msgtype) if self.is2 else \
+                        store.generate_msgdef(con.msgtype)[1]
+                    if con.digest and digest != con.digest:
+                        raise ValueError('its definition does not match its digest')
+                except Exception as exc:  # noqa: B902 - rosbags' parsers raise many types
+                    self.broken.append(f'{con.topic} ({con.msgtype}): {one_line(exc)}')
+                    continue
+                types = candidate
+            self.typestore = get_typestore(Stores.EMPTY)
+            self.typestore.register(types)
+            self.broken = sorted(set(self.broken))
+
+    return TolerantReader
 
 
 def one_line(exc: BaseException) -> str:

@@ -42,6 +42,7 @@ CLEAR_RATIO = 0.5  # the chosen frame's residual is at most this share of the ot
 MAX_RELATIVE_RESIDUAL = 0.5  # ... and at most this share of the RMS speed
 SNAP_TOLERANCE = 0.2  # rad
 MIN_CONSISTENCY = 0.5  # mean resultant length of the travel-vs-yaw differences
+MIN_OPPOSITE = 0.05  # share of samples travelling against the rest that is worth a warning
 WINDOW = 10.0  # s of odometry the online detector keeps
 
 
@@ -102,13 +103,20 @@ class TwistFrameResult(NamedTuple):
     residual_world: float  # m/s, the same in the world frame
     samples: int  # moving samples used
     reason: str = ''
+    speed: float = float('nan')  # m/s, RMS of the finite-differenced velocity
 
     def describe(self) -> str:
-        """One line: the decision and both residuals."""
+        """One line: the decision and both residuals (none when too few samples moved)."""
+        if self.samples < MIN_SAMPLES:
+            return f'twist frame undecidable: {self.reason}'
         res = (f'residual child {self.residual_child:.3f} m/s, world '
                f'{self.residual_world:.3f} m/s over {self.samples} moving samples')
         return f'twist frame {self.frame} ({res})' if self.frame else \
             f'twist frame undecidable: {self.reason} ({res})'
+
+    def residual_in(self, frame: str) -> float:
+        """Return the RMS residual (m/s) of the twist read in ``frame`` (child or world)."""
+        return self.residual_child if frame == 'child' else self.residual_world
 
 
 class HeadingResult(NamedTuple):
@@ -120,13 +128,33 @@ class HeadingResult(NamedTuple):
     spread: float  # rad, circular standard deviation of the differences
     samples: int
     reason: str = ''
+    # share of the moving samples that travel opposite (within pi/4 of mean + pi) to the
+    # mean direction: driven in reverse, if the mean is the forward one
+    opposite: float = 0.0
 
     def describe(self) -> str:
         """One line: the decision, the mean difference and its residual."""
+        if self.samples < MIN_SAMPLES:
+            return f'heading offset undecidable: {self.reason}'
         res = (f'travel - yaw {self.mean:+.4f} rad, residual {self.residual:.4f} rad, spread '
                f'{self.spread:.3f} rad over {self.samples} moving samples')
+        if self.opposite >= MIN_OPPOSITE:
+            res += f', {self.opposite:.0%} of them travelling the opposite way'
         return f'heading offset {self.offset:+.4f} rad ({res})' if self.offset is not None \
             else f'heading offset undecidable: {self.reason} ({res})'
+
+    def reverse_warning(self) -> str:
+        """Return one line when a decided offset rests on a drive partly in reverse, else ''.
+
+        The offset is decided on the direction most moving samples travel (module
+        docstring): a drive mostly in reverse gives the true offset + pi.
+        """
+        if self.offset is None or self.opposite < MIN_OPPOSITE:
+            return ''
+        return (f'heading offset {self.offset:+.4f} rad assumes the vehicle drove forward in '
+                f'most of the moving samples; {self.opposite:.0%} travel the opposite way '
+                '(reversing): if most of the drive was in reverse, the offset is off by pi; '
+                'set conventions.heading_offset')
 
 
 def wrap(angle):
@@ -221,13 +249,14 @@ def detect_twist_frame(t, position, quaternion, linear) -> TwistFrameResult:
     best = min(res, key=res.get)
     other = res['world' if best == 'child' else 'child']
     speed = float(np.sqrt(np.mean(np.sum(v_world ** 2, axis=1))))
-    out = TwistFrameResult(best, res['child'], res['world'], len(idx))
+    out = TwistFrameResult(best, res['child'], res['world'], len(idx), speed=speed)
+    if res[best] > MAX_RELATIVE_RESIDUAL * speed:  # first: a zero twist fits both "equally"
+        return out._replace(frame=None, reason=(
+            f'neither frame matches the motion (RMS speed {speed:.2f} m/s; is the twist '
+            'recorded at all?)'))
     if res[best] > CLEAR_RATIO * other:
         return out._replace(frame=None, reason=(
             'the two frames fit about equally well (the yaw did not move them apart enough)'))
-    if res[best] > MAX_RELATIVE_RESIDUAL * speed:
-        return out._replace(frame=None, reason=(
-            f'neither frame matches the motion (RMS speed {speed:.2f} m/s)'))
     return out
 
 
@@ -246,13 +275,24 @@ def detect_heading_offset(t, position, quaternion) -> HeadingResult:
     resultant = complex(np.mean(np.cos(d)), np.mean(np.sin(d)))
     length = abs(resultant)
     mean = math.atan2(resultant.imag, resultant.real)
-    spread = math.sqrt(max(-2.0 * math.log(max(length, 1e-12)), 0.0))
+    spread = math.sqrt(max(0.0, -2.0 * math.log(max(length, 1e-12))))  # 0.0, never -0.0
     snapped = min(SNAP_TARGETS, key=lambda c: abs(float(wrap(mean - c))))
     residual = abs(float(wrap(mean - snapped)))
-    out = HeadingResult(snapped, mean, residual, spread, len(idx))
+    opposite = float(np.mean(np.abs(wrap(d - mean - math.pi)) < math.pi / 4))
+    out = HeadingResult(snapped, mean, residual, spread, len(idx), opposite=opposite)
     if length < MIN_CONSISTENCY:
-        return out._replace(offset=None, reason=(
-            'the direction of travel does not keep a fixed angle to the yaw'))
+        # axial statistics (the doubled angles): one axis travelled both ways is a drive
+        # partly in reverse, which the mean of the single angles cannot show
+        axial = complex(np.mean(np.cos(2 * d)), np.mean(np.sin(2 * d)))
+        axis = 0.5 * math.atan2(axial.imag, axial.real)
+        one_way = float(np.mean(np.abs(wrap(d - axis)) < math.pi / 4))
+        other_way = float(np.mean(np.abs(wrap(d - axis - math.pi)) < math.pi / 4))
+        reversing = abs(axial) >= MIN_CONSISTENCY
+        return out._replace(offset=None, opposite=min(one_way, other_way), reason=(
+            'the direction of travel does not keep a fixed angle to the yaw' + (
+                f' ({max(one_way, other_way):.0%} / {min(one_way, other_way):.0%} of the '
+                'moving samples travel the two ways along one axis: a drive partly in '
+                'reverse)' if reversing else '')))
     if residual > SNAP_TOLERANCE:
         return out._replace(offset=None, reason=(
             f'travel - yaw {mean:+.3f} rad is not within {SNAP_TOLERANCE} rad of 0, '
@@ -387,6 +427,8 @@ class OnlineDetector:
             self.reason = f'conventions undecided: {why}'
             return False
         self.reason = ''
+        # a value given in the params that this same window contradicts: said at once
+        self.contradiction = contradiction(self.resolved, detection)
         return True
 
 
@@ -394,17 +436,22 @@ def contradiction(resolved: Resolved, detection: Detection,
                   source: str = f'the last {WINDOW:g} s of odometry') -> str:
     """Return one line if ``detection`` (of ``source``) decides otherwise than ``resolved``."""
     found = []
-    frame = detection.twist.frame
-    if frame is not None and frame != resolved.twist_frame:
-        t = detection.twist
-        found.append(f'twist frame {frame} (in force: {resolved.twist_frame}; residual child '
+    t = detection.twist
+    if t.frame is not None and t.frame != resolved.twist_frame:
+        found.append(f'twist frame {t.frame} (in force: {resolved.twist_frame}; residual child '
                      f'{t.residual_child:.3f}, world {t.residual_world:.3f} m/s)')
+    elif t.frame is None and t.samples >= MIN_SAMPLES and \
+            t.residual_in(resolved.twist_frame) > MAX_RELATIVE_RESIDUAL * t.speed:
+        found.append(f'the twist read in frame {resolved.twist_frame} does not match the '
+                     f'motion (residual {t.residual_in(resolved.twist_frame):.3f} m/s for an RMS '
+                     f'speed of {t.speed:.3f} m/s)')
     offset = detection.heading.offset
-    if offset is not None and abs(float(wrap(offset - resolved.heading_offset))) > \
-            SNAP_TOLERANCE:
+    apart = abs(float(wrap(offset - resolved.heading_offset))) if offset is not None else 0.0
+    if apart > SNAP_TOLERANCE:
         found.append(f'heading offset {offset:+.4f} rad (in force: '
-                     f'{resolved.heading_offset:+.4f}; a window driven in reverse shows the '
-                     'offset + pi)')
+                     f'{resolved.heading_offset:+.4f}' + (
+                         '; a window driven in reverse shows the offset + pi)'
+                         if apart > math.pi - SNAP_TOLERANCE else ')'))
     if not found:
         return ''
     return (f'conventions contradicted by {source}: '

@@ -116,13 +116,16 @@ def given_contradicted(resolved: conv.Resolved, detection: Optional[conv.Detecti
                        odometry) -> str:
     """Return a warning if the data decide otherwise than conventions given, else ''.
 
-    Only for conventions not detected (``detection`` None: all given in params or by a
-    simulator's metadata): the detectors run anyway, and a convention they decide that
-    differs from the one in force is named (the given one is still used).
+    For the conventions given in params or by a simulator's metadata, also when the other
+    one was detected: the detectors run (or ran) on the whole bag, and a convention they
+    decide that differs from the one in force, or a twist frame in force that does not fit
+    the motion at all, is named (the given one is still used). A detected convention
+    agrees with itself.
     """
-    if detection is not None or len(odometry[0]) < 3:
+    if resolved.source == 'detected' or len(odometry[0]) < 3:
         return ''
-    return conv.contradiction(resolved, _detect(odometry), "the bag's odometry")
+    return conv.contradiction(resolved, detection if detection is not None
+                              else _detect(odometry), "the bag's odometry")
 
 
 def _detect(odometry) -> conv.Detection:
@@ -188,8 +191,11 @@ def extract_bag(path: pathlib.Path, folder: pathlib.Path, config: ExtractConfig,
         state_topics = {name: getattr(c, name).topic for name in STATE_TOPICS}
         wanted = list(state_topics.values()) + list(observation.values())
         sel = bagread.select(reader, wanted)
-        skipped = [f'{t} (unused)' for t in sel.ignored] + \
-            [f'{t} (no type definition)' for t in sel.undecodable]
+        broken = {b.split(' ', 1)[0] for b in reader.broken}  # definitions that do not parse
+        skipped = [f'{t} (unused' + ('; its type definition does not parse)' if t in broken
+                                     else ')') for t in sel.ignored] + \
+            [f'{t} (' + ('its type definition does not parse)' if t.split(' ', 1)[0] in broken
+                         else 'no type definition)') for t in sel.undecodable]
         if skipped:
             warn(f'skipping {len(skipped)} topic(s): {", ".join(skipped)}')
         if sel.missing:
@@ -209,6 +215,11 @@ def extract_bag(path: pathlib.Path, folder: pathlib.Path, config: ExtractConfig,
         contradicted = given_contradicted(resolved, detection, streams['odometry'])
         if contradicted:
             warn(f'{bag_id(path)}: {contradicted}')
+        if detection is not None and 'detected' in resolved.source and \
+                c.conventions.offset is None and not sim_conventions(run):
+            reversing = detection.heading.reverse_warning()
+            if reversing:
+                warn(f'{bag_id(path)}: {reversing}')
         heading_offset = resolved.heading_offset
         dt_ns = int(round(c.dt * grid.NS))
         times = grid.grid_times([s[0] for s, _ in streams.values()],
@@ -228,6 +239,7 @@ def extract_bag(path: pathlib.Path, folder: pathlib.Path, config: ExtractConfig,
             observe(reader, cons, names, observer, c, progress, warn)
     finally:
         reader.close()
+    state_valid = valid.copy()
     if 'image' in observation:
         valid &= observer.image_valid
     if _map_source(observation) != 'none':
@@ -236,6 +248,11 @@ def extract_bag(path: pathlib.Path, folder: pathlib.Path, config: ExtractConfig,
         array.flush()
     del arrays
     table = sequence_table(states, valid, c.horizon, c.stride, c.val_fraction, c.dt)
+    why = invalid_steps(valid, state_valid, observer, observation)
+    if len(table) == 0:
+        raise bagread.BagError(f'no sequence of {c.horizon} valid steps ({why})')
+    if valid.sum() < 0.5 * len(times):
+        warn(f'{bag_id(path)}: {why}')
     for name, array in (('states', states), ('actions', actions), ('stamps', times),
                         ('valid', valid), ('sequences', table)):
         np.save(folder / f'{name}.npy', array)
@@ -254,6 +271,17 @@ def extract_bag(path: pathlib.Path, folder: pathlib.Path, config: ExtractConfig,
             'seconds': seconds}
     write_text_atomic(folder / 'meta.json', json.dumps(meta, indent=1))
     return meta
+
+
+def invalid_steps(valid: np.ndarray, state_valid: np.ndarray, observer, observation) -> str:
+    """Return how many grid steps are valid and which streams made the others invalid."""
+    parts = [f'odometry, steering or cmd missing or stale: {int((~state_valid).sum())}']
+    if 'image' in observation:
+        parts.append(f'no fresh decodable image: {int((~observer.image_valid).sum())}')
+    if _map_source(observation) != 'none':
+        parts.append(f'no local maps: {int((~observer.maps_valid).sum())}')
+    return (f'{int(valid.sum())} of {len(valid)} steps valid; invalid by stream: '
+            + '; '.join(parts) + ' (max_age of each stream in the extract params)')
 
 
 def _detection_meta(detection: Optional[conv.Detection]) -> Optional[Dict]:

@@ -40,8 +40,38 @@ def read_streams(reader, connections: list, topics: Dict[str, str], progress: Pr
     progress(count % 500)
     if bad:
         warn(f'{bad} malformed state/command messages skipped')
-    return {name: grid.sort_stream(np.array(s, np.int64), np.array(v, np.float64))
-            for name, (s, v) in data.items()}
+    out = {}
+    for name, (s, v) in data.items():
+        stamps, values = np.array(s, np.int64), np.array(v, np.float64)
+        disorder = stamp_disorder(stamps, values)
+        if disorder:
+            warn(f'{topics[name]}: {disorder}')
+        out[name] = grid.sort_stream(stamps, values)
+    return out
+
+
+def stamp_disorder(stamps: np.ndarray, values: np.ndarray) -> str:
+    """Return what is wrong with a stream's header stamps in bag order, in words, or ''.
+
+    Stamps that run backwards (a clock reset, a replayed or spliced recording) and one stamp
+    for messages of different content are both taken in stamp order (the first of a
+    duplicated stamp kept), which is wrong data if the stamps are: the user should know.
+    """
+    found = []
+    back = np.diff(stamps) < 0
+    if back.any():
+        worst = float(-np.diff(stamps).min()) / grid.NS
+        found.append(f'{int(back.sum())} header stamps run backwards in bag order (by up to '
+                     f'{worst:.3f} s)')
+    same = np.diff(np.sort(stamps, kind='stable')) == 0
+    if same.any():
+        order = np.argsort(stamps, kind='stable')
+        ordered = values[order]
+        differ = same & np.any(ordered[1:] != ordered[:-1], axis=tuple(range(1, values.ndim)))
+        if differ.any():
+            found.append(f'{int(differ.sum())} messages share a stamp with another of '
+                         'different content (the first is kept)')
+    return ('; '.join(found) + '; the stream is used in stamp order') if found else ''
 
 
 def states_on_grid(streams, times: np.ndarray, config: ExtractConfig,

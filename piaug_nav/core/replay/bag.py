@@ -77,15 +77,14 @@ def remap_table(entries) -> Dict[str, str]:
 
 
 def _open_reader(path: pathlib.Path):
-    from rosbags.highlevel import AnyReader
     from rosbags.typesys import get_typestore, Stores
+    from piaug_nav.core.data.bagread import open_any
     if not path.exists():
         raise BagError(f'bag {path} does not exist')
     if not (path.is_file() or path.is_dir()):  # a FIFO or device: the reader would block
         raise BagError(f'bag {path} is not a regular file or a bag directory')
-    try:
-        reader = AnyReader([path], default_typestore=get_typestore(Stores.ROS2_JAZZY))
-        reader.open()
+    try:  # a broken type definition costs its topic only (bagread.open_any)
+        reader = open_any(path, get_typestore(Stores.ROS2_JAZZY))
     except Exception as exc:  # noqa: B902 - rosbags raises several types for bad files
         raise BagError(f'cannot read bag {path}: {_one_line(exc)}') from None
     return reader

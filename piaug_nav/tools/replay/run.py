@@ -64,14 +64,29 @@ class ReplayRun:
     record: bool = False  # an MCAP bag of the run in <out>/recording (piaug_nav.core.recording)
 
 
-def read_odometry(source: BagSource) -> Tuple[rp.RecordedOdometry, np.ndarray]:
+def odometry_topic(run: ReplayRun) -> str:
+    """Return the odometry topic the nodes will take: the conventions file's, else ODOM.
+
+    mppi_node's ``topics.odometry`` in the conventions file (the file every node gets after
+    its own params) names it, as a relative name of the bag's topic.
+    """
+    if not run.conventions:
+        return ODOM
+    from piaug_nav.core.config import read_params
+    name = read_params(paths.resolve(run.conventions), 'mppi_node', missing_ok=True).get(
+        'topics.odometry')
+    return '/' + str(name).lstrip('/') if name else ODOM
+
+
+def read_odometry(source: BagSource, topic: str = ODOM
+                  ) -> Tuple[rp.RecordedOdometry, np.ndarray]:
     """Return the bag's odometry in the played window and its quaternions (N, 4) x, y, z, w.
 
     The velocity is the twist as recorded (its frame is the bag's convention).
     """
     rows, frame = [], None
     for plan, _, data in source.messages():
-        if plan.name != ODOM or data is None:
+        if plan.name != topic or data is None:
             continue
         m = source.jazzy.deserialize_cdr(data, 'nav_msgs/msg/Odometry')
         frame = m.header.frame_id if frame is None else frame
@@ -79,7 +94,7 @@ def read_odometry(source: BagSource) -> Tuple[rp.RecordedOdometry, np.ndarray]:
         rows.append((m.header.stamp.sec + m.header.stamp.nanosec * 1e-9, p.x, p.y, p.z,
                      q.x, q.y, q.z, q.w, v.x, v.y, v.z))
     if len(rows) < 2:
-        raise UserError(f'bag {source.path} has no {ODOM} odometry in the played window')
+        raise UserError(f'bag {source.path} has no {topic} odometry in the played window')
     a = np.array(rows)
     a = a[np.argsort(a[:, 0], kind='stable')]
     yaw = quaternion_to_yaw(a[:, 4:8])
@@ -141,9 +156,10 @@ def run_replay(run: ReplayRun, out_dir: pathlib.Path,
     out_dir = given_out.resolve()  # children run in the share dir
     cfg = ReplayConfig(bag=str(pathlib.Path(run.bag).resolve()), rate=run.rate,
                        start_offset=run.start, duration=run.duration)
+    odom_topic = odometry_topic(run)
     source = open_source(cfg, pathlib.Path(run.bag))
     try:
-        (odom, quaternions), window = read_odometry(source), source.duration
+        (odom, quaternions), window = read_odometry(source, odom_topic), source.duration
         counts = _window_counts(source)
     finally:
         source.close()
@@ -178,7 +194,7 @@ def run_replay(run: ReplayRun, out_dir: pathlib.Path,
     wall0, error = time.monotonic(), ''
     with Supervisor(out_dir / 'logs') as sup:
         try:
-            graph = stack.start_monitor(sup, out_dir, MONITORED)
+            graph = stack.start_monitor(sup, out_dir, monitored(odom_topic))
             nodes = tuple(n for n in GRAPHS['replay'] if n != 'bag_replay_node')
             for name in nodes:
                 stack.start_node(sup, name, extra, node_params[name])
@@ -207,7 +223,7 @@ def run_replay(run: ReplayRun, out_dir: pathlib.Path,
     except (OSError, ValueError, KeyError):
         pass
     return _write(run, out_dir, odom, window, counts, resolved, wps_file, cpu,
-                  time.monotonic() - wall0, error)
+                  time.monotonic() - wall0, error, odom_topic)
 
 
 def open_source(cfg: ReplayConfig, given: pathlib.Path) -> BagSource:
@@ -245,7 +261,15 @@ def _initial_pose(odom: rp.RecordedOdometry, offset: float) -> list:
     return [float(p[0]), float(p[1]), float(p[2]), 0.0, 0.0, float(odom.yaw[0] + offset)]
 
 
-def _write(run, out_dir, odom, window, counts, resolved, wps_file, cpu, wall, error):
+def monitored(odom_topic: str) -> Dict[str, str]:
+    """Return MONITORED with the bag's odometry topic in the place of ODOM."""
+    out = {k: v for k, v in MONITORED.items() if k != ODOM}
+    out[odom_topic] = MONITORED[ODOM]
+    return out
+
+
+def _write(run, out_dir, odom, window, counts, resolved, wps_file, cpu, wall, error,
+           odom_topic=ODOM):
     records = load_records(out_dir / 'records.npz')
     try:
         stats = json.loads((out_dir / 'replay_stats.json').read_text())
@@ -262,7 +286,8 @@ def _write(run, out_dir, odom, window, counts, resolved, wps_file, cpu, wall, er
         'twist_frame': resolved.twist_frame, 'conventions_from': resolved.source,
         'waypoints': wps_file, 'error': error, 'cpu_seconds': cpu,
         'topics': rp.topic_rates(records, bag_counts, window),
-        'latency': rp.latency(records['/cmd'], records.get(ODOM), records.get('/local_costmap'),
+        'latency': rp.latency(records['/cmd'], records.get(odom_topic),
+                              records.get('/local_costmap'),
                               records.get(CLOUD)) if '/cmd' in records else {},
         'control': (rp.control_misses(empty, 10.0, run.rate, window)
                     if empty is not None and len(empty) else {}),
