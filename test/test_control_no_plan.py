@@ -108,3 +108,48 @@ def test_a_vehicle_outside_its_costmap_is_not_driven():
                           '[-25.0, 25.0] m')
     assert step(5, 25.1, 0.0).status is Status.STALE_INPUT  # just off its edge
     assert step(6, 0.0, 0.0).status is Status.OK  # back on it
+
+
+def test_a_human_intervention_pauses_the_output_and_resets_the_plan():
+    """Intervention: nothing published (the human drives), STOPPED, no stall, plan reset."""
+    controller, ok = _driving(ToyModel())
+    controller._still_since = 0.4  # as if standing still: an intervention is no stall
+    paused = controller.step(0.5, Inputs(state=state_at(0.0, 0.0, 0.0, 2.0), state_time=0.5,
+                                         intervention=True))
+    assert paused.status is Status.STOPPED and not paused.publish
+    assert (paused.throttle, paused.steer) == (0.0, 0.0)
+    assert 'human intervention' in paused.reason
+    assert (controller.mppi.nominal == 0.0).all(), 'the nominal plan starts again from zero'
+    assert controller._still_since is None and controller.stalls == 0
+    resumed = controller.step(0.6, Inputs(state=state_at(0.0, 0.0, 0.0, 2.0), state_time=0.6))
+    assert resumed.status is Status.OK and resumed.publish
+
+
+@pytest.mark.parametrize('name, stale', [
+    ('odometry', {'state_time': -1.0}),
+    ('steering feedback', {'steering_time': -1.0}),
+    ('costmap', {'costmap_time': -1.0}),
+])
+def test_check_stops_on_each_stale_input_and_waits_on_each_missing_one(name, stale):
+    """``check`` (the watchdog's and the recheck after a solve): pure, throttle 0."""
+    config = ControllerConfig(require_costmap=True, require_steering=True,
+                              mppi=cc.MPPIConfig(num_samples=64, horizon=15))
+    controller = Controller(ToyModel(), config)
+    controller.set_mission(Mission(Waypoints(np.array([[12.0, 4.0, 0.0]]), np.zeros(1),
+                                             np.full(1, 3.0))))
+    controller.last_steer = 0.3
+    grid = CostGrid(torch.zeros(10, 10), torch.tensor([-2.5, -2.5]), 0.5)
+    fresh = {'state': state_at(0.0, 0.0, 0.0, 2.0), 'state_time': 1.0, 'steering_time': 1.0,
+             'costmap': grid, 'costmap_time': 1.0}
+    assert controller.check(1.05, Inputs(**fresh)) is None
+    nominal = controller.mppi.nominal.clone()
+    stop = controller.check(1.05, Inputs(**{**fresh, **stale}))
+    assert stop.status is Status.STALE_INPUT and stop.publish
+    assert stop.throttle == 0.0 and stop.steer == 0.3, 'throttle 0, the steer held'
+    assert stop.reason == f'stale input: {name} 2.05 s old'
+    assert torch.equal(controller.mppi.nominal, nominal), 'check touches no MPPI state'
+    missing = {'odometry': {'state': None}, 'steering feedback': {'steering_time': -math.inf},
+               'costmap': {'costmap': None}}[name]
+    wait = controller.check(1.05, Inputs(**{**fresh, **missing}))
+    assert wait.status is Status.STALE_INPUT and not wait.publish and wait.throttle == 0.0
+    assert wait.reason == f'waiting for {name}'

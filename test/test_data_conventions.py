@@ -167,6 +167,46 @@ def test_online_detector_names_a_contradiction_on_the_window_that_decides():
     assert 'heading offset +1.5708 rad (in force: +0.0000)' in det.contradiction
 
 
+def test_a_world_twist_is_rotated_into_the_child_frame_in_3d():
+    """Pitch 0.2 and yaw 0.7: v_c = R^T v_w and w_c = R^T w_w for both parts of the twist."""
+    cp, sp, cy, sy = math.cos(0.1), math.sin(0.1), math.cos(0.35), math.sin(0.35)
+    # q = Rz(0.7) * Ry(0.2) as x, y, z, w
+    q = np.array([[-sy * sp, cy * sp, sy * cp, cy * cp]])
+    r = conv.quaternion_matrices(q)[0]
+    v_w, w_w = np.array([[1.0, 2.0, 0.5]]), np.array([[0.3, -0.2, 0.9]])
+    v_c, w_c = conv.twist_to_child(q, v_w, w_w, 'world')
+    np.testing.assert_allclose(v_c[0], r.T @ v_w[0], atol=1e-12)
+    np.testing.assert_allclose(w_c[0], r.T @ w_w[0], atol=1e-12)
+    assert abs(w_c[0, 0] - w_w[0, 0]) > 0.05  # pitch mixes the axes: not the identity
+    # a quaternion 30 % too long is normalised before it rotates anything
+    np.testing.assert_allclose(conv.quaternion_matrices(1.3 * q)[0], r, atol=1e-12)
+
+
+def test_one_moving_sample_short_of_min_samples_is_undecidable():
+    t, p, q, twist = circle(math.pi / 2, 'world', rate=50.0, duration=2.0)
+    n = conv.MIN_SAMPLES
+    # the longest prefix whose central differences give n - 1 moving samples, and one more
+    k = max(k for k in range(3, len(t)) if len(conv._moving(t[:k], p[:k])[0]) == n - 1)
+    assert len(conv._moving(t[:k + 1], p[:k + 1])[0]) == n
+    d = conv.detect(t[:k], p[:k], q[:k], twist[:k])
+    assert d.twist.frame is None and d.heading.offset is None
+    assert f'only {n - 1} odometry samples' in d.twist.reason
+    enough = conv.detect(t[:k + 1], p[:k + 1], q[:k + 1], twist[:k + 1])
+    assert enough.twist.frame == 'world' and enough.heading.offset == pytest.approx(math.pi / 2)
+
+
+def test_online_detector_starts_over_when_the_clock_jumps_back():
+    t, p, q, twist = circle(math.pi / 2, 'world', duration=4.0)
+    det = conv.OnlineDetector(conv.ConventionsConfig(), every=1_000_000)  # never decides
+    for i in range(len(t)):
+        det.add(1000.0 + t[i], p[i], q[i], twist[i])
+    assert len(det._t) == len(t)
+    det.add(10.0, p[0], q[0], twist[0])  # a replay restarted: 990 s back
+    assert det._t == [10.0], 'the old window is dropped'
+    det.add(9.5, p[0], q[0], twist[0])  # half a second back: out of order, skipped
+    assert det._t == [10.0]
+
+
 def test_online_detector_waits_then_decides_once():
     t, p, q, twist = circle(math.pi / 2, 'world')
     det = conv.OnlineDetector(conv.ConventionsConfig())

@@ -201,6 +201,53 @@ def test_batch_loss_labels_b_p_with_the_kbm_of_the_state_the_network_saw(method)
     assert losses.physics_loss(predicted_p, wrong, stats.kbm_scale).item() > 1e-2
 
 
+@pytest.mark.parametrize('lambda_pi', [0.5, 0.25])
+def test_lambda_pi_weighs_a_physics_loss_that_is_not_zero(lambda_pi):
+    """Eq. 2f with L_P clearly above 0 (a network that predicts the raw state's rollout)."""
+    config = KBMConfig()
+    b = _Batch()
+    b.state, b.actions, b.targets = b.state.double(), b.actions.double(), b.targets.double()
+    kbm = KBMModelFile(config).double()
+
+    def raw_rollout(state, state_p, image, maps, actions):  # B_P ignored: L_P > 0 for PIAug
+        zeros = torch.zeros(len(state), 1, dtype=torch.float64)
+        return kbm.rollout(zeros, state, actions), kbm.rollout(zeros, state, actions)
+    cfg = TrainConfig(method='piaug', network=SMALL, lambda_pi=lambda_pi)
+    stats = Statistics({}, torch.ones(16, dtype=torch.float64),
+                       torch.ones(5, dtype=torch.float64), 0)
+    constants = torch.tensor(config.constants(), dtype=torch.float64)
+    scales = torch.tensor([2.5, 3.0, 3.5, 4.0], dtype=torch.float64)
+    loss, l_d, l_p = batch_loss(raw_rollout, b, scales, cfg, stats, constants, config)
+    assert l_p.item() > 1e-2
+    assert loss.item() == pytest.approx(l_d.item() + lambda_pi * l_p.item(), rel=1e-12)
+
+
+def test_training_draws_the_configured_augmentation_scales(monkeypatch, tmp_path):
+    """The PIAug train loop hands batch_loss scales from U(aug_low, aug_high), not others."""
+    from helpers import tiny_bag
+
+    from piaug_nav.core.config import load_config
+    from piaug_nav.core.training import train as train_module
+    (tmp_path / 'data').mkdir()
+    data = tiny_bag.tiny_dataset(tmp_path / 'data')
+    cfg = load_config(tiny_bag.train_params(tmp_path / 'train.yaml', epochs=1), 'train',
+                      TrainConfig)
+    cfg = dataclasses.replace(cfg, method='piaug', data=str(data), aug_low=1.7, aug_high=1.9,
+                              out=str(tmp_path / 'm.pt'), checkpoint=str(tmp_path / 'm.ckpt'))
+    seen = []
+    real = train_module.batch_loss
+
+    def spy(runner, b, scales, *args):
+        seen.append(scales.clone())
+        return real(runner, b, scales, *args)
+    monkeypatch.setattr(train_module, 'batch_loss', spy)
+    train_module.train(cfg, show_progress=False)
+    drawn = torch.cat(seen)
+    assert len(seen) >= 1 and drawn.numel() >= 2
+    assert float(drawn.min()) >= 1.7 and float(drawn.max()) < 1.9
+    assert float(drawn.std()) > 0, 'one scale per sequence, not one for all'
+
+
 def test_physics_path_is_x_p_then_its_kbm_rollout_as_network_states():
     # B_P's path for the statistics: X_P, then Eq. 2b's KBM rollout mapped back to 16-d with
     # pitch, roll and z held (the KBM model file maps its rollout the same way)

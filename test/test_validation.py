@@ -34,6 +34,50 @@ def test_hand_computed_cases():
         validation.grid_size('costmap', 2001, 2000, LIMITS)  # 4.002e6 > 4e6 cells
 
 
+@pytest.mark.parametrize('field, value, reason', [
+    ('position', [0.0, 1e6, 0.0], 'odometry position implausible'),  # y, not only x
+    ('position', [0.0, 0.0, -1e6], 'odometry position implausible'),
+    ('position', [math.nan, 0.0, 0.0], 'odometry position non-finite'),
+    ('linear', [0.0, 41.0, 0.0], 'odometry speed implausible'),  # 41 > 40 m/s, sideways
+    ('linear', [0.0, 0.0, math.inf], 'odometry twist non-finite'),
+    ('angular', [0.0, 0.0, -10.5], 'odometry angular rate implausible'),
+    ('quaternion', [0.0, 0.0, 0.0, 0.9], 'not a unit quaternion'),  # 10 % short
+])
+def test_each_odometry_reason_by_hand(field, value, reason):
+    sample = {'position': [1.0, 2.0, 0.0], 'quaternion': [0.0, 0.0, 0.0, 1.0],
+              'linear': [3.0, 0.0, 0.0], 'angular': [0.0, 0.0, 0.2]}
+    validation.odometry(**sample)  # the valid sample passes
+    with pytest.raises(InvalidInput, match=reason):
+        validation.odometry(**{**sample, field: value})
+    assert validation.odometry(**{**sample, 'linear': [0.0, 39.9, 0.0]}) is not None
+
+
+def test_steering_stamps_and_planar_origins_by_hand():
+    assert validation.steering(-450.0) == -450.0
+    with pytest.raises(InvalidInput, match='Talon range'):
+        validation.steering(-451.0)  # the magnitude, both signs
+    with pytest.raises(InvalidInput, match='steering non-finite'):
+        validation.steering(math.nan)
+    with pytest.raises(InvalidInput, match='odometry stamp non-finite'):
+        validation.stamp('odometry', math.nan, NOW)
+    assert validation.stamp('odometry', NOW - 1e6, NOW) == NOW - 1e6  # old: the watchdog's
+    s = math.sin(0.02 / 2)  # a 0.02 rad tilt about x, or about y: either is not planar
+    for tilted in ([s, 0.0, 0.0, math.cos(0.01)], [0.0, s, 0.0, math.cos(0.01)]):
+        with pytest.raises(InvalidInput, match='orientation not planar'):
+            validation.planar_quaternion('costmap', tilted, LIMITS)
+    yaw = validation.planar_quaternion('costmap', [0.0, 0.0, math.sin(0.5), math.cos(0.5)],
+                                       LIMITS)
+    np.testing.assert_allclose(yaw, [0.0, 0.0, math.sin(0.5), math.cos(0.5)])
+
+
+def test_jump_check_measures_the_time_either_way():
+    jumps = validation.JumpCheck(LIMITS)  # 5 m + 40 m/s * |dt|
+    jumps(1.0, [0, 0, 0])
+    jumps(0.9, [8.9, 0, 0])  # a stamp 0.1 s earlier (reordered): |dt| = 0.1 s allows 9 m
+    with pytest.raises(InvalidInput, match='position jump'):
+        jumps(0.9, [18.0, 0, 0])  # 9.1 m from 8.9 at dt 0
+
+
 def test_jump_check_allows_what_max_speed_allows():
     jumps = validation.JumpCheck(LIMITS)  # 5 m + 40 m/s * dt
     jumps(0.0, [0, 0, 0])
