@@ -94,6 +94,19 @@ def test_lockstep_advances_only_when_the_graph_answered():
     assert len(steps) == 4 and loop.phase == 'barriers'
 
 
+def test_waiting_names_the_party_the_clock_waits_for_and_since_when():
+    loop, sim, clock, steps = make_loop()
+    assert loop.waiting(0.0) == ('', 0.0)
+    loop.poll(1.0)  # waits for the controller's answer to t0 from wall 1.0
+    assert loop.waiting(3.5) == ('controller', 2.5)
+    loop.on_status(sim.start_ns, 1, 'waiting for odometry')
+    loop.poll(4.0)  # then for the sweep's barrier
+    assert loop.waiting(4.0)[0] == 'costmap' and loop.waiting(9.0) == ('costmap', 5.0)
+    loop.on_barrier('costmap', sim.now_ns)
+    loop.poll(9.5)
+    assert loop.waiting(9.5)[0] == 'controller'
+
+
 def test_a_hold_is_no_partys_delay():
     loop, sim, clock, steps = make_loop(controller_timeout=10.0, startup_timeout=10.0,
                                         absent_after=1)  # the first answer: startup_timeout

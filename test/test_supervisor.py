@@ -66,6 +66,18 @@ def test_stop_escalates_from_sigint_to_sigkill(tmp_path):
     assert not sup.alive('polite')
 
 
+def test_stop_all_stops_the_last_started_first_and_a_stop_last_child_after_all(tmp_path):
+    code = 'import time; print("UP", flush=True); time.sleep(120)'
+    with Supervisor(tmp_path, domain_id=13) as sup:
+        for name, last in (('monitor', False), ('recorder', True), ('node', False)):
+            sup.start(name, [PY, '-c', code], stop_last=last)
+        assert sup.wait_until(lambda: all('UP' in c.tail() for c in sup.children.values()),
+                              timeout=30)
+        codes = sup.stop_all()
+        assert list(codes) == ['node', 'monitor', 'recorder']
+        assert not any(sup.alive(name) for name in codes)
+
+
 def test_kill_is_a_stop_not_a_death_and_a_name_can_be_restarted(tmp_path):
     with Supervisor(tmp_path, domain_id=13) as sup:
         sup.start('node', [PY, '-c', 'import time; time.sleep(60)'])

@@ -5,6 +5,7 @@ import time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from nav_msgs.msg import OccupancyGrid, Odometry
 import numpy as np
+import pytest
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import PointCloud2
 from test_costmap_node import _feed, _feed_ins, _publisher, HERE, INS, LIDAR, SIM
@@ -49,6 +50,19 @@ def last_arrival(settled_pairs) -> float:
 
 def node_status(arrays, name):
     return [s for a in arrays for s in a.status if s.name == name]
+
+
+@pytest.mark.parametrize('lidar_frame', ['', 'velodyne_1'])
+def test_the_mounts_are_on_tf_static_before_any_sweep(launch, ros_client, lidar_frame):
+    """No input at all: the camera's mount at once, the lidar's too when its frame is set."""
+    node = launch('costmap_node', 'costmap_node', params='params/costmap_node.yaml',
+                  ros_args=[*SIM] + (['-p', f'lidar_frame:={lidar_frame}'] if lidar_frame
+                                     else []))  # '' is the default
+    static = ros_client.subscribe(TFMessage, '/tf_static', LATCHED)
+    assert ros_client.spin_until(lambda: len(static) >= 1, 10.0), node.output()
+    want = {('vehicle', 'multisense/left_camera_optical_frame')}
+    assert set(transforms(static)) == (want | {('vehicle', 'velodyne_1')} if lidar_frame
+                                       else want)
 
 
 def test_costmap_node_publishes_tf_and_static_tf(launch, ros_client):

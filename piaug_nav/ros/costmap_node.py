@@ -83,13 +83,16 @@ class CostmapNode(ReasonWarnings, Node):
                                                  RELIABLE)
                            if self.config.publish_registered_points else None)
         self.tf_pub = self.static_pub = None
-        self.static_sent = False
+        self.static_lidar: Optional[str] = None  # the lidar frame /tf_static holds
         if self.config.publish_tf and TFMessage is None:
             self.get_logger().warning('tf2_msgs is not installed: TF is not published '
                                       '(kiss/odometry carries the same pose)')
         elif self.config.publish_tf:
             self.tf_pub = self.create_publisher(TFMessage, '/tf', 100)
             self.static_pub = self.create_publisher(TFMessage, '/tf_static', LATCHED)
+            # the mounts at once (the camera's, and the lidar's when its frame is set), not
+            # after the first mapped sweep: a viewer has the sensor frames while inputs wait
+            self.publish_static(self.get_clock().now().to_msg(), self.config.lidar_frame)
         self.memory.subscribe(PointCloud2, 'velodyne_1/velodyne_points', self.on_cloud,
                               qos_profile_sensor_data)
         if self.config.pose_source != 'kiss':
@@ -161,8 +164,8 @@ class CostmapNode(ReasonWarnings, Node):
         except Exception as exc:  # noqa: B902 - a bad sweep must not stop the costmap
             result = Skipped(stamp, f'{type(exc).__name__}: {exc}', 'error')
         if isinstance(result, Skipped):  # one warning per kind; per reason for a missing INS
-            self.warn(result.reason if result.kind == 'no ins' else result.kind,
-                      f'skipped a cloud at {stamp:.3f}: {result.reason}')
+            self.warn(result.reason if result.kind == 'no ins' else result.kind,  # the kind
+                      f'skipped a cloud ({result.kind}) at {stamp:.3f}: {result.reason}')
             return
         registered, costmap = result
         if registered.note:
@@ -196,11 +199,18 @@ class CostmapNode(ReasonWarnings, Node):
         c = self.config
         self.tf_pub.publish(TFMessage(transforms=[
             transform_msg(pose, stamp, c.odom_frame, c.vehicle_frame)]))
-        if not self.static_sent:  # latched: once is enough
-            self.static_pub.publish(TFMessage(transforms=[transform_msg(
-                self.pipeline.odometry.mount, stamp, c.vehicle_frame, lidar_frame),
-                transform_msg(camera_pose(), stamp, c.vehicle_frame, c.camera_frame)]))
-            self.static_sent = True
+        if self.static_lidar != lidar_frame:  # the clouds' frame, first known now
+            self.publish_static(stamp, lidar_frame)
+
+    def publish_static(self, stamp, lidar_frame: str) -> None:
+        """Publish the mounts on /tf_static: one latched message holds them all (depth 1)."""
+        c = self.config
+        transforms = [transform_msg(camera_pose(), stamp, c.vehicle_frame, c.camera_frame)]
+        if lidar_frame:
+            transforms.insert(0, transform_msg(self.pipeline.odometry.mount, stamp,
+                                               c.vehicle_frame, lidar_frame))
+        self.static_pub.publish(TFMessage(transforms=transforms))
+        self.static_lidar = lidar_frame
 
 
 def main(args=None) -> None:

@@ -75,6 +75,7 @@ class MPPINode(ReasonWarnings, Node):
         self.solve_started: Optional[float] = None
         self.last_cmd: Optional[float] = None
         self.last_throttle = 0.0
+        self.last_status: Optional[Status] = None  # of the last published decision
         self.odom_frame: Optional[str] = None  # the frame of the first accepted odometry
         self.odom_time = -math.inf  # when the odometry in use was valid (node clock, s)
         self.jumps = validation.JumpCheck(self.limits)
@@ -332,7 +333,9 @@ class MPPINode(ReasonWarnings, Node):
                                             decision.plan)
                     else:  # the inputs may have gone stale while it solved
                         decision = self.controller.check(self.now(), self.inputs) or decision
-                self.publish(decision)
+                header = self.publish(decision, markers=False)
+            if header is not None:  # built outside the lock: the inputs' callbacks go on
+                self.markers.publish(decision, header)
         finally:
             with self.lock:
                 self.solve_started = None
@@ -379,9 +382,14 @@ class MPPINode(ReasonWarnings, Node):
         for pub in (self.cmd_pub, self.status_pub):
             pub.wait_for_all_acked(Duration(seconds=1.0))
 
-    def publish(self, d: Decision, force: bool = False) -> None:
+    def publish(self, d: Decision, force: bool = False, markers: bool = True
+                ) -> Optional[Header]:
+        """Publish a decision: /cmd (if it says so), status, plan, markers (``markers``).
+
+        :return: the header used, None while closing
+        """
         if self.closing and not force:
-            return
+            return None
         stamp = self.get_clock().now().to_msg()
         throttle = min(max(d.throttle, 0.0), 1.0) if math.isfinite(d.throttle) else 0.0
         steer = min(max(d.steer, -1.0), 1.0) if math.isfinite(d.steer) else 0.0
@@ -392,9 +400,14 @@ class MPPINode(ReasonWarnings, Node):
             self.cmd_pub.publish(cmd)
             self.last_cmd, self.last_throttle = self.now(), throttle
         self.diagnostics.controller(d.status.name, d.reason, d.plan.solve_ms if d.plan else None)
-        if d.status is not Status.OK or d.reason.startswith(STALL_REASON):
+        if d.status is Status.DONE and self.last_status is not Status.DONE:
+            self.get_logger().info(f'DONE: {d.reason}')  # once, not a warning every tick
+        self.last_status = d.status
+        if d.status not in (Status.OK, Status.DONE):
             self.warn(f'status {d.status.name} {d.reason.split(":")[0]}',
                       f'{d.status.name}: {d.reason}')
+        elif d.reason.startswith(STALL_REASON):  # counted as 'stalled', not as 'OK'
+            self.warn(f'status {d.status.name} {STALL_REASON}', d.reason)
         self.status_pub.publish(self._status(d, stamp, throttle if d.publish else 0.0,
                                              steer if d.publish else 0.0))
         if d.plan is not None:
@@ -403,7 +416,10 @@ class MPPINode(ReasonWarnings, Node):
                     and self.rollouts_pub.get_subscription_count() > 0):
                 for states in d.plan.samples[:self.cfg.publish_rollouts]:
                     self.rollouts_pub.publish(self._path(states, stamp))
-        self.markers.publish(d, Header(stamp=stamp, frame_id=self.frame_id))
+        header = Header(stamp=stamp, frame_id=self.frame_id)
+        if markers:
+            self.markers.publish(d, header)
+        return header
 
     def _status(self, d: Decision, stamp, throttle: float, steer: float) -> MPPIStatus:
         mission = self.controller.mission

@@ -59,6 +59,7 @@ from piaug_nav.ros.common import message_class, raw_stamp, run_node
 from piaug_nav.ros.params import declare_config
 
 QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+LOCKSTEP_WAIT_WARN = 2.0  # s (wall) the lockstep clock may wait for one party before WARN
 _FIELD_TYPES = {np.dtype(np.float32): PointField.FLOAT32, np.dtype(np.uint16): PointField.UINT16}
 CLOUD_FIELDS = [PointField(name=n, offset=sm.VELODYNE_DTYPE.fields[n][1],
                            datatype=_FIELD_TYPES[sm.VELODYNE_DTYPE.fields[n][0]], count=1)
@@ -192,7 +193,7 @@ class SimNode(Node):
     def ground_truth(self) -> Odometry:
         snap = self.sim.snapshot()
         data = msgs.OdometryData(0.0, snap.position, quaternion(*snap.euler), snap.linear,
-                                 snap.angular, 'odom', 'vehicle')
+                                 snap.angular, 'odom', self.cfg.truth_frame)  # as on /tf
         out = msgs.numpy_to_odometry(data)
         out.header = header(snap.stamp_ns, 'odom')
         return out
@@ -234,9 +235,22 @@ class SimNode(Node):
 
     def on_drop_odometry(self, msg: Bool) -> None:
         self.drop_odometry = bool(msg.data)
-        self.diagnostics.report(1 if msg.data else 0,
-                                'odometry withheld (fault injection)' if msg.data else '')
+        self._report_health(time.monotonic())
         self.get_logger().warning(f'odometry {"withheld" if msg.data else "restored"}')
+
+    def _report_health(self, wall: float) -> None:
+        """WARN while the odometry is withheld or the lockstep clock waits unusually long.
+
+        The other nodes' diagnostics run on the simulated clock, which stands still while
+        lockstep waits: their input ages do not grow then. This node's wall clock does, so
+        it is the one that says the loop is stuck (and for what).
+        """
+        problems = ['odometry withheld (fault injection)'] if self.drop_odometry else []
+        if not self.realtime and self.listened:
+            what, seconds = self.loop.waiting(wall)
+            if seconds > LOCKSTEP_WAIT_WARN:
+                problems.append(f'lockstep clock waiting {seconds:.1f} s (wall) for {what}')
+        self.diagnostics.report(1 if problems else 0, '; '.join(problems))
 
     def on_diagnostics(self, msg: DiagnosticArray) -> None:
         """Keep each node's matched counts; end the hold once ``hold_for`` is heard.
@@ -298,6 +312,7 @@ class SimNode(Node):
             if self._holding():
                 return
             self.loop.poll(time.monotonic())
+            self._report_health(time.monotonic())
         if self.loop.finished:
             self.finish()
 

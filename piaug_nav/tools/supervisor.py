@@ -150,6 +150,7 @@ class Child:
                                       preexec_fn=_default_signals)
         self.started = time.monotonic()
         self.stopping = False
+        self.stop_last = False  # Supervisor.stop_all stops it after the others
         self.last_cpu = float('nan')  # CPU seconds when it was stopped
 
     @property
@@ -229,8 +230,12 @@ class Supervisor:
         return int(self.env['ROS_DOMAIN_ID'])
 
     def start(self, name: str, cmd: Sequence[str],
-              env: Optional[Mapping[str, str]] = None) -> Child:
-        """Start ``cmd`` as child ``name`` (a name in use must have exited first)."""
+              env: Optional[Mapping[str, str]] = None, stop_last: bool = False) -> Child:
+        """Start ``cmd`` as child ``name`` (a name in use must have exited first).
+
+        ``stop_last``: ``stop_all`` stops it after every other child (a recorder, which
+        should hear the others' last messages).
+        """
         old = self.children.get(name)
         if old is not None and old.alive():
             raise RuntimeError(f'{name} is already running')
@@ -238,6 +243,7 @@ class Supervisor:
             old.log.close()
         child = Child(name, cmd, self.log_dir / f'{name}.log', {**self.env, **(env or {})},
                       self.cwd)
+        child.stop_last = stop_last
         self.children[name] = child
         return child
 
@@ -296,9 +302,14 @@ class Supervisor:
         return self.children[name].stop(self.stop_timeout)
 
     def stop_all(self) -> Dict[str, Optional[int]]:
-        """Stop every child, the last started first; return their exit codes."""
-        return {name: self.children[name].stop(self.stop_timeout)
-                for name in reversed(list(self.children))}
+        """Stop every child, the last started first, ``stop_last`` ones after the rest.
+
+        :return: the exit code of each child, in the order they were stopped
+        """
+        names = list(self.children)[::-1]
+        order = [n for n in names if not self.children[n].stop_last] + \
+            [n for n in names if self.children[n].stop_last]
+        return {name: self.children[name].stop(self.stop_timeout) for name in order}
 
 
 class GraphFile:

@@ -186,6 +186,12 @@ class SimLoop:
         self.cmd, self.cmd_ns = (throttle, steer), self.now_ns
         self.command.seen(stamp_ns)
 
+    def waiting(self, wall: float) -> Tuple[str, float]:
+        """Return (what the clock waits for, for how many wall seconds), or ('', 0.0)."""
+        gates = [*self.barriers.values(), self.controller, self.command]
+        waits = [(g.name, wall - g.since) for g in gates if g.target is not None]
+        return max(waits, key=lambda w: w[1], default=('', 0.0))
+
     def held(self, seconds: float) -> None:
         """Go on after ``seconds`` of wall time spent holding the clock (``hold_at``).
 

@@ -40,7 +40,8 @@ def start_recorder(sup: Supervisor, bag: pathlib.Path, topics: Dict[str, str],
               'use_sim_time': use_sim_time}
     sup.start('recorder_node', [sys.executable, '-m', 'piaug_nav.ros.recorder_node',
                                 '--ros-args'] + [w for k, v in params.items()
-                                                 for w in ('-p', f'{k}:={_param_text(v)}')])
+                                                 for w in ('-p', f'{k}:={_param_text(v)}')],
+              stop_last=True)  # hears the controller's last status (STOPPED) and /cmd
 
 
 def wait_for_graph(sup: Supervisor, graph: GraphFile, names: Iterable[str],
