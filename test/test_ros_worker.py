@@ -42,6 +42,28 @@ def test_submit_is_refused_while_a_job_runs_and_accepted_after():
     assert w.close(WAIT)
 
 
+def test_the_running_job_may_queue_the_next_one_and_nobody_else_may():
+    """mppi_node answers a tick that came during a solve by queueing it from the solve."""
+    ran, release, started = [], threading.Event(), threading.Event()
+    w = None
+
+    def job(n):
+        ran.append(n)
+        if n == 1:
+            started.set()
+            release.wait(WAIT)
+            assert w.submit(2)  # from the job's own thread: queued, runs next
+            assert not w.submit(3), 'one queued job at most'
+    errors = []  # the job's own assertions fail here, not on the worker thread unseen
+    w = Worker(job, 'solver', on_error=errors.append)
+    assert w.submit(1)
+    assert started.wait(WAIT)
+    assert not w.submit(9), 'another thread is refused while the job runs'
+    release.set()
+    assert _until(lambda: ran == [1, 2] and not w.busy)
+    assert errors == [] and w.close(WAIT)
+
+
 def test_an_escaping_error_goes_to_on_error_and_the_thread_goes_on():
     errors, ran = [], []
 

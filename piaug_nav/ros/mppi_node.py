@@ -76,6 +76,7 @@ class MPPINode(ReasonWarnings, Node):
         self.last_cmd: Optional[float] = None
         self.last_throttle = 0.0
         self.last_status: Optional[Status] = None  # of the last published decision
+        self.tick_missed = False  # a control tick came while the solve still ran
         self.odom_frame: Optional[str] = None  # the frame of the first accepted odometry
         self.odom_time = -math.inf  # when the odometry in use was valid (node clock, s)
         self.jumps = validation.JumpCheck(self.limits)
@@ -286,9 +287,17 @@ class MPPINode(ReasonWarnings, Node):
     # ------------------------------------------------------------------ control
     @contained('control')
     def on_timer(self) -> None:
-        """Start a solve on the solver thread, unless one still runs (the watchdog sees it)."""
+        """Start a solve on the solver thread, unless one still runs (the watchdog sees it).
+
+        A tick that comes while the solve runs is answered when it ends (``solve`` starts the
+        next one at once): under the simulator's lockstep clock every tick must get its
+        status, and the clock does not move on (nor fire this timer again) until it does.
+        """
         with self.lock:
-            if self.closing or self.solve_started is not None:
+            if self.closing:
+                return
+            if self.solve_started is not None:
+                self.tick_missed = True
                 return
             if not self.conventions.ready:  # auto, not decided yet: stand still and say why
                 return self.publish(Decision(True, 0.0, 0.0, Status.STALE_INPUT,
@@ -339,6 +348,9 @@ class MPPINode(ReasonWarnings, Node):
         finally:
             with self.lock:
                 self.solve_started = None
+                again, self.tick_missed = self.tick_missed, False
+            if again:  # a tick came while this ran: answer it now, from this thread
+                self.on_timer()
 
     @contained('watchdog')
     def on_watchdog(self) -> None:

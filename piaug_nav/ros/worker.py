@@ -20,9 +20,10 @@ from typing import Callable, Optional, Tuple
 class Worker:
     """Run ``job(*args)`` for each submitted ``args`` on one daemon thread, one at a time.
 
-    ``submit`` never blocks: it returns False while a job runs or after ``close``. The job
-    contains its own errors (an escaping exception is passed to ``on_error`` and the thread
-    goes on).
+    ``submit`` never blocks: it returns False while a job runs or after ``close``, except from
+    the running job itself, which may queue the next one (it runs when this one returns). The
+    job contains its own errors (an escaping exception is passed to ``on_error`` and the
+    thread goes on).
     """
 
     def __init__(self, job: Callable[..., None], name: str,
@@ -41,9 +42,13 @@ class Worker:
             return self._busy or self._pending is not None
 
     def submit(self, *args) -> bool:
-        """Queue one job; False (and nothing queued) while one is queued or running, or closed."""
+        """Queue one job; False (and nothing queued) while one is queued or running, or closed.
+
+        The running job may queue one more from its own thread.
+        """
         with self._cv:
-            if self._closed or self._busy or self._pending is not None:
+            own = threading.current_thread() is self._thread
+            if self._closed or (self._busy and not own) or self._pending is not None:
                 return False
             self._pending = args
             self._cv.notify()
