@@ -48,3 +48,35 @@ def test_the_odometry_topic_is_the_conventions_files(tmp_path):
     own = tmp_path / 'conventions.yaml'
     own.write_text('mppi_node:\n  ros__parameters:\n    topics: {odometry: odom}\n')
     assert odometry_topic(ReplayRun(bag='b.bag', model='m.pt', conventions=str(own))) == '/odom'
+
+
+def test_the_bags_own_tf_children_decide_whether_costmap_node_publishes_tf(tmp_path):
+    """A bag's /tf of other frames keeps costmap_node's TF; one that moves `vehicle` ends it."""
+    from rosbags.rosbag2 import Writer
+    from rosbags.typesys import get_typestore, Stores
+
+    from piaug_nav.core.replay.bag import BagSource, ReplayConfig
+    from piaug_nav.tools.replay.run import _tf_children, costmap_tf
+    store = get_typestore(Stores.ROS2_JAZZY)
+    T = store.types
+
+    def write(path, child):
+        tf = T['tf2_msgs/msg/TFMessage'](transforms=[T['geometry_msgs/msg/TransformStamped'](
+            header=T['std_msgs/msg/Header'](stamp=T['builtin_interfaces/msg/Time'](
+                sec=1, nanosec=0), frame_id='odom'), child_frame_id=child,
+            transform=T['geometry_msgs/msg/Transform'](
+                translation=T['geometry_msgs/msg/Vector3'](x=0.0, y=0.0, z=0.0),
+                rotation=T['geometry_msgs/msg/Quaternion'](x=0.0, y=0.0, z=0.0, w=1.0)))])
+        with Writer(path, version=8) as writer:
+            con = writer.add_connection('/tf', 'tf2_msgs/msg/TFMessage', typestore=store)
+            for k in range(3):
+                writer.write(con, 10 ** 9 * (1 + k),
+                             store.serialize_cdr(tf, 'tf2_msgs/msg/TFMessage'))
+    for child in ('base_link', 'vehicle'):
+        write(tmp_path / child, child)
+        source = BagSource(ReplayConfig(bag=str(tmp_path / child)))
+        try:
+            assert _tf_children(source) == {child}
+            assert costmap_tf(_tf_children(source)) == (child != 'vehicle')
+        finally:
+            source.close()

@@ -25,6 +25,7 @@ from piaug_nav.core.errors import UserError
 from piaug_nav.core.fileio import write_text_atomic
 from piaug_nav.core.geometry import quaternion_to_yaw
 from piaug_nav.core.graph import GRAPHS
+from piaug_nav.core.mapping.pipeline import CostmapNodeConfig
 from piaug_nav.core.records import load_records
 from piaug_nav.core.replay.bag import BagError, BagSource, NS, ReplayConfig
 from piaug_nav.core.waypoints import save_waypoints, Waypoints
@@ -161,6 +162,7 @@ def run_replay(run: ReplayRun, out_dir: pathlib.Path,
     try:
         (odom, quaternions), window = read_odometry(source, odom_topic), source.duration
         counts = _window_counts(source)
+        bag_children = _tf_children(source) if '/tf' in counts else set()
     finally:
         source.close()
     from piaug_nav.core.data.conventions import log_line, twist_to_child
@@ -180,7 +182,7 @@ def run_replay(run: ReplayRun, out_dir: pathlib.Path,
     node_params = {
         'costmap_node': {'use_sim_time': True, 'initial_pose': pose,
                          'publish_registered_points': True,
-                         'publish_tf': '/tf' not in counts, **given},  # the bag's own TF, if any
+                         'publish_tf': costmap_tf(bag_children), **given},
         'map_node': {'use_sim_time': True, 'initial_pose': pose,
                      'use_registered_points': True},
         'mppi_node': {'use_sim_time': True, 'model_path': paths.absolute(run.model),
@@ -247,6 +249,32 @@ def open_source(cfg: ReplayConfig, given: pathlib.Path) -> BagSource:
             raise UserError(f'bag {given} {reason}' if reason.startswith('is ')
                             else f'cannot read bag {given}: {reason}') from None
         raise
+
+
+def costmap_tf(bag_children: set) -> bool:
+    """Whether costmap_node publishes its odom -> vehicle TF in a replay.
+
+    Yes unless the bag's own /tf (played too) moves that vehicle frame: one transform with
+    two publishers would jump between them. A bag's TF of other frames stays beside it.
+    """
+    return CostmapNodeConfig().vehicle_frame not in bag_children
+
+
+def _tf_children(source: BagSource, limit: int = 500) -> set:
+    """Return the child frames of the bag's /tf transforms (its first ``limit`` messages)."""
+    children, seen = set(), 0
+    for plan, _, data in source.messages():
+        if plan.out != '/tf' or data is None:
+            continue
+        try:
+            msg = source.jazzy.deserialize_cdr(data, 'tf2_msgs/msg/TFMessage')
+        except Exception:  # noqa: B902 - a bag's own odd /tf: no frames taken from it
+            continue
+        children.update(t.child_frame_id for t in msg.transforms)
+        seen += 1
+        if seen >= limit:
+            break
+    return children
 
 
 def _window_counts(source: BagSource) -> Dict[str, int]:
