@@ -77,12 +77,18 @@ def test_a_bad_bag_among_good_ones_still_reports_the_good_ones(bags, tmp_path):
     assert report['conventions']['detection']['residual_child'] is None
 
 
-def test_given_conventions_the_bag_contradicts_are_flagged(bags, tmp_path):
-    wrong = tmp_path / 'wrong.yaml'
-    wrong.write_text('extract:\n  ros__parameters:\n    conventions: '
-                     '{twist_frame: child, heading_offset: 0.0}\n')
-    result = _inspect(bags['tartandrive'], '--params', ROOT / 'params' / 'extract.yaml', wrong)
+def _inspect_with(bag, tmp_path, settings: str):
+    """Inspect ``bag`` with extract params holding ``settings`` (YAML lines); exit 0."""
+    params = tmp_path / 'given.yaml'
+    params.write_text('extract:\n  ros__parameters:\n' + settings)
+    result = _inspect(bag, '--params', ROOT / 'params' / 'extract.yaml', params)
     assert result.returncode == 0, result.stderr
+    return result
+
+
+def test_given_conventions_the_bag_contradicts_are_flagged(bags, tmp_path):
+    result = _inspect_with(bags['tartandrive'], tmp_path, '    conventions: '
+                           '{twist_frame: child, heading_offset: 0.0}\n')
     assert "- WARNING: conventions contradicted by the bag's odometry: twist frame world" \
         in result.stdout
     assert 'contradicted' not in _inspect(bags['tartandrive']).stdout  # detected: agrees
@@ -90,11 +96,8 @@ def test_given_conventions_the_bag_contradicts_are_flagged(bags, tmp_path):
 
 def test_every_reason_a_bag_is_not_ready_is_in_the_verdict(bags, tmp_path):
     """A stream slower than its max_age and a contradicted convention: both named."""
-    params = tmp_path / 'strict.yaml'
-    params.write_text('extract:\n  ros__parameters:\n    image: {max_age: 0.05}\n'
-                      '    conventions: {heading_offset: 0.0}\n')
-    result = _inspect(bags['tartandrive'], '--params', ROOT / 'params' / 'extract.yaml', params)
-    assert result.returncode == 0, result.stderr
+    result = _inspect_with(bags['tartandrive'], tmp_path, '    image: {max_age: 0.05}\n'
+                           '    conventions: {heading_offset: 0.0}\n')
     verdict = [line for line in result.stdout.splitlines() if line.startswith('**Verdict')]
     assert len(verdict) == 1 and 'NOT READY for extract: ' in verdict[0]
     assert 'FPV image (/multisense/left/image_rect_color) at 10.0' in verdict[0]

@@ -109,19 +109,25 @@ def test_an_undecidable_bag_is_refused_in_one_line_unless_given(tmp_path):
     assert given.returncode == 0, given.stderr
 
 
-def test_given_conventions_the_data_contradict_are_named_and_kept(tartandrive):
-    """Conventions set by hand are used, but a bag that says otherwise gets one warning."""
-    root, _, _ = tartandrive
-    (root / 'wrong.yaml').write_text('extract:\n  ros__parameters:\n    conventions: '
-                                     '{twist_frame: child, heading_offset: 0.0}\n')
-    result = _extract(root / 'td.bag', root / 'ds_wrong', root / 'no_maps.yaml',
-                      root / 'wrong.yaml')
+def _contradicted(root, name: str, conventions: str) -> str:
+    """Extract the fixture with ``conventions`` given; return its one contradiction line."""
+    (root / f'{name}.yaml').write_text('extract:\n  ros__parameters:\n    conventions: '
+                                       f'{conventions}\n')
+    result = _extract(root / 'td.bag', root / f'ds_{name}', root / 'no_maps.yaml',
+                      root / f'{name}.yaml')
     assert result.returncode == 0, result.stderr
     lines = [line for line in result.stderr.splitlines() if 'contradicted' in line]
     assert len(lines) == 1, result.stderr
-    assert "conventions contradicted by the bag's odometry" in lines[0]
-    assert 'twist frame world (in force: child' in lines[0]
-    assert 'heading offset +1.5708 rad (in force: +0.0000' in lines[0]
+    return lines[0]
+
+
+def test_given_conventions_the_data_contradict_are_named_and_kept(tartandrive):
+    """Conventions set by hand are used, but a bag that says otherwise gets one warning."""
+    root, _, _ = tartandrive
+    line = _contradicted(root, 'wrong', '{twist_frame: child, heading_offset: 0.0}')
+    assert "conventions contradicted by the bag's odometry" in line
+    assert 'twist frame world (in force: child' in line
+    assert 'heading offset +1.5708 rad (in force: +0.0000' in line
     meta = json.loads((root / 'ds_wrong' / 'bags' / 'td' / 'meta.json').read_text())
     assert meta['twist_frame'] == 'child' and meta['heading_offset'] == 0.0  # as given
     (root / 'right.yaml').write_text('extract:\n  ros__parameters:\n    conventions: '
@@ -133,16 +139,9 @@ def test_given_conventions_the_data_contradict_are_named_and_kept(tartandrive):
 
 def test_a_given_offset_is_checked_while_the_twist_frame_is_detected(tartandrive):
     """Only one convention given, the other ``auto``: the given one is still checked."""
-    root, _, _ = tartandrive
-    (root / 'offset0.yaml').write_text('extract:\n  ros__parameters:\n    conventions: '
-                                       '{heading_offset: 0.0}\n')
-    result = _extract(root / 'td.bag', root / 'ds_offset0', root / 'no_maps.yaml',
-                      root / 'offset0.yaml')
-    assert result.returncode == 0, result.stderr
-    lines = [line for line in result.stderr.splitlines() if 'contradicted' in line]
-    assert len(lines) == 1, result.stderr
-    assert 'heading offset +1.5708 rad (in force: +0.0000)' in lines[0]
-    assert 'reverse' not in lines[0] and 'twist frame world (in force' not in lines[0]
+    line = _contradicted(tartandrive[0], 'offset0', '{heading_offset: 0.0}')
+    assert 'heading offset +1.5708 rad (in force: +0.0000)' in line
+    assert 'reverse' not in line and 'twist frame world (in force' not in line
 
 
 def test_a_bag_without_one_valid_sequence_is_an_error_naming_the_stream(tartandrive):
