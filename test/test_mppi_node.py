@@ -206,3 +206,70 @@ def test_model_dt_that_disagrees_with_control_rate_stops_at_start_up(tmp_path, r
     code = proc.wait(timeout=60)
     line = assert_one_error_line(code, proc.output(), 'has dt 0.1 s but control_rate is 20.0 Hz')
     assert line.startswith('[FATAL]') and 'Traceback' not in line
+
+
+def _slow_ticks(sim, n_steps: int, odometry: bool) -> None:
+    """Advance the clock ``n_steps`` steps at once, not waiting for any answer (a solve runs)."""
+    for _ in range(n_steps):
+        sim.t_ns += sim.STEP_NS
+        t = sim.t_ns * 1e-9
+        sim.clock.publish(Clock(clock=Time(sec=sim.t_ns // 10**9, nanosec=sim.t_ns % 10**9)))
+        if odometry:
+            data = msgs.OdometryData(t, np.zeros(3), np.array([0.0, 0.0, 0.0, 1.0]),
+                                     np.array([1.0, 0, 0]), np.zeros(3), 'odom', 'vehicle')
+            sim.odom.publish(msgs.numpy_to_odometry(data))
+            sim.last_odom_ns = sim.t_ns
+        sim.steer.publish(Float32(data=0.0))
+        sim.client.spin_for(0.002)  # the node takes each step in turn: 16 steps in ~50 ms
+
+
+# a solve of 65536 samples takes far longer (about 0.2 s of wall time here) than the ~50 ms
+# in which the test moves the simulated clock 0.8 s on from the tick: it runs meanwhile
+SLOW = ['-p', 'use_sim_time:=true', '-p', 'mppi.num_samples:=65536']
+
+
+def test_the_watchdog_stops_a_solve_that_runs_past_its_budget(launch, ros_client):
+    """Inputs fresh, the solve still running 0.5 s (simulated) on: NO_PLAN, throttle 0."""
+    node = launch('mppi_node', 'mppi_node', params=PARAMS, ros_args=SLOW)
+    sim = SimClock(ros_client)
+    sim.start_inputs()
+    ticks = sim.ticks(6)
+    assert sim.statuses[ticks[-1]].status == MPPIStatus.OK, node.output()
+    assert sim.cmds[ticks[-1]].twist.linear.x > 0, 'the set-up must be driving'
+    sim.ticks(1)  # a tick: its solve starts now ...
+    start = sim.t_ns
+    _slow_ticks(sim, 16, odometry=True)  # ... and the clock runs 0.8 s on meanwhile
+    assert ros_client.spin_until(lambda: any(
+        'solve running' in s.reason for t, s in sim.statuses.items() if t > start), 30), \
+        node.output()
+    stop = min(t for t, s in sim.statuses.items() if t > start and 'solve running' in s.reason)
+    assert sim.statuses[stop].status == MPPIStatus.NO_PLAN
+    assert 'over the 500 ms budget: stopped' in sim.statuses[stop].reason
+    assert sim.cmds[stop].twist.linear.x == 0.0
+    assert (stop - start) * 1e-9 > 0.5 - 1e-9, 'not before the budget was spent'
+    assert ros_client.spin_until(lambda: any(  # the late result is dropped, not driven
+        'result dropped' in s.reason for t, s in sim.statuses.items() if t > start), 30)
+    assert all(c.twist.linear.x == 0.0 for t, c in sim.cmds.items() if t > start)
+    assert node.alive()
+
+
+def test_inputs_gone_stale_during_a_solve_stop_its_result(launch, ros_client):
+    """The odometry stops while a solve runs: its plan is not published as OK."""
+    node = launch('mppi_node', 'mppi_node', params=PARAMS,
+                  ros_args=SLOW + ['-p', 'solve_budget:=30.0'])  # no budget stop
+    sim = SimClock(ros_client)
+    every = ros_client.subscribe(MPPIStatus, 'mppi/status', 200)  # all, not one per stamp
+    sim.start_inputs()
+    ticks = sim.ticks(6)
+    assert sim.statuses[ticks[-1]].status == MPPIStatus.OK, node.output()
+    sim.ticks(1)
+    start, seen = sim.t_ns, len(every)
+    _slow_ticks(sim, 16, odometry=False)  # 0.8 s without odometry (timeout 0.5 s)
+    sim.odometry = False
+    sim.ticks(2)  # answered only once the solve has ended (a tick during it waits for it)
+    after = [s for s in every[seen:] if _ns(s.header.stamp) > start]
+    assert after and not any(s.status == MPPIStatus.OK for s in after), \
+        [(_ns(s.header.stamp), s.status, s.reason) for s in after]
+    assert all(s.status == MPPIStatus.STALE_INPUT and 'odometry' in s.reason for s in after)
+    assert all(c.twist.linear.x == 0.0 for t, c in sim.cmds.items() if t > start)
+    assert node.alive()
