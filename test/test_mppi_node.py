@@ -273,3 +273,23 @@ def test_inputs_gone_stale_during_a_solve_stop_its_result(launch, ros_client):
     assert all(s.status == MPPIStatus.STALE_INPUT and 'odometry' in s.reason for s in after)
     assert all(c.twist.linear.x == 0.0 for t, c in sim.cmds.items() if t > start)
     assert node.alive()
+
+
+def test_a_repeated_clock_gets_the_answer_again(launch, ros_client):
+    """sim_node repeats /clock while it waits for a tick's status: the status goes again."""
+    node = launch('mppi_node', 'mppi_node', params=PARAMS, ros_args=['-p', 'use_sim_time:=true'])
+    sim = SimClock(ros_client)
+    every = ros_client.subscribe(MPPIStatus, 'mppi/status', 200)
+    sim.start_inputs()
+    tick = sim.ticks(5)[-1]
+    assert sim.statuses[tick].status == MPPIStatus.OK, node.output()
+    assert ros_client.spin_until(lambda: any(_ns(s.header.stamp) == tick for s in every), 10)
+    before = [s for s in every if _ns(s.header.stamp) == tick]
+    sim.clock.publish(Clock(clock=Time(sec=tick // 10**9, nanosec=tick % 10**9)))  # again
+    assert ros_client.spin_until(lambda: len([s for s in every if _ns(s.header.stamp) == tick])
+                                 > len(before), 10), node.output()
+    again = [s for s in every if _ns(s.header.stamp) == tick][-1]
+    assert again.status == MPPIStatus.OK and again.solve_time_ms == before[0].solve_time_ms
+    assert 'status sent again' in node.output()
+    sim.ticks(2)  # and the loop goes on as before
+    assert node.alive()

@@ -22,6 +22,7 @@ import copy
 import math
 import sys
 import threading
+import time
 from typing import Optional
 
 from geometry_msgs.msg import TwistStamped
@@ -32,6 +33,7 @@ from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.qos import (DurabilityPolicy, qos_profile_sensor_data, QoSProfile,
                        ReliabilityPolicy)
+from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Image
 from std_msgs.msg import Bool, Float32, Header
 import torch
@@ -125,6 +127,13 @@ class MPPINode(ReasonWarnings, Node):
         self.solver = Worker(self.solve, 'mppi_solve')
         self.create_timer(self.period, self.on_timer)
         self.create_timer(self.period, self.on_watchdog)
+        # Under a simulated clock that repeats its time (lockstep, waiting for this node's
+        # answer), the last answer is sent again, or the tick is decided if nothing answered
+        # it (on_clock)
+        self.last_answer: Optional[tuple] = None  # (stamp ns, /cmd or None, status)
+        self.last_clock_ns, self.clock_since = -1, 0.0  # its time, first seen (wall, s)
+        if self.get_parameter('use_sim_time').value:
+            self.create_subscription(Clock, '/clock', self.on_clock, 10)
         self.markers = markers.PlanMarkers(self, self.controller)  # mppi/markers, if watched
         self.diagnostics = diagnostics.attach(self, [topics.odometry] + (  # /diagnostics, 1 Hz
             [topics.costmap] if self.cfg.require_costmap else []) + (
@@ -352,6 +361,43 @@ class MPPINode(ReasonWarnings, Node):
             if again:  # a tick came while this ran: answer it now, from this thread
                 self.on_timer()
 
+    @contained('clock')
+    def on_clock(self, msg: Clock) -> None:
+        """Answer a tick the simulated clock repeats (see ``__init__``).
+
+        sim_node's lockstep repeats /clock (every ``republish_clock`` s of wall time) while
+        it waits for the controller's status of a tick. A repeat of a time this node already
+        answered means the answer did not arrive: the same status and /cmd go again (no new
+        solve). A repeated tick that nothing answered and no solve is running for means the
+        control timer did not fire for it (seen with rclpy's simulated-time timers, outside
+        audit of 2026-12-24): it is decided now, as the timer would have.
+        """
+        t = msg.clock.sec * 1_000_000_000 + msg.clock.nanosec
+        period_ns = int(round(self.period * 1e9))
+        wall = time.monotonic()
+        with self.lock:
+            repeat = t == self.last_clock_ns
+            if not repeat:
+                self.last_clock_ns, self.clock_since = t, wall
+            if not repeat or self.closing or self.solve_started is not None:
+                return
+            answer = self.last_answer
+            if answer is not None and answer[0] == t:
+                if answer[1] is not None:
+                    self.cmd_pub.publish(answer[1])
+                self.status_pub.publish(answer[2])
+                self.warn('answer repeated', f'the clock repeated {t * 1e-9:.2f} s: its '
+                          'status sent again (the simulator had not received it)')
+                return
+            # a tick the timer has had 1.5 periods of wall time to fire for (a duplicate
+            # clock message right after the first, as a bag may hold, is no repeat of waiting)
+            unanswered = t % period_ns == 0 and (answer is None or answer[0] < t) \
+                and wall - self.clock_since > 1.5 * self.period
+        if unanswered:
+            self.warn('tick repeated', f'the clock repeated the tick {t * 1e-9:.2f} s that '
+                      'the control timer did not fire for: decided now')
+            self.on_timer()
+
     @contained('watchdog')
     def on_watchdog(self) -> None:
         """Stop the vehicle when inputs are stale or a solve runs over budget.
@@ -420,8 +466,11 @@ class MPPINode(ReasonWarnings, Node):
                       f'{d.status.name}: {d.reason}')
         elif d.reason.startswith(STALL_REASON):  # counted as 'stalled', not as 'OK'
             self.warn(f'status {d.status.name} {STALL_REASON}', d.reason)
-        self.status_pub.publish(self._status(d, stamp, throttle if d.publish else 0.0,
-                                             steer if d.publish else 0.0))
+        status = self._status(d, stamp, throttle if d.publish else 0.0,
+                              steer if d.publish else 0.0)
+        self.status_pub.publish(status)
+        self.last_answer = (stamp.sec * 1_000_000_000 + stamp.nanosec,
+                            cmd if d.publish else None, status)
         if d.plan is not None:
             self.plan_pub.publish(self._path(d.plan.states, stamp))
             if (d.plan.samples is not None and self.rollouts_pub is not None
