@@ -285,11 +285,16 @@ def test_a_repeated_clock_gets_the_answer_again(launch, ros_client):
     assert sim.statuses[tick].status == MPPIStatus.OK, node.output()
     assert ros_client.spin_until(lambda: any(_ns(s.header.stamp) == tick for s in every), 10)
     before = [s for s in every if _ns(s.header.stamp) == tick]
-    sim.clock.publish(Clock(clock=Time(sec=tick // 10**9, nanosec=tick % 10**9)))  # again
-    assert ros_client.spin_until(lambda: len([s for s in every if _ns(s.header.stamp) == tick])
-                                 > len(before), 10), node.output()
+
+    def answered_again():
+        return len([s for s in every if _ns(s.header.stamp) == tick]) > len(before)
+    for _ in range(50):  # repeated every 0.2 s, as sim_node does (the solve may still be ending)
+        sim.clock.publish(Clock(clock=Time(sec=tick // 10**9, nanosec=tick % 10**9)))
+        if ros_client.spin_until(answered_again, 0.2):
+            break
+    assert answered_again(), node.output()
     again = [s for s in every if _ns(s.header.stamp) == tick][-1]
     assert again.status == MPPIStatus.OK and again.solve_time_ms == before[0].solve_time_ms
-    assert 'status sent again' in node.output()
+    assert ros_client.spin_until(lambda: 'status sent again' in node.output(), 10)  # logged
     sim.ticks(2)  # and the loop goes on as before
     assert node.alive()
