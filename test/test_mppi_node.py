@@ -223,8 +223,9 @@ def _slow_ticks(sim, n_steps: int, odometry: bool) -> None:
         sim.client.spin_for(0.002)  # the node takes each step in turn: 16 steps in ~50 ms
 
 
-# a solve of 131072 samples takes far longer (about 0.4 s of wall time here) than the ~50 ms
-# in which the test moves the simulated clock 0.8 s on from the tick: it runs meanwhile
+# a solve of 131072 samples takes far longer (0.2 s at 65536 here, twice the samples about
+# twice that) than the ~50 ms in which the test moves the simulated clock 0.8 s on from the
+# tick: it runs meanwhile
 SLOW = ['-p', 'use_sim_time:=true', '-p', 'mppi.num_samples:=131072']
 
 

@@ -56,7 +56,7 @@ def test_the_bags_own_tf_children_decide_whether_costmap_node_publishes_tf(tmp_p
     from rosbags.typesys import get_typestore, Stores
 
     from piaug_nav.core.replay.bag import BagSource, ReplayConfig
-    from piaug_nav.tools.replay.run import _tf_children, costmap_tf
+    from piaug_nav.tools.replay.run import _window_counts, costmap_tf
     store = get_typestore(Stores.ROS2_JAZZY)
     T = store.types
 
@@ -76,7 +76,8 @@ def test_the_bags_own_tf_children_decide_whether_costmap_node_publishes_tf(tmp_p
         write(tmp_path / child, child)
         source = BagSource(ReplayConfig(bag=str(tmp_path / child)))
         try:
-            assert _tf_children(source) == {child}
-            assert costmap_tf(_tf_children(source)) == (child != 'vehicle')
+            counts, children = _window_counts(source)
+            assert counts == {'/tf': 3} and children == {child}
+            assert costmap_tf(children) == (child != 'vehicle')
         finally:
             source.close()

@@ -107,8 +107,12 @@ class Health:
             entry.last = now
             entry.last_ms, entry.max_ms = ms, max(entry.max_ms, ms)
             entry.recent.append(now)
-            while entry.recent and entry.recent[0] < now - self.config.rate_window:
-                entry.recent.popleft()
+            self._trim(entry, now)
+
+    def _trim(self, entry: _Input, now: float) -> None:
+        """Forget the arrivals of ``entry`` older than the rate window (lock held)."""
+        while entry.recent and entry.recent[0] < now - self.config.rate_window:
+            entry.recent.popleft()
 
     def timed(self, name: str, ms: float) -> None:
         """Record one run of a timer callback (or any timed step) that took ``ms``."""
@@ -142,8 +146,7 @@ class Health:
             values: List[Tuple[str, str]] = []
             for name, e in self.inputs.items():
                 age = now - e.last
-                while e.recent and e.recent[0] < now - self.config.rate_window:
-                    e.recent.popleft()  # an input that stopped: its rate falls to 0
+                self._trim(e, now)  # an input that stopped: its rate falls to 0
                 values += [(f'{name} age s', _fmt(age) if e.count else 'never'),
                            (f'{name} rate Hz', _fmt(rate(e.recent))),
                            (f'{name} count', str(e.count)),

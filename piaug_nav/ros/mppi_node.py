@@ -77,7 +77,6 @@ class MPPINode(ReasonWarnings, Node):
         self.solve_started: Optional[float] = None
         self.last_cmd: Optional[float] = None
         self.last_throttle = 0.0
-        self.last_status: Optional[Status] = None  # of the last published decision
         self.tick_missed = False  # a control tick came while the solve still ran
         self.odom_frame: Optional[str] = None  # the frame of the first accepted odometry
         self.odom_time = -math.inf  # when the odometry in use was valid (node clock, s)
@@ -458,9 +457,9 @@ class MPPINode(ReasonWarnings, Node):
             self.cmd_pub.publish(cmd)
             self.last_cmd, self.last_throttle = self.now(), throttle
         self.diagnostics.controller(d.status.name, d.reason, d.plan.solve_ms if d.plan else None)
-        if d.status is Status.DONE and self.last_status is not Status.DONE:
+        if d.status is Status.DONE and (self.last_answer is None
+                                        or self.last_answer[2].status != MPPIStatus.DONE):
             self.get_logger().info(f'DONE: {d.reason}')  # once, not a warning every tick
-        self.last_status = d.status
         if d.status not in (Status.OK, Status.DONE):
             self.warn(f'status {d.status.name} {d.reason.split(":")[0]}',
                       f'{d.status.name}: {d.reason}')

@@ -6,7 +6,7 @@ fields (decoded), and every odometry message (decoded) for the conventions detec
 (``data.conventions``). The streams ``extract`` needs are those of its parameters.
 """
 
-from typing import Dict, List
+from typing import Dict, List, Tuple
 
 import numpy as np
 
@@ -17,23 +17,17 @@ from piaug_nav.core.data.extract import sim_conventions, sim_metadata
 NS = 1e-9
 
 
-def _needed(config: ExtractConfig, topics: List[str]) -> Dict[str, str]:
-    """Return {stream: topic} of what extract reads from a bag with these topics."""
+def _streams(config: ExtractConfig) -> Dict[str, Tuple[str, float]]:
+    """Return {stream: (topic, max_age s)} of what extract reads from a bag."""
     c = config
-    out = {'odometry': c.odometry.topic, 'steering feedback': c.steering.topic,
-           'cmd': c.cmd.topic}
+    out = {'odometry': (c.odometry.topic, c.odometry.max_age),
+           'steering feedback': (c.steering.topic, c.steering.max_age),
+           'cmd': (c.cmd.topic, c.cmd.max_age)}
     if c.image.topic:
-        out['FPV image'] = c.image.topic
+        out['FPV image'] = (c.image.topic, c.image.max_age)
     if c.maps.source in ('auto', 'lidar'):  # a bag's own map topics are refused
-        out['lidar'] = c.maps.lidar_topic
+        out['lidar'] = (c.maps.lidar_topic, c.maps.max_age)
     return out
-
-
-def _max_ages(config: ExtractConfig) -> Dict[str, float]:
-    """Return {stream: max_age s} of the streams of :func:`_needed` (the held value's age)."""
-    c = config
-    return {'odometry': c.odometry.max_age, 'steering feedback': c.steering.max_age,
-            'cmd': c.cmd.max_age, 'FPV image': c.image.max_age, 'lidar': c.maps.max_age}
 
 
 def _problems(topics: Dict[str, Dict], needed: Dict[str, str], present: Dict[str, bool],
@@ -44,7 +38,7 @@ def _problems(topics: Dict[str, Dict], needed: Dict[str, str], present: Dict[str
     whose mean period exceeds its ``max_age``: most grid steps would be invalid.
     """
     found = []
-    ages = _max_ages(config)
+    ages = {name: age for name, (_, age) in _streams(config).items()}
     for name, topic in needed.items():
         if not present[name]:
             continue
@@ -111,7 +105,7 @@ def inspect_bag(path, config: ExtractConfig) -> Dict:
         odometry = _odometry(reader, config.odometry.topic)
     finally:
         reader.close()
-    needed = _needed(config, list(topics))
+    needed = {name: topic for name, (topic, _) in _streams(config).items()}
     present = {name: topic in topics and topics[topic]['count'] > 0
                for name, topic in needed.items()}
     given = sim_conventions(sim_metadata(path) if config.use_sim_metadata else None)

@@ -192,10 +192,11 @@ def extract_bag(path: pathlib.Path, folder: pathlib.Path, config: ExtractConfig,
         wanted = list(state_topics.values()) + list(observation.values())
         sel = bagread.select(reader, wanted)
         broken = {b.split(' ', 1)[0] for b in reader.broken}  # definitions that do not parse
-        skipped = [f'{t} (unused' + ('; its type definition does not parse)' if t in broken
-                                     else ')') for t in sel.ignored] + \
-            [f'{t} (' + ('its type definition does not parse)' if t.split(' ', 1)[0] in broken
-                         else 'no type definition)') for t in sel.undecodable]
+        bad = 'its type definition does not parse'
+        skipped = [f'{t} (unused; {bad})' if t in broken else f'{t} (unused)'
+                   for t in sel.ignored] + \
+            [f'{t} ({bad})' if t.split(' ', 1)[0] in broken else f'{t} (no type definition)'
+             for t in sel.undecodable]
         if skipped:
             warn(f'skipping {len(skipped)} topic(s): {", ".join(skipped)}')
         if sel.missing:

@@ -58,14 +58,13 @@ def stamp_disorder(stamps: np.ndarray, values: np.ndarray) -> str:
     duplicated stamp kept), which is wrong data if the stamps are: the user should know.
     """
     found = []
-    back = np.diff(stamps) < 0
-    if back.any():
-        worst = float(-np.diff(stamps).min()) / grid.NS
-        found.append(f'{int(back.sum())} header stamps run backwards in bag order (by up to '
-                     f'{worst:.3f} s)')
-    same = np.diff(np.sort(stamps, kind='stable')) == 0
+    steps = np.diff(stamps)
+    if (steps < 0).any():
+        found.append(f'{int((steps < 0).sum())} header stamps run backwards in bag order (by '
+                     f'up to {float(-steps.min()) / grid.NS:.3f} s)')
+    order = np.argsort(stamps, kind='stable')
+    same = np.diff(stamps[order]) == 0
     if same.any():
-        order = np.argsort(stamps, kind='stable')
         ordered = values[order]
         differ = same & np.any(ordered[1:] != ordered[:-1], axis=tuple(range(1, values.ndim)))
         if differ.any():

@@ -161,8 +161,7 @@ def run_replay(run: ReplayRun, out_dir: pathlib.Path,
     source = open_source(cfg, pathlib.Path(run.bag))
     try:
         (odom, quaternions), window = read_odometry(source, odom_topic), source.duration
-        counts = _window_counts(source)
-        bag_children = _tf_children(source) if '/tf' in counts else set()
+        counts, bag_children = _window_counts(source)
     finally:
         source.close()
     from piaug_nav.core.data.conventions import log_line, twist_to_child
@@ -260,28 +259,23 @@ def costmap_tf(bag_children: set) -> bool:
     return CostmapNodeConfig().vehicle_frame not in bag_children
 
 
-def _tf_children(source: BagSource, limit: int = 500) -> set:
-    """Return the child frames of the bag's /tf transforms (its first ``limit`` messages)."""
-    children, seen = set(), 0
+def _window_counts(source: BagSource, tf_limit: int = 500) -> Tuple[Dict[str, int], set]:
+    """Return (messages per played topic, child frames of the bag's /tf) in one pass.
+
+    The child frames come from the first ``tf_limit`` /tf messages.
+    """
+    counts: Dict[str, int] = {}
+    children = set()
     for plan, _, data in source.messages():
-        if plan.out != '/tf' or data is None:
+        counts[plan.out] = counts.get(plan.out, 0) + 1
+        if plan.out != '/tf' or data is None or counts['/tf'] > tf_limit:
             continue
         try:
             msg = source.jazzy.deserialize_cdr(data, 'tf2_msgs/msg/TFMessage')
         except Exception:  # noqa: B902 - a bag's own odd /tf: no frames taken from it
             continue
         children.update(t.child_frame_id for t in msg.transforms)
-        seen += 1
-        if seen >= limit:
-            break
-    return children
-
-
-def _window_counts(source: BagSource) -> Dict[str, int]:
-    counts: Dict[str, int] = {}
-    for plan, _, _ in source.messages():
-        counts[plan.out] = counts.get(plan.out, 0) + 1
-    return counts
+    return counts, children
 
 
 def _initial_pose(odom: rp.RecordedOdometry, offset: float) -> list:
