@@ -47,13 +47,13 @@ class MppiEnv:
     """An mppi_node process, a real client and a valid feed that can be switched per topic."""
 
     def __init__(self, log_dir: pathlib.Path, model: str = 'models/kbm_lab.pt',
-                 ros_args: Sequence[str] = ()) -> None:
+                 ros_args: Sequence[str] = (), cmd: Optional[List[str]] = None) -> None:
         self.client = ros_harness.RosClient('fuzz_client')
         self.observations = 'kbm' not in model
         self.node = ros_harness.start_node(self.client, log_dir, 'mppi_node', 'mppi_node',
                                            params=PARAMS,
                                            ros_args=['-p', f'model_path:={model}',
-                                                     *ros_args], timeout=120.0)
+                                                     *ros_args], timeout=120.0, cmd=cmd)
         n = self.client.node
         self.cmds: List[TwistStamped] = self.client.subscribe(TwistStamped, 'cmd')
         self.statuses: List[MPPIStatus] = self.client.subscribe(MPPIStatus, 'mppi/status')

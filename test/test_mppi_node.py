@@ -83,6 +83,7 @@ class SimClock:
         node.create_subscription(TwistStamped, 'cmd', lambda m: self.cmds.setdefault(
             _ns(m.header.stamp), m), 50)
         self.t_ns, self.inputs, self.odometry, self.last_odom_ns = 100 * 10**9, False, False, None
+        self.repeat_clock = False
 
     def start_inputs(self) -> None:
         self.waypoints.publish(msgs.numpy_to_path(WAYPOINTS, header=msgs.make_header(0, 'odom')))
@@ -106,8 +107,7 @@ class SimClock:
                                      t)
                 self.costmap.publish(msgs.numpy_to_occupancy_grid(grid))
         if self.t_ns % self.TICK_NS == 0:
-            assert self.client.spin_until(lambda: self.t_ns in self.statuses, 30), \
-                f'no status for the tick at {t:.2f} s'
+            assert self._answered(), f'no status for the tick at {t:.2f} s'
             status = self.statuses[self.t_ns]
             if status_announces_cmd(status.status, status.reason):
                 assert self.client.spin_until(lambda: self.t_ns in self.cmds, 30), \
@@ -115,6 +115,21 @@ class SimClock:
         else:
             self.client.spin_for(0.01)
         return self.t_ns
+
+    def _answered(self) -> bool:
+        """Wait for the status of the tick now.
+
+        With ``repeat_clock``, /clock is repeated every 0.2 s of wall time while waiting, as
+        sim_node's lockstep does.
+        """
+        if not self.repeat_clock:
+            return self.client.spin_until(lambda: self.t_ns in self.statuses, 30)
+        clock = Clock(clock=Time(sec=self.t_ns // 10**9, nanosec=self.t_ns % 10**9))
+        for _ in range(150):
+            if self.client.spin_until(lambda: self.t_ns in self.statuses, 0.2):
+                return True
+            self.clock.publish(clock)
+        return False
 
     def ticks(self, n: int):
         """Step through ``n`` ticks; return their times (ns)."""
@@ -223,22 +238,30 @@ def _slow_ticks(sim, n_steps: int, odometry: bool) -> None:
         sim.client.spin_for(0.002)  # the node takes each step in turn: 16 steps in ~50 ms
 
 
-# a solve of 131072 samples takes far longer (0.2 s at 65536 here, twice the samples about
-# twice that) than the ~50 ms in which the test moves the simulated clock 0.8 s on from the
-# tick: it runs meanwhile
-SLOW = ['-p', 'use_sim_time:=true', '-p', 'mppi.num_samples:=131072']
+# the solve of the tick after the set-up's 7 (100.8 s) takes 2 s more of wall time
+# (test/helpers/faulty_mppi.py), far longer than the ~50 ms in which the test moves the
+# simulated clock 0.8 s on from the tick: it runs meanwhile, on any machine
+SLOW_TICK = 100 * 10**9 + 8 * SimClock.TICK_NS
+
+
+def _slow(launch, ros_args=()):
+    cmd = ros_harness.executable('test/helpers/faulty_mppi.py') + [
+        '--slow-solve-at', str(SLOW_TICK)]
+    return launch('test/helpers/faulty_mppi.py', 'mppi_node', params=PARAMS, cmd=cmd,
+                  ros_args=['-p', 'use_sim_time:=true', *ros_args])
 
 
 def test_the_watchdog_stops_a_solve_that_runs_past_its_budget(launch, ros_client):
     """Inputs fresh, the solve still running 0.5 s (simulated) on: NO_PLAN, throttle 0."""
-    node = launch('mppi_node', 'mppi_node', params=PARAMS, ros_args=SLOW)
+    node = _slow(launch)
     sim = SimClock(ros_client)
     sim.start_inputs()
     ticks = sim.ticks(6)
     assert sim.statuses[ticks[-1]].status == MPPIStatus.OK, node.output()
     assert sim.cmds[ticks[-1]].twist.linear.x > 0, 'the set-up must be driving'
-    sim.ticks(1)  # a tick: its solve starts now ...
+    sim.ticks(1)
     start = sim.t_ns
+    assert start + sim.TICK_NS == SLOW_TICK  # the next tick's solve is the slow one ...
     _slow_ticks(sim, 16, odometry=True)  # ... and the clock runs 0.8 s on meanwhile
     assert ros_client.spin_until(lambda: any(
         'solve running' in s.reason for t, s in sim.statuses.items() if t > start), 30), \
@@ -256,8 +279,7 @@ def test_the_watchdog_stops_a_solve_that_runs_past_its_budget(launch, ros_client
 
 def test_inputs_gone_stale_during_a_solve_stop_its_result(launch, ros_client):
     """The odometry stops while a solve runs: its plan is not published as OK."""
-    node = launch('mppi_node', 'mppi_node', params=PARAMS,
-                  ros_args=SLOW + ['-p', 'solve_budget:=30.0'])  # no budget stop
+    node = _slow(launch, ['-p', 'solve_budget:=30.0'])  # no budget stop
     sim = SimClock(ros_client)
     every = ros_client.subscribe(MPPIStatus, 'mppi/status', 200)  # all, not one per stamp
     sim.start_inputs()
@@ -265,6 +287,7 @@ def test_inputs_gone_stale_during_a_solve_stop_its_result(launch, ros_client):
     assert sim.statuses[ticks[-1]].status == MPPIStatus.OK, node.output()
     sim.ticks(1)
     start, seen = sim.t_ns, len(every)
+    assert start + sim.TICK_NS == SLOW_TICK
     _slow_ticks(sim, 16, odometry=False)  # 0.8 s without odometry (timeout 0.5 s)
     sim.odometry = False
     sim.ticks(2)  # answered only once the solve has ended (a tick during it waits for it)
@@ -298,4 +321,27 @@ def test_a_repeated_clock_gets_the_answer_again(launch, ros_client):
     assert again.status == MPPIStatus.OK and again.solve_time_ms == before[0].solve_time_ms
     assert ros_client.spin_until(lambda: 'status sent again' in node.output(), 10)  # logged
     sim.ticks(2)  # and the loop goes on as before
+    assert node.alive()
+
+
+def test_a_tick_the_control_timer_missed_is_decided_on_the_repeated_clock(launch, ros_client):
+    """A tick the control timer did not fire for is decided when the clock repeats it.
+
+    The lockstep stall of 2026-12-24: the timer did not fire for a tick, and the simulator
+    waited for its status for ever. sim_node repeats /clock while it waits; the repeated
+    tick is decided then (test/helpers/faulty_mppi.py makes the timer skip one).
+    """
+    sim = SimClock(ros_client)
+    sim.repeat_clock = True
+    skip = sim.t_ns + 10 * SimClock.TICK_NS  # 101.0 s: after the inputs have arrived
+    node = launch('test/helpers/faulty_mppi.py', 'mppi_node', params=PARAMS,
+                  cmd=ros_harness.executable('test/helpers/faulty_mppi.py')
+                  + ['--skip-tick', str(skip)], ros_args=['-p', 'use_sim_time:=true'])
+    sim.start_inputs()
+    ticks = sim.ticks(15)  # each waited for, the clock repeated while it waits
+    assert skip in ticks and f'skipped {skip} ns' in node.output(), node.output()
+    assert sim.statuses[skip].status == MPPIStatus.OK, sim.statuses[skip].reason
+    assert skip in sim.cmds and 0.0 <= sim.cmds[skip].twist.linear.x <= 1.0
+    assert 'the control timer did not fire for: decided now' in node.output()
+    assert all(sim.statuses[t].status == MPPIStatus.OK for t in ticks[ticks.index(skip):])
     assert node.alive()

@@ -8,6 +8,8 @@ from fuzz_env import MppiEnv, WAYPOINTS
 from helpers import hostile
 from piaug_msgs.msg import MPPIStatus
 import pytest
+import ros_harness
+from std_msgs.msg import Float32
 
 from piaug_nav.ros import msgs
 
@@ -33,6 +35,39 @@ def test_a_signal_publishes_throttle_0_and_stopped_before_the_node_goes(tmp_path
         assert env.cmds[-1].twist.linear.x == 0.0  # the last word on /cmd is a stop
         env.check_commands()
         assert 'Traceback' not in env.node.output()
+    finally:
+        env.close()
+
+
+def test_a_callback_that_raises_stops_the_vehicle_and_the_node_drives_on(tmp_path):
+    """An unforeseen exception in a callback: throttle 0 and STOPPED with the reason.
+
+    Logged once, the node alive, driving again on the next tick (test/helpers/faulty_mppi.py:
+    the steering callback raises RuntimeError on the value 0.625).
+    """
+    env = MppiEnv(tmp_path, cmd=ros_harness.executable('test/helpers/faulty_mppi.py')
+                  + ['--raise-on-steering', '0.625'])
+    try:
+        _driving(env)
+        first_cmd, first_status = len(env.cmds), len(env.statuses)
+        env.pubs['steering'].publish(Float32(data=0.625))
+        reason = 'steering callback raised RuntimeError'
+
+        def stopped():
+            return any(s.status == MPPIStatus.STOPPED and reason in s.reason
+                       for s in env.statuses[first_status:])
+        assert env.client.spin_until(stopped, 10), env.tail()
+        at = next(i for i, s in enumerate(env.statuses[first_status:], first_status)
+                  if s.status == MPPIStatus.STOPPED)
+        stamp = env.statuses[at].header.stamp
+        assert any(c.header.stamp == stamp and c.twist.linear.x == 0.0
+                   for c in env.cmds[first_cmd:]), 'no throttle-0 /cmd with the STOPPED status'
+        env.wait_ok()  # the next tick decides as before
+        assert env.node.alive()
+        errors = [line for line in env.node.output().splitlines() if '[ERROR]' in line]
+        assert len(errors) == 1 and reason in errors[0] and 'contained' in errors[0], errors
+        assert 'Traceback' not in env.node.output()
+        env.check_commands()
     finally:
         env.close()
 

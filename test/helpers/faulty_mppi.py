@@ -1,0 +1,79 @@
+"""Helper process: the real mppi_node with one fault injected, for the paths no input reaches.
+
+    python test/helpers/faulty_mppi.py --raise-on-steering 0.625 --ros-args ...
+        the steering callback raises RuntimeError (not the ValueError every rejected input
+        raises) when the feedback is exactly 0.625: an unforeseen bug inside a callback.
+    python test/helpers/faulty_mppi.py --skip-tick 100500000000 --ros-args ...
+        the control timer's call at that node-clock time (ns) does nothing, once: the timer
+        that did not fire for a lockstep tick (the stall of the outside audit of 2026-12-24).
+    python test/helpers/faulty_mppi.py --slow-solve-at 100800000000 --ros-args ...
+        the solve of the tick at that node-clock time (ns) takes ``--slow-seconds`` (2) more
+        of wall time: a solve that outlasts its budget on any machine, however fast.
+
+Everything else is mppi_node's own ``main``.
+"""
+
+import argparse
+import pathlib
+import sys
+
+sys.path.insert(0, str(pathlib.Path(__file__).resolve().parent.parent.parent))
+
+import time  # noqa: E402
+
+from piaug_nav.core import validation  # noqa: E402
+from piaug_nav.core.control.controller import Controller  # noqa: E402
+from piaug_nav.ros import mppi_node  # noqa: E402
+
+
+def _raise_on_steering(value: float) -> None:
+    real = validation.steering
+
+    def steering(v, *args, **kwargs):
+        if v == value:
+            raise RuntimeError(f'injected fault at steering {v}')
+        return real(v, *args, **kwargs)
+    validation.steering = steering
+
+
+def _skip_tick(ns: int) -> None:
+    real = mppi_node.MPPINode.on_timer
+    skipped = []
+
+    def on_timer(self):
+        if not skipped and self.get_clock().now().nanoseconds == ns:
+            skipped.append(ns)
+            self.get_logger().info(f'injected fault: the control timer skipped {ns} ns')
+            return None
+        return real(self)
+    mppi_node.MPPINode.on_timer = on_timer
+
+
+def _slow_solve(ns: int, seconds: float) -> None:
+    real = Controller.step
+
+    def step(self, now, inputs):
+        if round(now * 1e9) == ns:
+            time.sleep(seconds)
+        return real(self, now, inputs)
+    Controller.step = step
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser()
+    parser.add_argument('--raise-on-steering', type=float)
+    parser.add_argument('--skip-tick', type=int)
+    parser.add_argument('--slow-solve-at', type=int)
+    parser.add_argument('--slow-seconds', type=float, default=2.0)
+    ours, rest = parser.parse_known_args()
+    if ours.raise_on_steering is not None:
+        _raise_on_steering(ours.raise_on_steering)
+    if ours.skip_tick is not None:
+        _skip_tick(ours.skip_tick)
+    if ours.slow_solve_at is not None:
+        _slow_solve(ours.slow_solve_at, ours.slow_seconds)
+    mppi_node.main([sys.argv[0]] + rest)
+
+
+if __name__ == '__main__':
+    main()
