@@ -12,14 +12,19 @@ export FASTRTPS_DEFAULT_PROFILES_FILE := $(CURDIR)/config/fastdds_loopback.xml
 export AMENT_PREFIX_PATH := $(VENV)
 export CMAKE_PREFIX_PATH := $(VENV)
 
-.PHONY: setup test lint demo lock colcon clean help mutation
+.PHONY: setup test lint demo lock clean help mutation
 
 help:
 	@echo 'make setup  - .venv with pinned wheels, piaug_msgs built, piaug_nav installed'
 	@echo 'make test   - set-up if needed, then lint and the whole test suite'
 	@echo 'make demo   - set-up if needed, then the main job'
 	@echo 'make lock   - re-resolve requirements.txt into requirements.lock'
+	@echo 'make lint   - flake8 only (import-linter and vulture run in make test)'
+	@echo 'make models - simulate, extract, fit the KBM, train Vanilla/PINN/PIAug, evaluate (resumable)'
+	@echo 'make models-clean - remove $$(MODELS_BUILD) (after a size change)'
+	@echo 'make scaling - the data-scaling study on the data of make models (resumable)'
 	@echo 'make mutation - mutation score of the equation modules (not CI; hours on 2 cores)'
+	@echo 'make clean  - remove the build folders'
 
 setup: $(VENV)/.stamp-package
 

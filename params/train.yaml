@@ -8,7 +8,7 @@ train:
     batch_size: 32              # global (split over --nproc processes)
     epochs: 12
     steps_per_epoch: 0          # 0 = one pass over B_D
-    lr: 0.001                   # Adam, cosine decay to min_lr after warm-up
+    lr: 0.001                   # AdamW, cosine decay to min_lr after warm-up
     min_lr: 0.0001
     warmup_steps: 20
     weight_decay: 0.01          # AdamW, decoupled (issue 14: training that generalises)

@@ -103,9 +103,12 @@ def results(tmp_path_factory):
 def test_every_startup_error_is_one_line_and_exit_2(results):
     bad = {}
     for name, (code, stdout, stderr, words) in results.items():
-        fatal = [line for line in stderr.splitlines() if line.startswith('[FATAL]')]
-        if code != 2 or 'Traceback' in stderr + stdout or len(fatal) != 1 \
-                or words not in fatal[0]:
+        # one error line: no traceback, no rcl '[ERROR] ... Failed to parse' before it (the
+        # node's INFO / WARN lines of what it did before the error may precede it)
+        errors = [line for line in (stderr + stdout).splitlines()
+                  if line.startswith(('[ERROR]', '[FATAL]'))]
+        if code != 2 or 'Traceback' in stderr + stdout or len(errors) != 1 \
+                or not errors[0].startswith('[FATAL]') or words not in errors[0]:
             bad[name] = (code, (stderr + stdout)[-600:])
     assert not bad, bad
     assert len(results) == len(NODES) + 3 + 13 + 4 + 5 + 2

@@ -51,7 +51,7 @@ def _count(text: str, pattern: str) -> int:
 
 def trial(k: int, args, env: dict, out: pathlib.Path) -> dict:
     run_out = out / f'trial{k}'
-    cmd = [sys.executable, '-m', 'piaug_nav.tools.cli', 'figure8', '--model', args.model,
+    cmd = [str(pathlib.Path(sys.executable).parent / 'piaug'), 'figure8', '--model', args.model,
            '--goal-radius', '4', '--runs', '1', '--waypoints', str(args.waypoints),
            '--samples', str(args.samples), '--seed', str(k), '--out', str(run_out), '--quiet']
     started = time.monotonic()

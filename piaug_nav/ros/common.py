@@ -21,6 +21,7 @@ import rclpy
 from rclpy._rclpy_pybind11 import RCLError
 from rclpy.exceptions import NameValidationException, ParameterException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+import rclpy.logging
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import PointCloud2
@@ -144,11 +145,18 @@ def run_node(make_node: Callable[[], Node], args: Optional[List[str]] = None) ->
     (a value no check of ours caught), with its type. A node may define ``make_executor()``
     (default single-threaded) and ``on_exit(reason)``, called before the node is destroyed.
     """
+    # rcl logs its own line ('Failed to parse global arguments') before the error reaches us:
+    # quiet while the arguments are parsed, so a bad --params-file is one line too
+    rclpy.logging.set_logger_level('rcl', rclpy.logging.LoggingSeverity.FATAL)
     try:
         rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     except RCLError as exc:
         print(f'[FATAL] {startup_error(exc)}', file=sys.stderr)
         return 2
+    finally:
+        argv = sys.argv if args is None else args
+        if not any(a.startswith('rcl:=') for a in argv):  # else the user's level is in force
+            rclpy.logging.set_logger_level('rcl', rclpy.logging.LoggingSeverity.UNSET)
     previous = {s: signal.signal(s, _raise_terminated) for s in (signal.SIGINT, signal.SIGTERM)}
     node = None
     try:

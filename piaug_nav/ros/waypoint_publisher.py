@@ -23,7 +23,8 @@ LATCHED = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL,
 class WaypointPublisherConfig:
     """Parameters of waypoint_publisher."""
 
-    # Waypoint file in the lab's YAML format; relative paths are under the package share dir.
+    # Waypoint file in the lab's YAML format; a relative path is taken from the current
+    # directory if the file is there, else from the package share dir (paths.resolve).
     waypoint_file: str = 'params/waypoints/example.yaml'
     # Seconds between re-publications; 0 = publish once (the topic is transient local).
     republish_period: float = 0.0
