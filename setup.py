@@ -37,7 +37,8 @@ setup(
     description='PIAug navigation stack for an off-road ATV (ROS 2 Jazzy).',
     license='Apache-2.0',
     entry_points={
-        'console_scripts': [f'{n} = piaug_nav.ros.{n}:main' for n in NODES] + [
+        # piaug_nav/ros/entry.py imports the node module inside a Ctrl-C guard
+        'console_scripts': [f'{n} = piaug_nav.ros.entry:{n}' for n in NODES] + [
             'piaug = piaug_nav.tools.cli:main',
         ],
     },

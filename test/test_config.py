@@ -6,6 +6,8 @@ from typing import Tuple
 import pytest
 
 from piaug_nav.core import config as cfg
+from piaug_nav.core.control import config as cc
+from piaug_nav.core.control.controller import ControllerConfig
 from piaug_nav.core.errors import ConfigError
 
 
@@ -86,9 +88,93 @@ def test_load_config_from_several_files_later_ones_override(tmp_path):
         cfg.load_config([other, base], 'mppi_node', Controller)  # the first must have it
 
 
+DECLARED = {'use_sim_time', 'temperature', 'num_samples', 'noise.seed', 'noise.sigma'}
+
+
+def _args(*files, params=()):
+    out = ['mppi_node', '--ros-args']
+    for f in files:
+        out += ['--params-file', str(f)]
+    for p in params:
+        out += ['-p', p]
+    return out
+
+
+def test_ros_arguments_reads_files_in_order_and_the_p_names():
+    files, names = cfg.ros_arguments(['x', 'ignored', '--ros-args', '--params-file', 'a.yaml',
+                                      '-p', 'noise.seed:=3', '--param', 'b:=1', '--',
+                                      '-p', 'not_ros:=1', '--ros-args', '--params-file',
+                                      'b.yaml'])
+    assert files == ['a.yaml', 'b.yaml'] and names == {'noise.seed', 'b'}
+
+
+def test_unknown_names_of_the_own_section_or_a_p_are_refused_with_the_close_one(tmp_path):
+    own = tmp_path / 'own.yaml'
+    own.write_text('mppi_node:\n  ros__parameters:\n    temperatur: 0.1\n')
+    with pytest.raises(ConfigError, match=r'temperatur \(did you mean temperature\?\)'):
+        cfg.check_ros_arguments('mppi_node', DECLARED, lambda n: None, _args(own))
+    with pytest.raises(ConfigError, match='unknown parameter.*num_sample '):
+        cfg.check_ros_arguments('mppi_node', DECLARED, lambda n: None,
+                                _args(params=['num_sample:=4']))
+    group = tmp_path / 'group.yaml'
+    group.write_text('mppi_node:\n  ros__parameters:\n    noise: 5\n')
+    with pytest.raises(ConfigError, match=r'noise of mppi_node is a group of parameters'):
+        cfg.check_ros_arguments('mppi_node', DECLARED, lambda n: None, _args(group))
+    # a /** section is every node's: names this node lacks are other nodes', as in ROS; the
+    # parameters rclpy owns are no typo
+    wild = tmp_path / 'wild.yaml'
+    wild.write_text('/**:\n  ros__parameters:\n    other_nodes_name: 1\n'
+                    'mppi_node:\n  ros__parameters:\n    use_sim_time: true\n'
+                    '    qos_overrides./cmd.publisher.depth: 5\n')
+    cfg.check_ros_arguments('mppi_node', DECLARED, lambda n: None, _args(wild))
+
+
+def test_a_later_file_of_another_type_that_rcl_dropped_is_refused(tmp_path):
+    first, later = tmp_path / 'first.yaml', tmp_path / 'later.yaml'
+    first.write_text('mppi_node:\n  ros__parameters:\n    temperature: 0.5\n'
+                     '    num_samples: 1\n')
+    later.write_text('mppi_node:\n  ros__parameters:\n    temperature: soon\n')
+    in_force = {'temperature': 0.5, 'num_samples': 1}.get  # rcl kept the first file's value
+    with pytest.raises(ConfigError, match=r"later.yaml gives 'soon' \(string\) after an earlier "
+                       r"file's 0.5 \(double\)"):
+        cfg.check_ros_arguments('mppi_node', DECLARED, in_force, _args(first, later))
+    cfg.check_ros_arguments('mppi_node', DECLARED, in_force,  # a -p wins over every file
+                            _args(first, later, params=['temperature:=0.2']))
+    later.write_text('mppi_node:\n  ros__parameters:\n    num_samples: 2.5\n')
+    with pytest.raises(ConfigError, match='num_samples'):  # int then double: 2.5 dropped
+        cfg.check_ros_arguments('mppi_node', DECLARED, in_force, _args(first, later))
+    later.write_text('mppi_node:\n  ros__parameters:\n    num_samples: 1.0\n')
+    cfg.check_ros_arguments('mppi_node', DECLARED, in_force, _args(first, later))  # one number
+    later.write_text('mppi_node:\n  ros__parameters:\n    temperature: 0.25\n')
+    cfg.check_ros_arguments('mppi_node', DECLARED, {'temperature': 0.25}.get,
+                            _args(first, later))  # the same type: rcl took the later one
+
+
 def test_figure8_turn_params_add_to_the_experiment_params():
-    from piaug_nav.core.control.controller import ControllerConfig
     from piaug_nav.core.paths import params_file
     got = cfg.load_config([params_file('mppi.yaml'), params_file('figure8_turn.yaml')],
                           'mppi_node', ControllerConfig)
     assert got.mppi.primitives and got.costs.waypoints.turning_radius == 4.0
+
+
+@pytest.mark.parametrize('make, match', [
+    (lambda: cc.CostmapCost(weight=-1.0), 'costs.costmap: power must be > 0 and weight'),
+    (lambda: cc.CostmapCost(lethal_penalty=-1.0), 'lethal_penalty'),
+    (lambda: cc.WaypointCost(power=0.0), 'costs.waypoints: power must be > 0'),
+    (lambda: cc.SpeedCost(limit_weight=-10.0), 'costs.speed'),
+    (lambda: cc.SmoothnessCost(steer=-0.5), 'costs.smoothness'),
+    (lambda: cc.MPPIConfig(retry_limit=-5), 'retry_limit and control_cost must be >= 0'),
+    (lambda: cc.MPPIConfig(control_cost=-0.1), 'retry_limit and control_cost'),
+    (lambda: ControllerConfig(goal_radius=-1.0), 'goal_radius must be >= 0'),
+    (lambda: ControllerConfig(default_goal_radius=0.0), 'default_goal_radius > 0'),
+    (lambda: ControllerConfig(odom_timeout=1e300), 'at most 60 s'),
+    (lambda: ControllerConfig(solve_budget=61.0), 'at most 60 s'),
+])
+def test_controller_values_that_would_drive_unsafely_are_refused(make, match):
+    """Values the outside audit of 2026-12-24 saw accepted are refused.
+
+    A negative critic weight rewards what it penalises; a timeout of 1e300 s never stops for
+    stale input.
+    """
+    with pytest.raises(ValueError, match=match):
+        make()

@@ -21,7 +21,7 @@ def _driving(env):
         env.tail()
 
 
-@pytest.mark.parametrize('sig', ['SIGTERM', 'SIGINT'])
+@pytest.mark.parametrize('sig', ['SIGTERM', 'SIGINT', 'SIGHUP', 'SIGQUIT'])
 def test_a_signal_publishes_throttle_0_and_stopped_before_the_node_goes(tmp_path, sig):
     env = MppiEnv(tmp_path)
     try:
@@ -68,6 +68,51 @@ def test_a_callback_that_raises_stops_the_vehicle_and_the_node_drives_on(tmp_pat
         assert len(errors) == 1 and reason in errors[0] and 'contained' in errors[0], errors
         assert 'Traceback' not in env.node.output()
         env.check_commands()
+    finally:
+        env.close()
+
+
+def test_a_malformed_parameter_request_does_not_stop_the_vehicle(tmp_path):
+    """A set_parameters request rclpy cannot read is logged, not a reason to stop.
+
+    Parameter type 255 raises in rclpy's own service before any callback of ours; until
+    2026-12-24 each such request stopped the vehicle for a tick.
+    """
+    from rcl_interfaces.msg import Parameter, ParameterValue
+    from rcl_interfaces.srv import SetParameters
+    env = MppiEnv(tmp_path)
+    try:
+        _driving(env)
+        cli = env.client.node.create_client(SetParameters, '/mppi_node/set_parameters')
+        assert cli.wait_for_service(timeout_sec=10)
+        first = len(env.statuses)
+        for _ in range(3):
+            cli.call_async(SetParameters.Request(parameters=[
+                Parameter(name='odom_timeout', value=ParameterValue(type=255))]))
+            env.client.spin_for(0.3)
+        assert env.client.spin_until(
+            lambda: 'malformed parameter request' in env.node.output(), 10), env.tail()
+        start = len(env.statuses)
+        assert env.client.spin_until(lambda: len(env.statuses) > start + 5, 10), env.tail()
+        assert not any(s.status == MPPIStatus.STOPPED for s in env.statuses[first:]), \
+            [s.reason for s in env.statuses[first:] if s.status == MPPIStatus.STOPPED]
+        assert env.ok() and env.node.alive(), env.tail()
+        env.check_commands()
+    finally:
+        env.close()
+
+
+def test_a_second_publisher_on_cmd_is_warned_about(tmp_path):
+    """Another controller (or a second mppi_node of the same name) on /cmd: a warning."""
+    from geometry_msgs.msg import TwistStamped
+    env = MppiEnv(tmp_path)
+    try:
+        _driving(env)
+        assert 'other publisher' not in env.node.output()
+        env.client.node.create_publisher(TwistStamped, 'cmd', 10)
+        assert env.client.spin_until(
+            lambda: '1 other publisher(s) on /cmd' in env.node.output(), 10), env.tail()
+        assert env.node.alive()
     finally:
         env.close()
 

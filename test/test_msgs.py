@@ -98,6 +98,48 @@ def test_pointcloud2_foreign_layout_with_padding():
     np.testing.assert_array_equal(back['intensity'], [7, 8, 9])
 
 
+def _organised_padded_cloud(height=4, width=25, pad=16):
+    """Return an organised cloud whose rows carry ``pad`` bytes after their points."""
+    step = 16
+    rows = []
+    for r in range(height):
+        pts = np.zeros(width, np.dtype({'names': ['x', 'y', 'z', 'time'], 'formats': ['<f4'] * 4,
+                                        'offsets': [0, 4, 8, 12], 'itemsize': step}))
+        pts['x'], pts['y'], pts['z'] = r, np.arange(width), 1.0
+        pts['time'] = 0.001 * (r * width + np.arange(width))
+        rows.append(pts.tobytes() + b'\xff' * pad)  # padding that is no point
+    msg = PointCloud2(height=height, width=width, point_step=step, row_step=width * step + pad)
+    msg.fields = [PointField(name=n, offset=o, datatype=PointField.FLOAT32, count=1)
+                  for n, o in zip(['x', 'y', 'z', 'time'], [0, 4, 8, 12])]
+    msg.data = b''.join(rows)
+    return msg
+
+
+def test_an_organised_cloud_with_padded_rows_is_read_row_by_row():
+    """row_step > width x point_step: every row starts row_step bytes after the last.
+
+    Read as back-to-back points (row_step ignored), 75 of these 100 points came back wrong
+    (outside audit, 2026-12-24), in the nodes' reader and in extract's.
+    """
+    from piaug_nav.core.data import bagread
+    msg = _organised_padded_cloud()
+    want_x = np.repeat(np.arange(4.0), 25)
+    want_y = np.tile(np.arange(25.0), 4)
+    back = msgs.pointcloud2_to_arrays(msg, ('x', 'y', 'z', 'time'))
+    np.testing.assert_array_equal(back['x'], want_x)
+    np.testing.assert_array_equal(back['y'], want_y)
+    np.testing.assert_array_equal(back['z'], np.ones(100))
+    xyz, times = bagread.cloud(msg)
+    np.testing.assert_array_equal(xyz, np.stack([want_x, want_y, np.ones(100)], axis=1))
+    np.testing.assert_allclose(times, 0.001 * np.arange(100), rtol=1e-6)
+    overlapping = _organised_padded_cloud()
+    overlapping.row_step = 25 * 16 - 4  # rows overlap: not a cloud
+    with pytest.raises(ValueError, match='row_step'):
+        msgs.pointcloud2_to_arrays(overlapping)
+    with pytest.raises(ValueError, match='row_step'):
+        bagread.cloud(overlapping)
+
+
 def test_pointcloud2_malformed_clouds_are_clear_errors():
     msg = msgs.arrays_to_pointcloud2({'x': np.zeros(4), 'y': np.zeros(4), 'z': np.zeros(4)})
     with pytest.raises(ValueError, match="no field 'rgb'"):

@@ -77,6 +77,24 @@ def _cases(tmp_path):
     cases['bag_replay_node infinite duration'] = ('bag_replay_node',
                                                   ['-p', 'bag:=x.bag', '-p', 'duration:=1e308'],
                                                   'at most 1e9 s')
+    # what rcl takes without a word (outside audit, 2026-12-24): a typo, a group given a value,
+    # a later file that changes a parameter's type (rcl keeps the earlier value)
+    cases['mppi_node unknown name'] = ('mppi_node', ['-p', 'mppi.num_sample:=4'],
+                                       'did you mean mppi.num_samples?')
+    group = tmp_path / 'group.yaml'
+    group.write_text('costmap_node:\n  ros__parameters:\n    grid: 5\n')
+    cases['costmap_node group given a value'] = ('costmap_node', ['--params-file', str(group)],
+                                                 'grid of costmap_node is a group')
+    first, later = tmp_path / 'first.yaml', tmp_path / 'later.yaml'
+    first.write_text('mppi_node:\n  ros__parameters:\n    odom_timeout: 0.5\n')
+    later.write_text('mppi_node:\n  ros__parameters:\n    odom_timeout: soon\n')
+    cases['mppi_node later file of another type'] = (
+        'mppi_node', ['--params-file', str(first), '--params-file', str(later)],
+        "gives 'soon' (string) after an earlier file's 0.5")
+    cases['mppi_node topic name'] = ('mppi_node', ['-p', 'topics.cmd:=bad name!'],
+                                     "'bad name!'")  # the name, not only rclpy's first line
+    cases['waypoint_publisher bad remap'] = ('waypoint_publisher', ['-r', '__node:=bad name'],
+                                             'remap rule')  # rcl's own line silenced
     return cases
 
 
@@ -111,4 +129,4 @@ def test_every_startup_error_is_one_line_and_exit_2(results):
                 or not errors[0].startswith('[FATAL]') or words not in errors[0]:
             bad[name] = (code, (stderr + stdout)[-600:])
     assert not bad, bad
-    assert len(results) == len(NODES) + 3 + 13 + 4 + 5 + 2
+    assert len(results) == len(NODES) + 3 + 13 + 4 + 5 + 2 + 3 + 2

@@ -8,9 +8,12 @@ from piaug_nav.core.control import config as control_config
 from piaug_nav.core.dynamics import state
 from piaug_nav.core.replay import player
 from piaug_nav.core.sim import messages, vehicle
-from piaug_nav.ros import msgs
+from piaug_nav.ros import entry, msgs
 
 _ = (
+    # the nodes' console scripts (setup.py entry_points)
+    entry.waypoint_publisher, entry.costmap_node, entry.map_node, entry.bag_replay_node,
+    entry.sim_node, entry.monitor_node, entry.recorder_node,
     # the state layouts of conventions.md, named once (indices used as literals elsewhere)
     state.KBM_DIM, state.P, state.KX, state.KY, state.KPSI, state.KV, state.KDELTA,
     vehicle.X, vehicle.Y,

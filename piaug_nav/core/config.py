@@ -8,6 +8,7 @@ reads the same ``params/*.yaml`` file (``node: ros__parameters: {...}``) with
 """
 
 import dataclasses
+import difflib
 import math
 import pathlib
 import typing
@@ -209,3 +210,75 @@ def load_config(path: typing.Union[str, pathlib.Path, typing.Sequence[pathlib.Pa
         values.update({k: v for k, v in wild.items() if k in known})
         values.update(own)
     return build(cls, values)
+
+
+def ros_arguments(argv: typing.Sequence[str]) -> typing.Tuple[typing.List[str], typing.Set[str]]:
+    """Return (the ``--params-file`` paths in order, the ``-p`` names) of a node's arguments."""
+    files: typing.List[str] = []
+    names: typing.Set[str] = set()
+    inside, tokens = False, list(argv)
+    for i, token in enumerate(tokens):
+        if token == '--ros-args':
+            inside = True
+        elif token == '--':
+            inside = False
+        elif inside and i + 1 < len(tokens):
+            if token == '--params-file':
+                files.append(tokens[i + 1])
+            elif token in ('-p', '--param'):
+                names.add(tokens[i + 1].partition(':=')[0])
+    return files, names
+
+
+def _kind(value) -> str:
+    """Return the ROS parameter type a YAML value becomes (bool first: a bool is an int)."""
+    if isinstance(value, (list, tuple)):
+        return 'array of ' + (_kind(value[0]) if value else 'nothing')
+    for tp, name in ((bool, 'bool'), (int, 'integer'), (float, 'double'), (str, 'string')):
+        if isinstance(value, tp):
+            return name
+    return type(value).__name__
+
+
+def check_ros_arguments(node: str, declared: typing.Set[str],
+                        in_force: typing.Callable[[str], Any],
+                        argv: typing.Sequence[str]) -> None:
+    """Raise ConfigError for what rcl takes from a node's arguments without a word.
+
+    - a name of the node's own section of a ``--params-file``, or of a ``-p``, that the node
+      does not declare (a typo: rcl ignores it and the default stays); names of a ``/**``
+      section are every node's and are not checked, as in ``load_config``;
+    - a parameter that a later ``--params-file`` gives with another type than an earlier one:
+      rcl keeps the earlier value and drops the later without a word (seen with Jazzy's rcl,
+      outside audit of 2026-12-24). ``in_force(name)`` is the value the node has.
+    """
+    files, cli = ros_arguments(argv)
+    own_names = set(cli)
+    seen: Dict[str, typing.List[typing.Tuple[str, Any]]] = {}
+    for path in files:
+        wild, own = _sections(pathlib.Path(path), node)
+        own_names |= set(own or {})
+        for name, value in {**wild, **(own or {})}.items():
+            seen.setdefault(name, []).append((path, value))
+    unknown = sorted(n for n in own_names if n not in declared and not _ros_owned(n)
+                     and n != 'start_type_description_service')
+    if unknown:
+        groups = [n for n in unknown if any(d.startswith(n + '.') for d in declared)]
+        if groups:
+            raise ConfigError(f'{groups[0]} of {node} is a group of parameters '
+                              f'({groups[0]}.*), not a value')
+        close = difflib.get_close_matches(unknown[0], sorted(declared), n=1)
+        hint = f' (did you mean {close[0]}?)' if close else ''
+        raise ConfigError(f'unknown parameter(s) for {node}: {", ".join(unknown)}{hint}')
+    for name, values in seen.items():
+        if name in cli or name not in declared or len({_kind(v) for _, v in values}) < 2:
+            continue
+        path, last = values[-1]
+        value = in_force(name)
+        # 1 and 1.0 are one number (a double parameter takes either); True is not 1
+        if value == last and isinstance(value, bool) == isinstance(last, bool):
+            continue
+        raise ConfigError(f'parameter {name} of {node}: {path} gives {last!r} ({_kind(last)}) '
+                          f"after an earlier file's {value!r} ({_kind(value)}), and rcl keeps "
+                          'the earlier value when a later file changes the type: give it the '
+                          'same type in every file')

@@ -1,11 +1,13 @@
 """The Jazzy ``main()`` idiom shared by every node, and small helpers nodes share.
 
 Every node runs through :func:`run_node`: start-up errors that are the user's to fix are one
-line and exit code 2; SIGINT and SIGTERM end the spin with the node's ``on_exit`` hook called
-while the context is still valid (mppi_node publishes its stop there); a callback wrapped in
-:func:`contained` logs and counts an exception and returns instead of ending the node.
+line and exit code 2; SIGINT, SIGTERM, SIGHUP, SIGQUIT and SIGUSR1/2 end the spin with the
+node's ``on_exit`` hook called while the context is still valid (mppi_node publishes its stop
+there); a callback wrapped in :func:`contained` logs and counts an exception and returns
+instead of ending the node.
 """
 
+import array
 import ctypes
 import functools
 import importlib
@@ -14,6 +16,7 @@ import re
 import signal
 import struct
 import sys
+import traceback
 from typing import Callable, List, Optional
 
 import numpy as np
@@ -26,6 +29,7 @@ from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import PointCloud2
 
+from piaug_nav.core import config
 from piaug_nav.core.errors import UserError
 from piaug_nav.core.memory import LargeMessagePolicy, RSS_JUMP
 from piaug_nav.core.validation import InputLimits, reason_of, ReasonLog
@@ -35,7 +39,15 @@ WARN_PERIOD = 5.0  # s between two warnings of the same reason
 
 
 class Terminated(BaseException):
-    """SIGINT or SIGTERM arrived: leave the spin, stop, shut down (like KeyboardInterrupt)."""
+    """A signal that ends the node arrived: leave the spin, stop, shut down (like Ctrl-C)."""
+
+
+# Every signal whose default action ends the process and that a user or the system sends to
+# end a node: Ctrl-C, kill, the terminal or ssh session closing (SIGHUP), Ctrl-\ (SIGQUIT),
+# the user signals. Each gets the node's stop (mppi_node: throttle 0, STOPPED) before it goes;
+# SIGKILL cannot be caught (the drive-by-wire's own /cmd timeout is the stop then).
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP, signal.SIGQUIT, signal.SIGUSR1,
+                signal.SIGUSR2)
 
 
 def _raise_terminated(signum, _frame) -> None:
@@ -44,7 +56,10 @@ def _raise_terminated(signum, _frame) -> None:
 
 def _one_line(exc: BaseException) -> str:
     text = str(exc).strip().splitlines()
-    return re.sub(r',? at /\S+', '', text[0] if text else type(exc).__name__)
+    line = text[0] if text else type(exc).__name__
+    if line.endswith(':') and len(text) > 1:  # rclpy's name errors: the name comes next
+        line += ' ' + text[1].strip()
+    return re.sub(r',? at /\S+', '', line)
 
 
 def startup_error(exc: BaseException) -> str:
@@ -125,19 +140,48 @@ def _spin(node: Node, executor) -> str:
         except Exception as exc:  # noqa: B902 - escaped a callback: contain it, keep spinning
             if not rclpy.ok():
                 return f'uncaught {type(exc).__name__}: {_one_line(exc)}'
-            reason = f'callback raised {type(exc).__name__}'
+            service = _raised_in_parameter_service(exc)
+            reason = ('malformed parameter request' if service else
+                      f'callback raised {type(exc).__name__}')
             if errors(reason):
-                node.get_logger().error(f'{reason}: {_one_line(exc)} (contained)')
+                node.get_logger().error(f'{reason}: {_one_line(exc)} (contained' + (
+                    '; not answered)' if service else ')'))
             handler = getattr(node, 'on_callback_error', None)
-            if handler is not None:
+            if handler is not None and not service:  # rclpy's own service: no stop for it
                 try:
                     handler('executor', exc)
                 except Exception:  # noqa: B902 - the stop itself failed: keep spinning
                     pass
 
 
+def _raised_in_parameter_service(exc: BaseException) -> bool:
+    """Tell whether rclpy's parameter service raised.
+
+    A request it cannot read (an unknown parameter type: ValueError before any callback of
+    ours runs) is no reason to stop the vehicle.
+    """
+    return any(frame.filename.endswith(os.path.join('rclpy', 'parameter_service.py'))
+               for frame in traceback.extract_tb(exc.__traceback__))
+
+
+def _plain(value):
+    """Return a parameter value as YAML gives it (rclpy holds arrays as array.array)."""
+    return list(value) if isinstance(value, array.array) else value
+
+
+def check_arguments(node: Node, argv: List[str]) -> None:
+    """Refuse what rcl takes from the arguments without a word (``config.check_ros_arguments``).
+
+    An unknown name in the node's own ``--params-file`` section or a ``-p`` (a typo), and a
+    later file's value that rcl dropped because its type differs from an earlier file's.
+    """
+    declared = set(node.list_parameters([], 0).names)
+    config.check_ros_arguments(node.get_name(), declared,
+                               lambda name: _plain(node.get_parameter(name).value), argv)
+
+
 def run_node(make_node: Callable[[], Node], args: Optional[List[str]] = None) -> int:
-    """Init, build the node, spin until Ctrl-C, SIGTERM or shutdown; return the exit code.
+    """Init, build the node, spin until a STOP_SIGNALS signal or shutdown; return the exit code.
 
     A ``UserError`` while building the node (bad parameter, missing or invalid file), a
     parameter file rcl cannot parse and a parameter of the wrong type are printed as one line
@@ -157,11 +201,12 @@ def run_node(make_node: Callable[[], Node], args: Optional[List[str]] = None) ->
         argv = sys.argv if args is None else args
         if not any(a.startswith('rcl:=') for a in argv):  # else the user's level is in force
             rclpy.logging.set_logger_level('rcl', rclpy.logging.LoggingSeverity.UNSET)
-    previous = {s: signal.signal(s, _raise_terminated) for s in (signal.SIGINT, signal.SIGTERM)}
+    previous = {s: signal.signal(s, _raise_terminated) for s in STOP_SIGNALS}
     node = None
     try:
         try:
             node = make_node()
+            check_arguments(node, sys.argv if args is None else args)
         except (UserError, RCLError, ParameterException, NameValidationException) as exc:
             print(f'[FATAL] {startup_error(exc)}', file=sys.stderr)
             return 2

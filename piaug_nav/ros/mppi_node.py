@@ -116,6 +116,7 @@ class MPPINode(ReasonWarnings, Node):
             self.memory.subscribe(LocalMaps, topics.maps, self.on_maps, sensor,
                                   size=lambda m: len(m.rgb) + 4 * len(m.heights) + len(m.valid))
         self.cmd_pub = self.create_publisher(TwistStamped, topics.cmd, 10)
+        self.create_timer(1.0, self.check_commanders)
         self.status_pub = self.create_publisher(MPPIStatus, topics.status, 10)
         self.plan_pub = self.create_publisher(Path, topics.plan, 10)
         self.rollouts_pub = (self.create_publisher(Path, '~/rollouts', 10)
@@ -396,6 +397,19 @@ class MPPINode(ReasonWarnings, Node):
             self.warn('tick repeated', f'the clock repeated the tick {t * 1e-9:.2f} s that '
                       'the control timer did not fire for: decided now')
             self.on_timer()
+
+    @contained('commanders')
+    def check_commanders(self) -> None:
+        """Warn while another node publishes on the command topic (a second controller).
+
+        ROS 2 refuses neither a second node of the same name nor a second publisher: two
+        controllers would both drive the vehicle. Said, not stopped: which one is wrong is
+        not this node's to know.
+        """
+        others = self.count_publishers(self.cmd_pub.topic_name) - 1
+        if others > 0:
+            self.warn('other commanders', f'{others} other publisher(s) on '
+                      f'{self.cmd_pub.topic_name}: another controller or teleop drives too')
 
     @contained('watchdog')
     def on_watchdog(self) -> None:

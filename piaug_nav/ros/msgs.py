@@ -219,10 +219,21 @@ def pointcloud2_to_arrays(msg: PointCloud2, fields: Sequence[str] = ('x', 'y', '
         spec[name] = (dtype.newbyteorder('>' if msg.is_bigendian else '<'), field.offset)
     if n == 0:
         return {name: np.zeros(0, dtype) for name, (dtype, _) in spec.items()}
-    points = np.frombuffer(msg.data, np.dtype({
-        'names': list(spec), 'formats': [d for d, _ in spec.values()],
-        'offsets': [o for _, o in spec.values()], 'itemsize': msg.point_step}), count=n)
-    return {name: points[name] for name in spec}
+    point = np.dtype({'names': list(spec), 'formats': [d for d, _ in spec.values()],
+                      'offsets': [o for _, o in spec.values()], 'itemsize': msg.point_step})
+    row = msg.width * msg.point_step
+    if msg.height <= 1 or msg.row_step == row:  # rows back to back: one strided view
+        points = np.frombuffer(msg.data, point, count=n)
+        return {name: points[name] for name in spec}
+    if msg.row_step < row:
+        raise InvalidInput('point cloud row_step too small',
+                           f'PointCloud2 row_step {msg.row_step} < width {msg.width} x '
+                           f'point_step {msg.point_step}')
+    # an organised cloud whose rows are padded (row_step > width x point_step): each row
+    # starts row_step bytes after the last, the padding is not points
+    grid = np.ndarray((msg.height, msg.width), point, buffer=memoryview(msg.data),
+                      strides=(msg.row_step, msg.point_step))
+    return {name: grid[name].reshape(-1) for name in spec}
 
 
 def arrays_to_pointcloud2(columns: Dict[str, np.ndarray], header: Optional[Header] = None,

@@ -11,6 +11,19 @@ from typing import Tuple
 MAX_SAMPLES = 1 << 20  # num_samples' upper bound (K x T x 16 float32 states: 3.4 GB at T = 50)
 
 
+def _check_critic(section: str, cost, non_negative: Tuple[str, ...]) -> None:
+    """Raise unless ``power`` > 0 and each of ``non_negative`` >= 0.
+
+    A negative weight would reward what the critic penalises (a costmap weight below 0
+    steers into obstacles), a power of 0 makes every cost 1.
+    """
+    bad = [n for n in non_negative if not getattr(cost, n) >= 0]
+    if bad or not cost.power > 0:
+        got = ', '.join(f'{n} {getattr(cost, n)}' for n in ('power',) + non_negative)
+        raise ValueError(f'costs.{section}: power must be > 0 and {", ".join(non_negative)} '
+                         f'>= 0, got {got}')
+
+
 @dataclasses.dataclass(frozen=True)
 class MPPIConfig:
     """The sampling optimizer (Williams et al. 2017, information-theoretic MPPI)."""
@@ -55,6 +68,9 @@ class MPPIConfig:
         if self.num_samples > MAX_SAMPLES:  # beyond it every step only fails to allocate
             raise ValueError(f'num_samples must be at most {MAX_SAMPLES}, got '
                              f'{self.num_samples}')
+        if self.retry_limit < 0 or not self.control_cost >= 0:
+            raise ValueError(f'retry_limit and control_cost must be >= 0, got '
+                             f'{self.retry_limit}, {self.control_cost}')
         if self.primitives and self.num_samples < 2 + len(self.primitive_steers):
             raise ValueError('num_samples must leave room for the primitive samples')
         if self.temperature <= 0:
@@ -102,6 +118,7 @@ class WaypointCost:
         if not self.turning_radius >= 0:
             raise ValueError(f'waypoints.turning_radius must be >= 0 (0 = straight), got '
                              f'{self.turning_radius}')
+        _check_critic('waypoints', self, ('weight', 'running_weight'))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -125,6 +142,7 @@ class CostmapCost:
         if not 1 <= self.lethal_threshold <= 100:
             raise ValueError(f'costmap.lethal_threshold must be in [1, 100], got '
                              f'{self.lethal_threshold}')
+        _check_critic('costmap', self, ('weight', 'lethal_penalty'))
 
 
 @dataclasses.dataclass(frozen=True)
@@ -138,6 +156,10 @@ class SpeedCost:
     limit: float = 5.0
     limit_weight: float = 10.0
 
+    def __post_init__(self) -> None:
+        _check_critic('speed', self, ('weight', 'target', 'target_weight', 'limit',
+                                      'limit_weight'))
+
 
 @dataclasses.dataclass(frozen=True)
 class SmoothnessCost:
@@ -147,6 +169,9 @@ class SmoothnessCost:
     power: float = 1.0
     throttle: float = 0.5
     steer: float = 0.5
+
+    def __post_init__(self) -> None:
+        _check_critic('smoothness', self, ('weight', 'throttle', 'steer'))
 
 
 @dataclasses.dataclass(frozen=True)

@@ -71,6 +71,9 @@ def pick_device(name: str) -> str:
     return name
 
 
+MAX_TIMEOUT = 60.0  # s, the largest input timeout or solve budget mppi_node takes
+
+
 @dataclasses.dataclass(frozen=True)
 class ControllerConfig:
     """Parameters of mppi_node (ROS names: ``group.field``)."""
@@ -109,8 +112,16 @@ class ControllerConfig:
         if self.control_rate <= 0 or min(self.odom_timeout, self.costmap_timeout,
                                          self.observation_timeout, self.steering_timeout) <= 0:
             raise ValueError('control_rate and every timeout must be positive')
+        if max(self.odom_timeout, self.costmap_timeout, self.observation_timeout,
+               self.steering_timeout, self.solve_budget) > MAX_TIMEOUT:
+            raise ValueError(f'every timeout and solve_budget must be at most {MAX_TIMEOUT:g} s '
+                             '(a larger one is a node that never stops for stale input)')
         if self.solve_budget < 0:
             raise ValueError('solve_budget must be >= 0 (0 = odom_timeout)')
+        if not self.goal_radius >= 0 or not self.default_goal_radius > 0:
+            raise ValueError(f"goal_radius must be >= 0 (0 = the waypoints' own) and "
+                             f'default_goal_radius > 0, got {self.goal_radius}, '
+                             f'{self.default_goal_radius}')
         if self.publish_rollouts < 0:
             raise ValueError(f'publish_rollouts must be >= 0, got {self.publish_rollouts}')
         if not DEVICE.fullmatch(self.device):

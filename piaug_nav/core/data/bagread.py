@@ -234,7 +234,11 @@ def cloud(msg) -> Tuple[np.ndarray, Optional[np.ndarray]]:
     data = np.asarray(msg.data, dtype=np.uint8)
     if any(name not in fields for name in 'xyz'):
         raise ValueError('PointCloud2 without x, y, z fields')
-    if len(data) < n * step:
+    h, w, row_step = int(msg.height), int(msg.width), int(msg.row_step)
+    padded = h > 1 and row_step != w * step  # an organised cloud with padded rows
+    if padded and row_step < w * step:
+        raise ValueError(f'PointCloud2 row_step {row_step} < width {w} x point_step {step}')
+    if len(data) < (row_step * h if padded else n * step):
         raise ValueError(f'PointCloud2 of {n} points x {step} B has only {len(data)} bytes')
     names = [name for name in ('x', 'y', 'z', 'time') if name in fields]
     order = '>' if msg.is_bigendian else '<'
@@ -244,7 +248,10 @@ def cloud(msg) -> Tuple[np.ndarray, Optional[np.ndarray]]:
                                       for k in names], 'itemsize': step})
     except (KeyError, ValueError) as exc:
         raise ValueError(f'PointCloud2 field layout not understood: {one_line(exc)}') from None
-    points = np.frombuffer(data[:n * step].tobytes(), dtype=dtype, count=n)
+    if padded:  # each row starts row_step bytes after the last; the padding is no point
+        data = data[:row_step * h].reshape(h, row_step)[:, :w * step]
+    points = np.frombuffer((data if padded else data[:n * step]).tobytes(), dtype=dtype,
+                           count=n)
     xyz = np.stack([points['x'], points['y'], points['z']], axis=1).astype(np.float64)
     times = points['time'].astype(np.float64) if 'time' in names else None
     return xyz, times
