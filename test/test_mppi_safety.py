@@ -6,6 +6,7 @@ import time
 
 from fuzz_env import MppiEnv, WAYPOINTS
 from helpers import hostile
+from nav_msgs.msg import Path
 from piaug_msgs.msg import MPPIStatus
 import pytest
 import ros_harness
@@ -113,6 +114,38 @@ def test_a_second_publisher_on_cmd_is_warned_about(tmp_path):
         assert env.client.spin_until(
             lambda: '1 other publisher(s) on /cmd' in env.node.output(), 10), env.tail()
         assert env.node.alive()
+    finally:
+        env.close()
+
+
+def test_a_republished_mission_keeps_its_progress_and_a_volatile_one_is_heard(tmp_path):
+    """The same Path again keeps the mission's progress; a volatile publisher is heard.
+
+    Every Path restarted the mission from its first waypoint, turning the vehicle back when
+    the same mission came again (waypoint_publisher's republish_period, a planner that
+    repeats it). A volatile publisher (`ros2 topic pub`'s default QoS) never matched the
+    latched subscription alone.
+    """
+    env = MppiEnv(tmp_path)
+    try:
+        _driving(env)
+        assert env.node.output().count('new mission') == 1, env.tail()  # both subscriptions
+        env.waypoints.publish(msgs.numpy_to_path(WAYPOINTS, header=msgs.make_header(1.0, 'odom')))
+        assert env.client.spin_until(
+            lambda: 'the same 2 waypoints again: progress kept' in env.node.output(), 10)
+        assert env.node.output().count('new mission') == 1
+        volatile = env.client.node.create_publisher(Path, 'waypoints', 10)
+        other = WAYPOINTS + [[0.0, 5.0], [0.0, 5.0]]
+
+        def heard():
+            return env.node.output().count('new mission') == 2
+        for _ in range(50):  # until the volatile publisher has matched
+            volatile.publish(msgs.numpy_to_path(other, header=msgs.make_header(2.0, 'odom')))
+            if env.client.spin_until(heard, 0.2):
+                break
+        assert heard(), env.tail()
+        env.wait_ok()
+        env.check_commands()
     finally:
         env.close()
 

@@ -46,3 +46,16 @@ def test_malformed_files_are_clear_errors(tmp_path, text, match):
 def test_missing_file(tmp_path):
     with pytest.raises(UserError, match='cannot read'):
         load_waypoints(tmp_path / 'nope.yaml')
+
+
+def test_same_course_is_waypoints_radii_and_frame_not_progress():
+    from piaug_nav.core.control.mission import Mission
+    wps = Waypoints(np.array([[0.0, 0, 0], [10, 0, 0]]), np.zeros(2), np.full(2, 4.0), 'odom')
+    a, b = Mission(wps), Mission(wps)
+    a.update(np.array([0.0, 0.0]))  # progress differs: still the same course
+    assert a.index == 1 and b.index == 0 and a.same_course(b)
+    moved = Waypoints(wps.positions + [[0, 0, 0], [0, 0.5, 0]], wps.yaw, wps.radius, 'odom')
+    assert not a.same_course(Mission(moved))
+    assert not a.same_course(Mission(wps, goal_radius=1.0))  # other radii
+    assert not a.same_course(Mission(Waypoints(wps.positions, wps.yaw, wps.radius, 'map')))
+    assert not a.same_course(Mission(Waypoints(wps.positions[:1], wps.yaw[:1], wps.radius[:1])))

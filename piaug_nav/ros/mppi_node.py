@@ -109,7 +109,13 @@ class MPPINode(ReasonWarnings, Node):
         self.memory = LargeMessages(self, watch_resident=False)
         self.create_timer(1.0, self.memory.tick)
         self.memory.subscribe(OccupancyGrid, topics.costmap, self.on_costmap, sensor)
+        # latched (a mission published before this node started) and volatile (`ros2 topic
+        # pub`, whose default QoS a transient-local reader does not match); a message that
+        # both deliver is the same course again, which keeps its progress (_set_mission)
+        self.repeated_missions = ReasonLog(WARN_PERIOD)
+        self.last_path_stamp: Optional[tuple] = None
         self.create_subscription(Path, topics.waypoints, self.on_waypoints, LATCHED)
+        self.create_subscription(Path, topics.waypoints, self.on_waypoints, 10)
         self.create_subscription(Bool, topics.intervention, self.on_intervention, 10)
         if self.controller.uses_observations:
             self.memory.subscribe(Image, topics.image, self.on_image, sensor)
@@ -280,13 +286,25 @@ class MPPINode(ReasonWarnings, Node):
             return self.reject('waypoints', exc)
         if len(positions) == 0:
             return self.warn('waypoints empty', 'dropped waypoints: the path is empty')
+        stamp = (msg.header.stamp.sec, msg.header.stamp.nanosec)
+        # one message that both subscriptions delivered: said nothing of the second time
+        quiet, self.last_path_stamp = stamp == self.last_path_stamp, stamp
         self._set_mission(Waypoints(positions, np.zeros(len(positions)),
                                     np.full(len(positions), self.cfg.default_goal_radius),
-                                    msg.header.frame_id or 'odom'))
+                                    msg.header.frame_id or 'odom'), quiet)
 
-    def _set_mission(self, waypoints: Waypoints) -> None:
+    def _set_mission(self, waypoints: Waypoints, quiet: bool = False) -> None:
+        """Start a mission; the same course again (republished) keeps its progress."""
+        mission = Mission(waypoints, self.cfg.goal_radius)
         with self.lock:
-            self.controller.set_mission(Mission(waypoints, self.cfg.goal_radius))
+            current = self.controller.mission
+            if current is not None and current.same_course(mission):
+                if not quiet and self.repeated_missions('same course'):
+                    self.get_logger().info(
+                        f'the same {len(waypoints)} waypoints again: progress kept (waypoint '
+                        f'{min(current.index + 1, len(waypoints))} of {len(waypoints)})')
+                return
+            self.controller.set_mission(mission)
         self.get_logger().info(f'new mission: {len(waypoints)} waypoints')
 
     @contained('intervention')

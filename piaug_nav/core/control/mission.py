@@ -33,6 +33,12 @@ class Mission:
             self.index += 1
         return self.index
 
+    def same_course(self, other: 'Mission') -> bool:
+        """Tell whether ``other`` has the same waypoints, radii and frame (progress aside)."""
+        return (self.frame_id == other.frame_id and self.positions.shape == other.positions.shape
+                and np.array_equal(self.positions, other.positions)
+                and np.array_equal(self.radius, other.radius))
+
     def upcoming(self, count: int):
         """Return positions (M, 2) and radii (M,) of the next ``count`` waypoints (M >= 1)."""
         end = min(len(self.positions), self.index + count)
