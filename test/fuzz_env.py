@@ -153,7 +153,19 @@ class MppiEnv:
             k += 1
             self.client.spin_for(0.05)
 
+    def more_statuses(self, n: int = 5, timeout: float = 10.0) -> None:
+        """Wait for ``n`` more statuses (the node goes on deciding)."""
+        start = len(self.statuses)
+        assert self.client.spin_until(lambda: len(self.statuses) > start + n, timeout), \
+            self.tail()
+
     def close(self) -> Optional[int]:
         code = self.node.stop()
         self.client.close()
         return code
+
+    def __enter__(self) -> 'MppiEnv':
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()

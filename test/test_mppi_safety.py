@@ -46,9 +46,8 @@ def test_a_callback_that_raises_stops_the_vehicle_and_the_node_drives_on(tmp_pat
     Logged once, the node alive, driving again on the next tick (test/helpers/faulty_mppi.py:
     the steering callback raises RuntimeError on the value 0.625).
     """
-    env = MppiEnv(tmp_path, cmd=ros_harness.executable('test/helpers/faulty_mppi.py')
-                  + ['--raise-on-steering', '0.625'])
-    try:
+    with MppiEnv(tmp_path, cmd=ros_harness.executable('test/helpers/faulty_mppi.py')
+                 + ['--raise-on-steering', '0.625']) as env:
         _driving(env)
         first_cmd, first_status = len(env.cmds), len(env.statuses)
         env.pubs['steering'].publish(Float32(data=0.625))
@@ -69,8 +68,6 @@ def test_a_callback_that_raises_stops_the_vehicle_and_the_node_drives_on(tmp_pat
         assert len(errors) == 1 and reason in errors[0] and 'contained' in errors[0], errors
         assert 'Traceback' not in env.node.output()
         env.check_commands()
-    finally:
-        env.close()
 
 
 def test_a_malformed_parameter_request_does_not_stop_the_vehicle(tmp_path):
@@ -81,8 +78,7 @@ def test_a_malformed_parameter_request_does_not_stop_the_vehicle(tmp_path):
     """
     from rcl_interfaces.msg import Parameter, ParameterValue
     from rcl_interfaces.srv import SetParameters
-    env = MppiEnv(tmp_path)
-    try:
+    with MppiEnv(tmp_path) as env:
         _driving(env)
         cli = env.client.node.create_client(SetParameters, '/mppi_node/set_parameters')
         assert cli.wait_for_service(timeout_sec=10)
@@ -93,29 +89,23 @@ def test_a_malformed_parameter_request_does_not_stop_the_vehicle(tmp_path):
             env.client.spin_for(0.3)
         assert env.client.spin_until(
             lambda: 'malformed parameter request' in env.node.output(), 10), env.tail()
-        start = len(env.statuses)
-        assert env.client.spin_until(lambda: len(env.statuses) > start + 5, 10), env.tail()
+        env.more_statuses()
         assert not any(s.status == MPPIStatus.STOPPED for s in env.statuses[first:]), \
             [s.reason for s in env.statuses[first:] if s.status == MPPIStatus.STOPPED]
         assert env.ok() and env.node.alive(), env.tail()
         env.check_commands()
-    finally:
-        env.close()
 
 
 def test_a_second_publisher_on_cmd_is_warned_about(tmp_path):
     """Another controller (or a second mppi_node of the same name) on /cmd: a warning."""
     from geometry_msgs.msg import TwistStamped
-    env = MppiEnv(tmp_path)
-    try:
+    with MppiEnv(tmp_path) as env:
         _driving(env)
         assert 'other publisher' not in env.node.output()
         env.client.node.create_publisher(TwistStamped, 'cmd', 10)
         assert env.client.spin_until(
             lambda: '1 other publisher(s) on /cmd' in env.node.output(), 10), env.tail()
         assert env.node.alive()
-    finally:
-        env.close()
 
 
 def test_a_republished_mission_keeps_its_progress_and_a_volatile_one_is_heard(tmp_path):
@@ -126,8 +116,7 @@ def test_a_republished_mission_keeps_its_progress_and_a_volatile_one_is_heard(tm
     repeats it). A volatile publisher (`ros2 topic pub`'s default QoS) never matched the
     latched subscription alone.
     """
-    env = MppiEnv(tmp_path)
-    try:
+    with MppiEnv(tmp_path) as env:
         _driving(env)
         assert env.node.output().count('new mission') == 1, env.tail()  # both subscriptions
         env.waypoints.publish(msgs.numpy_to_path(WAYPOINTS, header=msgs.make_header(1.0, 'odom')))
@@ -146,8 +135,6 @@ def test_a_republished_mission_keeps_its_progress_and_a_volatile_one_is_heard(tm
         assert heard(), env.tail()
         env.wait_ok()
         env.check_commands()
-    finally:
-        env.close()
 
 
 def test_a_solve_over_budget_is_dropped_and_never_drives(tmp_path):

@@ -7,6 +7,7 @@ one line and exits 130, as a shell does for SIGINT. Once the node's ``main`` run
 handlers take over (``common.run_node``).
 """
 
+import functools
 import importlib
 import sys
 
@@ -20,41 +21,12 @@ def _run(name: str) -> None:
     module.main()
 
 
-def waypoint_publisher() -> None:
-    """Console script waypoint_publisher."""
-    _run('waypoint_publisher')
-
-
-def costmap_node() -> None:
-    """Console script costmap_node."""
-    _run('costmap_node')
-
-
-def map_node() -> None:
-    """Console script map_node."""
-    _run('map_node')
-
-
-def mppi_node() -> None:
-    """Console script mppi_node."""
-    _run('mppi_node')
-
-
-def bag_replay_node() -> None:
-    """Console script bag_replay_node."""
-    _run('bag_replay_node')
-
-
-def sim_node() -> None:
-    """Console script sim_node."""
-    _run('sim_node')
-
-
-def monitor_node() -> None:
-    """Console script monitor_node."""
-    _run('monitor_node')
-
-
-def recorder_node() -> None:
-    """Console script recorder_node."""
-    _run('recorder_node')
+# one console script per node (setup.py NODES)
+waypoint_publisher = functools.partial(_run, 'waypoint_publisher')
+costmap_node = functools.partial(_run, 'costmap_node')
+map_node = functools.partial(_run, 'map_node')
+mppi_node = functools.partial(_run, 'mppi_node')
+bag_replay_node = functools.partial(_run, 'bag_replay_node')
+sim_node = functools.partial(_run, 'sim_node')
+monitor_node = functools.partial(_run, 'monitor_node')
+recorder_node = functools.partial(_run, 'recorder_node')
