@@ -5,7 +5,7 @@ import sys
 
 import torch
 
-from piaug_nav.core.dynamics.modelfile import load_model
+from piaug_nav.core.dynamics.modelfile import load_model, portable
 from piaug_nav.tools import cli
 
 
@@ -17,7 +17,9 @@ def test_export_kbm_writes_file_and_card(tmp_path, capsys):
     loaded = load_model(out)
     assert loaded.model_name == 'k' and loaded.metadata['constants']['wheelbase'] == 2.5
     card = out.with_suffix('.md').read_text()
-    assert f'piaug export kbm --params {params} --out {out}' in card and 'steer_gain' in card
+    # the command as run, with no directory of this machine (<tmp>/...)
+    assert portable(f'piaug export kbm --params {params} --out {out}') in card
+    assert '<tmp>/' in card and 'steer_gain' in card
     assert 'wrote' in capsys.readouterr().out
     assert isinstance(torch.jit.load(str(out)).metadata, str)
 

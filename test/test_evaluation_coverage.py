@@ -2,6 +2,7 @@
 
 import json
 import math
+import shutil
 
 from helpers import tiny_bag
 import numpy as np
@@ -109,7 +110,8 @@ def test_scaling_table_and_study_cli_errors(data, tmp_path, capsys):
     text = scaling.markdown([point], 'piaug study scaling ...', 20)
     assert '| 5 | V_low | 3 | 0.500 | 0.500 | 0.500 | 0.500 |' in text
     assert '| 5 | V_high | 0 | - | - | - | - |' in text
-    base = ['study', 'scaling', '--data', str(data), '--val-data', str(data), '--eval-data',
+    held_out = shutil.copytree(data, tmp_path / 'held_out')  # other worlds: the same bags here
+    base = ['study', 'scaling', '--data', str(data), '--val-data', str(held_out), '--eval-data',
             str(data), '--out', str(tmp_path / 's'), '--work', str(tmp_path / 'w')]
     assert cli.main(base + ['--minutes', '60']) == 2
     assert 'fewer than 60' in capsys.readouterr().err
@@ -122,7 +124,8 @@ def test_scaling_study_end_to_end_and_resumes(data, tmp_path):
         f.write('fit_kbm:\n  ros__parameters:\n    horizon: 5\n    stride: 2\n'
                 '    iterations: 5\n    init_params: ""\n')
     out, work = tmp_path / 's', tmp_path / 'w'
-    argv = ['study', 'scaling', '--data', str(data), '--val-data', str(data), '--eval-data',
+    held_out = shutil.copytree(data, tmp_path / 'held_out')  # other worlds: the same bags here
+    argv = ['study', 'scaling', '--data', str(data), '--val-data', str(held_out), '--eval-data',
             str(data), '--out', str(out), '--work', str(work), '--config', str(params),
             '--minutes', '0.04', '0.08', '--epochs', '2', '--horizon', '5']
     assert cli.main(argv) == 0

@@ -9,6 +9,7 @@ half-written.
 """
 
 import json
+import shutil
 
 from helpers import tiny_bag
 from helpers.checks import assert_one_error_line
@@ -47,8 +48,9 @@ def tiny(tmp_path_factory):
     with open(config, 'a') as f:  # the fit of the same file (node fit_kbm), for the study
         f.write('fit_kbm:\n  ros__parameters:\n    horizon: 5\n    stride: 2\n'
                 '    iterations: 3\n    init_params: ""\n')
-    return {'root': root, 'data': data, 'kbm': root / 'kbm.pt', 'lab': root / 'lab.pt',
-            'config': config,
+    held_out = shutil.copytree(data, root / 'held_out')  # --val-data: other worlds, here
+    return {'root': root, 'data': data, 'held_out': held_out, 'kbm': root / 'kbm.pt',
+            'lab': root / 'lab.pt', 'config': config,
             'bag': root / 'a.bag', 'extract': root / 'extract.yaml'}
 
 
@@ -189,8 +191,8 @@ def test_evaluate_refuses_a_horizon_beyond_every_bag(tiny, tmp_path, capsys):
 @pytest.mark.parametrize('command', ['evaluate', 'coverage', 'study-out', 'study-work'])
 def test_report_folders_are_checked_before_the_work(tiny, tmp_path, capsys, command):
     data = tiny['data']
-    study = ['study', 'scaling', '--data', data, '--val-data', data, '--eval-data', data,
-             '--config', tiny['config'], '--minutes', '0.04', '--horizon', '5']
+    study = ['study', 'scaling', '--data', data, '--val-data', tiny['held_out'], '--eval-data',
+             data, '--config', tiny['config'], '--minutes', '0.04', '--horizon', '5']
     argv, flag = {
         'evaluate': (['evaluate', '--data', data, '--models', tiny['kbm'], '--horizon', '5',
                       '--quiet', '--out', PROC], '--out'),
@@ -205,8 +207,8 @@ def test_report_folders_are_checked_before_the_work(tiny, tmp_path, capsys, comm
 
 def _study(tiny, tmp_path, *extra):
     data = tiny['data']
-    return ['study', 'scaling', '--data', data, '--val-data', data, '--eval-data', data,
-            '--config', tiny['config'], '--minutes', '0.04', '--patience', '0',
+    return ['study', 'scaling', '--data', data, '--val-data', tiny['held_out'], '--eval-data',
+            data, '--config', tiny['config'], '--minutes', '0.04', '--patience', '0',
             '--out', tmp_path / 'out', '--work', tmp_path / 'work', *extra]
 
 

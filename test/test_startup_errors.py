@@ -95,6 +95,9 @@ def _cases(tmp_path):
                                      "'bad name!'")  # the name, not only rclpy's first line
     cases['waypoint_publisher bad remap'] = ('waypoint_publisher', ['-r', '__node:=bad name'],
                                              'remap rule')  # rcl's own line silenced
+    cases['mppi_node relative model path missing'] = (  # the path typed, not the share dir's
+        'mppi_node', ['-p', 'model_path:=nowhere/model.pt'],
+        'model file nowhere/model.pt does not exist (looked in the working directory')
     return cases
 
 
@@ -129,4 +132,4 @@ def test_every_startup_error_is_one_line_and_exit_2(results):
                 or not errors[0].startswith('[FATAL]') or words not in errors[0]:
             bad[name] = (code, (stderr + stdout)[-600:])
     assert not bad, bad
-    assert len(results) == len(NODES) + 3 + 13 + 4 + 5 + 2 + 3 + 2
+    assert len(results) == len(NODES) + 3 + 13 + 4 + 5 + 2 + 3 + 2 + 1

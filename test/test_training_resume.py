@@ -2,6 +2,7 @@
 
 import dataclasses
 import json
+import shutil
 import subprocess
 import sys
 
@@ -9,9 +10,7 @@ from helpers import tiny_bag
 import pytest
 import torch
 
-from piaug_nav.core.config import load_config
 from piaug_nav.core.dynamics.modelfile import load_model
-from piaug_nav.core.training.config import TrainConfig
 from piaug_nav.core.training.train import train
 from piaug_nav.tools import cli
 
@@ -22,11 +21,7 @@ def data(tmp_path_factory):
 
 
 def _config(tmp_path, data, name, **values):
-    params = tiny_bag.train_params(tmp_path / f'{name}.yaml', **values)
-    cfg = load_config(params, 'train', TrainConfig)
-    return dataclasses.replace(cfg, method='piaug', data=str(data),
-                               out=str(tmp_path / f'{name}.pt'),
-                               checkpoint=str(tmp_path / f'{name}.ckpt'))
+    return tiny_bag.train_config(tmp_path, data, name, 'piaug', **values)
 
 
 def _weights(path):
@@ -114,9 +109,11 @@ def test_resume_may_change_patience_but_not_epochs(tmp_path, data):
 
 def test_cli_reports_the_validation_error_of_the_epoch_it_kept(tmp_path, data, capsys):
     params = tiny_bag.train_params(tmp_path / 'p.yaml')
+    held_out = shutil.copytree(data, tmp_path / 'held_out')  # other worlds: the same bags here
     assert cli.main(['train', '--method', 'vanilla', '--config', str(params), '--quiet',
-                     '--data', str(data), '--val-data', str(data), '--patience', '1',
-                     '--out', str(tmp_path / 'v.pt')]) == 0
+                     '--data', str(data), '--val-data', str(held_out), '--patience', '1',
+                     '--out', str(tmp_path / 'v.pt'), '--checkpoint',
+                     str(tmp_path / 'v.ckpt')]) == 0  # not in the repository's runs/
     meta = load_model(tmp_path / 'v.pt').metadata
     kept, val = meta['training']['best_epoch'], meta['metrics']['val_position']
     assert f'validation position error {val:.3f} m, epoch {kept})' in capsys.readouterr().out

@@ -3,6 +3,8 @@
 import os
 import pathlib
 
+from piaug_nav.core.errors import UserError
+
 PACKAGE = 'piaug_nav'
 _SOURCE_ROOT = pathlib.Path(__file__).resolve().parents[2]  # piaug_nav/core/paths.py
 
@@ -43,6 +45,20 @@ def resolve(path: str) -> pathlib.Path:
     if p.is_absolute() or p.exists():
         return p
     return share_dir() / p
+
+
+def find(path: str, what: str) -> pathlib.Path:
+    """Return :func:`resolve`'s path; raise UserError naming ``path`` as given if it is nowhere.
+
+    The message names the path the user typed and where it was looked for, not the share
+    dir's path that :func:`resolve` falls back to.
+    """
+    p = resolve(path)
+    if not p.exists():
+        where = '' if pathlib.Path(path).expanduser().is_absolute() else (
+            ' (looked in the working directory and the package share dir)')
+        raise UserError(f'{what} {path} does not exist{where}')
+    return p
 
 
 def absolute(path: str) -> str:

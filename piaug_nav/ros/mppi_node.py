@@ -82,7 +82,7 @@ class MPPINode(ReasonWarnings, Node):
         self.odom_time = -math.inf  # when the odometry in use was valid (node clock, s)
         self.jumps = validation.JumpCheck(self.limits)
         device = pick_device(self.cfg.device)
-        model = load_model(paths.resolve(self.cfg.model_path), device)
+        model = load_model(paths.find(self.cfg.model_path, 'model file'), device)
         if abs(model.dt * self.cfg.control_rate - 1.0) > 1e-6:  # one plan step per control tick
             raise UserError(f'model {model.path} has dt {model.dt} s but control_rate is '
                             f'{self.cfg.control_rate} Hz (needs 1 / dt)')
@@ -98,7 +98,7 @@ class MPPINode(ReasonWarnings, Node):
         self.delta = 0.0
         self.frame_id = 'odom'
         if self.cfg.waypoint_file:
-            self._set_mission(load_waypoints(paths.resolve(self.cfg.waypoint_file),
+            self._set_mission(load_waypoints(paths.find(self.cfg.waypoint_file, 'waypoint file'),
                                              self.cfg.default_goal_radius))
         sensor, topics = qos_profile_sensor_data, self.cfg.topics
         self.create_subscription(Odometry, topics.odometry, self.on_odom, sensor)

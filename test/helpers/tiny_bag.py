@@ -208,3 +208,15 @@ def train_params(path, **values):
     lines += ['    network:'] + [f'      {k}: {v}' for k, v in TINY_NETWORK.items()]
     pathlib.Path(path).write_text('\n'.join(lines) + '\n')
     return pathlib.Path(path)
+
+
+def train_config(tmp_path, data, name, method='piaug', **values):
+    """Return the TrainConfig of ``train_params`` for ``data``, writing into ``tmp_path``."""
+    import dataclasses
+
+    from piaug_nav.core.config import load_config
+    from piaug_nav.core.training.config import TrainConfig
+    cfg = load_config(train_params(tmp_path / f'{name}.yaml', **values), 'train', TrainConfig)
+    return dataclasses.replace(cfg, method=method, data=str(data),
+                               out=str(tmp_path / f'{name}.pt'),
+                               checkpoint=str(tmp_path / f'{name}.ckpt'))

@@ -180,6 +180,22 @@ def _load_array(folder: pathlib.Path, name: str) -> np.ndarray:
         raise UserError(f'dataset bag {folder} is damaged: {name}.npy {what}') from None
 
 
+def same_dataset(a: Union[str, pathlib.Path], b: Union[str, pathlib.Path]) -> bool:
+    """Tell whether two dataset paths name one folder (however spelt)."""
+    return pathlib.Path(a).expanduser().resolve() == pathlib.Path(b).expanduser().resolve()
+
+
+def check_dt(data: 'Dataset', dt: float, what: str) -> None:
+    """Raise UserError unless ``data``'s grid step (its dataset.json) is ``what``'s ``dt``.
+
+    A model stepping 0.1 s, fitted, trained or scored on sequences 0.2 s apart, would be
+    wrong without a word (outside audit, 2026-12-24).
+    """
+    if abs(data.dt - dt) > 1e-9 * max(1.0, abs(dt)):
+        raise UserError(f'{relative(data.path)} is on a {data.dt:g} s grid (its dataset.json) '
+                        f'but {what} steps {dt:g} s: extract with dt {dt:g}')
+
+
 class Dataset:
     """An extracted dataset; bag arrays are memory-mapped (read-only)."""
 

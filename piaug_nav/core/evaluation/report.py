@@ -20,6 +20,7 @@ from typing import Dict, List
 
 import numpy as np
 
+from piaug_nav.core.dynamics.modelfile import portable
 from piaug_nav.core.evaluation import figures, tables
 from piaug_nav.core.evaluation.evaluate import HorizonResult
 from piaug_nav.core.fileio import write_text_atomic
@@ -189,6 +190,8 @@ def _write_files(results: List[HorizonResult], data, out: pathlib.Path, command:
         summary['horizons'][str(t)] = {'sequences': len(result.windows), 'domains': domains,
                                        'subgroups': groups, 'claims': claims,
                                        'targets': goals}
-    write_text_atomic(out / 'report.md', '\n'.join(lines))
-    write_text_atomic(out / 'results.json', json.dumps(summary, indent=1, default=float))
+    # no directory of the machine that made it (the working directory, <tmp>/, ~/)
+    write_text_atomic(out / 'report.md', portable('\n'.join(lines)))
+    write_text_atomic(out / 'results.json', json.dumps(portable(summary), indent=1,
+                                                       default=float))
     return summary

@@ -3,6 +3,7 @@
 import json
 from typing import Any, Dict, Iterable, List
 
+from piaug_nav.core.dynamics.modelfile import portable
 from piaug_nav.core.fileio import write_text_atomic
 
 
@@ -35,4 +36,5 @@ def write_card(path, title: str, intro: Iterable[str], command: str,
               'context = model.encode(state, image, maps)  # [B,16], [B,3,128,128], [B,7,64,64]',
               'states = model.rollout(context, state, actions)  # [K,T,2] -> [K,T,16]', '```',
               '', 'Contract and state layout: `docs/conventions.md`.', '']
-    write_text_atomic(path, '\n'.join(lines))
+    # no directory of the machine that made it (the model file's metadata is cleaned alike)
+    write_text_atomic(path, portable('\n'.join(lines)))

@@ -20,8 +20,41 @@ from piaug_nav.core.training.config import TrainConfig
 FREE = ('threads', 'patience')
 
 
+# Settings that are paths: compared as the files they name (./data/train, data/train/ and
+# its absolute path are one dataset).
+PATHS = ('data', 'val_data', 'out', 'checkpoint', 'kbm_model', 'config')
+
+
+def same_path(a: Any, b: Any) -> bool:
+    """Tell whether two settings are equal, paths compared as the files they name."""
+    if not (isinstance(a, str) and isinstance(b, str)) or not a or not b:
+        return a == b
+    return pathlib.Path(a).expanduser().resolve() == pathlib.Path(b).expanduser().resolve()
+
+
 def _comparable(config: Dict[str, Any]) -> Dict[str, Any]:
     return {k: v for k, v in config.items() if k not in FREE}
+
+
+def changed_settings(made: Dict[str, Any], cfg: TrainConfig) -> List[str]:
+    """Return 'name: was -> now' for every setting (``FREE`` aside) that differs."""
+    now = _comparable(flatten(cfg))
+    out = []
+    for k in sorted(set(now) | set(_comparable(made))):
+        was, new = made.get(k), now.get(k)
+        if not (same_path(was, new) if k in PATHS else was == new):
+            out.append(f'{k}: {was!r} -> {new!r}')
+    return out
+
+
+def owner(path: pathlib.Path) -> Dict[str, Any]:
+    """Return the settings a checkpoint was made with ({} if unreadable or none)."""
+    try:
+        state = torch.load(path, map_location='cpu', weights_only=True)
+    except Exception:  # noqa: B902 - any unreadable file: no owner to protect
+        return {}
+    config = state.get('config') if isinstance(state, dict) else None
+    return config if isinstance(config, dict) else {}
 
 
 def save(path: pathlib.Path, cfg: TrainConfig, net: PIAugNet, optimiser,
@@ -88,11 +121,17 @@ def load(path: pathlib.Path, cfg: TrainConfig, net: PIAugNet,
     if state['epoch'] != len(state['history']) or state['epoch'] < 0:
         raise UserError(f'--resume: {path} is damaged: epoch {state["epoch"]} but '
                         f'{len(state["history"])} epoch(s) of history')
-    if _comparable(state['config']) != _comparable(flatten(cfg)):
-        changed = sorted(k for k, v in _comparable(flatten(cfg)).items()
-                         if state['config'].get(k) != v)
+    changed = changed_settings(state['config'], cfg)
+    if changed:
         raise UserError(f'--resume: the checkpoint was made with other settings '
-                        f'({", ".join(changed)})')
+                        f'({"; ".join(changed)})')
+    bad = [k for k, v in state['model'].items()
+           if isinstance(v, torch.Tensor) and v.is_floating_point() and not bool(
+               torch.isfinite(v).all())]
+    if bad:  # damaged in place: it loads, and training would go on from NaN
+        more = f' and {len(bad) - 3} more' if len(bad) > 3 else ''
+        raise UserError(f'--resume: {path} is damaged: non-finite weights in '
+                        f'{", ".join(bad[:3])}{more}')
     try:
         net.load_state_dict(state['model'])
         optimiser.load_state_dict(state['optimizer'])

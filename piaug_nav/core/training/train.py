@@ -27,7 +27,7 @@ import torch
 from torch import nn, Tensor
 
 from piaug_nav.core.config import build
-from piaug_nav.core.data.dataset import Dataset, Windows
+from piaug_nav.core.data.dataset import check_dt, Dataset, same_dataset, Windows
 from piaug_nav.core.dynamics.kbm import KBMConfig
 from piaug_nav.core.dynamics.network import PIAugNet
 from piaug_nav.core.errors import UserError
@@ -99,8 +99,17 @@ def kbm_config(cfg: TrainConfig) -> Tuple[KBMConfig, str]:
 
 
 def validation_data(cfg: TrainConfig, data: Dataset) -> Dataset:
-    """Return the dataset validation sequences come from (held-out worlds, or ``data``)."""
-    return Dataset(cfg.val_data) if cfg.val_data else data
+    """Return the dataset validation sequences come from (held-out worlds, or ``data``).
+
+    ``--val-data`` naming the training dataset itself is refused: it would validate on the
+    training sequences and call them held-out worlds.
+    """
+    if not cfg.val_data:
+        return data
+    if same_dataset(cfg.val_data, data.path):
+        raise UserError(f'--val-data {cfg.val_data} is the training dataset --data: give '
+                        'held-out worlds, or leave it out (the last 15 % of every bag then)')
+    return Dataset(cfg.val_data)
 
 
 def training_sets(cfg: TrainConfig, data: Dataset,
@@ -194,6 +203,8 @@ def train(cfg: TrainConfig, *, resume: bool = False, stop_after: int = 0,
     # 1. data: B_D and the validation split; statistics from training data only
     data = Dataset(cfg.data)
     val_data = validation_data(cfg, data)
+    for d in {id(data): data, id(val_data): val_data}.values():
+        check_dt(d, cfg.network.dt, 'the network (network.dt)')
     b_d, val = training_sets(cfg, data, val_data)
     kbm, kbm_source = kbm_config(cfg)
     constants = torch.tensor(kbm.constants(), dtype=torch.float32)
@@ -208,6 +219,12 @@ def train(cfg: TrainConfig, *, resume: bool = False, stop_after: int = 0,
     start, history, seconds = 0, [], 0.0
     if resume:
         start, history, seconds = checkpoint.load(out.checkpoint, cfg, net, optimiser)
+    elif out.checkpoint.is_file():  # a fresh run replaces its own checkpoint, not another's
+        made = checkpoint.owner(out.checkpoint)
+        theirs = str(made.get('out') or f'models/{made.get("method")}.pt')
+        if made and not checkpoint.same_path(theirs, str(out.model)):
+            raise UserError(f'{out.checkpoint} is the checkpoint of another run (--out '
+                            f'{theirs}): give this run its own --checkpoint, or resume that one')
     best = checkpoint.best_path(out.checkpoint)
     model = Predictor(net, cfg.method != 'vanilla').to(place.device)
     runner = model if place.world == 1 else nn.parallel.DistributedDataParallel(model)
@@ -227,6 +244,11 @@ def train(cfg: TrainConfig, *, resume: bool = False, stop_after: int = 0,
             b = data.batch(b_d, order[step, mine].numpy())
             loss, l_d, l_p = batch_loss(runner, b, scales[mine], cfg, statistics, constants,
                                         kbm)
+            if not bool(torch.isfinite(loss)):  # stop before NaN reaches the weights
+                raise UserError(f'non-finite loss (L_D {l_d.item():g}, L_P {l_p.item():g}) at '
+                                f'epoch {epoch + 1}, step {step + 1}: the batch holds '
+                                'non-finite inputs (a damaged dataset: its maps or images) or '
+                                'the weights are; the last checkpoint is kept')
             for group in optimiser.param_groups:
                 group['lr'] = get_lr(epoch * steps + step, total, cfg)
             optimiser.zero_grad(set_to_none=True)

@@ -31,6 +31,7 @@ def run(args: argparse.Namespace) -> int:
         raise UserError(f'--out {args.out} exists and is not a directory')
     from piaug_nav.core.data.dataset import Dataset, relative
     from piaug_nav.core.evaluation.coverage import coverage, figure, markdown
+    from piaug_nav.core.dynamics.modelfile import portable
     from piaug_nav.core.fileio import write_text_atomic
     from piaug_nav.core.fileio import make_output_dir
     train, evals = Dataset(args.train), [Dataset(d) for d in args.eval]
@@ -44,9 +45,10 @@ def run(args: argparse.Namespace) -> int:
                        + ['--out', relative(args.out)])
     try:
         figure(result, args.out / 'coverage.png')
-        write_text_atomic(args.out / 'coverage.md', markdown(result, command))
+        # no directory of the machine that made it (the working directory, <tmp>/, ~/)
+        write_text_atomic(args.out / 'coverage.md', portable(markdown(result, command)))
         write_text_atomic(args.out / 'coverage.json',
-                          json.dumps({'command': command, **result}, indent=1))
+                          json.dumps(portable({'command': command, **result}), indent=1))
     except OSError as exc:
         raise UserError(f'cannot write the report into --out {args.out}: '
                         f'{exc.strerror or exc}') from None

@@ -78,12 +78,14 @@ def run(args: argparse.Namespace) -> int:
     import torch
     from tqdm import tqdm
 
-    from piaug_nav.core.data.dataset import Dataset
+    from piaug_nav.core.data.dataset import check_dt, Dataset
     from piaug_nav.core.dynamics.modelfile import load_model
     from piaug_nav.core.evaluation.evaluate import evaluate
     from piaug_nav.core.evaluation.report import write_report
     data = Dataset(args.data)
     models = [load_model(path) for path in args.models]
+    for model in models:
+        check_dt(data, model.dt, f'model {model.path}')
     names = [m.model_name for m in models]
     if len(set(names)) != len(names):
         raise UserError(f'model names must differ, got {", ".join(names)}')

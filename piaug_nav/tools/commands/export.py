@@ -19,6 +19,7 @@ import pathlib
 import shlex
 from typing import Any, Dict, Tuple
 
+from piaug_nav.core import paths
 from piaug_nav.core.errors import UserError
 from piaug_nav.core.fileio import write_text_atomic
 from piaug_nav.tools.commands import argtypes
@@ -82,7 +83,9 @@ def _command_line(args: argparse.Namespace) -> str:
 def _build_kbm(args: argparse.Namespace) -> Tuple[Any, float, str, Dict[str, Any]]:
     from piaug_nav.core.config import flatten, load_config
     from piaug_nav.core.dynamics.kbm import KBMConfig, KBMModelFile
-    config = load_config(args.params, 'kbm', KBMConfig) if args.params else KBMConfig()
+    # a relative --params not found here is the package's (params/kbm.yaml from anywhere)
+    config = load_config(paths.resolve(str(args.params)), 'kbm', KBMConfig) if args.params \
+        else KBMConfig()
     data = args.data or (f'constants from {args.params}' if args.params else
                          'KBMConfig defaults (lab fit, TARTANDRIVE.md §3.2 kbm_50)')
     metadata = {'constants': flatten(config), 'normalisation': 'none', 'data': data,
@@ -175,7 +178,8 @@ def run(args: argparse.Namespace) -> int:
         if not args.no_card:
             note = 'network_from' if args.kind == 'network' and args.source else args.kind
             card = _card(name, out, note, _command_line(args), loaded.metadata)
-            write_text_atomic(out.with_suffix('.md'), card)
+            from piaug_nav.core.dynamics.modelfile import portable  # torch: not for --help
+            write_text_atomic(out.with_suffix('.md'), portable(card))  # no machine paths
     except OSError as exc:
         raise UserError(f'cannot write {out}: {exc.strerror or exc}') from None
     print(f'wrote {out} ({method}, dt {dt} s, context {loaded.context_size})'
