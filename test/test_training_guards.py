@@ -127,7 +127,8 @@ def test_fit_kbm_checks_its_out_before_fitting(tmp_path, data, capsys):
     (tmp_path / 'afile').write_text('x')
     code = cli.main(['fit-kbm', '--data', str(data), '--out', str(tmp_path / 'afile' / 'k.pt')])
     err = capsys.readouterr().err
-    assert code == 2 and 'cannot write into' in err and 'fitting the KBM' not in err
+    assert code == 2 and 'afile exists and is not a directory' in err
+    assert 'fitting the KBM' not in err
 
 
 def test_cards_and_reports_name_no_directory_of_this_machine(tmp_path, data, capsys):

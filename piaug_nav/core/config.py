@@ -179,7 +179,8 @@ def read_params(path: typing.Union[str, pathlib.Path], node: str,
 
 def _ros_owned(name: str) -> bool:
     """Parameters that rclpy itself owns and a config dataclass never declares."""
-    return name == 'use_sim_time' or name.startswith('qos_overrides.')
+    return name in ('use_sim_time', 'start_type_description_service') \
+        or name.startswith('qos_overrides.')
 
 
 def load_config(path: typing.Union[str, pathlib.Path, typing.Sequence[pathlib.Path]],
@@ -260,8 +261,7 @@ def check_ros_arguments(node: str, declared: typing.Set[str],
         own_names |= set(own or {})
         for name, value in {**wild, **(own or {})}.items():
             seen.setdefault(name, []).append((path, value))
-    unknown = sorted(n for n in own_names if n not in declared and not _ros_owned(n)
-                     and n != 'start_type_description_service')
+    unknown = sorted(n for n in own_names if n not in declared and not _ros_owned(n))
     if unknown:
         groups = [n for n in unknown if any(d.startswith(n + '.') for d in declared)]
         if groups:

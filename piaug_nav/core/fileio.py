@@ -55,6 +55,11 @@ def probe_write(folder: PathLike) -> None:
         pass
 
 
+def same_file(a: PathLike, b: PathLike) -> bool:
+    """Tell whether two paths name one file or folder, however spelt (./x, x/, absolute)."""
+    return pathlib.Path(a).expanduser().resolve() == pathlib.Path(b).expanduser().resolve()
+
+
 def make_output_dir(path: PathLike, flag: str = '--out') -> None:
     """Create the output directory ``path`` and check that a file can be written in it.
 

@@ -180,11 +180,6 @@ def _load_array(folder: pathlib.Path, name: str) -> np.ndarray:
         raise UserError(f'dataset bag {folder} is damaged: {name}.npy {what}') from None
 
 
-def same_dataset(a: Union[str, pathlib.Path], b: Union[str, pathlib.Path]) -> bool:
-    """Tell whether two dataset paths name one folder (however spelt)."""
-    return pathlib.Path(a).expanduser().resolve() == pathlib.Path(b).expanduser().resolve()
-
-
 def check_dt(data: 'Dataset', dt: float, what: str) -> None:
     """Raise UserError unless ``data``'s grid step (its dataset.json) is ``what``'s ``dt``.
 

@@ -10,7 +10,7 @@ import torch
 from piaug_nav.core.config import flatten
 from piaug_nav.core.dynamics.network import PIAugNet
 from piaug_nav.core.errors import UserError
-from piaug_nav.core.fileio import atomic_path
+from piaug_nav.core.fileio import atomic_path, same_file
 from piaug_nav.core.training.config import TrainConfig
 
 
@@ -29,7 +29,7 @@ def same_path(a: Any, b: Any) -> bool:
     """Tell whether two settings are equal, paths compared as the files they name."""
     if not (isinstance(a, str) and isinstance(b, str)) or not a or not b:
         return a == b
-    return pathlib.Path(a).expanduser().resolve() == pathlib.Path(b).expanduser().resolve()
+    return same_file(a, b)
 
 
 def _comparable(config: Dict[str, Any]) -> Dict[str, Any]:

@@ -23,7 +23,7 @@ import time
 
 from piaug_nav.core import paths
 from piaug_nav.core.errors import UserError
-from piaug_nav.core.fileio import probe_write
+from piaug_nav.core.fileio import make_output_dir, same_file
 from piaug_nav.core.paths import not_a_file
 from piaug_nav.tools.commands import argtypes
 
@@ -102,15 +102,10 @@ def run(args: argparse.Namespace) -> int:
     out = pathlib.Path(args.out)
     if out.suffix != '.pt' or out.is_dir():
         raise UserError(f'--out {out} must be a .pt file name')
-    try:  # before the fit, not after it (the folder is made, a file written and removed)
-        out.parent.mkdir(parents=True, exist_ok=True)
-        probe_write(out.parent)
-    except OSError as exc:
-        raise UserError(f'--out {out}: cannot write into {out.parent} '
-                        f'({exc.strerror or exc})') from None
+    make_output_dir(out.parent, '--out')  # before the fit, not after it
     data, fit, init = _load(args)
-    from piaug_nav.core.data.dataset import check_dt, Dataset, relative, same_dataset
-    if args.val_data and same_dataset(args.val_data, data.path):
+    from piaug_nav.core.data.dataset import check_dt, Dataset, relative
+    if args.val_data and same_file(args.val_data, data.path):
         raise UserError(f'--val-data {args.val_data} is the dataset --data: give held-out '
                         'worlds, or leave it out (the last 15 % of every bag then)')
     train = data.windows(fit.horizon, args.split, fit.stride, args.minutes)

@@ -72,7 +72,8 @@ def _check_config(args: argparse.Namespace) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Run (or resume) the study, write table, PNG and JSON."""
-    from piaug_nav.core.data.dataset import Dataset, relative, same_dataset
+    from piaug_nav.core.data.dataset import Dataset, relative
+    from piaug_nav.core.fileio import same_file
     from piaug_nav.core.fileio import write_text_atomic
     from piaug_nav.tools.experiments import scaling
     # every argument is checked before the first piece runs (a mistake costs no fit)
@@ -84,7 +85,7 @@ def run(args: argparse.Namespace) -> int:
     from piaug_nav.core.evaluation.evaluate import EvaluateConfig
     available = Dataset(args.data).minutes()
     Dataset(args.val_data)
-    if same_dataset(args.val_data, args.data):  # train and fit-kbm would refuse it later
+    if same_file(args.val_data, args.data):  # train and fit-kbm would refuse it later
         raise UserError(f'--val-data {args.val_data} is the dataset --data: give held-out '
                         'worlds')
     if not len(Dataset(args.eval_data).windows(args.horizon, 'all', EvaluateConfig().stride)):
