@@ -93,7 +93,13 @@ class NodeProcess:
         return self.log_path.read_text(errors='replace')
 
     def wait(self, timeout: float) -> int:
-        return self.popen.wait(timeout)
+        """Return the exit code; fail with where it hangs and its output after ``timeout`` s."""
+        try:
+            return self.popen.wait(timeout)
+        except subprocess.TimeoutExpired:
+            raise AssertionError(f'{self.cmd[0]} still running {timeout} s later; '
+                                 f'its threads:\n{stacks(self.popen.pid)}\n'
+                                 f'its output:\n{self.output()[-3000:]}') from None
 
     def stop(self, timeout: float = 10.0) -> Optional[int]:
         """Send SIGINT (like Ctrl-C), then SIGKILL after ``timeout`` s; return the exit code."""
@@ -108,6 +114,19 @@ class NodeProcess:
                 pass
         self._log.close()
         return self.popen.returncode
+
+
+def stacks(pid: int) -> str:
+    """Return the Python and native stacks of every thread of ``pid`` (py-spy), for a report."""
+    spy = shutil.which('py-spy', path=str(BIN)) or shutil.which('py-spy')
+    if spy is None:
+        return '(py-spy not installed)'
+    try:
+        done = subprocess.run([spy, 'dump', '--native', '--pid', str(pid)], capture_output=True,
+                              text=True, timeout=60)
+    except (OSError, subprocess.TimeoutExpired) as exc:
+        return f'(py-spy failed: {exc})'
+    return (done.stdout + done.stderr)[-6000:]
 
 
 def executable(name: str) -> List[str]:

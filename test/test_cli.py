@@ -1,9 +1,11 @@
 """The piaug CLI: subcommands listed, exit codes, a user mistake in one line."""
 
+import signal
 import subprocess
 import sys
 
 from helpers.checks import assert_one_error_line
+import pytest
 
 from piaug_nav.core import paths
 from piaug_nav.tools import cli
@@ -114,3 +116,30 @@ def test_replay_exits_1_when_the_run_failed(tmp_path, monkeypatch, capsys):
     monkeypatch.setattr(replay_run, 'run_replay', lambda spec, out, progress: (
         failed(spec, out, progress), (out / 'replay.json').write_text('{"error": ""}'))[0])
     assert cli.main(['replay', 'x.bag', '--model', good, '--out', str(tmp_path / 's')]) == 0
+
+
+@pytest.mark.parametrize('sig', ['SIGTERM', 'SIGHUP'])
+def test_a_signal_ends_a_command_as_ctrl_c_does(sig):
+    """``kill`` or a closed terminal: the command's cleanup runs, one line, exit 128 + N.
+
+    Until 2026-12-24 SIGTERM ended ``piaug train`` (or a figure-8 run, its nodes left
+    running) at once: no finally block, no line. The command here is ``bench`` with its
+    ``run`` replaced by one that signals itself and must be interrupted in its sleep.
+    """
+    script = (
+        'import os, signal, sys, time\n'
+        'from piaug_nav.tools import cli\n'
+        'from piaug_nav.tools.commands import bench\n'
+        'def run(args):\n'
+        '    try:\n'
+        f'        os.kill(os.getpid(), signal.{sig})\n'
+        '        time.sleep(60)\n'
+        '    finally:\n'
+        '        print("cleanup ran", flush=True)\n'
+        'bench.run = run\n'
+        'sys.exit(cli.main(["bench", "rollout"]))\n')
+    result = subprocess.run([sys.executable, '-c', script], capture_output=True, text=True,
+                            timeout=120)
+    assert result.returncode == 128 + getattr(signal, sig), result.stderr
+    assert result.stdout == 'cleanup ran\n'
+    assert result.stderr == f'piaug bench rollout: interrupted by {sig}\n'

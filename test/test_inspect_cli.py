@@ -103,3 +103,24 @@ def test_every_reason_a_bag_is_not_ready_is_in_the_verdict(bags, tmp_path):
     assert 'FPV image (/multisense/left/image_rect_color) at 10.0' in verdict[0]
     assert 'exceeds max_age 0.05 s' in verdict[0]
     assert 'heading offset +1.5708 rad (in force: +0.0000)' in verdict[0]
+
+
+def test_a_ros2_bag_listing_its_storage_file_twice_is_refused(tmp_path):
+    """Every message was counted twice (READY) and extracted twice, stamps running backwards."""
+    import yaml
+    from piaug_nav.core.sim.config import SimConfig, WorldConfig
+    from piaug_nav.core.sim.record import record
+    files = record(SimConfig(world=WorldConfig(size=60.0, clear_radius=8.0)), 0.5, tmp_path,
+                   'ros2')
+    meta_path = files.bag / 'metadata.yaml'
+    meta = yaml.safe_load(meta_path.read_text())
+    info = meta['rosbag2_bagfile_information']
+    assert _inspect(files.bag).returncode == 0
+    info['relative_file_paths'] = info['relative_file_paths'] * 2
+    meta_path.write_text(yaml.safe_dump(meta))
+    result = _inspect(files.bag)
+    assert result.returncode == 2 and result.stdout == '', result.stdout
+    name = f'{files.bag.name}.db3'
+    assert result.stderr == (f'piaug inspect: error: cannot read {files.bag}: its metadata.yaml '
+                             f'lists {name} more than once (relative_file_paths): each message '
+                             'would be read as many times\n')

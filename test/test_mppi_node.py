@@ -255,6 +255,9 @@ def test_the_watchdog_stops_a_solve_that_runs_past_its_budget(launch, ros_client
     """Inputs fresh, the solve still running 0.5 s (simulated) on: NO_PLAN, throttle 0."""
     node = _slow(launch)
     sim = SimClock(ros_client)
+    # every status, not one per stamp: the watchdog's stop may share the last stamp with the
+    # dropped result when the executor reads the clock after it moved on (a loaded machine)
+    every = ros_client.subscribe(MPPIStatus, 'mppi/status', 200)
     sim.start_inputs()
     ticks = sim.ticks(6)
     assert sim.statuses[ticks[-1]].status == MPPIStatus.OK, node.output()
@@ -272,7 +275,8 @@ def test_the_watchdog_stops_a_solve_that_runs_past_its_budget(launch, ros_client
     assert sim.cmds[stop].twist.linear.x == 0.0
     assert (stop - start) * 1e-9 > 0.5 - 1e-9, 'not before the budget was spent'
     assert ros_client.spin_until(lambda: any(  # the late result is dropped, not driven
-        'result dropped' in s.reason for t, s in sim.statuses.items() if t > start), 30)
+        'result dropped' in s.reason for s in every if _ns(s.header.stamp) > start), 30), \
+        node.output()[-3000:]
     assert all(c.twist.linear.x == 0.0 for t, c in sim.cmds.items() if t > start)
     assert node.alive()
 

@@ -40,6 +40,30 @@ def test_a_signal_publishes_throttle_0_and_stopped_before_the_node_goes(tmp_path
         env.close()
 
 
+def test_a_signal_during_a_callback_lets_it_end_then_stops(tmp_path):
+    """A signal never interrupts a callback half-way: it ends, then the stop is published.
+
+    Until 2026-12-24 the handler raised inside whatever ran (a callback, rclpy's executor);
+    once in CI a node then never exited after SIGHUP. test/helpers/faulty_mppi.py: the
+    steering callback takes 2 s on the value 0.375.
+    """
+    with MppiEnv(tmp_path, cmd=ros_harness.executable('test/helpers/faulty_mppi.py')
+                 + ['--slow-steering', '0.375']) as env:
+        _driving(env)
+        env.pubs['steering'].publish(Float32(data=0.375))
+        assert env.client.spin_until(
+            lambda: 'slow steering callback started' in env.node.output(), 10), env.tail()
+        os.killpg(env.node.popen.pid, signal.SIGTERM)
+        assert env.node.wait(30) == 0, env.tail()
+        out = env.node.output()
+        ended, stopped = out.find('slow steering callback ended'), out.find('node exiting')
+        assert 0 <= ended < stopped, out[-2000:]
+        assert env.client.spin_until(
+            lambda: env.statuses[-1].status == MPPIStatus.STOPPED, 10), env.tail()
+        assert env.cmds[-1].twist.linear.x == 0.0
+        assert 'Traceback' not in out
+
+
 def test_a_callback_that_raises_stops_the_vehicle_and_the_node_drives_on(tmp_path):
     """An unforeseen exception in a callback: throttle 0 and STOPPED with the reason.
 

@@ -110,7 +110,7 @@ def test_a_checkpoint_damaged_in_place_is_refused_on_resume(tmp_path, data):
     assert checkpoint.owner(tmp_path / 'nothing.ckpt') == {}
 
 
-def test_a_non_finite_batch_stops_training_before_the_weights_go_nan(tmp_path, data):
+def test_non_finite_heights_are_refused_by_train_and_evaluate(tmp_path, data):
     def poison(folder):
         for bag in (folder / 'bags').iterdir():
             heights = np.load(bag / 'maps_height.npy')
@@ -118,6 +118,25 @@ def test_a_non_finite_batch_stops_training_before_the_weights_go_nan(tmp_path, d
             np.save(bag / 'maps_height.npy', heights)
     bad = _copy(data, tmp_path, 'inf_maps', poison)
     cfg = dataclasses.replace(_config(tmp_path, data, 'n'), data=str(bad), method='piaug')
+    with pytest.raises(UserError, match=r'inf_maps/bags/\S+ is damaged: maps_height.npy holds '
+                       r'non-finite heights at step \d+'):
+        train(cfg, show_progress=False)
+    assert not (tmp_path / 'n.pt').exists()
+    out = tmp_path / 'eval'  # evaluate said nothing and reported nan
+    code = cli.main(['evaluate', '--data', str(bad), '--models', 'models/kbm_lab.pt',
+                     '--out', str(out)])
+    assert code == 2 and not out.exists()
+
+
+def test_a_non_finite_loss_stops_training_before_the_weights_go_nan(tmp_path, data, monkeypatch):
+    from piaug_nav.core.training import train as training
+    real = training.batch_loss
+
+    def nan_loss(*args):
+        loss, l_d, l_p = real(*args)
+        return loss * float('nan'), l_d, l_p
+    monkeypatch.setattr(training, 'batch_loss', nan_loss)
+    cfg = dataclasses.replace(_config(tmp_path, data, 'n'), method='piaug')
     with pytest.raises(UserError, match=r'non-finite loss .* at epoch 1, step 1'):
         train(cfg, show_progress=False)
     assert not (tmp_path / 'n.pt').exists()
@@ -146,3 +165,19 @@ def test_cards_and_reports_name_no_directory_of_this_machine(tmp_path, data, cap
         assert tmp not in text and '<tmp>/' in text, name
     assert cli.main(['export', 'kbm', '--out', str(tmp_path / 'k.pt')]) == 0
     assert tmp not in (tmp_path / 'k.md').read_text()
+
+
+def test_piaug_train_says_once_what_it_drops(tmp_path, data, capsys):
+    """The dataset was opened by the command's check and by the training: two warnings."""
+    def nan_state(folder):
+        bag = sorted((folder / 'bags').iterdir())[0]
+        states = np.load(bag / 'states.npy')
+        states[5, 3] = np.nan
+        np.save(bag / 'states.npy', states)
+    bad = _copy(data, tmp_path, 'nan_state', nan_state)
+    params = tiny_bag.train_params(tmp_path / 'p.yaml')
+    assert cli.main(['train', '--method', 'vanilla', '--config', str(params), '--quiet',
+                     '--data', str(bad), '--epochs', '1', '--out', str(tmp_path / 'w.pt'),
+                     '--checkpoint', str(tmp_path / 'w.ckpt')]) == 0
+    err = capsys.readouterr().err
+    assert err.count('1 step(s) marked valid have a non-finite state or action') == 1, err

@@ -50,8 +50,29 @@ STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP, signal.SIGQUIT, si
                 signal.SIGUSR2)
 
 
-def _raise_terminated(signum, _frame) -> None:
-    raise Terminated(signal.Signals(signum).name)
+# How long one spin_once waits for work before the spin loop looks for a stop signal again.
+SPIN_TIMEOUT = 0.1
+
+
+class _Signals:
+    """The STOP_SIGNALS handler: raise ``Terminated`` while the node is built, record once spun.
+
+    While the node is built (a model may load for seconds) a signal ends it at once: nothing
+    has run, so there is nothing to stop. Once the node spins, the handler only records the
+    signal and the spin loop ends between two callbacks: an exception raised at an arbitrary
+    point of the executor or of a callback (Python runs a signal handler between any two
+    bytecodes) could leave rclpy's or the node's state half-changed before the stop.
+    """
+
+    def __init__(self) -> None:
+        self.spinning = False
+        self.received: List[str] = []
+
+    def __call__(self, signum, _frame) -> None:
+        name = signal.Signals(signum).name
+        if not self.spinning:
+            raise Terminated(name)
+        self.received.append(name)
 
 
 def _one_line(exc: BaseException) -> str:
@@ -121,20 +142,21 @@ class ReasonWarnings:
         self.warn(reason, f'dropped {what}: {exc}')
 
 
-def _spin(node: Node, executor) -> str:
-    """Spin until the end; return why it ended. A callback exception is contained here.
+def _spin(node: Node, executor, signals: _Signals) -> str:
+    """Spin until a stop signal or shutdown; return why it ended. Contain callback exceptions.
 
-    An exception that escaped its callback (one not wrapped in :func:`contained`) is logged
-    (one line per kind per period), handed to the node's ``on_callback_error`` (mppi_node
-    stops the vehicle) and the spin goes on.
+    One callback at a time (``spin_once``), the signals looked at between two of them and at
+    least every ``SPIN_TIMEOUT`` s. An exception that escaped its callback (one not wrapped in
+    :func:`contained`) is logged (one line per kind per period), handed to the node's
+    ``on_callback_error`` (mppi_node stops the vehicle) and the spin goes on.
     """
     errors = ReasonLog(5.0)
-    while True:
-        try:
-            executor.spin()
+    signals.spinning = True
+    while not signals.received:
+        if not node.context.ok():
             return 'shutdown'
-        except Terminated as exc:
-            return f'{exc} received'
+        try:
+            executor.spin_once(timeout_sec=SPIN_TIMEOUT)
         except (KeyboardInterrupt, ExternalShutdownException):
             return 'shutdown'
         except Exception as exc:  # noqa: B902 - escaped a callback: contain it, keep spinning
@@ -152,6 +174,7 @@ def _spin(node: Node, executor) -> str:
                     handler('executor', exc)
                 except Exception:  # noqa: B902 - the stop itself failed: keep spinning
                     pass
+    return f'{signals.received[0]} received'
 
 
 def _raised_in_parameter_service(exc: BaseException) -> bool:
@@ -201,7 +224,8 @@ def run_node(make_node: Callable[[], Node], args: Optional[List[str]] = None) ->
         argv = sys.argv if args is None else args
         if not any(a.startswith('rcl:=') for a in argv):  # else the user's level is in force
             rclpy.logging.set_logger_level('rcl', rclpy.logging.LoggingSeverity.UNSET)
-    previous = {s: signal.signal(s, _raise_terminated) for s in STOP_SIGNALS}
+    signals = _Signals()
+    previous = {s: signal.signal(s, signals) for s in STOP_SIGNALS}
     node = None
     try:
         try:
@@ -217,7 +241,7 @@ def run_node(make_node: Callable[[], Node], args: Optional[List[str]] = None) ->
         executor = (node.make_executor() if hasattr(node, 'make_executor')
                     else SingleThreadedExecutor())
         executor.add_node(node)
-        reason, code = _spin(node, executor), 0
+        reason, code = _spin(node, executor, signals), 0
         for s in previous:  # a second Ctrl-C must not interrupt the stop
             signal.signal(s, signal.SIG_IGN)
         hook = getattr(node, 'on_exit', None)

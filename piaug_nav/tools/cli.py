@@ -4,12 +4,16 @@ Every subcommand lives in ``piaug_nav.tools.commands.<module>`` with ``add_argum
 ``run(args) -> int``. A user mistake (``UserError``) is one line on stderr and exit code 2, and
 so is an ``OSError`` that reaches here (a file that could not be read or written: its reason
 and path, not a traceback); the commands check their outputs before long work, so that this
-is a last line of defence, not where a result is lost.
+is a last line of defence, not where a result is lost. SIGTERM and SIGHUP (``kill``, the
+terminal or ssh session closing) end a command as Ctrl-C does: its cleanup runs (child
+processes stopped, no half-written output), one line, exit code 128 + the signal's number.
 """
 
 import argparse
 import importlib
+import signal
 import sys
+import threading
 from typing import List, Optional
 
 from piaug_nav import __version__
@@ -30,6 +34,22 @@ COMMANDS = (
     ('figure8', 'figure8', 'closed-loop figure-8 experiment through the nodes (Table III)'),
     ('replay', 'replay', 'replay a bag through the nodes and report rates, latency, errors'),
 )
+
+
+# signals whose default would end the process at once, its finally blocks never run
+INTERRUPT_SIGNALS = (signal.SIGTERM, signal.SIGHUP)
+
+
+class Interrupted(KeyboardInterrupt):
+    """A command ended by a signal (Ctrl-C's cleanup path); ``signum`` is the signal."""
+
+    def __init__(self, signum: int) -> None:
+        super().__init__(signal.Signals(signum).name)
+        self.signum = signum
+
+
+def _interrupt(signum, _frame) -> None:
+    raise Interrupted(signum)
 
 
 class Parser(argparse.ArgumentParser):
@@ -65,6 +85,8 @@ def main(argv: Optional[List[str]] = None) -> int:
     except SystemExit as stop:
         return stop.code if isinstance(stop.code, int) else 2
     name = ' '.join(str(n) for n in (args.command, getattr(args, 'bench', None)) if n)
+    previous = ({s: signal.signal(s, _interrupt) for s in INTERRUPT_SIGNALS}
+                if threading.current_thread() is threading.main_thread() else {})
     try:
         return int(args.func(args) or 0)
     except UserError as exc:
@@ -75,6 +97,12 @@ def main(argv: Optional[List[str]] = None) -> int:
         print(f'piaug {name}: error: {exc.strerror or type(exc).__name__}'
               f'{": " + where if where else ""}', file=sys.stderr)
         return 2
+    except Interrupted as exc:
+        print(f'piaug {name}: interrupted by {exc}', file=sys.stderr)
+        return 128 + exc.signum
     except KeyboardInterrupt:
         print(f'piaug {name}: interrupted', file=sys.stderr)
         return 130
+    finally:
+        for s, handler in previous.items():
+            signal.signal(s, handler)

@@ -9,6 +9,10 @@
     python test/helpers/faulty_mppi.py --slow-solve-at 100800000000 --ros-args ...
         the solve of the tick at that node-clock time (ns) takes ``--slow-seconds`` (2) more
         of wall time: a solve that outlasts its budget on any machine, however fast.
+    python test/helpers/faulty_mppi.py --slow-steering 0.375 --ros-args ...
+        the steering callback (the executor's thread) takes ``--slow-seconds`` when the
+        feedback is exactly 0.375, logging when it starts and when it ends: a signal that
+        arrives meanwhile must let it end before the node stops.
 
 Everything else is mppi_node's own ``main``.
 """
@@ -34,6 +38,18 @@ def _raise_on_steering(value: float) -> None:
             raise RuntimeError(f'injected fault at steering {v}')
         return real(v, *args, **kwargs)
     validation.steering = steering
+
+
+def _slow_steering(value: float, seconds: float) -> None:
+    real = mppi_node.MPPINode.on_steering
+
+    def on_steering(self, msg):
+        if msg.data == value:
+            self.get_logger().info('injected fault: slow steering callback started')
+            time.sleep(seconds)
+            self.get_logger().info('injected fault: slow steering callback ended')
+        return real(self, msg)
+    mppi_node.MPPINode.on_steering = on_steering
 
 
 def _skip_tick(ns: int) -> None:
@@ -64,6 +80,7 @@ def main() -> None:
     parser.add_argument('--raise-on-steering', type=float)
     parser.add_argument('--skip-tick', type=int)
     parser.add_argument('--slow-solve-at', type=int)
+    parser.add_argument('--slow-steering', type=float)
     parser.add_argument('--slow-seconds', type=float, default=2.0)
     ours, rest = parser.parse_known_args()
     if ours.raise_on_steering is not None:
@@ -72,6 +89,8 @@ def main() -> None:
         _skip_tick(ours.skip_tick)
     if ours.slow_solve_at is not None:
         _slow_solve(ours.slow_solve_at, ours.slow_seconds)
+    if ours.slow_steering is not None:
+        _slow_steering(ours.slow_steering, ours.slow_seconds)
     mppi_node.main([sys.argv[0]] + rest)
 
 

@@ -9,10 +9,12 @@ skipped (one warning lists them). A message's time is its header stamp when it h
 """
 
 import functools
+import os
 import pathlib
 from typing import Dict, Iterator, List, NamedTuple, Optional, Tuple
 
 import numpy as np
+import yaml
 
 from piaug_nav.core.errors import UserError
 
@@ -58,6 +60,23 @@ def open_bag(path: pathlib.Path):
         raise BagError(f'cannot read {path}: {one_line(exc)}') from None
 
 
+def _check_file_list(path: pathlib.Path) -> None:
+    """Refuse a ROS 2 bag whose ``metadata.yaml`` lists one storage file twice.
+
+    rosbags reads each listed file, so every message of it would be counted, extracted and
+    replayed twice (stamps running backwards). An unreadable metadata file is left to rosbags.
+    """
+    try:
+        info = yaml.safe_load((path / 'metadata.yaml').read_text())['rosbag2_bagfile_information']
+        files = [os.path.normpath(str(f)) for f in info['relative_file_paths']]
+    except Exception:  # noqa: B902 - rosbags names what is wrong with it
+        return
+    twice = sorted({f for f in files if files.count(f) > 1})
+    if twice:
+        raise BagError(f'its metadata.yaml lists {", ".join(twice)} more than once '
+                       '(relative_file_paths): each message would be read as many times')
+
+
 def open_any(path: pathlib.Path, default_typestore):
     """Return an opened ``AnyReader`` of one bag, tolerant of broken type definitions.
 
@@ -65,10 +84,13 @@ def open_any(path: pathlib.Path, default_typestore):
     parse or does not match its digest (a garbled custom type on a topic nobody uses). Then
     the bag is opened again by a subclass (:func:`_tolerant_reader`) that registers every
     definition it can and lists the others in ``reader.broken`` ('topic (type): reason');
-    otherwise ``reader.broken`` is empty. Other errors propagate as rosbags raises them.
+    otherwise ``reader.broken`` is empty. Other errors propagate as rosbags raises them. A
+    ROS 2 bag whose metadata lists one storage file twice is refused (BagError).
     """
     from rosbags.highlevel import AnyReader
     from rosbags.typesys import TypesysError
+    if path.is_dir():
+        _check_file_list(path)
     reader = AnyReader([path], default_typestore=default_typestore)
     try:
         reader.open()

@@ -194,7 +194,12 @@ def check_dt(data: 'Dataset', dt: float, what: str) -> None:
 class Dataset:
     """An extracted dataset; bag arrays are memory-mapped (read-only)."""
 
-    def __init__(self, path: Union[str, pathlib.Path]) -> None:
+    def __init__(self, path: Union[str, pathlib.Path], warn: bool = True) -> None:
+        """Open the dataset at ``path``; raise UserError if it is not one or is damaged.
+
+        :param warn: print the line on steps dropped for a non-finite state or action
+            (False where the same dataset is opened again later, as a check before work)
+        """
         self.path = pathlib.Path(path)
         index_path = self.path / 'dataset.json'
         if not index_path.is_file():
@@ -215,7 +220,7 @@ class Dataset:
         self.ids = [bag['id'] for bag in self.index['bags']]
         self.non_finite = 0  # valid steps dropped for a non-finite state or action
         self.arrays: List[Dict[str, np.ndarray]] = [self._open(i) for i in self.ids]
-        if self.non_finite:
+        if self.non_finite and warn:
             print(f'{relative(self.path)}: {self.non_finite} step(s) marked valid have a '
                   'non-finite state or action; they and the sequences through them are not '
                   'used', file=sys.stderr)
@@ -311,6 +316,12 @@ class Dataset:
             actions[sel] = a['actions'][k[:, None] + np.arange(t)]
             image[sel], maps_rgb[sel], heights[sel] = a['image'][k], a['maps_rgb'][k], \
                 a['maps_height'][k]
+            bad = ~np.isfinite(heights[sel]).all(axis=(1, 2, 3))
+            if bad.any():  # edited or damaged since extraction (it writes finite heights)
+                raise UserError(f'dataset bag {relative(self.path / "bags" / self.ids[b])} is '
+                                f'damaged: maps_height.npy holds non-finite heights at step '
+                                f'{int(k[np.argmax(bad)])} ({int(bad.sum())} of the '
+                                f'{len(sel)} sequence(s) read): extract it again')
         as_t = torch.from_numpy
         rgb = as_t(maps_rgb).float().div_(255.0)
         return Batch(as_t(states[:, 0]).float(), as_t(actions), as_t(states[:, 1:]).float(),

@@ -83,12 +83,13 @@ def run(args: argparse.Namespace) -> int:
                         '--nproc >= 1')
     _check_config(args)
     from piaug_nav.core.evaluation.evaluate import EvaluateConfig
-    available = Dataset(args.data).minutes()
-    Dataset(args.val_data)
+    available = Dataset(args.data, warn=False).minutes()  # the runs open them again
+    Dataset(args.val_data, warn=False)
     if same_file(args.val_data, args.data):  # train and fit-kbm would refuse it later
         raise UserError(f'--val-data {args.val_data} is the dataset --data: give held-out '
                         'worlds')
-    if not len(Dataset(args.eval_data).windows(args.horizon, 'all', EvaluateConfig().stride)):
+    evaluation = Dataset(args.eval_data, warn=False)
+    if not len(evaluation.windows(args.horizon, 'all', EvaluateConfig().stride)):
         raise UserError(f'{args.eval_data} has no sequence of {args.horizon} steps: give a '
                         'shorter --horizon')
     minutes = sorted(set(args.minutes))

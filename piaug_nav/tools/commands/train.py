@@ -85,9 +85,9 @@ def _check(cfg, args: argparse.Namespace) -> None:
     """Catch user mistakes before any process starts."""
     from piaug_nav.core.data.dataset import Dataset
     from piaug_nav.core.training.train import paths
-    Dataset(cfg.data)
+    Dataset(cfg.data, warn=False)  # the training opens them again and says what it drops
     if cfg.val_data:
-        Dataset(cfg.val_data)
+        Dataset(cfg.val_data, warn=False)
     if cfg.method != 'vanilla' and cfg.kbm_model and not pathlib.Path(cfg.kbm_model).is_file():
         raise UserError(f'KBM model {cfg.kbm_model} {not_a_file(cfg.kbm_model)}: run piaug '
                         'fit-kbm first '
