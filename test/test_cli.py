@@ -1,5 +1,6 @@
 """The piaug CLI: subcommands listed, exit codes, a user mistake in one line."""
 
+import os
 import signal
 import subprocess
 import sys
@@ -119,27 +120,35 @@ def test_replay_exits_1_when_the_run_failed(tmp_path, monkeypatch, capsys):
 
 
 @pytest.mark.parametrize('sig', ['SIGTERM', 'SIGHUP'])
-def test_a_signal_ends_a_command_as_ctrl_c_does(sig):
+def test_a_signal_ends_a_command_as_ctrl_c_does(sig, tmp_path):
     """``kill`` or a closed terminal: the command's cleanup runs, one line, exit 128 + N.
 
-    Until 2026-12-24 SIGTERM ended ``piaug train`` (or a figure-8 run, its nodes left
-    running) at once: no finally block, no line. The command here is ``bench`` with its
-    ``run`` replaced by one that signals itself and must be interrupted in its sleep.
+    Until 2026-12-24 SIGTERM ended ``piaug train`` at once: no finally block, no line (a
+    figure-8 run's Supervisor stopped its nodes, exit 143 without a line). The command here
+    is ``bench`` with its ``run`` replaced by one that signals itself, inside a Supervisor
+    block with a child, and must be interrupted in its sleep.
     """
     script = (
         'import os, signal, sys, time\n'
         'from piaug_nav.tools import cli\n'
         'from piaug_nav.tools.commands import bench\n'
+        'from piaug_nav.tools.supervisor import Supervisor\n'
         'def run(args):\n'
-        '    try:\n'
-        f'        os.kill(os.getpid(), signal.{sig})\n'
-        '        time.sleep(60)\n'
-        '    finally:\n'
-        '        print("cleanup ran", flush=True)\n'
+        f'    with Supervisor({str(tmp_path)!r}, domain_id=13) as sup:\n'
+        '        child = sup.start("child", [sys.executable, "-c", "import time; '
+        'time.sleep(120)"])\n'
+        '        print(child.popen.pid, flush=True)\n'
+        '        try:\n'
+        f'            os.kill(os.getpid(), signal.{sig})\n'
+        '            time.sleep(60)\n'
+        '        finally:\n'
+        '            print("cleanup ran", flush=True)\n'
         'bench.run = run\n'
         'sys.exit(cli.main(["bench", "rollout"]))\n')
     result = subprocess.run([sys.executable, '-c', script], capture_output=True, text=True,
                             timeout=120)
     assert result.returncode == 128 + getattr(signal, sig), result.stderr
-    assert result.stdout == 'cleanup ran\n'
+    pid, cleanup = result.stdout.splitlines()
+    assert cleanup == 'cleanup ran'
     assert result.stderr == f'piaug bench rollout: interrupted by {sig}\n'
+    assert not os.path.exists(f'/proc/{pid}')  # the Supervisor stopped its child (reaped)

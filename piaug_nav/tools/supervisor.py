@@ -212,9 +212,14 @@ class Supervisor:
         self.children: Dict[str, Child] = {}
 
     def __enter__(self) -> 'Supervisor':
-        """Make SIGTERM unwind (so the children are stopped) while the block runs."""
+        """Make SIGTERM unwind (so the children are stopped) while the block runs.
+
+        A handler of the program's own is left in place (the ``piaug`` command line's raises
+        ``Interrupted``, which unwinds the block as well and says so in one line).
+        """
         self._old_term = None
-        if threading.current_thread() is threading.main_thread():
+        if threading.current_thread() is threading.main_thread() \
+                and not callable(signal.getsignal(signal.SIGTERM)):
             self._old_term = signal.signal(signal.SIGTERM, _terminate)
         return self
 
