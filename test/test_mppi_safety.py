@@ -64,6 +64,27 @@ def test_a_signal_during_a_callback_lets_it_end_then_stops(tmp_path):
         assert 'Traceback' not in out
 
 
+def test_a_second_signal_ends_a_callback_that_does_not_return_and_still_stops(tmp_path):
+    """Ctrl-C twice: a callback that hangs (60 s here) does not keep the node from stopping."""
+    with MppiEnv(tmp_path, cmd=ros_harness.executable('test/helpers/faulty_mppi.py')
+                 + ['--slow-steering', '0.375', '--slow-seconds', '60']) as env:
+        _driving(env)
+        env.pubs['steering'].publish(Float32(data=0.375))
+        assert env.client.spin_until(
+            lambda: 'slow steering callback started' in env.node.output(), 10), env.tail()
+        os.killpg(env.node.popen.pid, signal.SIGINT)
+        env.client.spin_for(1.0)
+        assert env.node.alive()  # the first waits for the callback
+        os.killpg(env.node.popen.pid, signal.SIGINT)
+        assert env.node.wait(30) == 0, env.tail()
+        assert env.client.spin_until(
+            lambda: env.statuses[-1].status == MPPIStatus.STOPPED, 10), env.tail()
+        assert 'SIGINT received again while a callback ran' in env.statuses[-1].reason
+        assert env.cmds[-1].twist.linear.x == 0.0
+        out = env.node.output()
+        assert 'slow steering callback ended' not in out and 'Traceback' not in out
+
+
 def test_a_callback_that_raises_stops_the_vehicle_and_the_node_drives_on(tmp_path):
     """An unforeseen exception in a callback: throttle 0 and STOPPED with the reason.
 

@@ -61,18 +61,22 @@ class _Signals:
     has run, so there is nothing to stop. Once the node spins, the handler only records the
     signal and the spin loop ends between two callbacks: an exception raised at an arbitrary
     point of the executor or of a callback (Python runs a signal handler between any two
-    bytecodes) could leave rclpy's or the node's state half-changed before the stop.
+    bytecodes) could leave rclpy's or the node's state half-changed before the stop. A
+    second signal before the loop has ended (a callback that does not return) raises at
+    once, as the first one did before: the stop is still published (``_spin``).
     """
 
     def __init__(self) -> None:
-        self.spinning = False
+        self.spinning = self.done = False
         self.received: List[str] = []
 
     def __call__(self, signum, _frame) -> None:
+        if self.done:  # the spin has ended: the stop is under way
+            return
         name = signal.Signals(signum).name
-        if not self.spinning:
-            raise Terminated(name)
         self.received.append(name)
+        if not self.spinning or len(self.received) > 1:
+            raise Terminated(name)
 
 
 def _one_line(exc: BaseException) -> str:
@@ -143,15 +147,29 @@ class ReasonWarnings:
 
 
 def _spin(node: Node, executor, signals: _Signals) -> str:
-    """Spin until a stop signal or shutdown; return why it ended. Contain callback exceptions.
+    """Spin until a stop signal or shutdown; return why it ended.
 
     One callback at a time (``spin_once``), the signals looked at between two of them and at
-    least every ``SPIN_TIMEOUT`` s. An exception that escaped its callback (one not wrapped in
-    :func:`contained`) is logged (one line per kind per period), handed to the node's
-    ``on_callback_error`` (mppi_node stops the vehicle) and the spin goes on.
+    least every ``SPIN_TIMEOUT`` s; a second signal that interrupts a callback ends it too.
+    No signal ends the node after this returns (its stop comes next).
+    """
+    signals.spinning = True
+    try:
+        return _spin_loop(node, executor, signals)
+    except Terminated as exc:  # a second signal: the callback that ran was left half-way
+        return f'{exc} received again while a callback ran'
+    finally:
+        signals.done = True
+
+
+def _spin_loop(node: Node, executor, signals: _Signals) -> str:
+    """Run callbacks until a signal or shutdown. Contain an exception a callback let escape.
+
+    An exception that escaped its callback (one not wrapped in :func:`contained`) is logged
+    (one line per kind per period), handed to the node's ``on_callback_error`` (mppi_node
+    stops the vehicle) and the spin goes on.
     """
     errors = ReasonLog(5.0)
-    signals.spinning = True
     while not signals.received:
         if not node.context.ok():
             return 'shutdown'
