@@ -110,7 +110,7 @@ def test_a_checkpoint_damaged_in_place_is_refused_on_resume(tmp_path, data):
     assert checkpoint.owner(tmp_path / 'nothing.ckpt') == {}
 
 
-def test_non_finite_heights_are_refused_by_train_and_evaluate(tmp_path, data):
+def test_non_finite_heights_are_refused_by_train_and_evaluate(tmp_path, data, capsys):
     def poison(folder):
         for bag in (folder / 'bags').iterdir():
             heights = np.load(bag / 'maps_height.npy')
@@ -124,8 +124,11 @@ def test_non_finite_heights_are_refused_by_train_and_evaluate(tmp_path, data):
     assert not (tmp_path / 'n.pt').exists()
     out = tmp_path / 'eval'  # evaluate said nothing and reported nan
     code = cli.main(['evaluate', '--data', str(bad), '--models', 'models/kbm_lab.pt',
-                     '--out', str(out)])
-    assert code == 2 and not out.exists()
+                     '--horizon', '5', '--quiet', '--out', str(out)])
+    err = capsys.readouterr().err
+    assert code == 2 and list(out.iterdir()) == [], err  # no report (the folder: checked early)
+    assert err.startswith('piaug evaluate: error: dataset bag ') and \
+        'maps_height.npy holds non-finite heights at step' in err, err
 
 
 def test_a_non_finite_loss_stops_training_before_the_weights_go_nan(tmp_path, data, monkeypatch):
