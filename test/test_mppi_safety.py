@@ -40,6 +40,21 @@ def test_a_signal_publishes_throttle_0_and_stopped_before_the_node_goes(tmp_path
         env.close()
 
 
+def _in_slow_callback(tmp_path, seconds: float) -> MppiEnv:
+    """Return an MppiEnv whose node is inside a steering callback of ``seconds`` s of sleep."""
+    env = MppiEnv(tmp_path, cmd=ros_harness.executable('test/helpers/faulty_mppi.py')
+                  + ['--slow-steering', '0.375', '--slow-seconds', str(seconds)])
+    try:
+        _driving(env)
+        env.pubs['steering'].publish(Float32(data=0.375))
+        assert env.client.spin_until(
+            lambda: 'slow steering callback started' in env.node.output(), 10), env.tail()
+    except BaseException:
+        env.close()
+        raise
+    return env
+
+
 def test_a_signal_during_a_callback_lets_it_end_then_stops(tmp_path):
     """A signal never interrupts a callback half-way: it ends, then the stop is published.
 
@@ -47,12 +62,7 @@ def test_a_signal_during_a_callback_lets_it_end_then_stops(tmp_path):
     once in CI a node then never exited after SIGHUP. test/helpers/faulty_mppi.py: the
     steering callback takes 2 s on the value 0.375.
     """
-    with MppiEnv(tmp_path, cmd=ros_harness.executable('test/helpers/faulty_mppi.py')
-                 + ['--slow-steering', '0.375']) as env:
-        _driving(env)
-        env.pubs['steering'].publish(Float32(data=0.375))
-        assert env.client.spin_until(
-            lambda: 'slow steering callback started' in env.node.output(), 10), env.tail()
+    with _in_slow_callback(tmp_path, 2) as env:
         os.killpg(env.node.popen.pid, signal.SIGTERM)
         assert env.node.wait(30) == 0, env.tail()
         out = env.node.output()
@@ -66,12 +76,7 @@ def test_a_signal_during_a_callback_lets_it_end_then_stops(tmp_path):
 
 def test_a_second_signal_ends_a_callback_that_does_not_return_and_still_stops(tmp_path):
     """Ctrl-C twice: a callback that hangs (60 s here) does not keep the node from stopping."""
-    with MppiEnv(tmp_path, cmd=ros_harness.executable('test/helpers/faulty_mppi.py')
-                 + ['--slow-steering', '0.375', '--slow-seconds', '60']) as env:
-        _driving(env)
-        env.pubs['steering'].publish(Float32(data=0.375))
-        assert env.client.spin_until(
-            lambda: 'slow steering callback started' in env.node.output(), 10), env.tail()
+    with _in_slow_callback(tmp_path, 60) as env:
         os.killpg(env.node.popen.pid, signal.SIGINT)
         env.client.spin_for(1.0)
         assert env.node.alive()  # the first waits for the callback

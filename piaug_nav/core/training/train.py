@@ -204,7 +204,7 @@ def train(cfg: TrainConfig, *, resume: bool = False, stop_after: int = 0,
     # 1. data: B_D and the validation split; statistics from training data only
     data = Dataset(cfg.data)
     val_data = validation_data(cfg, data)
-    for d in {id(data): data, id(val_data): val_data}.values():
+    for d in (data, val_data):  # the same dataset twice when no --val-data: cheap
         check_dt(d, cfg.network.dt, 'the network (network.dt)')
     b_d, val = training_sets(cfg, data, val_data)
     kbm, kbm_source = kbm_config(cfg)
@@ -247,9 +247,9 @@ def train(cfg: TrainConfig, *, resume: bool = False, stop_after: int = 0,
                                         kbm)
             if not bool(torch.isfinite(loss)):  # stop before NaN reaches the weights
                 raise UserError(f'non-finite loss (L_D {l_d.item():g}, L_P {l_p.item():g}) at '
-                                f'epoch {epoch + 1}, step {step + 1}: the batch holds '
-                                'non-finite inputs (a damaged dataset: its maps or images) or '
-                                'the weights are; the last checkpoint is kept')
+                                f'epoch {epoch + 1}, step {step + 1}: the loss or the weights '
+                                'diverged (the batch inputs are finite: the dataset checks '
+                                'them); the last checkpoint is kept')
             for group in optimiser.param_groups:
                 group['lr'] = get_lr(epoch * steps + step, total, cfg)
             optimiser.zero_grad(set_to_none=True)

@@ -110,7 +110,7 @@ def run(args: argparse.Namespace) -> int:
                         'worlds, or leave it out (the last 15 % of every bag then)')
     train = data.windows(fit.horizon, args.split, fit.stride, args.minutes)
     val_data = Dataset(args.val_data) if args.val_data else data
-    for d in {id(data): data, id(val_data): val_data}.values():
+    for d in (data, val_data):  # the same dataset twice when no --val-data: cheap
         check_dt(d, init.dt, f'the KBM (kbm dt in {fit.init_params or "KBMConfig"})')
     val = val_data.windows(fit.horizon, 'all' if args.val_data else 'val', fit.stride)
     if len(train) == 0:
