@@ -14,7 +14,7 @@ import sys
 import time
 from typing import Callable, List, Optional, Sequence
 
-from helpers.dds_env import claim_domain_id, configure_environment  # noqa: F401 (re-exported)
+from helpers.dds_env import configure_environment  # noqa: F401 (re-exported)
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
 

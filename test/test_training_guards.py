@@ -71,9 +71,16 @@ def test_val_data_that_is_the_training_data_is_refused(tmp_path, data, capsys):
     with pytest.raises(UserError, match='--val-data .* is the training dataset --data'):
         train(dataclasses.replace(_config(tmp_path, data, 'v'), val_data=spelt),
               show_progress=False)
+    message = f'--val-data {spelt} is the training dataset --data: give held-out worlds'
     code = cli.main(['fit-kbm', '--data', str(data), '--val-data', spelt, '--split', 'all',
                      '--out', str(tmp_path / 'k.pt')])
-    assert code == 2 and 'is the dataset --data' in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert code == 2 and message + ', or leave it out' in err and len(err.splitlines()) == 1
+    code = cli.main(['study', 'scaling', '--data', str(data), '--val-data', spelt,
+                     '--eval-data', str(data), '--out', str(tmp_path / 's'),
+                     '--work', str(tmp_path / 'w'), '--minutes', '0.04'])  # needs held-out worlds
+    assert code == 2 and capsys.readouterr().err.strip().endswith(message)
+    assert not (tmp_path / 'k.pt').exists() and not (tmp_path / 'w').exists()
 
 
 def test_a_fresh_run_does_not_overwrite_another_runs_checkpoint(tmp_path, data):

@@ -25,6 +25,7 @@ from std_msgs.msg import Header
 
 from piaug_nav.core import validation
 from piaug_nav.core.msgtypes import GridData, LocalMapsData, OdometryData, VELODYNE_FIELDS
+from piaug_nav.core.pointcloud import cloud_columns, POINT_DTYPES
 from piaug_nav.core.validation import DEFAULT_LIMITS, InputLimits, InvalidInput
 
 __all__ = [
@@ -178,62 +179,19 @@ def numpy_to_image(img: np.ndarray, encoding: str, header: Optional[Header] = No
 
 
 # ---------------------------------------------------------------- sensor_msgs/PointCloud2
-_FIELD_DTYPES = {
-    PointField.INT8: np.int8, PointField.UINT8: np.uint8, PointField.INT16: np.int16,
-    PointField.UINT16: np.uint16, PointField.INT32: np.int32, PointField.UINT32: np.uint32,
-    PointField.FLOAT32: np.float32, PointField.FLOAT64: np.float64,
-}
-_DTYPE_FIELDS = {np.dtype(v): k for k, v in _FIELD_DTYPES.items()}
+_DTYPE_FIELDS = {np.dtype(v): k for k, v in POINT_DTYPES.items()}
 
 
 def pointcloud2_to_arrays(msg: PointCloud2, fields: Sequence[str] = ('x', 'y', 'z'),
                           limits: InputLimits = DEFAULT_LIMITS) -> Dict[str, np.ndarray]:
     """Return {field: (N,) strided view} for the named fields of a PointCloud2.
 
-    Raises InvalidInput for more than ``limits.max_points`` points (before anything is read),
-    a missing field, an unknown datatype, a point step too small for the fields, or a data
-    buffer shorter than width x height x point_step.
+    The core's decoder (:func:`piaug_nav.core.pointcloud.cloud_columns`, which extract's
+    bag reader uses too) with the node's ``limits.max_points``: InvalidInput for too many
+    points (before anything is read), a missing field, an unknown datatype, a point step too
+    small for the fields, or a data buffer shorter than the points need.
     """
-    by_name = {f.name: f for f in msg.fields}
-    n = msg.width * msg.height
-    validation.point_count(msg.width, msg.height, limits)
-    if len(msg.data) < n * msg.point_step or msg.row_step * msg.height > len(msg.data):
-        raise InvalidInput('point cloud data too small',
-                           f'PointCloud2 of {n} points x {msg.point_step} B has only '
-                           f'{len(msg.data)} data bytes')
-    spec = {}
-    for name in fields:
-        field = by_name.get(name)
-        if field is None:
-            raise InvalidInput('point cloud field missing',
-                               f'PointCloud2 has no field {name!r} (has {sorted(by_name)})')
-        if field.datatype not in _FIELD_DTYPES:
-            raise InvalidInput('point cloud field of unknown datatype',
-                               f'PointCloud2 field {name!r} has unknown datatype '
-                               f'{field.datatype}')
-        dtype = np.dtype(_FIELD_DTYPES[field.datatype])
-        if field.offset + dtype.itemsize > msg.point_step:
-            raise InvalidInput('point cloud field outside the point',
-                               f'PointCloud2 field {name!r} at offset {field.offset} does not '
-                               f'fit point_step {msg.point_step}')
-        spec[name] = (dtype.newbyteorder('>' if msg.is_bigendian else '<'), field.offset)
-    if n == 0:
-        return {name: np.zeros(0, dtype) for name, (dtype, _) in spec.items()}
-    point = np.dtype({'names': list(spec), 'formats': [d for d, _ in spec.values()],
-                      'offsets': [o for _, o in spec.values()], 'itemsize': msg.point_step})
-    row = msg.width * msg.point_step
-    if msg.height <= 1 or msg.row_step == row:  # rows back to back: one strided view
-        points = np.frombuffer(msg.data, point, count=n)
-        return {name: points[name] for name in spec}
-    if msg.row_step < row:
-        raise InvalidInput('point cloud row_step too small',
-                           f'PointCloud2 row_step {msg.row_step} < width {msg.width} x '
-                           f'point_step {msg.point_step}')
-    # an organised cloud whose rows are padded (row_step > width x point_step): each row
-    # starts row_step bytes after the last, the padding is not points
-    grid = np.ndarray((msg.height, msg.width), point, buffer=memoryview(msg.data),
-                      strides=(msg.row_step, msg.point_step))
-    return {name: grid[name].reshape(-1) for name in spec}
+    return cloud_columns(msg, fields, limits=limits)
 
 
 def arrays_to_pointcloud2(columns: Dict[str, np.ndarray], header: Optional[Header] = None,

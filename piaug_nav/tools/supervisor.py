@@ -29,7 +29,7 @@ from typing import Callable, Dict, IO, Iterable, List, Mapping, Optional, Sequen
 from piaug_nav.core import paths
 from piaug_nav.core.errors import UserError
 
-DOMAIN_LOCK = '/tmp/piaug_nav_ros_domain_{}.lock'  # shared with test/ros_harness.py
+DOMAIN_LOCK = '/tmp/piaug_nav_ros_domain_{}.lock'  # the tests claim theirs here too
 _domain_locks: List[IO] = []
 
 

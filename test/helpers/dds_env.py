@@ -6,30 +6,13 @@ config/ and a ROS_DOMAIN_ID that no other test session on this machine holds. co
 sets it for every test, also for the core tests that run where ROS is not installed.
 """
 
-import fcntl
 import os
 import pathlib
 import sys
 
+from piaug_nav.tools.supervisor import claim_domain_id  # one lock-file scheme for all
+
 REPO = pathlib.Path(__file__).resolve().parents[2]
-_domain_lock = None
-
-
-def claim_domain_id() -> int:
-    """Hold a machine-wide lock on a free ROS_DOMAIN_ID (1..100) for this process's life."""
-    global _domain_lock
-    start = os.getpid() % 100
-    for i in range(100):
-        domain = 1 + (start + i) % 100
-        f = open(f'/tmp/piaug_nav_ros_domain_{domain}.lock', 'w')
-        try:
-            fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError:
-            f.close()
-            continue
-        _domain_lock = f
-        return domain
-    raise RuntimeError('no free ROS_DOMAIN_ID in 1..100')
 
 
 def configure_environment() -> None:

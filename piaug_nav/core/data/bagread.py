@@ -17,8 +17,8 @@ import numpy as np
 import yaml
 
 from piaug_nav.core.errors import UserError
+from piaug_nav.core.pointcloud import cloud_columns
 
-_POINT_DTYPES = {1: 'i1', 2: 'u1', 3: 'i2', 4: 'u2', 5: 'i4', 6: 'u4', 7: 'f4', 8: 'f8'}
 _IMAGE_CHANNELS = {'rgb8': (0, 1, 2), 'bgr8': (2, 1, 0), 'rgba8': (0, 1, 2),
                    'bgra8': (2, 1, 0), 'mono8': (0, 0, 0), '8UC3': (0, 1, 2),
                    '8UC1': (0, 0, 0)}
@@ -250,32 +250,14 @@ def image(msg) -> np.ndarray:
 
 
 def cloud(msg) -> Tuple[np.ndarray, Optional[np.ndarray]]:
-    """Return (points (N, 3) float64, per-point time (N,) s or None) of a PointCloud2."""
-    fields = {f.name: f for f in msg.fields}
-    n, step = int(msg.width) * int(msg.height), int(msg.point_step)
-    data = np.asarray(msg.data, dtype=np.uint8)
-    if any(name not in fields for name in 'xyz'):
-        raise ValueError('PointCloud2 without x, y, z fields')
-    h, w, row_step = int(msg.height), int(msg.width), int(msg.row_step)
-    padded = h > 1 and row_step != w * step  # an organised cloud with padded rows
-    if padded and row_step < w * step:
-        raise ValueError(f'PointCloud2 row_step {row_step} < width {w} x point_step {step}')
-    if len(data) < (row_step * h if padded else n * step):
-        raise ValueError(f'PointCloud2 of {n} points x {step} B has only {len(data)} bytes')
-    names = [name for name in ('x', 'y', 'z', 'time') if name in fields]
-    order = '>' if msg.is_bigendian else '<'
-    try:
-        dtype = np.dtype({'names': names, 'offsets': [int(fields[k].offset) for k in names],
-                          'formats': [order + _POINT_DTYPES[int(fields[k].datatype)]
-                                      for k in names], 'itemsize': step})
-    except (KeyError, ValueError) as exc:
-        raise ValueError(f'PointCloud2 field layout not understood: {one_line(exc)}') from None
-    if padded:  # each row starts row_step bytes after the last; the padding is no point
-        data = data[:row_step * h].reshape(h, row_step)[:, :w * step]
-    points = np.frombuffer((data if padded else data[:n * step]).tobytes(), dtype=dtype,
-                           count=n)
-    xyz = np.stack([points['x'], points['y'], points['z']], axis=1).astype(np.float64)
-    times = points['time'].astype(np.float64) if 'time' in names else None
+    """Return (points (N, 3) float64, per-point time (N,) s or None) of a PointCloud2.
+
+    Decoded by the nodes' decoder (:func:`piaug_nav.core.pointcloud.cloud_columns`); a
+    malformed cloud raises its InvalidInput (a ValueError).
+    """
+    columns = cloud_columns(msg, ('x', 'y', 'z'), optional=('time',))
+    xyz = np.stack([columns['x'], columns['y'], columns['z']], axis=1).astype(np.float64)
+    times = columns['time'].astype(np.float64) if 'time' in columns else None
     return xyz, times
 
 

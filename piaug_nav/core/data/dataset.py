@@ -26,6 +26,7 @@ import numpy as np
 from piaug_nav.core.data.groups import window_groups, window_stats
 from piaug_nav.core.dynamics.contract import IMAGE_SHAPE, MAPS_SHAPE
 from piaug_nav.core.errors import UserError
+from piaug_nav.core.fileio import same_file
 
 FORMAT = 'piaug_nav dataset'
 VERSION = 1
@@ -189,6 +190,21 @@ def check_dt(data: 'Dataset', dt: float, what: str) -> None:
     if abs(data.dt - dt) > 1e-9 * max(1.0, abs(dt)):
         raise UserError(f'{relative(data.path)} is on a {data.dt:g} s grid (its dataset.json) '
                         f'but {what} steps {dt:g} s: extract with dt {dt:g}')
+
+
+def check_held_out(val_data: str, data: str, optional: bool = True) -> None:
+    """Raise UserError when ``--val-data`` names the training dataset ``--data`` itself.
+
+    It would validate on the training sequences and call them held-out worlds; however
+    spelt (./x, x/, absolute). ``optional``: the command falls back to the last
+    val_fraction of every bag without ``--val-data`` (train, fit-kbm; study needs one).
+    One check and one message for train, fit-kbm and study.
+    """
+    if val_data and same_file(val_data, data):
+        raise UserError(f'--val-data {val_data} is the training dataset --data: give '
+                        'held-out worlds'
+                        + (', or leave it out (the last 15 % of every bag then)'
+                           if optional else ''))
 
 
 class Dataset:

@@ -27,12 +27,11 @@ import torch
 from torch import nn, Tensor
 
 from piaug_nav.core.config import build
-from piaug_nav.core.data.dataset import check_dt, Dataset, Windows
+from piaug_nav.core.data.dataset import check_dt, check_held_out, Dataset, Windows
 from piaug_nav.core.dynamics.kbm import KBMConfig
 from piaug_nav.core.dynamics.network import PIAugNet
 from piaug_nav.core.errors import UserError
 from piaug_nav.core.evaluation.metrics import errors
-from piaug_nav.core.fileio import same_file
 from piaug_nav.core.training import checkpoint, ddp, losses, stats
 from piaug_nav.core.training.config import TrainConfig
 
@@ -107,9 +106,7 @@ def validation_data(cfg: TrainConfig, data: Dataset) -> Dataset:
     """
     if not cfg.val_data:
         return data
-    if same_file(cfg.val_data, data.path):
-        raise UserError(f'--val-data {cfg.val_data} is the training dataset --data: give '
-                        'held-out worlds, or leave it out (the last 15 % of every bag then)')
+    check_held_out(cfg.val_data, data.path)
     return Dataset(cfg.val_data)
 
 

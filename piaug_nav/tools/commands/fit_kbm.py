@@ -23,7 +23,7 @@ import time
 
 from piaug_nav.core import paths
 from piaug_nav.core.errors import UserError
-from piaug_nav.core.fileio import make_output_dir, same_file
+from piaug_nav.core.fileio import make_output_dir
 from piaug_nav.core.paths import not_a_file
 from piaug_nav.tools.commands import argtypes
 
@@ -104,10 +104,8 @@ def run(args: argparse.Namespace) -> int:
         raise UserError(f'--out {out} must be a .pt file name')
     make_output_dir(out.parent, '--out')  # before the fit, not after it
     data, fit, init = _load(args)
-    from piaug_nav.core.data.dataset import check_dt, Dataset, relative
-    if args.val_data and same_file(args.val_data, data.path):
-        raise UserError(f'--val-data {args.val_data} is the dataset --data: give held-out '
-                        'worlds, or leave it out (the last 15 % of every bag then)')
+    from piaug_nav.core.data.dataset import check_dt, check_held_out, Dataset, relative
+    check_held_out(args.val_data, data.path)
     train = data.windows(fit.horizon, args.split, fit.stride, args.minutes)
     val_data = Dataset(args.val_data) if args.val_data else data
     for d in (data, val_data):  # the same dataset twice when no --val-data: cheap

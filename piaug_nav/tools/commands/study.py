@@ -72,8 +72,7 @@ def _check_config(args: argparse.Namespace) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Run (or resume) the study, write table, PNG and JSON."""
-    from piaug_nav.core.data.dataset import Dataset, relative
-    from piaug_nav.core.fileio import same_file
+    from piaug_nav.core.data.dataset import check_held_out, Dataset, relative
     from piaug_nav.core.fileio import write_text_atomic
     from piaug_nav.tools.experiments import scaling
     # every argument is checked before the first piece runs (a mistake costs no fit)
@@ -85,9 +84,7 @@ def run(args: argparse.Namespace) -> int:
     from piaug_nav.core.evaluation.evaluate import EvaluateConfig
     available = Dataset(args.data, warn=False).minutes()  # the runs open them again
     Dataset(args.val_data, warn=False)
-    if same_file(args.val_data, args.data):  # train and fit-kbm would refuse it later
-        raise UserError(f'--val-data {args.val_data} is the dataset --data: give held-out '
-                        'worlds')
+    check_held_out(args.val_data, args.data, optional=False)  # before the first fit
     evaluation = Dataset(args.eval_data, warn=False)
     if not len(evaluation.windows(args.horizon, 'all', EvaluateConfig().stride)):
         raise UserError(f'{args.eval_data} has no sequence of {args.horizon} steps: give a '
