@@ -4,7 +4,7 @@ import os
 import signal
 import time
 
-from fuzz_env import MppiEnv, WAYPOINTS
+from fuzz_env import MppiEnv, PARAMS, WAYPOINTS
 from helpers import hostile
 from nav_msgs.msg import Path
 from piaug_msgs.msg import MPPIStatus
@@ -38,6 +38,26 @@ def test_a_signal_publishes_throttle_0_and_stopped_before_the_node_goes(tmp_path
         assert 'Traceback' not in env.node.output()
     finally:
         env.close()
+
+
+def test_a_signal_while_the_node_is_built_ends_it_with_one_line(tmp_path):
+    """A model that loads for long: SIGTERM ends the start-up at once and says so."""
+    cmd = ros_harness.executable('test/helpers/faulty_mppi.py') + [
+        '--slow-start', '60', '--ros-args', '--params-file', str(ros_harness.REPO / PARAMS)]
+    node = ros_harness.NodeProcess(cmd, tmp_path / 'mppi_node.log')
+    try:
+        deadline = time.monotonic() + 30
+        while 'injected fault: slow start' not in node.output() and node.alive() \
+                and time.monotonic() < deadline:
+            time.sleep(0.05)
+        assert 'injected fault: slow start' in node.output(), node.output()
+        os.killpg(node.popen.pid, signal.SIGTERM)
+        assert node.wait(10) == 0  # not the 60 s of the load
+        out = node.output()
+        assert 'SIGTERM received while starting: stopped before the first callback' in out
+        assert 'Traceback' not in out
+    finally:
+        node.stop()
 
 
 def _in_slow_callback(tmp_path, seconds: float) -> MppiEnv:

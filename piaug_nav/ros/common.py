@@ -270,7 +270,9 @@ def run_node(make_node: Callable[[], Node], args: Optional[List[str]] = None) ->
                 print(f'[ERROR] stop on exit failed: {_one_line(exc)}', file=sys.stderr)
         executor.shutdown(timeout_sec=1.0)
         return code
-    except Terminated:
+    except Terminated as exc:  # before the first callback: nothing to stop, but say so
+        print(f'[INFO] {exc} received while starting: stopped before the first callback',
+              file=sys.stderr)
         return 0
     finally:
         for s, handler in previous.items():

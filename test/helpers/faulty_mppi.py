@@ -13,6 +13,9 @@
         the steering callback (the executor's thread) takes ``--slow-seconds`` when the
         feedback is exactly 0.375, logging when it starts and when it ends: a signal that
         arrives meanwhile must let it end before the node stops.
+    python test/helpers/faulty_mppi.py --slow-start 30 --ros-args ...
+        building the node takes ``--slow-start`` s more (a model that loads slowly), logging
+        when it starts: a signal meanwhile must end the start-up with one line.
 
 Everything else is mppi_node's own ``main``.
 """
@@ -75,6 +78,16 @@ def _slow_solve(ns: int, seconds: float) -> None:
     Controller.step = step
 
 
+def _slow_start(seconds: float) -> None:
+    real = mppi_node.MPPINode.__init__
+
+    def init(self):
+        print('injected fault: slow start', file=sys.stderr, flush=True)
+        time.sleep(seconds)
+        real(self)
+    mppi_node.MPPINode.__init__ = init
+
+
 def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument('--raise-on-steering', type=float)
@@ -82,6 +95,7 @@ def main() -> None:
     parser.add_argument('--slow-solve-at', type=int)
     parser.add_argument('--slow-steering', type=float)
     parser.add_argument('--slow-seconds', type=float, default=2.0)
+    parser.add_argument('--slow-start', type=float)
     ours, rest = parser.parse_known_args()
     if ours.raise_on_steering is not None:
         _raise_on_steering(ours.raise_on_steering)
@@ -91,6 +105,8 @@ def main() -> None:
         _slow_solve(ours.slow_solve_at, ours.slow_seconds)
     if ours.slow_steering is not None:
         _slow_steering(ours.slow_steering, ours.slow_seconds)
+    if ours.slow_start is not None:
+        _slow_start(ours.slow_start)
     mppi_node.main([sys.argv[0]] + rest)
 
 
