@@ -2,10 +2,13 @@
 
 import json
 import os
+import pathlib
+import re
 import subprocess
 import sys
 
 from helpers import tiny_bag
+import numpy as np
 import torch
 
 from piaug_nav.core.dynamics.modelfile import load_model
@@ -49,3 +52,50 @@ def _initial_parameters(params):
     cfg = load_config(params, 'train', TrainConfig)
     torch.manual_seed(cfg.seed)
     return {k: v.detach().clone() for k, v in PIAugNet(cfg.network).named_parameters()}
+
+
+def _poison_heights(folder):
+    for bag in (folder / 'bags').iterdir():
+        heights = np.load(bag / 'maps_height.npy')
+        heights[:] = np.inf
+        np.save(bag / 'maps_height.npy', heights)
+
+
+def test_a_failure_in_the_processes_is_one_line_each_and_one_from_piaug(tmp_path):
+    """A damaged dataset found after the relaunch: no gloo or torchrun traceback, exit 2.
+
+    Before: the processes' lines, torchrun's ChildFailedError traceback and table, exit 1.
+    """
+    data = tiny_bag.tiny_dataset(tmp_path)
+    _poison_heights(data)
+    params = tiny_bag.train_params(tmp_path / 'train.yaml', epochs=1, steps_per_epoch=4)
+    two = _train(tmp_path, data, params, 'two', '--nproc', '2')
+    assert two.returncode == 2, two.stderr[-3000:]
+    lines = two.stderr.strip().splitlines()
+    assert 'Traceback' not in two.stderr and 'ChildFailedError' not in two.stderr, two.stderr
+    assert re.fullmatch(r'piaug train: error: \d of 2 training processes failed \(rank \d exit '
+                        r'2.*\): their error is above', lines[-1]), lines[-1]
+    assert 'maps_height.npy holds non-finite heights' in two.stderr
+    assert not (tmp_path / 'two.pt').exists()
+
+
+def test_a_loss_that_diverges_in_one_process_stops_every_process_with_one_line(tmp_path):
+    """Rank 1's loss is NaN, rank 0's finite: both stop at the same step, each says why.
+
+    Before (ddp.raise_together): rank 0 went on to backward() and died in gloo ("Connection
+    closed by peer", a RuntimeError traceback).
+    """
+    data = tiny_bag.tiny_dataset(tmp_path)
+    params = tiny_bag.train_params(tmp_path / 'train.yaml', epochs=1, steps_per_epoch=4)
+    env = {k: v for k, v in os.environ.items() if k not in ('RANK', 'WORLD_SIZE')}
+    env['OMP_NUM_THREADS'] = '1'
+    result = subprocess.run(
+        [sys.executable, '-m', 'torch.distributed.run', '--standalone', '--nproc_per_node=2',
+         str(pathlib.Path(__file__).parent / 'helpers' / 'faulty_train.py'), '--nan-rank', '1', 'train', '--method', 'piaug',
+         '--data', str(data), '--config', str(params), '--out', str(tmp_path / 'n.pt'),
+         '--checkpoint', str(tmp_path / 'n.ckpt'), '--quiet'],
+        capture_output=True, text=True, timeout=240, env=env)
+    assert result.returncode != 0
+    assert 'piaug train: error: non-finite loss' in result.stderr and \
+        'at epoch 1, step 1' in result.stderr, result.stderr[-3000:]
+    assert '[rank' not in result.stderr and 'gloo' not in result.stderr, result.stderr[-3000:]

@@ -7,10 +7,11 @@ gradients, so N processes take the same steps as one with the whole batch.
 """
 
 import os
-import sys
-from typing import List, NamedTuple
+from typing import List, NamedTuple, Optional
 
 import torch
+
+from piaug_nav.core.errors import UserError
 
 
 class Dist(NamedTuple):
@@ -67,6 +68,23 @@ def all_reduce_sum(values: torch.Tensor, place: Dist) -> torch.Tensor:
     return values
 
 
+def raise_together(error: Optional[BaseException], place: Dist) -> None:
+    """Raise on every process when any process failed; ``error`` is this one's (or None).
+
+    A UserError on one process only (a damaged batch of its shard, its non-finite loss) would
+    leave the others in their next collective until gloo or NCCL noticed the dead peer: a
+    RuntimeError traceback instead of the one line. One all-reduce of a flag per call (none
+    with one process); the processes without an error of their own raise one that says so.
+    """
+    if place.world > 1:
+        failed = int(all_reduce_sum(torch.tensor([float(error is not None)]), place).item())
+        if failed and error is None:
+            raise UserError(f'stopped with the other processes: {failed} of {place.world} '
+                            'failed (their error above)')
+    if error is not None:
+        raise error
+
+
 def barrier(place: Dist) -> None:
     """Wait for every process."""
     if place.world > 1:
@@ -74,7 +92,6 @@ def barrier(place: Dist) -> None:
         dist.barrier()
 
 
-def torchrun_command(nproc: int, argv: List[str]) -> List[str]:
-    """Return the torchrun command that runs ``piaug <argv>`` in ``nproc`` processes."""
-    return [sys.executable, '-m', 'torch.distributed.run', '--standalone',
-            f'--nproc_per_node={nproc}', '-m', 'piaug_nav', *argv]
+def torchrun_args(nproc: int, argv: List[str]) -> List[str]:
+    """Return torchrun's arguments that run ``piaug <argv>`` in ``nproc`` processes."""
+    return ['--standalone', f'--nproc_per_node={nproc}', '-m', 'piaug_nav', *argv]

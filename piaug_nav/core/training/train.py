@@ -167,15 +167,20 @@ def validate(model: Predictor, data: Dataset, val: Windows, scale: Tensor,
     """Return mean L_D and errors (position, yaw, speed, final position) over ``val``."""
     mine = np.array_split(np.arange(len(val)), place.world)[place.rank]
     sums = torch.zeros(6, dtype=torch.float64)
+    failure = None  # a damaged batch of one process's share stops them all together
     with torch.no_grad():
-        for i in range(0, len(mine), VAL_CHUNK):
-            b = data.batch(val, mine[i:i + VAL_CHUNK])
-            context = losses.encode_shared(model.net, [b.state], b.image, b.maps)[0]
-            predicted = model.net.rollout(context, b.state, b.actions)
-            err = errors(predicted, b.targets)
-            l_d = ((predicted - b.targets) / scale).square().sum(-1).mean(-1)
-            sums += torch.stack([l_d.sum(), *(err[k].sum() for k in err),
-                                 torch.tensor(float(len(l_d)))]).double()
+        try:
+            for i in range(0, len(mine), VAL_CHUNK):
+                b = data.batch(val, mine[i:i + VAL_CHUNK])
+                context = losses.encode_shared(model.net, [b.state], b.image, b.maps)[0]
+                predicted = model.net.rollout(context, b.state, b.actions)
+                err = errors(predicted, b.targets)
+                l_d = ((predicted - b.targets) / scale).square().sum(-1).mean(-1)
+                sums += torch.stack([l_d.sum(), *(err[k].sum() for k in err),
+                                     torch.tensor(float(len(l_d)))]).double()
+        except UserError as exc:
+            failure = exc
+    ddp.raise_together(failure, place)
     sums = ddp.all_reduce_sum(sums, place)
     n = max(sums[-1].item(), 1.0)
     names = ('val_l_d', 'val_position', 'val_yaw', 'val_speed', 'val_final_position')
@@ -239,14 +244,20 @@ def train(cfg: TrainConfig, *, resume: bool = False, stop_after: int = 0,
         sums, begin = torch.zeros(3, dtype=torch.float64), time.perf_counter()
         for step in range(steps):
             scales = losses.sample_scales(cfg.batch_size, cfg.aug_low, cfg.aug_high, g_aug)
-            b = data.batch(b_d, order[step, mine].numpy())
-            loss, l_d, l_p = batch_loss(runner, b, scales[mine], cfg, statistics, constants,
-                                        kbm)
-            if not bool(torch.isfinite(loss)):  # stop before NaN reaches the weights
-                raise UserError(f'non-finite loss (L_D {l_d.item():g}, L_P {l_p.item():g}) at '
-                                f'epoch {epoch + 1}, step {step + 1}: the loss or the weights '
-                                'diverged (the batch inputs are finite: the dataset checks '
-                                'them); the last checkpoint is kept')
+            failure = None  # one process's failure stops them all (ddp.raise_together)
+            try:
+                b = data.batch(b_d, order[step, mine].numpy())
+                loss, l_d, l_p = batch_loss(runner, b, scales[mine], cfg, statistics,
+                                            constants, kbm)
+                if not bool(torch.isfinite(loss)):  # stop before NaN reaches the weights
+                    failure = UserError(
+                        f'non-finite loss (L_D {l_d.item():g}, L_P {l_p.item():g}) at epoch '
+                        f'{epoch + 1}, step {step + 1}: the loss or the weights diverged (the '
+                        'batch inputs are finite: the dataset checks them); the last '
+                        'checkpoint is kept')
+            except UserError as exc:
+                failure = exc
+            ddp.raise_together(failure, place)
             for group in optimiser.param_groups:
                 group['lr'] = get_lr(epoch * steps + step, total, cfg)
             optimiser.zero_grad(set_to_none=True)

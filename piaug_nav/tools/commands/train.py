@@ -16,7 +16,6 @@ import dataclasses
 import os
 import pathlib
 import shlex
-import subprocess
 import sys
 
 from piaug_nav.core import paths
@@ -159,6 +158,36 @@ def _argv(args: argparse.Namespace) -> list:
     return words + (['--resume'] if args.resume else []) + (['--quiet'] if args.quiet else [])
 
 
+def _launch(nproc: int, argv: list) -> int:
+    """Run ``piaug <argv>`` in ``nproc`` processes under torchrun, in this process.
+
+    torchrun's failure report (a ChildFailedError traceback and a table) becomes one line
+    after the failed processes' own; its warnings are quiet unless LOGLEVEL says otherwise. A
+    signal it took over (SIGINT, SIGTERM: it stops the processes) ends the command as the
+    CLI's own interruptions do.
+    """
+    import logging
+    from torch.distributed.elastic.multiprocessing.api import SignalException
+    from torch.distributed.elastic.multiprocessing.errors import ChildFailedError
+    from torch.distributed.run import parse_args, run as torchrun
+    from piaug_nav.core.training.ddp import torchrun_args
+    from piaug_nav.tools.cli import Interrupted
+    if 'LOGLEVEL' not in os.environ:
+        for name in list(logging.Logger.manager.loggerDict):
+            if name.startswith('torch.distributed'):
+                logging.getLogger(name).setLevel(logging.ERROR)
+    try:
+        torchrun(parse_args(torchrun_args(nproc, argv)))
+    except ChildFailedError as exc:
+        failed = ', '.join(f'rank {rank} exit {failure.exitcode}'
+                           for rank, failure in sorted(exc.failures.items()))
+        raise UserError(f'{len(exc.failures)} of {nproc} training processes failed ({failed}): '
+                        'their error is above') from None
+    except SignalException as exc:
+        raise Interrupted(exc.sigval) from None
+    return 0
+
+
 def run(args: argparse.Namespace) -> int:
     """Train (in this process, or relaunched under torchrun with --nproc > 1)."""
     cfg = config_from_args(args)
@@ -166,8 +195,7 @@ def run(args: argparse.Namespace) -> int:
     if not inside_torchrun:
         _check(cfg, args)
     if args.nproc > 1 and not inside_torchrun:
-        from piaug_nav.core.training.ddp import torchrun_command
-        return subprocess.call(torchrun_command(args.nproc, _argv(args)))
+        return _launch(args.nproc, _argv(args))
     from piaug_nav.core.training.train import best_epoch, train
     command = ' '.join(['piaug'] + [shlex.quote(w) for w in _argv(args) if w != '--resume']
                        + ([f'--nproc {args.nproc}'] if args.nproc > 1 else []))
