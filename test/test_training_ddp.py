@@ -73,8 +73,9 @@ def test_a_failure_in_the_processes_is_one_line_each_and_one_from_piaug(tmp_path
     assert two.returncode == 2, two.stderr[-3000:]
     lines = two.stderr.strip().splitlines()
     assert 'Traceback' not in two.stderr and 'ChildFailedError' not in two.stderr, two.stderr
-    assert re.fullmatch(r'piaug train: error: \d of 2 training processes failed \(rank \d exit '
-                        r'2.*\): their error is above', lines[-1]), lines[-1]
+    assert re.fullmatch(r'piaug train: error: [12] of 2 training processes failed \(rank \d exit '
+                        r'2(, rank \d (exit 2|stopped by SIGTERM))?\): their error is above',
+                        lines[-1]), lines[-1]
     assert 'maps_height.npy holds non-finite heights' in two.stderr
     assert not (tmp_path / 'two.pt').exists()
 
@@ -91,7 +92,8 @@ def test_a_loss_that_diverges_in_one_process_stops_every_process_with_one_line(t
     env['OMP_NUM_THREADS'] = '1'
     result = subprocess.run(
         [sys.executable, '-m', 'torch.distributed.run', '--standalone', '--nproc_per_node=2',
-         str(pathlib.Path(__file__).parent / 'helpers' / 'faulty_train.py'), '--nan-rank', '1', 'train', '--method', 'piaug',
+         str(pathlib.Path(__file__).parent / 'helpers' / 'faulty_train.py'), '--nan-rank', '1',
+         'train', '--method', 'piaug',
          '--data', str(data), '--config', str(params), '--out', str(tmp_path / 'n.pt'),
          '--checkpoint', str(tmp_path / 'n.ckpt'), '--quiet'],
         capture_output=True, text=True, timeout=240, env=env)
@@ -99,3 +101,31 @@ def test_a_loss_that_diverges_in_one_process_stops_every_process_with_one_line(t
     assert 'piaug train: error: non-finite loss' in result.stderr and \
         'at epoch 1, step 1' in result.stderr, result.stderr[-3000:]
     assert '[rank' not in result.stderr and 'gloo' not in result.stderr, result.stderr[-3000:]
+
+
+def test_torchrun_inside_piaug_train_leaves_signals_and_environment_as_it_found_them(
+        tmp_path, monkeypatch):
+    """`piaug study` runs `train --nproc N` in its own process, one model after another.
+
+    torchrun (run inside `piaug train` since its failure report became one line) installs
+    its own SIGINT/SIGTERM handlers and leaves them, and sets TORCHELASTIC_SIGNALS_TO_HANDLE:
+    a Ctrl-C in the rest of the study would have raised its SignalException.
+    """
+    from piaug_nav.tools import cli
+    import signal
+    for key in ('RANK', 'WORLD_SIZE'):
+        monkeypatch.delenv(key, raising=False)
+    monkeypatch.setenv('OMP_NUM_THREADS', '1')
+    data = tiny_bag.tiny_dataset(tmp_path)
+    params = tiny_bag.train_params(tmp_path / 'train.yaml', epochs=1, steps_per_epoch=2)
+    signals = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP, signal.SIGQUIT)
+    handlers = [signal.getsignal(s) for s in signals]
+    environment = dict(os.environ)
+    for name in ('a', 'b'):  # twice in one process, as the study does
+        argv = ['train', '--method', 'vanilla', '--data', str(data), '--config', str(params),
+                '--out', str(tmp_path / f'{name}.pt'), '--checkpoint',
+                str(tmp_path / f'{name}.ckpt'), '--quiet', '--nproc', '2']
+        assert cli.main(argv) == 0
+        assert (tmp_path / f'{name}.pt').is_file()
+        assert [signal.getsignal(s) for s in signals] == handlers
+        assert dict(os.environ) == environment

@@ -16,6 +16,7 @@ import dataclasses
 import os
 import pathlib
 import shlex
+import signal
 import sys
 
 from piaug_nav.core import paths
@@ -158,6 +159,9 @@ def _argv(args: argparse.Namespace) -> list:
     return words + (['--resume'] if args.resume else []) + (['--quiet'] if args.quiet else [])
 
 
+TORCHRUN_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP, signal.SIGQUIT)
+
+
 def _launch(nproc: int, argv: list) -> int:
     """Run ``piaug <argv>`` in ``nproc`` processes under torchrun, in this process.
 
@@ -176,15 +180,26 @@ def _launch(nproc: int, argv: list) -> int:
         for name in list(logging.Logger.manager.loggerDict):
             if name.startswith('torch.distributed'):
                 logging.getLogger(name).setLevel(logging.ERROR)
+    # torchrun installs its own handlers and leaves them (SIGINT would raise SignalException
+    # in whatever runs next, e.g. the rest of `piaug study`) and sets an environment variable
+    handlers = {s: signal.getsignal(s) for s in TORCHRUN_SIGNALS}
+    environment = dict(os.environ)
     try:
         torchrun(parse_args(torchrun_args(nproc, argv)))
     except ChildFailedError as exc:
-        failed = ', '.join(f'rank {rank} exit {failure.exitcode}'
-                           for rank, failure in sorted(exc.failures.items()))
-        raise UserError(f'{len(exc.failures)} of {nproc} training processes failed ({failed}): '
-                        'their error is above') from None
+        codes = sorted((rank, failure.exitcode) for rank, failure in exc.failures.items())
+        failed = [f'rank {rank} exit {code}' for rank, code in codes if code >= 0]
+        stopped = [f'rank {rank} stopped by {signal.Signals(-code).name}'
+                   for rank, code in codes if code < 0]  # torchrun ends the others
+        raise UserError(f'{len(failed) or len(codes)} of {nproc} training processes failed '
+                        f'({", ".join(failed + stopped)}): their error is above') from None
     except SignalException as exc:
         raise Interrupted(exc.sigval) from None
+    finally:
+        for s, handler in handlers.items():
+            signal.signal(s, handler)
+        os.environ.clear()
+        os.environ.update(environment)
     return 0
 
 
