@@ -63,3 +63,21 @@ def test_bad_arguments_exit_2():
                             capture_output=True, text=True, timeout=120)
     assert_one_error_line(result.returncode, result.stderr,
                           'piaug bench mppi: error: argument --K: must be an integer from 6')
+
+
+@pytest.mark.parametrize('fits_up_to, max_k, want', [
+    (1000, 65536, (960, False)),   # 64, 128, ..., 1024 fails; bisection 512..1024 -> 960
+    (10 ** 9, 128, (128, True)),   # --quick's cap: 192 was tried and reported before
+    (10 ** 9, 1000, (960, True)),  # a cap that is no multiple of 64: nothing above it tried
+    (150, 200, (128, False)),      # 192 tried (<= 200) and failed: a real limit, not the cap
+    (10, 65536, (0, False)),       # not even 64 fits
+])
+def test_largest_fitting_k_never_tries_a_k_above_the_cap(fits_up_to, max_k, want):
+    from piaug_nav.tools.bench.mppi import largest_fitting
+    tried = []
+
+    def step_s(k):
+        tried.append(k)
+        return 0.05 if k <= fits_up_to else 0.2
+    assert largest_fitting(step_s, 0.08, max_k) == want
+    assert max(tried) <= max(max_k, 64) and all(k % 64 == 0 for k in tried)

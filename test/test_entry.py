@@ -2,7 +2,10 @@
 
 import ast
 import importlib
+import os
 import pathlib
+import signal
+import time
 
 from helpers.launch_files import literal
 import pytest
@@ -22,6 +25,34 @@ def test_ctrl_c_during_the_import_is_one_line_and_exit_130(monkeypatch, capsys):
     assert exit_.value.code == 130
     err = capsys.readouterr().err.splitlines()
     assert err == ['[FATAL] mppi_node: interrupted while starting']
+
+
+@pytest.mark.parametrize('phase', ['import', 'main'])
+def test_sigterm_before_the_node_took_over_is_one_line_and_exit_143(monkeypatch, capsys, phase):
+    """SIGTERM while the node module imports (or before run_node's handlers): one line.
+
+    Before: the default action, exit 143 and no output at all (outside audit, 2026-12-24:
+    SIGTERM 0.6 s after the start).
+    """
+    handlers = {s: signal.getsignal(s) for s in (signal.SIGTERM, signal.SIGHUP)}
+
+    class Module:
+        def main(self):
+            os.kill(os.getpid(), signal.SIGTERM)
+            time.sleep(5)  # the handler raises before this ends
+
+    def load(name):
+        if phase == 'import':
+            Module().main()
+        return Module()
+    monkeypatch.setattr(importlib, 'import_module', load)
+    with pytest.raises(SystemExit) as exit_:
+        entry.mppi_node()
+    assert exit_.value.code == 143
+    when = ' while starting' if phase == 'import' else ''
+    assert capsys.readouterr().err.splitlines() == [
+        f'[FATAL] mppi_node: interrupted by SIGTERM{when}']
+    assert {s: signal.getsignal(s) for s in handlers} == handlers  # put back
 
 
 def test_every_node_has_its_console_script_and_each_runs_its_module(monkeypatch):

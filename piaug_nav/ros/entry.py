@@ -1,24 +1,55 @@
 """The nodes' console scripts: a node module is imported only once the script runs.
 
 A node module imports torch, rclpy and the message packages, which takes a second or two; a
-Ctrl-C in that time raised KeyboardInterrupt out of the import with a traceback (outside
-audit, 2026-12-24). Here the import is inside a guard: interrupted, the script says so in
-one line and exits 130, as a shell does for SIGINT. Once the node's ``main`` runs, its own
-handlers take over (``common.run_node``).
+Ctrl-C in that time raised KeyboardInterrupt out of the import with a traceback, and a
+SIGTERM ended the process without a word (outside audits, 2026-12-24). Here the import runs
+under handlers of the stop signals: interrupted, the script says so in one line and exits
+128 + the signal (130 for Ctrl-C), as a shell does. Once the node's ``main`` runs its own
+handlers take over (``common.run_node``: the stop is published, exit 0); these stay behind
+them for the moments before (``rclpy.init``) and after (the node's teardown).
 """
 
 import functools
 import importlib
+import signal
 import sys
+
+# common.STOP_SIGNALS but SIGINT (Python's own handler raises KeyboardInterrupt for it);
+# common is not imported here: it imports rclpy
+_SIGNALS = (signal.SIGTERM, signal.SIGHUP, signal.SIGQUIT, signal.SIGUSR1, signal.SIGUSR2)
+
+
+class _Signalled(Exception):
+    def __init__(self, signum: int) -> None:
+        super().__init__(signal.Signals(signum).name)
+        self.signum = signum
+
+
+def _raise(signum, _frame) -> None:
+    raise _Signalled(signum)
+
+
+def _stop(name: str, exc: BaseException, when: str) -> None:
+    by, code = ((f' by {exc}', 128 + exc.signum) if isinstance(exc, _Signalled)
+                else ('', 130))
+    print(f'[FATAL] {name}: interrupted{by}{when}', file=sys.stderr)
+    sys.exit(code)
 
 
 def _run(name: str) -> None:
+    previous = {s: signal.signal(s, _raise) for s in _SIGNALS}
     try:
-        module = importlib.import_module(f'piaug_nav.ros.{name}')
-    except KeyboardInterrupt:
-        print(f'[FATAL] {name}: interrupted while starting', file=sys.stderr)
-        sys.exit(130)
-    module.main()
+        try:
+            module = importlib.import_module(f'piaug_nav.ros.{name}')
+        except (KeyboardInterrupt, _Signalled) as exc:
+            _stop(name, exc, ' while starting')
+        try:
+            module.main()
+        except (KeyboardInterrupt, _Signalled) as exc:  # outside the node's own handlers
+            _stop(name, exc, '')
+    finally:
+        for s, handler in previous.items():
+            signal.signal(s, handler)
 
 
 # one console script per node (setup.py NODES)

@@ -34,7 +34,7 @@ import math
 import os
 import sys
 import tempfile
-from typing import Any, Callable, Dict, List
+from typing import Any, Callable, Dict, List, Tuple
 
 from piaug_nav.core.control.config import MAX_SAMPLES, MPPIConfig
 from piaug_nav.tools.commands import argtypes
@@ -254,6 +254,25 @@ FIT_CASES = (('KBM', 'kbm', False), ('KBM fused', 'kbm', True), ('PIAug NN_OPT',
              ('PIAug NN_OPT int8', 'net_int8', False))
 
 
+def largest_fitting(step_s: Callable[[int], float], budget: float,
+                    max_k: int) -> Tuple[int, bool]:
+    """Return (the largest multiple of 64 up to ``max_k`` whose ``step_s`` fits, capped).
+
+    Doubling from 64, then bisection on multiples of 64; no K above ``max_k`` is tried
+    (the bisection after a doubling past the cap tried one: --quick's cap 128 gave 192).
+    ``capped``: every K tried fitted, up to the largest multiple of 64 <= ``max_k``.
+    """
+    good, bad = 0, 64
+    while bad <= max_k and step_s(bad) <= budget:  # doubling
+        good, bad = bad, bad * 2
+    if bad > max_k:  # the bisection's upper end: one step of 64 above the largest K allowed
+        bad = min(bad, max_k // 64 * 64 + 64)
+    while good and bad - good > 64:  # bisection on multiples of 64
+        mid = (good + bad) // 128 * 64
+        good, bad = (mid, bad) if step_s(mid) <= budget else (good, mid)
+    return good, bad > max_k
+
+
 def fit(args: argparse.Namespace) -> List[Dict[str, Any]]:
     """Return, per case of FIT_CASES, the largest K (multiple of 64) whose step fits."""
     import torch
@@ -278,14 +297,9 @@ def fit(args: argparse.Namespace) -> List[Dict[str, Any]]:
                         print(f'  fit {device} {case} K={k}: {probes[k] * 1e3:.1f} ms',
                               file=sys.stderr)
                     return probes[k]
-                good, bad = 0, 64
-                while bad <= args.fit_max_k and step_s(bad) <= budget:  # doubling
-                    good, bad = bad, bad * 2
-                while good and bad - good > 64:  # bisection on multiples of 64
-                    mid = (good + bad) // 128 * 64
-                    good, bad = (mid, bad) if step_s(mid) <= budget else (good, mid)
+                good, capped = largest_fitting(step_s, budget, args.fit_max_k)
                 out.append({'case': case, 'device': device, 'T': args.T, 'budget_ms': args.fit_ms,
-                            'largest_K': good, 'capped': bad > args.fit_max_k,
+                            'largest_K': good, 'capped': capped,
                             'probes_ms': {str(k): v * 1e3 for k, v in sorted(probes.items())},
                             'load_average_1min': round(os.getloadavg()[0], 2)})
     return out
