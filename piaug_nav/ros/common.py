@@ -221,6 +221,21 @@ def check_arguments(node: Node, argv: List[str]) -> None:
                                lambda name: _plain(node.get_parameter(name).value), argv)
 
 
+_startup_argv: Optional[List[str]] = None  # run_node's arguments while it builds a node
+
+
+def check_arguments_early(node: Node) -> None:
+    """Run :func:`check_arguments` now, once every parameter is declared, before slow work.
+
+    A node that loads something slow (mppi_node: its model) calls this after its
+    declarations, so that a typo in a parameter name is refused before the load, not after
+    it and its log lines; run_node checks again after the node is built (cheap). Nothing
+    happens for a node built outside run_node.
+    """
+    if _startup_argv is not None:
+        check_arguments(node, _startup_argv)
+
+
 def run_node(make_node: Callable[[], Node], args: Optional[List[str]] = None) -> int:
     """Init, build the node, spin until a STOP_SIGNALS signal or shutdown; return the exit code.
 
@@ -230,6 +245,7 @@ def run_node(make_node: Callable[[], Node], args: Optional[List[str]] = None) ->
     (a value no check of ours caught), with its type. A node may define ``make_executor()``
     (default single-threaded) and ``on_exit(reason)``, called before the node is destroyed.
     """
+    global _startup_argv
     # rcl logs its own line ('Failed to parse global arguments') before the error reaches us:
     # quiet while the arguments are parsed, so a bad --params-file is one line too
     rclpy.logging.set_logger_level('rcl', rclpy.logging.LoggingSeverity.FATAL)
@@ -245,10 +261,11 @@ def run_node(make_node: Callable[[], Node], args: Optional[List[str]] = None) ->
     signals = _Signals()
     previous = {s: signal.signal(s, signals) for s in STOP_SIGNALS}
     node = None
+    _startup_argv = sys.argv if args is None else args
     try:
         try:
             node = make_node()
-            check_arguments(node, sys.argv if args is None else args)
+            check_arguments(node, _startup_argv)
         except (UserError, RCLError, ParameterException, NameValidationException) as exc:
             print(f'[FATAL] {startup_error(exc)}', file=sys.stderr)
             return 2
@@ -256,6 +273,8 @@ def run_node(make_node: Callable[[], Node], args: Optional[List[str]] = None) ->
             print(f'[FATAL] cannot start: {type(exc).__name__}: {_one_line(exc)}',
                   file=sys.stderr)
             return 2
+        finally:
+            _startup_argv = None
         executor = (node.make_executor() if hasattr(node, 'make_executor')
                     else SingleThreadedExecutor())
         executor.add_node(node)

@@ -52,7 +52,8 @@ from piaug_nav.core.errors import UserError
 from piaug_nav.core.validation import ReasonLog
 from piaug_nav.core.waypoints import load_waypoints, Waypoints
 from piaug_nav.ros import diagnostics, markers, msgs
-from piaug_nav.ros.common import contained, LargeMessages, ReasonWarnings, run_node
+from piaug_nav.ros.common import check_arguments_early, contained, LargeMessages, \
+    ReasonWarnings, run_node
 from piaug_nav.ros.params import declare_config
 from piaug_nav.ros.worker import Worker
 
@@ -68,6 +69,7 @@ class MPPINode(ReasonWarnings, Node):
         super().__init__('mppi_node')
         self.reasons = ReasonLog(WARN_PERIOD)  # rejected inputs by reason (for diagnostics)
         self.cfg = declare_config(self, ControllerConfig())
+        check_arguments_early(self)  # a misspelt name is refused before the model loads
         self.limits = self.cfg.limits
         self.lock = threading.RLock()  # inputs, publication and the closing flag
         self.closing = False
