@@ -136,8 +136,11 @@ def test_every_startup_error_is_one_line_and_exit_2(results):
 
 
 def test_a_misspelt_name_is_refused_before_the_model_loads(results):
-    """mppi_node checks the names given before it loads its model (the README audit found
-    "model ... from ..." INFO lines and the load's seconds before the one FATAL line)."""
+    """mppi_node checks the names given before it loads its model.
+
+    The README audit found "model ... from ..." INFO lines and the load's seconds before the
+    one FATAL line.
+    """
     for name in ('mppi_node unknown name', 'mppi_node later file of another type'):
         code, stdout, stderr, words = results[name]
         lines = [line for line in (stderr + stdout).splitlines() if line.strip()]
