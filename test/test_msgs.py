@@ -140,6 +140,29 @@ def test_an_organised_cloud_with_padded_rows_is_read_row_by_row():
         bagread.cloud(overlapping)
 
 
+def test_an_unorganised_cloud_with_a_wrong_row_step_is_read_by_both_readers():
+    """Height 1: the points are width back-to-back points, row_step is not used.
+
+    The nodes' reader dropped such a cloud (an empty one with row_step 1, or one whose
+    row_step is larger than its data) as 'data too small' while extract's read it; the one
+    decoder (core/pointcloud.py) reads it in both, and still refuses data shorter than
+    width x point_step.
+    """
+    from piaug_nav.core.data import bagread
+    for n, row_step in ((0, 1), (3, 1000), (3, 0)):
+        msg = msgs.arrays_to_pointcloud2({'x': np.arange(n, dtype=float), 'y': np.zeros(n),
+                                          'z': np.ones(n)})
+        msg.row_step = row_step
+        np.testing.assert_array_equal(msgs.pointcloud2_to_arrays(msg)['x'], np.arange(n))
+        xyz, _ = bagread.cloud(msg)
+        np.testing.assert_array_equal(xyz[:, 2], np.ones(n))
+    short = msgs.arrays_to_pointcloud2({'x': np.zeros(3), 'y': np.zeros(3), 'z': np.zeros(3)})
+    short.data = short.data[:-1]
+    for read in (msgs.pointcloud2_to_arrays, bagread.cloud):
+        with pytest.raises(ValueError, match='data bytes'):
+            read(short)
+
+
 def test_pointcloud2_malformed_clouds_are_clear_errors():
     msg = msgs.arrays_to_pointcloud2({'x': np.zeros(4), 'y': np.zeros(4), 'z': np.zeros(4)})
     with pytest.raises(ValueError, match="no field 'rgb'"):

@@ -34,7 +34,9 @@ def cloud_columns(msg, fields: Sequence[str], optional: Sequence[str] = (),
     n = width * height
     if limits is not None:
         validation.point_count(width, height, limits)
-    if len(msg.data) < n * step or row_step * height > len(msg.data):
+    # an unorganised cloud (height 1) is read as width back-to-back points: its row_step is
+    # not used, so a wrong one (an empty cloud with row_step 1) is no reason to drop it
+    if len(msg.data) < n * step or (height > 1 and row_step * height > len(msg.data)):
         raise InvalidInput('point cloud data too small',
                            f'PointCloud2 of {n} points x {step} B has only '
                            f'{len(msg.data)} data bytes')
