@@ -58,11 +58,15 @@ def test_quick_benchmark_writes_all_cases_and_targets(tmp_path):
     assert all(set(s) == stages and min(s.values()) > 0 for s in staged.values()), staged
 
 
-def test_bad_arguments_exit_2():
-    result = subprocess.run([sys.executable, '-m', 'piaug_nav', 'bench', 'mppi', '--K', '1'],
+@pytest.mark.parametrize('argv, message', [
+    (['--K', '1'], 'argument --K: must be an integer from 6'),
+    # the search steps by 64: a cap below it measured nothing and said 0 (search cap)
+    (['--fit-max-k', '50'], 'argument --fit-max-k: must be an integer from 64'),
+])
+def test_bad_arguments_exit_2(argv, message):
+    result = subprocess.run([sys.executable, '-m', 'piaug_nav', 'bench', 'mppi', *argv],
                             capture_output=True, text=True, timeout=120)
-    assert_one_error_line(result.returncode, result.stderr,
-                          'piaug bench mppi: error: argument --K: must be an integer from 6')
+    assert_one_error_line(result.returncode, result.stderr, f'piaug bench mppi: error: {message}')
 
 
 @pytest.mark.parametrize('fits_up_to, max_k, want', [

@@ -4,6 +4,7 @@ import os
 import signal
 import subprocess
 import sys
+import time
 
 from helpers.checks import assert_one_error_line
 import pytest
@@ -152,3 +153,25 @@ def test_a_signal_ends_a_command_as_ctrl_c_does(sig, tmp_path):
     assert cleanup == 'cleanup ran'
     assert result.stderr == f'piaug bench rollout: interrupted by {sig}\n'
     assert not os.path.exists(f'/proc/{pid}')  # the Supervisor stopped its child (reaped)
+
+
+@pytest.mark.parametrize('sig, line', [
+    ('SIGINT', 'piaug: interrupted while starting'),
+    ('SIGTERM', 'piaug: interrupted by SIGTERM while starting')])
+def test_a_signal_while_the_commands_are_imported_is_one_line(sig, line, monkeypatch, capsys):
+    """Building the parser imports every command (a second or two: kiss_icp, scipy, torch).
+
+    A Ctrl-C then was a KeyboardInterrupt traceback and a SIGTERM a death without a word
+    (outside audit, 2026-12-24: ``piaug train --nproc 2`` interrupted after 0.3 s).
+    """
+    real = cli.build_parser
+
+    def slow_parser():
+        os.kill(os.getpid(), getattr(signal, sig))
+        time.sleep(5)  # the signal's handler raises before this ends
+        return real()
+    monkeypatch.setattr(cli, 'build_parser', slow_parser)
+    before = signal.getsignal(signal.SIGTERM)
+    assert cli.main(['bench', 'rollout']) == 128 + getattr(signal, sig)
+    assert capsys.readouterr().err.splitlines() == [line]
+    assert signal.getsignal(signal.SIGTERM) == before  # put back

@@ -108,6 +108,25 @@ def test_ros_arguments_reads_files_in_order_and_the_p_names():
     assert files == ['a.yaml', 'b.yaml'] and names == {'noise.seed', 'b'}
 
 
+def test_a_p_rule_that_names_its_node_is_checked_for_that_node_only():
+    """The rcl rule ``-p node:name:=value``: mppi_node refused its own right name as unknown.
+
+    Outside audit, 2026-12-24: ``-p mppi_node:mppi.num_samples:=64`` gave "unknown
+    parameter(s) for mppi_node: mppi_node:mppi.num_samples", and a rule for another node
+    (which rcl leaves to that node) was refused too.
+    """
+    argv = ['--ros-args', '-p', 'mppi_node:mppi.num_samples:=64', '-p', '/ns/mppi_node:a:=1',
+            '-p', 'costmap_node:resolution:=0.5', '-p', '/**:b:=1', '-p', 'c:=x:y']
+    assert cfg.ros_arguments(argv, 'mppi_node')[1] == {'mppi.num_samples', 'a', 'c'}
+    cfg.check_ros_arguments('mppi_node', DECLARED, lambda n: None,
+                            ['--ros-args', '-p', 'mppi_node:num_samples:=64',
+                             '-p', 'costmap_node:bogus:=1'])
+    with pytest.raises(cfg.ConfigError, match=r'unknown parameter\(s\) for mppi_node: '
+                       r'num_sample \(did you mean num_samples\?\)'):
+        cfg.check_ros_arguments('mppi_node', DECLARED, lambda n: None,
+                                ['--ros-args', '-p', 'mppi_node:num_sample:=64'])
+
+
 def test_unknown_names_of_the_own_section_or_a_p_are_refused_with_the_close_one(tmp_path):
     own = tmp_path / 'own.yaml'
     own.write_text('mppi_node:\n  ros__parameters:\n    temperatur: 0.1\n')

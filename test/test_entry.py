@@ -16,6 +16,19 @@ NODES = literal(ast.parse((pathlib.Path(__file__).resolve().parent.parent / 'set
                           .read_text()), 'NODES')
 
 
+_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP, signal.SIGQUIT, signal.SIGUSR1,
+            signal.SIGUSR2)
+
+
+@pytest.fixture(autouse=True)
+def _handlers_back():
+    """Put pytest's handlers back: the scripts leave the stop signals ignored (they end)."""
+    saved = {s: signal.getsignal(s) for s in _SIGNALS}
+    yield
+    for s, handler in saved.items():
+        signal.signal(s, handler)
+
+
 def test_ctrl_c_during_the_import_is_one_line_and_exit_130(monkeypatch, capsys):
     def interrupted(name):
         raise KeyboardInterrupt
@@ -34,8 +47,6 @@ def test_sigterm_before_the_node_took_over_is_one_line_and_exit_143(monkeypatch,
     Before: the default action, exit 143 and no output at all (outside audit, 2026-12-24:
     SIGTERM 0.6 s after the start).
     """
-    handlers = {s: signal.getsignal(s) for s in (signal.SIGTERM, signal.SIGHUP)}
-
     class Module:
         def main(self):
             os.kill(os.getpid(), signal.SIGTERM)
@@ -52,7 +63,8 @@ def test_sigterm_before_the_node_took_over_is_one_line_and_exit_143(monkeypatch,
     when = ' while starting' if phase == 'import' else ''
     assert capsys.readouterr().err.splitlines() == [
         f'[FATAL] mppi_node: interrupted by SIGTERM{when}']
-    assert {s: signal.getsignal(s) for s in handlers} == handlers  # put back
+    # the script is ending: a late signal is ignored, not the end of the teardown
+    assert all(signal.getsignal(s) == signal.SIG_IGN for s in _SIGNALS)
 
 
 def test_every_node_has_its_console_script_and_each_runs_its_module(monkeypatch):

@@ -73,8 +73,10 @@ def test_a_failure_in_the_processes_is_one_line_each_and_one_from_piaug(tmp_path
     assert two.returncode == 2, two.stderr[-3000:]
     lines = two.stderr.strip().splitlines()
     assert 'Traceback' not in two.stderr and 'ChildFailedError' not in two.stderr, two.stderr
+    assert 'exitcode' not in two.stderr, two.stderr  # torchrun's own ERROR log line
     assert re.fullmatch(r'piaug train: error: [12] of 2 training processes failed \(rank \d exit '
-                        r'2(, rank \d (exit 2|stopped by SIGTERM))?\): their error is above',
+                        r'2(, rank \d (exit 2|ended by torchrun \(SIGTERM\)))?\): '
+                        r'their error is above',
                         lines[-1]), lines[-1]
     assert 'maps_height.npy holds non-finite heights' in two.stderr
     assert not (tmp_path / 'two.pt').exists()

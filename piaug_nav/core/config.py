@@ -213,8 +213,14 @@ def load_config(path: typing.Union[str, pathlib.Path, typing.Sequence[pathlib.Pa
     return build(cls, values)
 
 
-def ros_arguments(argv: typing.Sequence[str]) -> typing.Tuple[typing.List[str], typing.Set[str]]:
-    """Return (the ``--params-file`` paths in order, the ``-p`` names) of a node's arguments."""
+def ros_arguments(argv: typing.Sequence[str], node: str = '') -> typing.Tuple[
+        typing.List[str], typing.Set[str]]:
+    """Return (the ``--params-file`` paths in order, the ``-p`` names) of a node's arguments.
+
+    A ``-p`` rule may name its node (``-p mppi_node:mppi.num_samples:=64``, rcl's
+    ``node:name:=value``): a rule for ``node`` (its name or a namespaced one ending in it)
+    gives its name; one for another node, or with a wildcard, is not this node's to check.
+    """
     files: typing.List[str] = []
     names: typing.Set[str] = set()
     inside, tokens = False, list(argv)
@@ -227,7 +233,10 @@ def ros_arguments(argv: typing.Sequence[str]) -> typing.Tuple[typing.List[str], 
             if token == '--params-file':
                 files.append(tokens[i + 1])
             elif token in ('-p', '--param'):
-                names.add(tokens[i + 1].partition(':=')[0])
+                target, _, name = tokens[i + 1].partition(':=')[0].rpartition(':')
+                if not target or target in (node, '/' + node) or (
+                        target.endswith('/' + node) and '*' not in target):
+                    names.add(name)
     return files, names
 
 
@@ -253,7 +262,7 @@ def check_ros_arguments(node: str, declared: typing.Set[str],
       rcl keeps the earlier value and drops the later without a word (seen with Jazzy's rcl,
       outside audit of 2026-12-24). ``in_force(name)`` is the value the node has.
     """
-    files, cli = ros_arguments(argv)
+    files, cli = ros_arguments(argv, node)
     own_names = set(cli)
     seen: Dict[str, typing.List[typing.Tuple[str, Any]]] = {}
     for path in files:

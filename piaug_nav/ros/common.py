@@ -157,7 +157,9 @@ def _spin(node: Node, executor, signals: _Signals) -> str:
     try:
         return _spin_loop(node, executor, signals)
     except Terminated as exc:  # a second signal: the callback that ran was left half-way
-        return f'{exc} received again while a callback ran'
+        first = signals.received[0]
+        return (f'{first} received again while a callback ran' if str(exc) == first else
+                f'{first} received, then {exc} while a callback ran')
     finally:
         signals.done = True
 
@@ -294,11 +296,13 @@ def run_node(make_node: Callable[[], Node], args: Optional[List[str]] = None) ->
               file=sys.stderr)
         return 0
     finally:
-        for s, handler in previous.items():
-            signal.signal(s, handler)
+        for s in previous:  # nothing interrupts the teardown (a signal then: ignored)
+            signal.signal(s, signal.SIG_IGN)
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
+        for s, handler in previous.items():
+            signal.signal(s, handler)
 
 
 def read_cloud(msg: PointCloud2, limits: InputLimits = InputLimits()):

@@ -6,7 +6,8 @@ SIGTERM ended the process without a word (outside audits, 2026-12-24). Here the 
 under handlers of the stop signals: interrupted, the script says so in one line and exits
 128 + the signal (130 for Ctrl-C), as a shell does. Once the node's ``main`` runs its own
 handlers take over (``common.run_node``: the stop is published, exit 0); these stay behind
-them for the moments before (``rclpy.init``) and after (the node's teardown).
+them for the moments before (``rclpy.init``), and once ``main`` has returned every stop signal
+is ignored: the process is ending, and a late second signal must not change its exit code.
 """
 
 import functools
@@ -47,9 +48,10 @@ def _run(name: str) -> None:
             module.main()
         except (KeyboardInterrupt, _Signalled) as exc:  # outside the node's own handlers
             _stop(name, exc, '')
-    finally:
-        for s, handler in previous.items():
-            signal.signal(s, handler)
+    finally:  # the process is ending: a late signal must not kill it mid-teardown
+        for s in previous:
+            signal.signal(s, signal.SIG_IGN)
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
 # one console script per node (setup.py NODES)

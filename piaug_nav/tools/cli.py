@@ -77,7 +77,26 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Optional[List[str]] = None) -> int:
     """Run the CLI; return the exit code."""
-    parser = build_parser()
+    # the handlers first: building the parser imports every command (kiss_icp, scipy,
+    # torch: a second or two), and a Ctrl-C then was a KeyboardInterrupt traceback
+    previous = ({s: signal.signal(s, _interrupt) for s in INTERRUPT_SIGNALS}
+                if threading.current_thread() is threading.main_thread() else {})
+    try:
+        return _main(argv)
+    finally:
+        for s, handler in previous.items():
+            signal.signal(s, handler)
+
+
+def _main(argv: Optional[List[str]]) -> int:
+    try:
+        parser = build_parser()
+    except Interrupted as exc:
+        print(f'piaug: interrupted by {exc} while starting', file=sys.stderr)
+        return 128 + exc.signum
+    except KeyboardInterrupt:
+        print('piaug: interrupted while starting', file=sys.stderr)
+        return 130
     try:  # a usage error (or --help, --version) ends argparse with SystemExit: its code here
         args, extra = parser.parse_known_args(argv)
         if extra and not getattr(args, 'takes_any_arguments', False):  # e.g. a missing bench
@@ -85,8 +104,6 @@ def main(argv: Optional[List[str]] = None) -> int:
     except SystemExit as stop:
         return stop.code if isinstance(stop.code, int) else 2
     name = ' '.join(str(n) for n in (args.command, getattr(args, 'bench', None)) if n)
-    previous = ({s: signal.signal(s, _interrupt) for s in INTERRUPT_SIGNALS}
-                if threading.current_thread() is threading.main_thread() else {})
     try:
         return int(args.func(args) or 0)
     except UserError as exc:
@@ -103,6 +120,3 @@ def main(argv: Optional[List[str]] = None) -> int:
     except KeyboardInterrupt:
         print(f'piaug {name}: interrupted', file=sys.stderr)
         return 130
-    finally:
-        for s, handler in previous.items():
-            signal.signal(s, handler)

@@ -84,8 +84,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--fit-fused', action='store_true',
                         help='fit the KBM fused step instead of the eager one (it compiles '
                              'again for the second K: minutes on a loaded CPU)')
-    parser.add_argument('--fit-max-k', type=argtypes.integer(MIN_K, MAX_SAMPLES), default=65536,
-                        help='upper end of the --fit-ms search (default 65536)')
+    parser.add_argument('--fit-max-k', type=argtypes.integer(64, MAX_SAMPLES), default=65536,
+                        help='upper end of the --fit-ms search, which steps by 64 (default '
+                             '65536)')
     parser.add_argument('--json', default='', metavar='PATH', help='also write the results')
 
 

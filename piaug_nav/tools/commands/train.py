@@ -166,7 +166,7 @@ def _launch(nproc: int, argv: list) -> int:
     """Run ``piaug <argv>`` in ``nproc`` processes under torchrun, in this process.
 
     torchrun's failure report (a ChildFailedError traceback and a table) becomes one line
-    after the failed processes' own; its warnings are quiet unless LOGLEVEL says otherwise. A
+    after the failed processes' own; its log lines are quiet unless LOGLEVEL says otherwise. A
     signal it took over (SIGINT, SIGTERM: it stops the processes) ends the command as the
     CLI's own interruptions do.
     """
@@ -176,10 +176,10 @@ def _launch(nproc: int, argv: list) -> int:
     from torch.distributed.run import parse_args, run as torchrun
     from piaug_nav.core.training.ddp import torchrun_args
     from piaug_nav.tools.cli import Interrupted
-    if 'LOGLEVEL' not in os.environ:
-        for name in list(logging.Logger.manager.loggerDict):
+    if 'LOGLEVEL' not in os.environ:  # its 'failed (exitcode: 2) ...' ERROR line too: ours
+        for name in list(logging.Logger.manager.loggerDict):  # below says it
             if name.startswith('torch.distributed'):
-                logging.getLogger(name).setLevel(logging.ERROR)
+                logging.getLogger(name).setLevel(logging.CRITICAL)
     # torchrun installs its own handlers and leaves them (SIGINT would raise SignalException
     # in whatever runs next, e.g. the rest of `piaug study`) and sets an environment variable
     handlers = {s: signal.getsignal(s) for s in TORCHRUN_SIGNALS}
@@ -189,8 +189,8 @@ def _launch(nproc: int, argv: list) -> int:
     except ChildFailedError as exc:
         codes = sorted((rank, failure.exitcode) for rank, failure in exc.failures.items())
         failed = [f'rank {rank} exit {code}' for rank, code in codes if code >= 0]
-        stopped = [f'rank {rank} stopped by {signal.Signals(-code).name}'
-                   for rank, code in codes if code < 0]  # torchrun ends the others
+        stopped = [f'rank {rank} ended by torchrun ({signal.Signals(-code).name})'
+                   for rank, code in codes if code < 0]  # after the first failure
         raise UserError(f'{len(failed) or len(codes)} of {nproc} training processes failed '
                         f'({", ".join(failed + stopped)}): their error is above') from None
     except SignalException as exc:
