@@ -131,3 +131,16 @@ def test_torchrun_inside_piaug_train_leaves_signals_and_environment_as_it_found_
         assert (tmp_path / f'{name}.pt').is_file()
         assert [signal.getsignal(s) for s in signals] == handlers
         assert dict(os.environ) == environment
+
+
+def test_a_resume_with_other_settings_is_refused_once_before_the_processes_start(tmp_path):
+    """Refused in piaug train itself: one line, not one per process plus torchrun's."""
+    data = tiny_bag.tiny_dataset(tmp_path)
+    first = tiny_bag.train_params(tmp_path / 'a.yaml', epochs=1, steps_per_epoch=2)
+    assert _train(tmp_path, data, first, 'r').returncode == 0
+    other = tiny_bag.train_params(tmp_path / 'b.yaml', epochs=1, steps_per_epoch=4)
+    again = _train(tmp_path, data, other, 'r', '--resume', '--nproc', '2')
+    assert again.returncode == 2
+    assert again.stderr.splitlines() == [
+        'piaug train: error: --resume: the checkpoint was made with other settings '
+        '(steps_per_epoch: 2 -> 4)'], again.stderr

@@ -112,9 +112,12 @@ def _read(path: pathlib.Path, keys: Dict[str, Any], what: str,
     return state
 
 
-def load(path: pathlib.Path, cfg: TrainConfig, net: PIAugNet,
-         optimiser) -> Tuple[int, List[Dict], float]:
-    """Restore model and optimiser; return (epochs done, history, training seconds)."""
+def check_resumable(path: pathlib.Path, cfg: TrainConfig) -> Dict:
+    """Return the checkpoint's state; raise UserError unless ``cfg`` can resume from it.
+
+    Missing, unreadable, damaged (history, non-finite weights) or made with other settings.
+    ``piaug train --nproc N`` calls it before the processes start, so the refusal is one line.
+    """
     if not path.is_file():
         raise UserError(f'--resume: no checkpoint at {path}')
     state = _read(path, KEYS, f'--resume: {path}')
@@ -132,6 +135,13 @@ def load(path: pathlib.Path, cfg: TrainConfig, net: PIAugNet,
         more = f' and {len(bad) - 3} more' if len(bad) > 3 else ''
         raise UserError(f'--resume: {path} is damaged: non-finite weights in '
                         f'{", ".join(bad[:3])}{more}')
+    return state
+
+
+def load(path: pathlib.Path, cfg: TrainConfig, net: PIAugNet,
+         optimiser) -> Tuple[int, List[Dict], float]:
+    """Restore model and optimiser; return (epochs done, history, training seconds)."""
+    state = check_resumable(path, cfg)
     try:
         net.load_state_dict(state['model'])
         optimiser.load_state_dict(state['optimizer'])
@@ -139,6 +149,17 @@ def load(path: pathlib.Path, cfg: TrainConfig, net: PIAugNet,
         raise UserError(f'--resume: the weights or optimiser state of {path} do not fit the '
                         f'network: {str(exc).splitlines()[0] if str(exc) else exc!r}') from None
     return state['epoch'], list(state['history']), float(state['seconds'])
+
+
+def check_fresh(path: pathlib.Path, model: pathlib.Path) -> None:
+    """Raise UserError if a fresh run would replace another run's checkpoint at ``path``."""
+    if not path.is_file():
+        return
+    made = owner(path)
+    theirs = str(made.get('out') or f'models/{made.get("method")}.pt')
+    if made and not same_path(theirs, str(model)):
+        raise UserError(f'{path} is the checkpoint of another run (--out {theirs}): give this '
+                        'run its own --checkpoint, or resume that one')
 
 
 def best_path(path: pathlib.Path) -> pathlib.Path:

@@ -222,12 +222,8 @@ def train(cfg: TrainConfig, *, resume: bool = False, stop_after: int = 0,
     start, history, seconds = 0, [], 0.0
     if resume:
         start, history, seconds = checkpoint.load(out.checkpoint, cfg, net, optimiser)
-    elif out.checkpoint.is_file():  # a fresh run replaces its own checkpoint, not another's
-        made = checkpoint.owner(out.checkpoint)
-        theirs = str(made.get('out') or f'models/{made.get("method")}.pt')
-        if made and not checkpoint.same_path(theirs, str(out.model)):
-            raise UserError(f'{out.checkpoint} is the checkpoint of another run (--out '
-                            f'{theirs}): give this run its own --checkpoint, or resume that one')
+    else:
+        checkpoint.check_fresh(out.checkpoint, out.model)
     best = checkpoint.best_path(out.checkpoint)
     model = Predictor(net, cfg.method != 'vanilla').to(place.device)
     runner = model if place.world == 1 else nn.parallel.DistributedDataParallel(model)

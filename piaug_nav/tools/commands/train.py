@@ -95,8 +95,11 @@ def _check(cfg, args: argparse.Namespace) -> None:
     out = paths(cfg).model
     if out.suffix != '.pt' or out.is_dir():
         raise UserError(f'--out {out} must be a .pt file name')
-    if args.resume and not paths(cfg).checkpoint.is_file():
-        raise UserError(f'--resume: no checkpoint at {paths(cfg).checkpoint}')
+    from piaug_nav.core.training import checkpoint
+    if args.resume:  # here, not only in each of --nproc's processes: one line
+        checkpoint.check_resumable(paths(cfg).checkpoint, cfg)
+    else:
+        checkpoint.check_fresh(paths(cfg).checkpoint, paths(cfg).model)
     if args.nproc < 1 or cfg.batch_size % args.nproc:
         raise UserError(f'--nproc {args.nproc} must be >= 1 and divide batch_size '
                         f'{cfg.batch_size}')
