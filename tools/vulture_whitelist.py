@@ -24,6 +24,7 @@ _ = (
     # a ROS message field, set for the subscribers
     msgs.OccupancyGrid().info.map_load_time,
 )
-# called by name: pytest's hooks and module markers in test/, the launch files' entry point
-_ = (_.pytest_ignore_collect, _.pytest_collection_modifyitems, _.pytestmark,
+# called by name: pytest's hooks, module markers and autouse fixtures in test/, the launch
+# files' entry point
+_ = (_.pytest_ignore_collect, _.pytest_collection_modifyitems, _.pytestmark, _._handlers_back,
      _.generate_launch_description)
