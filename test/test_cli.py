@@ -164,14 +164,18 @@ def test_a_signal_while_the_commands_are_imported_is_one_line(sig, line, monkeyp
     A Ctrl-C then was a KeyboardInterrupt traceback and a SIGTERM a death without a word
     (outside audit, 2026-12-24: ``piaug train --nproc 2`` interrupted after 0.3 s).
     """
-    real = cli.build_parser
-
     def slow_parser():
         os.kill(os.getpid(), getattr(signal, sig))
         time.sleep(5)  # the signal's handler raises before this ends
-        return real()
+        raise AssertionError(f'{sig} did not interrupt the import')
     monkeypatch.setattr(cli, 'build_parser', slow_parser)
-    before = signal.getsignal(signal.SIGTERM)
-    assert cli.main(['bench', 'rollout']) == 128 + getattr(signal, sig)
-    assert capsys.readouterr().err.splitlines() == [line]
-    assert signal.getsignal(signal.SIGTERM) == before  # put back
+    # Python's own SIGINT handler, as in a `piaug` process (a pytest-xdist worker ignores
+    # SIGINT: the signal would never arrive)
+    sigint = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        before = signal.getsignal(signal.SIGTERM)
+        assert cli.main(['bench', 'rollout']) == 128 + getattr(signal, sig)
+        assert capsys.readouterr().err.splitlines() == [line]
+        assert signal.getsignal(signal.SIGTERM) == before  # put back
+    finally:
+        signal.signal(signal.SIGINT, sigint)
