@@ -1,4 +1,10 @@
-"""Errors that are the user's to fix: reported as one line, never as a traceback."""
+"""Errors that are the user's to fix: reported as one line, never as a traceback.
+
+And :class:`Interrupted`, a command or node script ended by a signal (the ``piaug`` command
+line and the nodes' console scripts turn it into one line and exit 128 + the signal).
+"""
+
+import signal
 
 
 class UserError(Exception):
@@ -7,3 +13,16 @@ class UserError(Exception):
 
 class ConfigError(UserError):
     """A parameter file or parameter value that does not fit its config dataclass."""
+
+
+class Interrupted(KeyboardInterrupt):
+    """A command ended by a signal (Ctrl-C's cleanup path); ``signum`` is the signal."""
+
+    def __init__(self, signum: int) -> None:
+        super().__init__(signal.Signals(signum).name)
+        self.signum = signum
+
+
+def raise_interrupted(signum, _frame) -> None:
+    """Signal handler: raise :class:`Interrupted`, so that finally blocks run."""
+    raise Interrupted(signum)

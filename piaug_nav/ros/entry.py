@@ -15,38 +15,30 @@ import importlib
 import signal
 import sys
 
+from piaug_nav.core.errors import Interrupted, raise_interrupted
+
 # common.STOP_SIGNALS but SIGINT (Python's own handler raises KeyboardInterrupt for it);
 # common is not imported here: it imports rclpy
 _SIGNALS = (signal.SIGTERM, signal.SIGHUP, signal.SIGQUIT, signal.SIGUSR1, signal.SIGUSR2)
 
 
-class _Signalled(Exception):
-    def __init__(self, signum: int) -> None:
-        super().__init__(signal.Signals(signum).name)
-        self.signum = signum
-
-
-def _raise(signum, _frame) -> None:
-    raise _Signalled(signum)
-
-
-def _stop(name: str, exc: BaseException, when: str) -> None:
-    by, code = ((f' by {exc}', 128 + exc.signum) if isinstance(exc, _Signalled)
+def _stop(name: str, exc: KeyboardInterrupt, when: str) -> None:
+    by, code = ((f' by {exc}', 128 + exc.signum) if isinstance(exc, Interrupted)
                 else ('', 130))
     print(f'[FATAL] {name}: interrupted{by}{when}', file=sys.stderr)
     sys.exit(code)
 
 
 def _run(name: str) -> None:
-    previous = {s: signal.signal(s, _raise) for s in _SIGNALS}
+    previous = {s: signal.signal(s, raise_interrupted) for s in _SIGNALS}
     try:
         try:
             module = importlib.import_module(f'piaug_nav.ros.{name}')
-        except (KeyboardInterrupt, _Signalled) as exc:
+        except KeyboardInterrupt as exc:  # Ctrl-C, or Interrupted by another stop signal
             _stop(name, exc, ' while starting')
         try:
             module.main()
-        except (KeyboardInterrupt, _Signalled) as exc:  # outside the node's own handlers
+        except KeyboardInterrupt as exc:  # outside the node's own handlers
             _stop(name, exc, '')
     finally:  # the process is ending: a late signal must not kill it mid-teardown
         for s in previous:

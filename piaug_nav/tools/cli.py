@@ -17,7 +17,7 @@ import threading
 from typing import List, Optional
 
 from piaug_nav import __version__
-from piaug_nav.core.errors import UserError
+from piaug_nav.core.errors import Interrupted, raise_interrupted, UserError
 
 # name, module under piaug_nav.tools.commands, one-line help
 COMMANDS = (
@@ -38,18 +38,6 @@ COMMANDS = (
 
 # signals whose default would end the process at once, its finally blocks never run
 INTERRUPT_SIGNALS = (signal.SIGTERM, signal.SIGHUP)
-
-
-class Interrupted(KeyboardInterrupt):
-    """A command ended by a signal (Ctrl-C's cleanup path); ``signum`` is the signal."""
-
-    def __init__(self, signum: int) -> None:
-        super().__init__(signal.Signals(signum).name)
-        self.signum = signum
-
-
-def _interrupt(signum, _frame) -> None:
-    raise Interrupted(signum)
 
 
 class Parser(argparse.ArgumentParser):
@@ -79,7 +67,7 @@ def main(argv: Optional[List[str]] = None) -> int:
     """Run the CLI; return the exit code."""
     # the handlers first: building the parser imports every command (kiss_icp, scipy,
     # torch: a second or two), and a Ctrl-C then was a KeyboardInterrupt traceback
-    previous = ({s: signal.signal(s, _interrupt) for s in INTERRUPT_SIGNALS}
+    previous = ({s: signal.signal(s, raise_interrupted) for s in INTERRUPT_SIGNALS}
                 if threading.current_thread() is threading.main_thread() else {})
     try:
         return _main(argv)
@@ -89,22 +77,16 @@ def main(argv: Optional[List[str]] = None) -> int:
 
 
 def _main(argv: Optional[List[str]]) -> int:
+    name = ''  # the command's, once the arguments are read
     try:
         parser = build_parser()
-    except Interrupted as exc:
-        print(f'piaug: interrupted by {exc} while starting', file=sys.stderr)
-        return 128 + exc.signum
-    except KeyboardInterrupt:
-        print('piaug: interrupted while starting', file=sys.stderr)
-        return 130
-    try:  # a usage error (or --help, --version) ends argparse with SystemExit: its code here
-        args, extra = parser.parse_known_args(argv)
-        if extra and not getattr(args, 'takes_any_arguments', False):  # e.g. a missing bench
-            parser.error(f'unrecognized arguments: {" ".join(extra)}')
-    except SystemExit as stop:
-        return stop.code if isinstance(stop.code, int) else 2
-    name = ' '.join(str(n) for n in (args.command, getattr(args, 'bench', None)) if n)
-    try:
+        try:  # a usage error (or --help, --version) ends argparse with SystemExit: its code
+            args, extra = parser.parse_known_args(argv)
+            if extra and not getattr(args, 'takes_any_arguments', False):  # a missing bench
+                parser.error(f'unrecognized arguments: {" ".join(extra)}')
+        except SystemExit as stop:
+            return stop.code if isinstance(stop.code, int) else 2
+        name = ' '.join(str(n) for n in (args.command, getattr(args, 'bench', None)) if n)
         return int(args.func(args) or 0)
     except UserError as exc:
         print(f'piaug {name}: error: {exc}', file=sys.stderr)
@@ -114,9 +96,8 @@ def _main(argv: Optional[List[str]]) -> int:
         print(f'piaug {name}: error: {exc.strerror or type(exc).__name__}'
               f'{": " + where if where else ""}', file=sys.stderr)
         return 2
-    except Interrupted as exc:
-        print(f'piaug {name}: interrupted by {exc}', file=sys.stderr)
-        return 128 + exc.signum
-    except KeyboardInterrupt:
-        print(f'piaug {name}: interrupted', file=sys.stderr)
-        return 130
+    except KeyboardInterrupt as exc:  # Ctrl-C, or Interrupted: SIGTERM, SIGHUP
+        by = f' by {exc}' if isinstance(exc, Interrupted) else ''
+        print(f'piaug {name}: interrupted{by}' if name else
+              f'piaug: interrupted{by} while starting', file=sys.stderr)
+        return 128 + exc.signum if isinstance(exc, Interrupted) else 130

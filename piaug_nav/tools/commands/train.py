@@ -20,7 +20,7 @@ import signal
 import sys
 
 from piaug_nav.core import paths
-from piaug_nav.core.errors import UserError
+from piaug_nav.core.errors import Interrupted, UserError
 from piaug_nav.core.fileio import probe_write
 from piaug_nav.core.paths import not_a_file
 from piaug_nav.tools.commands import argtypes
@@ -178,7 +178,6 @@ def _launch(nproc: int, argv: list) -> int:
     from torch.distributed.elastic.multiprocessing.errors import ChildFailedError
     from torch.distributed.run import parse_args, run as torchrun
     from piaug_nav.core.training.ddp import torchrun_args
-    from piaug_nav.tools.cli import Interrupted
     if 'LOGLEVEL' not in os.environ:  # its 'failed (exitcode: 2) ...' ERROR line too: ours
         for name in list(logging.Logger.manager.loggerDict):  # below says it
             if name.startswith('torch.distributed'):
