@@ -1,10 +1,14 @@
-"""Atomic writes: old or new file, never half; the usual file mode."""
+"""Atomic writes: old or new file, never half; the usual file mode; one writer per file."""
 
 import os
 import stat
+import subprocess
+import sys
 
 import pytest
 
+from piaug_nav.core import fileio
+from piaug_nav.core.errors import UserError
 from piaug_nav.core.fileio import atomic_path, write_text_atomic
 
 
@@ -28,3 +32,37 @@ def test_a_failing_writer_leaves_the_old_file(tmp_path):
             raise RuntimeError('killed')
     assert path.read_text() == 'old'
     assert [p.name for p in tmp_path.iterdir()] == ['out.txt']
+
+
+def test_exclusive_refuses_a_second_holder_and_removes_its_lock(tmp_path):
+    out = tmp_path / 'm.pt'
+    with fileio.exclusive(out, '--out m.pt'):
+        lock = tmp_path / 'm.pt.lock'
+        assert lock.read_text() == str(os.getpid())
+        with pytest.raises(UserError, match=rf'another run \(pid {os.getpid()}\) is writing '
+                           r'--out m.pt: wait for it or give this run its own'):
+            with fileio.exclusive(out, '--out m.pt'):  # a second open file: flock refuses
+                pass
+        assert lock.exists()  # the refused one did not remove the holder's lock
+    assert not lock.exists()
+    with fileio.exclusive(out, '--out m.pt'):  # free again
+        pass
+
+
+def test_a_killed_holder_leaves_no_lock_behind(tmp_path):
+    out = tmp_path / 'm.pt'
+    holder = subprocess.Popen(
+        [sys.executable, '-c', 'import sys, time; from piaug_nav.core import fileio\n'
+         'with fileio.exclusive(sys.argv[1], "x"):\n print("held", flush=True); time.sleep(60)',
+         str(out)], stdout=subprocess.PIPE, text=True)
+    try:
+        assert holder.stdout.readline().strip() == 'held'
+        with pytest.raises(UserError, match=rf'pid {holder.pid}'):
+            with fileio.exclusive(out, 'x'):
+                pass
+    finally:
+        holder.kill()
+        holder.wait()
+    assert (tmp_path / 'm.pt.lock').exists()  # SIGKILL: no clean-up ran, the file stays
+    with fileio.exclusive(out, 'x'):  # but the kernel released its lock
+        pass

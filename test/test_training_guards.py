@@ -7,6 +7,7 @@ checkpoint damaged in place, a non-finite batch, settings spelt differently, fit
 
 import dataclasses
 import json
+import os
 import pathlib
 import shutil
 
@@ -191,3 +192,23 @@ def test_piaug_train_says_once_what_it_drops(tmp_path, data, capsys):
                      '--checkpoint', str(tmp_path / 'w.ckpt')]) == 0
     err = capsys.readouterr().err
     assert err.count('1 step(s) marked valid have a non-finite state or action') == 1, err
+
+
+def test_a_second_run_writing_the_same_model_is_refused_and_loses_nothing(
+        tmp_path, data, capsys):
+    """Two runs with one --out (or one --checkpoint) would interleave their epochs."""
+    from piaug_nav.core.fileio import exclusive
+    params = tiny_bag.train_params(tmp_path / 'p.yaml')
+    out, ckpt = tmp_path / 'same.pt', tmp_path / 'same.ckpt'
+    argv = ['train', '--method', 'vanilla', '--config', str(params), '--quiet', '--data',
+            str(data), '--epochs', '1', '--out', str(out), '--checkpoint', str(ckpt)]
+    for held, flag in ((out, '--out'), (ckpt, '--checkpoint')):  # the first run holds it
+        with exclusive(held, 'first'):
+            assert cli.main(argv) == 2
+            err = capsys.readouterr().err
+            assert err.strip() == (f'piaug train: error: another run (pid {os.getpid()}) is '
+                                   f'writing {flag} {held}: wait for it or give this run its '
+                                   f'own (lock file {held}.lock)'), err
+        assert not out.exists() and not ckpt.exists()
+    assert cli.main(argv) == 0 and out.is_file()  # alone: it trains, and leaves no lock
+    assert sorted(p.name for p in tmp_path.glob('*.lock')) == []

@@ -1,10 +1,12 @@
 """Atomic file writing: a killed job leaves the old file or the new one, never half of one.
 
 And the checks made before long work, so that its result is not lost at the end: can a file
-be written into a folder (``probe_write``, ``make_output_dir``), and a file's digest.
+be written into a folder (``probe_write``, ``make_output_dir``), is another run writing the
+same file (``exclusive``), and a file's digest.
 """
 
 import contextlib
+import fcntl
 import hashlib
 import os
 import pathlib
@@ -82,3 +84,40 @@ def make_output_dir(path: PathLike, flag: str = '--out') -> None:
 def file_digest(path: PathLike) -> str:
     """Return the SHA-256 (hex) of a file's bytes; OSError if it cannot be read."""
     return hashlib.sha256(pathlib.Path(path).read_bytes()).hexdigest()
+
+
+@contextlib.contextmanager
+def exclusive(path: PathLike, what: str) -> Iterator[None]:
+    """Hold ``<path>.lock`` for the block; UserError at once if another process holds it.
+
+    Two runs writing one file would interleave their writes (each atomic, together neither
+    run's result). An advisory ``flock``: the kernel releases it when the holder dies, so a
+    killed run leaves no lock behind; the file holds the holder's pid for the message and is
+    removed on release (the inode check below makes that safe against a run that opened
+    the file just before).
+    :param what: how the message names ``path`` (``--out models/piaug.pt``)
+    """
+    lock = pathlib.Path(f'{path}.lock')
+    while True:
+        fd = os.open(lock, os.O_RDWR | os.O_CREAT, 0o666)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            holder = os.read(fd, 32).decode(errors='replace').strip() or 'unknown'
+            os.close(fd)
+            raise UserError(f'another run (pid {holder}) is writing {what}: wait for it or '
+                            f'give this run its own (lock file {lock})') from None
+        try:
+            same = os.stat(lock).st_ino == os.fstat(fd).st_ino
+        except FileNotFoundError:
+            same = False  # its holder removed it between our open and our lock
+        if same:
+            break
+        os.close(fd)
+    try:
+        os.ftruncate(fd, 0)
+        os.write(fd, str(os.getpid()).encode())
+        yield
+    finally:
+        lock.unlink(missing_ok=True)
+        os.close(fd)

@@ -21,7 +21,7 @@ import sys
 
 from piaug_nav.core import paths
 from piaug_nav.core.errors import Interrupted, UserError
-from piaug_nav.core.fileio import probe_write
+from piaug_nav.core.fileio import exclusive, probe_write
 from piaug_nav.core.paths import not_a_file
 from piaug_nav.tools.commands import argtypes
 
@@ -208,11 +208,19 @@ def _launch(nproc: int, argv: list) -> int:
 def run(args: argparse.Namespace) -> int:
     """Train (in this process, or relaunched under torchrun with --nproc > 1)."""
     cfg = config_from_args(args)
-    inside_torchrun = int(os.environ.get('WORLD_SIZE', '1')) > 1
-    if not inside_torchrun:
-        _check(cfg, args)
-    if args.nproc > 1 and not inside_torchrun:
-        return _launch(args.nproc, _argv(args))
+    if int(os.environ.get('WORLD_SIZE', '1')) > 1:  # one of --nproc's processes: the
+        return _train(cfg, args)  # command that started torchrun checked and holds the locks
+    _check(cfg, args)
+    outputs = _outputs(cfg)
+    with exclusive(outputs['--out'], f'--out {outputs["--out"]}'), \
+            exclusive(outputs['--checkpoint'], f'--checkpoint {outputs["--checkpoint"]}'):
+        if args.nproc > 1:
+            return _launch(args.nproc, _argv(args))
+        return _train(cfg, args)
+
+
+def _train(cfg, args: argparse.Namespace) -> int:
+    """Train in this process (all of it, or one rank of --nproc's)."""
     from piaug_nav.core.training.train import best_epoch, train
     command = ' '.join(['piaug'] + [shlex.quote(w) for w in _argv(args) if w != '--resume']
                        + ([f'--nproc {args.nproc}'] if args.nproc > 1 else []))
