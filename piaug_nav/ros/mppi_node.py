@@ -60,6 +60,10 @@ from piaug_nav.ros.worker import Worker
 LATCHED = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL,
                      reliability=ReliabilityPolicy.RELIABLE)
 WARN_PERIOD = 5.0  # s between repeats of the same warning
+# s: a repeated /clock that arrives this soon after the answer to its tick was sent crossed
+# the answer in flight (sent before the answer arrived; loopback latency 4-6 ms, ROS_ENV.md);
+# a lost answer is sent again at the next repeat, sim_node's republish_clock (0.2 s) later
+CROSSED_S = 0.05
 
 
 class MPPINode(ReasonWarnings, Node):
@@ -138,7 +142,8 @@ class MPPINode(ReasonWarnings, Node):
         # Under a simulated clock that repeats its time (lockstep, waiting for this node's
         # answer), the last answer is sent again, or the tick is decided if nothing answered
         # it (on_clock)
-        self.last_answer: Optional[tuple] = None  # (stamp ns, /cmd or None, status)
+        # (stamp ns, /cmd or None, status, when sent: monotonic s)
+        self.last_answer: Optional[tuple] = None
         self.last_clock_ns, self.clock_since = -1, 0.0  # its time, first seen (wall, s)
         if self.get_parameter('use_sim_time').value:
             self.create_subscription(Clock, '/clock', self.on_clock, 10)
@@ -388,9 +393,12 @@ class MPPINode(ReasonWarnings, Node):
         sim_node's lockstep repeats /clock (every ``republish_clock`` s of wall time) while
         it waits for the controller's status of a tick. A repeat of a time this node already
         answered means the answer did not arrive: the same status and /cmd go again (no new
-        solve). A repeated tick that nothing answered and no solve is running for means the
-        control timer did not fire for it (seen with rclpy's simulated-time timers, outside
-        audit of 2026-12-24): it is decided now, as the timer would have.
+        solve), unless the repeat came within ``CROSSED_S`` of the answer (it was sent before
+        the answer arrived: a slow solve, the PIAug's at 2048 samples on 2 cores, outlasts
+        the 0.2 s between repeats). A repeated tick that nothing answered and no solve is
+        running for means the control timer did not fire for it (seen with rclpy's
+        simulated-time timers, outside audit of 2026-12-24): it is decided now, as the timer
+        would have.
         """
         t = msg.clock.sec * 1_000_000_000 + msg.clock.nanosec
         period_ns = int(round(self.period * 1e9))
@@ -403,6 +411,8 @@ class MPPINode(ReasonWarnings, Node):
                 return
             answer = self.last_answer
             if answer is not None and answer[0] == t:
+                if wall - answer[3] < CROSSED_S:  # sent before our answer arrived there
+                    return
                 if answer[1] is not None:
                     self.cmd_pub.publish(answer[1])
                 self.status_pub.publish(answer[2])
@@ -503,7 +513,7 @@ class MPPINode(ReasonWarnings, Node):
                               steer if d.publish else 0.0)
         self.status_pub.publish(status)
         self.last_answer = (stamp.sec * 1_000_000_000 + stamp.nanosec,
-                            cmd if d.publish else None, status)
+                            cmd if d.publish else None, status, time.monotonic())
         if d.plan is not None:
             self.plan_pub.publish(self._path(d.plan.states, stamp))
             if (d.plan.samples is not None and self.rollouts_pub is not None
