@@ -120,7 +120,7 @@ def test_replay_exits_1_when_the_run_failed(tmp_path, monkeypatch, capsys):
     assert cli.main(['replay', 'x.bag', '--model', good, '--out', str(tmp_path / 's')]) == 0
 
 
-@pytest.mark.parametrize('sig', ['SIGTERM', 'SIGHUP'])
+@pytest.mark.parametrize('sig', ['SIGTERM', 'SIGHUP', 'SIGQUIT'])
 def test_a_signal_ends_a_command_as_ctrl_c_does(sig, tmp_path):
     """``kill`` or a closed terminal: the command's cleanup runs, one line, exit 128 + N.
 

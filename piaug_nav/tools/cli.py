@@ -4,9 +4,10 @@ Every subcommand lives in ``piaug_nav.tools.commands.<module>`` with ``add_argum
 ``run(args) -> int``. A user mistake (``UserError``) is one line on stderr and exit code 2, and
 so is an ``OSError`` that reaches here (a file that could not be read or written: its reason
 and path, not a traceback); the commands check their outputs before long work, so that this
-is a last line of defence, not where a result is lost. SIGTERM and SIGHUP (``kill``, the
-terminal or ssh session closing) end a command as Ctrl-C does: its cleanup runs (child
-processes stopped, no half-written output), one line, exit code 128 + the signal's number.
+is a last line of defence, not where a result is lost. SIGTERM, SIGHUP and SIGQUIT (``kill``,
+the terminal or ssh session closing, Ctrl-backslash) end a command as Ctrl-C does: its cleanup runs
+(child processes stopped, no half-written output), one line, exit code 128 + the signal's
+number. The nodes' console scripts take the same signals (``piaug_nav.ros.common``).
 """
 
 import argparse
@@ -36,8 +37,9 @@ COMMANDS = (
 )
 
 
-# signals whose default would end the process at once, its finally blocks never run
-INTERRUPT_SIGNALS = (signal.SIGTERM, signal.SIGHUP)
+# signals whose default would end the process at once, its finally blocks never run (SIGQUIT
+# with a core dump: a `piaug train` ended by Ctrl-\ said nothing, its children left behind)
+INTERRUPT_SIGNALS = (signal.SIGTERM, signal.SIGHUP, signal.SIGQUIT)
 
 
 class Parser(argparse.ArgumentParser):
@@ -96,7 +98,7 @@ def _main(argv: Optional[List[str]]) -> int:
         print(f'piaug {name}: error: {exc.strerror or type(exc).__name__}'
               f'{": " + where if where else ""}', file=sys.stderr)
         return 2
-    except KeyboardInterrupt as exc:  # Ctrl-C, or Interrupted: SIGTERM, SIGHUP
+    except KeyboardInterrupt as exc:  # Ctrl-C, or Interrupted: SIGTERM, SIGHUP, SIGQUIT
         by = f' by {exc}' if isinstance(exc, Interrupted) else ''
         print(f'piaug {name}: interrupted{by}' if name else
               f'piaug: interrupted{by} while starting', file=sys.stderr)
