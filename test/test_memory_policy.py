@@ -1,6 +1,6 @@
-"""core.memory.LargeMessagePolicy: which readers a node re-creates to give memory back."""
+"""core.memory: which readers a node re-creates to give memory back, and what a jump is."""
 
-from piaug_nav.core.memory import LargeMessagePolicy, RSS_JUMP, TRIM_BYTES
+from piaug_nav.core.memory import LargeMessagePolicy, ResidentRise, RSS_JUMP, TRIM_BYTES
 
 MB = 1 << 20
 
@@ -82,3 +82,30 @@ def test_without_the_resident_watch_a_jump_re_creates_nothing():
     policy.delivered(2, 20 * MB)
     policy.period(resident=10 * RSS_JUMP, readers=3)
     assert list(policy.period(resident=20 * RSS_JUMP, readers=3)) == [2]
+
+
+def test_a_rise_is_measured_within_the_window_not_between_two_late_ticks():
+    """A busy executor held the tick off: slow growth over seconds is no jump; a fast one is."""
+    rise = ResidentRise(window=1.0)
+    for k in range(21):  # 5 s of 20 MB/s, sampled every 0.25 s: 100 MB in all
+        rise.sample(0.25 * k, 100 * MB + k * 5 * MB)
+    assert rise.take() == 20 * MB  # the most within 1 s
+    policy = LargeMessagePolicy(100 * MB)
+    assert policy.period(resident=200 * MB, readers=2, rise=20 * MB) == {}  # was a jump
+    rise.sample(5.25, 200 * MB)
+    rise.sample(5.5, 200 * MB + RSS_JUMP)  # a message's buffer reserved at once
+    rise.sample(5.75, 200 * MB + RSS_JUMP)
+    jump = rise.take()
+    assert jump == RSS_JUMP and rise.take() == 0  # taken once
+    assert policy.period(resident=200 * MB + RSS_JUMP, readers=2, rise=jump) == dict.fromkeys(
+        range(2), '34 MB resident gained in 1 s, no message that large delivered: one too '
+        'large to arrive whole?')
+
+
+def test_a_gap_between_samples_is_measured_across_it():
+    rise = ResidentRise(window=1.0)
+    rise.sample(0.0, 10 * MB)
+    rise.sample(3.0, 50 * MB)  # the sampler itself held off for 3 s
+    assert rise.take() == 40 * MB
+    rise.sample(3.25, 45 * MB)  # a fall is no rise
+    assert rise.take() == 0

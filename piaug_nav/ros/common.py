@@ -16,6 +16,8 @@ import re
 import signal
 import struct
 import sys
+import threading
+import time
 import traceback
 from typing import Callable, List, Optional
 
@@ -31,7 +33,7 @@ from sensor_msgs.msg import PointCloud2
 
 from piaug_nav.core import config
 from piaug_nav.core.errors import UserError
-from piaug_nav.core.memory import LargeMessagePolicy, RSS_JUMP
+from piaug_nav.core.memory import LargeMessagePolicy, ResidentRise, RSS_JUMP, SAMPLE_PERIOD
 from piaug_nav.core.validation import InputLimits, reason_of, ReasonLog
 from piaug_nav.ros import msgs
 
@@ -339,7 +341,8 @@ class LargeMessages:
     it. So the tick re-creates a subscription made here (same type, topic, QoS, callback as
     ``diagnostics`` wrapped it, and group) when ``core.memory.LargeMessagePolicy`` says so: its
     stream went back to messages under half the largest one it holds (a stream of large
-    messages keeps its reader), or resident memory jumped with no large message delivered. A
+    messages keeps its reader), or resident memory jumped (within ``RISE_WINDOW`` s, sampled
+    by a thread of its own every ``SAMPLE_PERIOD`` s) with no large message delivered. A
     message or two of a re-created topic may be missed while its new reader matches.
     """
 
@@ -353,6 +356,15 @@ class LargeMessages:
         self.policy = LargeMessagePolicy(resident_bytes(),
                                          RSS_JUMP if watch_resident else None)
         self.recreated = 0  # readers re-created so far
+        self.rise: Optional[ResidentRise] = None
+        if watch_resident:  # sampled apart from the executor, which a long callback holds
+            self.rise = ResidentRise()
+            threading.Thread(target=self._sample, name='resident memory', daemon=True).start()
+
+    def _sample(self) -> None:
+        while True:
+            self.rise.sample(time.monotonic(), resident_bytes())
+            time.sleep(SAMPLE_PERIOD)
 
     def subscribe(self, msg_type, topic: str, callback: Callable, qos,
                   size: Callable = lambda msg: len(msg.data)):
@@ -373,7 +385,8 @@ class LargeMessages:
 
     def tick(self) -> None:
         """Re-create the readers that hold a large message's memory; trim the heap."""
-        why = self.policy.period(resident_bytes(), len(self.subscriptions))
+        why = self.policy.period(resident_bytes(), len(self.subscriptions),
+                                 None if self.rise is None else self.rise.take())
         for index, reason in sorted(why.items()):
             old = self.subscriptions[index]
             self.node.destroy_subscription(old)
