@@ -198,6 +198,16 @@ def big_cloud(stamp: float) -> PointCloud2:
                                       msgs.make_header(stamp, 'velodyne_1'))
 
 
+def cloud_publisher(client: Client, node: str):
+    """Return a lidar-topic publisher once ``node`` subscribes to it, 3 s later (settled)."""
+    pub = client.node.create_publisher(PointCloud2, 'velodyne_1/velodyne_points',
+                                       qos_profile_sensor_data)
+    if not client.spin_until(lambda: pub.get_subscription_count() > 0, 60):
+        raise RuntimeError(f'{node} did not subscribe')
+    client.spin_for(3.0)
+    return pub
+
+
 def bench_memory(root: pathlib.Path, exe: str, logs: pathlib.Path, cloud: PointCloud2) -> dict:
     """Return the node's memory (MB) before, 3 s and 8 s after one 60 MB cloud.
 
@@ -210,11 +220,7 @@ def bench_memory(root: pathlib.Path, exe: str, logs: pathlib.Path, cloud: PointC
                  logs / f'{exe}_{root.name}.log')
     c = Client()
     try:
-        pub = c.node.create_publisher(PointCloud2, 'velodyne_1/velodyne_points',
-                                      qos_profile_sensor_data)
-        if not c.spin_until(lambda: pub.get_subscription_count() > 0, 60):
-            raise RuntimeError(f'{exe} ({root}) did not subscribe')
-        c.spin_for(3.0)
+        pub = cloud_publisher(c, f'{exe} ({root})')
         readings = {'before': memory_mb(proc.pid)}
         pub.publish(cloud)
         c.spin_for(3.0)

@@ -18,8 +18,6 @@ import pathlib
 import sys
 
 import numpy as np
-from rclpy.qos import qos_profile_sensor_data
-from sensor_msgs.msg import PointCloud2
 
 REPO = pathlib.Path(__file__).resolve().parent.parent
 sys.path[:0] = [str(REPO / 'tools'), str(REPO)]
@@ -47,11 +45,7 @@ def main() -> int:
     client = bh.Client()
     readings = {}
     try:
-        pub = client.node.create_publisher(PointCloud2, 'velodyne_1/velodyne_points',
-                                           qos_profile_sensor_data)
-        if not client.spin_until(lambda: pub.get_subscription_count() > 0, 60):
-            raise RuntimeError(f'{args.node} did not subscribe')
-        client.spin_for(3.0)
+        pub = bh.cloud_publisher(client, args.node)
         readings['sweeps 0'] = bh.memory_mb(proc.pid)
         for k in range(args.sweeps):
             xyz = rng.uniform(-50, 50, (POINTS, 3)).astype(np.float32)

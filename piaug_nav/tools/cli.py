@@ -7,7 +7,7 @@ and path, not a traceback); the commands check their outputs before long work, s
 is a last line of defence, not where a result is lost. SIGTERM, SIGHUP and SIGQUIT (``kill``,
 the terminal or ssh session closing, Ctrl-backslash) end a command as Ctrl-C does: its cleanup runs
 (child processes stopped, no half-written output), one line, exit code 128 + the signal's
-number. The nodes' console scripts take the same signals (``piaug_nav.ros.common``).
+number. The nodes take these too, and SIGUSR1/2 (``piaug_nav.ros.common``).
 """
 
 import argparse
