@@ -1,6 +1,7 @@
 """The piaug CLI: subcommands listed, exit codes, a user mistake in one line."""
 
 import os
+import pathlib
 import signal
 import subprocess
 import sys
@@ -179,3 +180,19 @@ def test_a_signal_while_the_commands_are_imported_is_one_line(sig, line, monkeyp
         assert signal.getsignal(signal.SIGTERM) == before  # put back
     finally:
         signal.signal(signal.SIGINT, sigint)
+
+
+@pytest.mark.parametrize('argv', [['export', 'kbm'], ['figure8', '--model', 'models/kbm.pt'],
+                                  ['extract', 'no.bag']])
+def test_a_second_run_into_the_same_out_is_refused_before_it_starts(argv, tmp_path, capsys):
+    """Two runs writing one report or model would interleave their files (each atomic)."""
+    from piaug_nav.core.fileio import exclusive
+    out = tmp_path / ('k.pt' if argv[0] == 'export' else 'report')
+    with exclusive(out, 'the first run'):
+        assert cli.main([*argv, '--out', str(out)]) == 2
+    err = capsys.readouterr().err.splitlines()
+    assert err == [f'piaug {argv[0]}: error: another run (pid {os.getpid()}) is writing --out '
+                   f'{out}: wait for it or give this run its own (lock file {out}.lock)'], err
+    assert not out.exists() and not pathlib.Path(f'{out}.lock').exists()
+    assert cli.main(['export', 'kbm', '--out', str(tmp_path / 'alone.pt')]) == 0  # alone: runs
+    assert not (tmp_path / 'alone.pt.lock').exists()

@@ -87,7 +87,7 @@ def file_digest(path: PathLike) -> str:
 
 
 @contextlib.contextmanager
-def exclusive(path: PathLike, what: str) -> Iterator[None]:
+def exclusive(path: PathLike, what: str, best_effort: bool = False) -> Iterator[None]:
     """Hold ``<path>.lock`` for the block; UserError at once if another process holds it.
 
     Two runs writing one file would interleave their writes (each atomic, together neither
@@ -96,10 +96,23 @@ def exclusive(path: PathLike, what: str) -> Iterator[None]:
     removed on release (the inode check below makes that safe against a run that opened
     the file just before).
     :param what: how the message names ``path`` (``--out models/piaug.pt``)
+    :param best_effort: create the folder of ``path`` if it can be; a lock file that cannot
+        be created (a folder not writable, /proc) holds nothing: the block runs, and the
+        command's own checks say what is wrong
     """
-    lock = pathlib.Path(f'{path}.lock')
+    path = pathlib.Path(path).expanduser().resolve()  # x, ./x and x/ are one file
+    lock = path.with_name(f'{path.name}.lock')
+    if best_effort:
+        with contextlib.suppress(OSError):
+            path.parent.mkdir(parents=True, exist_ok=True)
     while True:
-        fd = os.open(lock, os.O_RDWR | os.O_CREAT, 0o666)
+        try:
+            fd = os.open(lock, os.O_RDWR | os.O_CREAT, 0o666)
+        except OSError:
+            if not best_effort:
+                raise
+            yield
+            return
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:

@@ -11,6 +11,7 @@ number. The nodes take these too, and SIGUSR1/2 (``piaug_nav.ros.common``).
 """
 
 import argparse
+import contextlib
 import importlib
 import signal
 import sys
@@ -19,6 +20,7 @@ from typing import List, Optional
 
 from piaug_nav import __version__
 from piaug_nav.core.errors import Interrupted, raise_interrupted, UserError
+from piaug_nav.core.fileio import exclusive
 
 # name, module under piaug_nav.tools.commands, one-line help
 COMMANDS = (
@@ -36,6 +38,12 @@ COMMANDS = (
     ('replay', 'replay', 'replay a bag through the nodes and report rates, latency, errors'),
 )
 
+
+# commands whose --out (a folder or a file) one run at a time may write: a second run is
+# refused in one line (core.fileio.exclusive). Not simulate: runs of other seeds write other
+# files into one folder. train holds its own (its --out has a default, and its checkpoint).
+EXCLUSIVE_OUT = ('extract', 'fit-kbm', 'evaluate', 'coverage', 'study', 'export', 'figure8',
+                 'replay')
 
 # signals whose default would end the process at once, its finally blocks never run (SIGQUIT
 # with a core dump: a `piaug train` ended by Ctrl-\ said nothing, its children left behind)
@@ -89,7 +97,10 @@ def _main(argv: Optional[List[str]]) -> int:
         except SystemExit as stop:
             return stop.code if isinstance(stop.code, int) else 2
         name = ' '.join(str(n) for n in (args.command, getattr(args, 'bench', None)) if n)
-        return int(args.func(args) or 0)
+        out = getattr(args, 'out', None) if args.command in EXCLUSIVE_OUT else None
+        with exclusive(out, f'--out {out}', best_effort=True) if out else \
+                contextlib.nullcontext():
+            return int(args.func(args) or 0)
     except UserError as exc:
         print(f'piaug {name}: error: {exc}', file=sys.stderr)
         return 2
