@@ -53,6 +53,8 @@ def test_messages_under_the_threshold_are_never_given_back():
 def test_a_resident_jump_with_nothing_large_delivered_re_creates_every_reader():
     policy = LargeMessagePolicy(resident=50 * MB)
     policy.delivered(0, 1 * MB)
+    assert policy.period(resident=50 * MB, readers=3) == {}  # its first message: started
+    policy.delivered(0, 1 * MB)
     why = policy.period(resident=50 * MB + RSS_JUMP, readers=3)
     assert sorted(why) == [0, 1, 2] and 'one too large to arrive whole' in why[2]
     # just under the jump: nothing
@@ -109,3 +111,14 @@ def test_a_gap_between_samples_is_measured_across_it():
     assert rise.take() == 40 * MB
     rise.sample(3.25, 45 * MB)  # a fall is no rise
     assert rise.take() == 0
+
+
+def test_a_jump_in_the_period_of_a_readers_first_message_is_the_nodes_own_start():
+    """map_node's first sweep allocates +50 MB at once: no reader holds that."""
+    policy = LargeMessagePolicy(50 * MB)
+    policy.delivered(0, 1 * MB)  # the first sweep
+    assert policy.period(resident=50 * MB, readers=2, rise=2 * RSS_JUMP) == {}
+    policy.delivered(0, 1 * MB)  # later sweeps: a jump with nothing large delivered counts
+    assert list(policy.period(resident=50 * MB, readers=2, rise=RSS_JUMP)) == [0, 1]
+    policy.delivered(1, 1 * MB)  # the other reader's first message
+    assert policy.period(resident=50 * MB, readers=2, rise=RSS_JUMP) == {}

@@ -4,7 +4,8 @@ Starts map_node or costmap_node (its params file; costmap_node with ``pose_sourc
 on this checkout, sends ``--sweeps`` velodyne-size clouds (57,000 points, 1.25 MB, uniform
 in a 100 m cube: no scene, so every sweep brings new voxels to KISS-ICP's local map) about
 every 0.1 s and prints the resident memory (all / private / shared, MB) every 150 sweeps;
-with ``--big``, then one 60 MB cloud (``tools/bench_hostile.py``'s) and the memory 8 s later.
+with ``--big``, then one 60 MB cloud (``tools/bench_hostile.py``'s) and the memory each
+second for 15 s.
 For ``docs/results/hostile_bench.md``'s steady-state note. Example::
 
   python tools/cloud_memory_probe.py --node map_node --sweeps 300 --big
@@ -60,7 +61,7 @@ def main() -> int:
         readings['3 s after the sweeps'] = bh.memory_mb(proc.pid)
         if args.big:
             pub.publish(bh.big_cloud(100.0))
-            for second in range(1, 9):
+            for second in range(1, 16):
                 client.spin_for(1.0)
                 readings[f'{second} s after the 60 MB cloud'] = bh.memory_mb(proc.pid)
         alive = proc.poll() is None

@@ -68,9 +68,14 @@ class LargeMessagePolicy:
         self.held: Dict[int, int] = {}  # reader -> largest message (bytes >= TRIM_BYTES) held
         self.recent: Dict[int, int] = {}  # reader -> largest message since the last period
         self.resident, self.rss_jump = resident, rss_jump
+        self.started: set = set()  # readers that have delivered a message
+        self.first = False  # a reader delivered its first message in this period
 
     def delivered(self, reader: int, size: int) -> None:
         """Note a message of ``size`` bytes delivered on ``reader``."""
+        if reader not in self.started:
+            self.started.add(reader)
+            self.first = True
         if size > self.recent.get(reader, 0):
             self.recent[reader] = size
         if size >= TRIM_BYTES and size > self.held.get(reader, 0):
@@ -84,6 +89,7 @@ class LargeMessagePolicy:
             (``ResidentRise.take``); None: the growth since the last period
         """
         recent, self.recent = self.recent, {}
+        first, self.first = self.first, False
         grew, self.resident = resident - self.resident, resident
         if rise is not None:
             grew = rise
@@ -94,7 +100,9 @@ class LargeMessagePolicy:
                 why[reader] = (f'a {held / 1e6:.0f} MB message, '
                                + (f'{since / 1e6:.1f} MB ones since' if since else
                                   'none since'))
-        if not why and self.rss_jump is not None and grew >= self.rss_jump \
+        # a jump in the period of a reader's first message is the node's own first work on
+        # it (map_node's first sweep: KISS-ICP and the pipeline allocate +50 MB at once)
+        if not why and self.rss_jump is not None and grew >= self.rss_jump and not first \
                 and max(recent.values(), default=0) < TRIM_BYTES:
             within = 'one period' if rise is None else f'{RISE_WINDOW:g} s'
             why = {i: f'{grew / 1e6:.0f} MB resident gained in {within}, no message that '
