@@ -71,12 +71,17 @@ def test_a_killed_holder_leaves_no_lock_behind(tmp_path):
 def test_one_lock_however_the_path_is_spelt_and_best_effort_where_none_can_be_made(
         tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
-    with fileio.exclusive('reports/run/', '--out reports/run/', best_effort=True):
-        assert (tmp_path / 'reports' / 'run.lock').is_file()  # beside the folder, not in it
-        assert not (tmp_path / 'reports' / 'run').exists()  # the command makes that
-        with pytest.raises(UserError, match='is writing --out ./reports/run'):
-            with fileio.exclusive('./reports/run', '--out ./reports/run'):
+    with fileio.exclusive('reports/a/run/', '--out reports/a/run/', best_effort=True):
+        assert (tmp_path / 'reports' / 'a' / 'run.lock').is_file()  # beside the folder
+        assert not (tmp_path / 'reports' / 'a' / 'run').exists()  # the command makes that
+        with pytest.raises(UserError, match='is writing --out ./reports/a/run'):
+            with fileio.exclusive('./reports/a/run', '--out ./reports/a/run'):
                 pass
+    assert not (tmp_path / 'reports').exists()  # made for the lock, left empty: removed
+    with fileio.exclusive('reports/a/run', '--out', best_effort=True):
+        (tmp_path / 'reports' / 'a' / 'run').mkdir()  # the command wrote its folder
+    assert (tmp_path / 'reports' / 'a' / 'run').is_dir()
+    assert not (tmp_path / 'reports' / 'a' / 'run.lock').exists()
     with fileio.exclusive('/proc/x/y', '--out /proc/x/y', best_effort=True):
         pass  # no lock file can be made there: the command's own check will say so
     with pytest.raises(OSError):

@@ -11,7 +11,7 @@ import hashlib
 import os
 import pathlib
 import tempfile
-from typing import Iterator, Union
+from typing import Iterator, Optional, Union
 
 from piaug_nav.core.errors import UserError
 
@@ -96,23 +96,44 @@ def exclusive(path: PathLike, what: str, best_effort: bool = False) -> Iterator[
     removed on release (the inode check below makes that safe against a run that opened
     the file just before).
     :param what: how the message names ``path`` (``--out models/piaug.pt``)
-    :param best_effort: create the folder of ``path`` if it can be; a lock file that cannot
-        be created (a folder not writable, /proc) holds nothing: the block runs, and the
-        command's own checks say what is wrong
+    :param best_effort: create the folders above ``path`` that are missing for the lock and
+        remove those still empty afterwards (a command that failed leaves no folder); a lock
+        file that cannot be created (a folder not writable, /proc) holds nothing: the block
+        runs, and the command's own checks say what is wrong
     """
     path = pathlib.Path(path).expanduser().resolve()  # x, ./x and x/ are one file
     lock = path.with_name(f'{path.name}.lock')
+    created = []  # deepest first
     if best_effort:
+        missing = [p for p in (path.parent, *path.parent.parents) if not p.exists()]
         with contextlib.suppress(OSError):
             path.parent.mkdir(parents=True, exist_ok=True)
+            created = missing
+    try:
+        fd = _lock(lock, what, best_effort)
+        try:
+            yield
+        finally:
+            if fd is not None:
+                lock.unlink(missing_ok=True)
+                os.close(fd)
+    finally:
+        for folder in created:
+            try:
+                folder.rmdir()
+            except OSError:  # not empty (the command wrote there), or gone
+                break
+
+
+def _lock(lock: pathlib.Path, what: str, best_effort: bool) -> Optional[int]:
+    """Return the descriptor of ``lock``, locked and holding this pid (None: none made)."""
     while True:
         try:
             fd = os.open(lock, os.O_RDWR | os.O_CREAT, 0o666)
         except OSError:
             if not best_effort:
                 raise
-            yield
-            return
+            return None
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
@@ -125,12 +146,7 @@ def exclusive(path: PathLike, what: str, best_effort: bool = False) -> Iterator[
         except FileNotFoundError:
             same = False  # its holder removed it between our open and our lock
         if same:
-            break
-        os.close(fd)
-    try:
-        os.ftruncate(fd, 0)
-        os.write(fd, str(os.getpid()).encode())
-        yield
-    finally:
-        lock.unlink(missing_ok=True)
+            os.ftruncate(fd, 0)
+            os.write(fd, str(os.getpid()).encode())
+            return fd
         os.close(fd)
