@@ -189,13 +189,17 @@ def bench_burst(root: pathlib.Path, logs: pathlib.Path, samples: int, cells: int
         stop(proc)
 
 
-def big_cloud(stamp: float) -> PointCloud2:
-    n = CLOUD_BYTES // 22  # velodyne layout: 22 bytes per point
-    rng = np.random.default_rng(0)
+def random_cloud(n: int, stamp: float, rng: np.random.Generator) -> PointCloud2:
+    """Return a velodyne-layout cloud of ``n`` points uniform in a 100 m cube."""
     xyz = rng.uniform(-50, 50, (n, 3)).astype(np.float32)
     return msgs.arrays_to_pointcloud2({'x': xyz[:, 0], 'y': xyz[:, 1], 'z': xyz[:, 2],
                                        'time': np.zeros(n, np.float32)},
                                       msgs.make_header(stamp, 'velodyne_1'))
+
+
+def big_cloud(stamp: float) -> PointCloud2:
+    # velodyne layout: 22 bytes per point
+    return random_cloud(CLOUD_BYTES // 22, stamp, np.random.default_rng(0))
 
 
 def cloud_publisher(client: Client, node: str):

@@ -25,8 +25,6 @@ sys.path[:0] = [str(REPO / 'tools'), str(REPO)]
 
 import bench_hostile as bh  # noqa: E402, I100
 
-from piaug_nav.ros import msgs  # noqa: E402
-
 POINTS = 57_000  # a VLP-32 sweep of TartanDrive, about
 
 
@@ -49,11 +47,7 @@ def main() -> int:
         pub = bh.cloud_publisher(client, args.node)
         readings['sweeps 0'] = bh.memory_mb(proc.pid)
         for k in range(args.sweeps):
-            xyz = rng.uniform(-50, 50, (POINTS, 3)).astype(np.float32)
-            pub.publish(msgs.arrays_to_pointcloud2(
-                {'x': xyz[:, 0], 'y': xyz[:, 1], 'z': xyz[:, 2],
-                 'time': np.zeros(POINTS, np.float32)},
-                msgs.make_header(50.0 + 0.1 * k, 'velodyne_1')))
+            pub.publish(bh.random_cloud(POINTS, 50.0 + 0.1 * k, rng))
             client.spin_for(0.1)
             if (k + 1) % 150 == 0 or k + 1 == args.sweeps:
                 readings[f'sweeps {k + 1}'] = bh.memory_mb(proc.pid)

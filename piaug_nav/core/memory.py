@@ -90,9 +90,8 @@ class LargeMessagePolicy:
         """
         recent, self.recent = self.recent, {}
         first, self.first = self.first, False
-        grew, self.resident = resident - self.resident, resident
-        if rise is not None:
-            grew = rise
+        grew = resident - self.resident if rise is None else rise
+        self.resident = resident
         why = {}
         for reader, held in sorted(self.held.items()):
             since = recent.get(reader, 0)

@@ -61,8 +61,9 @@ LATCHED = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL,
                      reliability=ReliabilityPolicy.RELIABLE)
 WARN_PERIOD = 5.0  # s between repeats of the same warning
 # s: a repeated /clock that arrives this soon after the answer to its tick was sent crossed
-# the answer in flight (sent before the answer arrived; loopback latency 4-6 ms, ROS_ENV.md);
-# a lost answer is sent again at the next repeat, sim_node's republish_clock (0.2 s) later
+# the answer in flight (sent before the answer arrived; loopback latency 3.6-5.5 ms median,
+# ROS_ENV.md); a lost answer is sent again at the next repeat, sim_node's republish_clock
+# (0.2 s) later
 CROSSED_S = 0.05
 
 
