@@ -40,6 +40,7 @@ import torch
 
 from piaug_nav.core import paths, validation
 from piaug_nav.core.control import STALL_REASON
+from piaug_nav.core.control.clock_repeat import ClockRepeats, Repeat
 from piaug_nav.core.control.controller import (Controller, ControllerConfig, Decision, Inputs,
                                                over_limit, pick_device, Status)
 from piaug_nav.core.control.critics import CostGrid
@@ -60,11 +61,6 @@ from piaug_nav.ros.worker import Worker
 LATCHED = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL,
                      reliability=ReliabilityPolicy.RELIABLE)
 WARN_PERIOD = 5.0  # s between repeats of the same warning
-# s: a repeated /clock that arrives this soon after the answer to its tick was sent crossed
-# the answer in flight (sent before the answer arrived; loopback latency 3.6-5.5 ms median,
-# ROS_ENV.md); a lost answer is sent again at the next repeat, sim_node's republish_clock
-# (0.2 s) later
-CROSSED_S = 0.05
 
 
 class MPPINode(ReasonWarnings, Node):
@@ -145,7 +141,7 @@ class MPPINode(ReasonWarnings, Node):
         # it (on_clock)
         # (stamp ns, /cmd or None, status, when sent: monotonic s)
         self.last_answer: Optional[tuple] = None
-        self.last_clock_ns, self.clock_since = -1, 0.0  # its time, first seen (wall, s)
+        self.clock_repeats = ClockRepeats(self.period)
         if self.get_parameter('use_sim_time').value:
             self.create_subscription(Clock, '/clock', self.on_clock, 10)
         self.markers = markers.PlanMarkers(self, self.controller)  # mppi/markers, if watched
@@ -392,39 +388,25 @@ class MPPINode(ReasonWarnings, Node):
         """Answer a tick the simulated clock repeats (see ``__init__``).
 
         sim_node's lockstep repeats /clock (every ``republish_clock`` s of wall time) while
-        it waits for the controller's status of a tick. A repeat of a time this node already
-        answered means the answer did not arrive: the same status and /cmd go again (no new
-        solve), unless the repeat came within ``CROSSED_S`` of the answer (it was sent before
-        the answer arrived: a slow solve, the PIAug's at 2048 samples on 2 cores, outlasts
-        the 0.2 s between repeats). A repeated tick that nothing answered and no solve is
-        running for means the control timer did not fire for it (seen with rclpy's
-        simulated-time timers, outside audit of 2026-12-24): it is decided now, as the timer
-        would have.
+        it waits for the controller's status of a tick: the last answer goes again (no new
+        solve) unless the repeat crossed it in flight, and a tick the control timer did not
+        fire for (seen with rclpy's simulated-time timers, outside audit of 2026-12-24) is
+        decided now; the rules are ``core.control.clock_repeat``'s.
         """
         t = msg.clock.sec * 1_000_000_000 + msg.clock.nanosec
-        period_ns = int(round(self.period * 1e9))
-        wall = time.monotonic()
         with self.lock:
-            repeat = t == self.last_clock_ns
-            if not repeat:
-                self.last_clock_ns, self.clock_since = t, wall
-            if not repeat or self.closing or self.solve_started is not None:
-                return
             answer = self.last_answer
-            if answer is not None and answer[0] == t:
-                if wall - answer[3] < CROSSED_S:  # sent before our answer arrived there
-                    return
+            action = self.clock_repeats.on_clock(
+                t, time.monotonic(), None if answer is None else answer[0],
+                0.0 if answer is None else answer[3],
+                self.closing or self.solve_started is not None)
+            if action is Repeat.RESEND:
                 if answer[1] is not None:
                     self.cmd_pub.publish(answer[1])
                 self.status_pub.publish(answer[2])
                 self.warn('answer repeated', f'the clock repeated {t * 1e-9:.2f} s: its '
                           'status sent again (the simulator had not received it)')
-                return
-            # a tick the timer has had 1.5 periods of wall time to fire for (a duplicate
-            # clock message right after the first, as a bag may hold, is no repeat of waiting)
-            unanswered = t % period_ns == 0 and (answer is None or answer[0] < t) \
-                and wall - self.clock_since > 1.5 * self.period
-        if unanswered:
+        if action is Repeat.DECIDE:
             self.warn('tick repeated', f'the clock repeated the tick {t * 1e-9:.2f} s that '
                       'the control timer did not fire for: decided now')
             self.on_timer()
