@@ -1,8 +1,8 @@
 # bag_replay_node: a ROS 1 (TartanDrive) or ROS 2 bag onto ROS 2 topics, with /clock.
 # What a user sets for a replay; every other parameter (clock period, lateness, latched
 # topics, queue depth, stats period) keeps its default, which lives once in
-# piaug_nav/core/replay/bag.py (ReplayConfig) and is listed in the README's bag_replay_node
-# table.
+# piaug_nav/core/replay/bag.py (ReplayConfig) and is described in the README's bag_replay_node
+# section.
 bag_replay_node:
   ros__parameters:
     bag: ''                     # ROS 1 .bag file or ROS 2 bag directory (required)

@@ -1,8 +1,8 @@
 # costmap_node: vehicle poses (INS / KISS-ICP) -> rolling height grid -> lethal-height costmap.
 # What a user sets for a vehicle and a run; every other parameter (KISS-ICP, grid, costmap
 # thresholds, INS timing) keeps its default, which lives once in
-# piaug_nav/core/mapping/pipeline.py (CostmapNodeConfig) and is listed in the README's
-# costmap_node table. Offline tools read this file too (piaug bench mapping,
+# piaug_nav/core/mapping/pipeline.py (CostmapNodeConfig); the README's costmap_node table
+# lists the main ones. Offline tools read this file too (piaug bench mapping,
 # python -m piaug_nav.tools.harness.mapping_evaluate).
 costmap_node:
   ros__parameters:

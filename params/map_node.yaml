@@ -1,8 +1,8 @@
 # map_node: registered lidar points + FPV image -> local RGB and 4-channel height maps.
 # What a user sets for a vehicle (the rig) and a dataset (the local-map window); every other
 # parameter (KISS-ICP, accumulation grid, image age) keeps its default, which lives once in
-# piaug_nav/core/mapping/pipeline.py (MapNodeConfig) and is listed in the README's map_node
-# table.
+# piaug_nav/core/mapping/pipeline.py (MapNodeConfig); the README's map_node table lists the
+# main ones.
 map_node:
   ros__parameters:
     local_maps:                 # TartanDrive window (docs/conventions.md)

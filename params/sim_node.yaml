@@ -1,8 +1,8 @@
 # sim_node: what the node needs beyond the simulator's parameters (params/sim.yaml, the
 # simulator's SimConfig for the same node). What a user sets for a run; every other parameter
 # (lockstep timeouts and barriers, clock repeats, fault injection) keeps its default, which
-# lives once in piaug_nav/core/sim/lockstep.py (SimNodeConfig) and is listed in the README's
-# sim_node table. Start it with both files:
+# lives once in piaug_nav/core/sim/lockstep.py (SimNodeConfig) and is described in the README's
+# sim_node section. Start it with both files:
 #   sim_node --ros-args --params-file params/sim.yaml --params-file params/sim_node.yaml
 sim_node:
   ros__parameters:
