@@ -139,6 +139,13 @@ class SimClock:
                 out.append(self.t_ns)
         return out
 
+    def ticks_until_ok(self, limit: int):
+        """Step through ticks until one's status is OK, at most ``limit``; return their times."""
+        out = []
+        while len(out) < limit and (not out or self.statuses[out[-1]].status != MPPIStatus.OK):
+            out += self.ticks(1)
+        return out
+
 
 def _ns(stamp) -> int:
     return stamp.sec * 10**9 + stamp.nanosec
@@ -244,6 +251,18 @@ def _slow_ticks(sim, n_steps: int, odometry: bool) -> None:
 SLOW_TICK = 100 * 10**9 + 8 * SimClock.TICK_NS
 
 
+def _past_the_slow_tick(sim, node, odometry: bool) -> None:
+    """Move the clock to SLOW_TICK, wait for its slow solve to start, then 0.7 s further on.
+
+    Waited for, not assumed: on a loaded machine (CI beside a training run) the control timer
+    fired for the slow tick only after the clock had moved past it, so no solve was slow.
+    """
+    _slow_ticks(sim, 2, odometry)
+    assert sim.t_ns == SLOW_TICK
+    assert sim.client.spin_until(lambda: 'slow solve at' in node.output(), 30), node.output()
+    _slow_ticks(sim, 14, odometry)
+
+
 def _slow(launch, ros_args=()):
     cmd = ros_harness.executable('test/helpers/faulty_mppi.py') + [
         '--slow-solve-at', str(SLOW_TICK)]
@@ -265,7 +284,7 @@ def test_the_watchdog_stops_a_solve_that_runs_past_its_budget(launch, ros_client
     sim.ticks(1)
     start = sim.t_ns
     assert start + sim.TICK_NS == SLOW_TICK  # the next tick's solve is the slow one ...
-    _slow_ticks(sim, 16, odometry=True)  # ... and the clock runs 0.8 s on meanwhile
+    _past_the_slow_tick(sim, node, odometry=True)  # ... and the clock runs 0.8 s on meanwhile
     assert ros_client.spin_until(lambda: any(
         'solve running' in s.reason for t, s in sim.statuses.items() if t > start), 30), \
         node.output()
@@ -292,7 +311,7 @@ def test_inputs_gone_stale_during_a_solve_stop_its_result(launch, ros_client):
     sim.ticks(1)
     start, seen = sim.t_ns, len(every)
     assert start + sim.TICK_NS == SLOW_TICK
-    _slow_ticks(sim, 16, odometry=False)  # 0.8 s without odometry (timeout 0.5 s)
+    _past_the_slow_tick(sim, node, odometry=False)  # 0.8 s without odometry (timeout 0.5 s)
     sim.odometry = False
     sim.ticks(2)  # answered only once the solve has ended (a tick during it waits for it)
     after = [s for s in every[seen:] if _ns(s.header.stamp) > start]
@@ -309,7 +328,7 @@ def test_a_repeated_clock_gets_the_answer_again(launch, ros_client):
     sim = SimClock(ros_client)
     every = ros_client.subscribe(MPPIStatus, 'mppi/status', 200)
     sim.start_inputs()
-    tick = sim.ticks(5)[-1]
+    tick = sim.ticks_until_ok(100)[-1]  # the inputs arrived (later on a loaded machine)
     assert sim.statuses[tick].status == MPPIStatus.OK, node.output()
     assert ros_client.spin_until(lambda: any(_ns(s.header.stamp) == tick for s in every), 10)
     before = [s for s in every if _ns(s.header.stamp) == tick]

@@ -8,7 +8,8 @@
         that did not fire for a lockstep tick (the stall of the outside audit of 2026-12-24).
     python test/helpers/faulty_mppi.py --slow-solve-at 100800000000 --ros-args ...
         the solve of the tick at that node-clock time (ns) takes ``--slow-seconds`` (2) more
-        of wall time: a solve that outlasts its budget on any machine, however fast.
+        of wall time: a solve that outlasts its budget on any machine, however fast; it says
+        when it starts, so a test moves the clock on only once it runs.
     python test/helpers/faulty_mppi.py --slow-steering 0.375 --ros-args ...
         the steering callback (the executor's thread) takes ``--slow-seconds`` when the
         feedback is exactly 0.375, logging when it starts and when it ends: a signal that
@@ -73,6 +74,7 @@ def _slow_solve(ns: int, seconds: float) -> None:
 
     def step(self, now, inputs):
         if round(now * 1e9) == ns:
+            print(f'injected fault: slow solve at {ns} ns started', file=sys.stderr, flush=True)
             time.sleep(seconds)
         return real(self, now, inputs)
     Controller.step = step
