@@ -160,7 +160,7 @@ def test_commands_at_rate_then_stale_input_then_resume(launch, ros_client):
     assert last.status == MPPIStatus.STALE_INPUT and 'waiting for' in last.reason
 
     sim.start_inputs()
-    sim.ticks(3)  # the waypoints and the first inputs arrive
+    sim.ticks_until_ok(100)  # the waypoints and the first inputs arrive (later when loaded)
     ticks = sim.ticks(30)  # 3 s of simulated time
     assert all(sim.statuses[t].status == MPPIStatus.OK for t in ticks), node.output()
     # the configured 10 Hz on the node's own clock: one command per tick, stamped at the tick
@@ -245,10 +245,22 @@ def _slow_ticks(sim, n_steps: int, odometry: bool) -> None:
         sim.client.spin_for(0.002)  # the node takes each step in turn: 16 steps in ~50 ms
 
 
-# the solve of the tick after the set-up's 7 (100.8 s) takes 2 s more of wall time
-# (test/helpers/faulty_mppi.py), far longer than the ~50 ms in which the test moves the
-# simulated clock 0.8 s on from the tick: it runs meanwhile, on any machine
-SLOW_TICK = 100 * 10**9 + 8 * SimClock.TICK_NS
+# the solve of the tick at 104.0 s takes 2 s more of wall time (test/helpers/faulty_mppi.py),
+# far longer than the ~50 ms in which the test moves the simulated clock 0.7 s on from the
+# tick: it runs meanwhile, on any machine. 40 ticks after the start: the set-up drives by
+# then even where its inputs arrive late (a loaded machine)
+SLOW_TICK = 100 * 10**9 + 40 * SimClock.TICK_NS
+
+
+def _driving_before_the_slow_tick(sim, node) -> int:
+    """Tick until the controller drives, then up to the tick before SLOW_TICK; return it."""
+    sim.start_inputs()
+    ticks = sim.ticks_until_ok(30)
+    assert sim.statuses[ticks[-1]].status == MPPIStatus.OK, node.output()
+    while sim.t_ns + sim.TICK_NS < SLOW_TICK:
+        sim.ticks(1)
+    assert sim.statuses[sim.t_ns].status == MPPIStatus.OK, node.output()
+    return sim.t_ns
 
 
 def _past_the_slow_tick(sim, node, odometry: bool) -> None:
@@ -277,13 +289,8 @@ def test_the_watchdog_stops_a_solve_that_runs_past_its_budget(launch, ros_client
     # every status, not one per stamp: the watchdog's stop may share the last stamp with the
     # dropped result when the executor reads the clock after it moved on (a loaded machine)
     every = ros_client.subscribe(MPPIStatus, 'mppi/status', 200)
-    sim.start_inputs()
-    ticks = sim.ticks(6)
-    assert sim.statuses[ticks[-1]].status == MPPIStatus.OK, node.output()
-    assert sim.cmds[ticks[-1]].twist.linear.x > 0, 'the set-up must be driving'
-    sim.ticks(1)
-    start = sim.t_ns
-    assert start + sim.TICK_NS == SLOW_TICK  # the next tick's solve is the slow one ...
+    start = _driving_before_the_slow_tick(sim, node)  # the next tick's solve is the slow one
+    assert sim.cmds[start].twist.linear.x > 0, 'the set-up must be driving'
     _past_the_slow_tick(sim, node, odometry=True)  # ... and the clock runs 0.8 s on meanwhile
     assert ros_client.spin_until(lambda: any(
         'solve running' in s.reason for t, s in sim.statuses.items() if t > start), 30), \
@@ -305,12 +312,8 @@ def test_inputs_gone_stale_during_a_solve_stop_its_result(launch, ros_client):
     node = _slow(launch, ['-p', 'solve_budget:=30.0'])  # no budget stop
     sim = SimClock(ros_client)
     every = ros_client.subscribe(MPPIStatus, 'mppi/status', 200)  # all, not one per stamp
-    sim.start_inputs()
-    ticks = sim.ticks(6)
-    assert sim.statuses[ticks[-1]].status == MPPIStatus.OK, node.output()
-    sim.ticks(1)
-    start, seen = sim.t_ns, len(every)
-    assert start + sim.TICK_NS == SLOW_TICK
+    start = _driving_before_the_slow_tick(sim, node)
+    seen = len(every)
     _past_the_slow_tick(sim, node, odometry=False)  # 0.8 s without odometry (timeout 0.5 s)
     sim.odometry = False
     sim.ticks(2)  # answered only once the solve has ended (a tick during it waits for it)
