@@ -47,7 +47,11 @@ def test_report_has_tables_figures_and_json_for_every_horizon(setup):
 def test_user_mistakes_exit_2_without_traceback(setup, tmp_path):
     root, data = setup
     (tmp_path / 'bad.pt').write_bytes(b'not a model')
+    (tmp_path / 'copy').mkdir()
+    (tmp_path / 'copy' / 'kbm.pt').write_bytes((root / 'kbm.pt').read_bytes())
+    twice = [str(root / 'kbm.pt'), str(tmp_path / 'copy' / 'kbm.pt')]  # one name in both files
     for models, data_dir, message in (([str(root / 'kbm.pt')], tmp_path, 'not a dataset'),
+                                      (twice, data, 'model names must differ, got kbm, kbm'),
                                       ([str(tmp_path / 'bad.pt')], data, 'not a TorchScript'),
                                       ([str(tmp_path / 'none.pt')], data, 'does not exist')):
         result = subprocess.run([sys.executable, '-m', 'piaug_nav', 'evaluate', '--data',

@@ -1,10 +1,12 @@
 """tools.experiments.open_loop: held commands on flat ground, models against the vehicle."""
 
 import json
+import shutil
 
+from helpers.checks import assert_one_error_line
 import pytest
 
-from piaug_nav.tools.experiments import open_loop as ol
+from piaug_nav.tools.experiments import open_loop as ol, turning
 
 
 def test_a_small_run_writes_both_tables_with_the_truth_and_every_model(tmp_path, monkeypatch):
@@ -41,3 +43,21 @@ def test_a_small_run_writes_both_tables_with_the_truth_and_every_model(tmp_path,
     assert go['truth'] != stand['truth'] and go['kbm'] != stand['kbm']
     assert '| 0.60 | -1.0 | ' in text
     assert result['command'].endswith('--out out') and str(tmp_path) not in result['command']
+
+
+@pytest.mark.parametrize('tool', [ol, turning])
+def test_two_files_of_one_model_name_are_refused_in_one_line(tool, tmp_path, capsys):
+    """A copy of a model file under another path is refused in one line, exit 2.
+
+    The tables' columns are the names stored in the files: a second file of one name would be
+    a second column of the same model (found so: the shipped and a retrained piaug.pt).
+    """
+    shipped = ol.paths.models_dir() / 'kbm_lab.pt'
+    (tmp_path / 'copy').mkdir()
+    shutil.copy(shipped, tmp_path / 'copy' / 'kbm_lab.pt')
+    data = ['--data', str(tmp_path)] if tool is turning else []
+    code = tool.main([*data, '--models', str(shipped), str(tmp_path / 'copy' / 'kbm_lab.pt'),
+                      '--out', str(tmp_path / 'out')])
+    assert_one_error_line(code, capsys.readouterr().err,
+                          'model names must differ, got kbm_lab, kbm_lab')
+    assert not (tmp_path / 'out').exists()

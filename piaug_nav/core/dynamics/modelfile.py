@@ -19,7 +19,7 @@ import json
 import os
 import pathlib
 import tempfile
-from typing import Any, Dict, Iterable, Mapping, Union
+from typing import Any, Dict, Iterable, List, Mapping, Sequence, Union
 import zipfile
 
 import torch
@@ -163,6 +163,21 @@ def load_model(path: PathLike, device: Union[str, torch.device] = 'cpu') -> Load
     return LoadedModel(module=module, path=path, device=torch.device(device), dt=module.dt,
                        method=module.method, model_name=module.model_name,
                        context_size=metadata['context_size'], metadata=metadata)
+
+
+def load_models(paths: Sequence[PathLike],
+                device: Union[str, torch.device] = 'cpu') -> List[LoadedModel]:
+    """Load several model files for one table; raise UserError unless their names differ.
+
+    Reports key their columns by ``model_name`` (stored in the file, not its path), so two
+    files of one name, e.g. ``a/piaug.pt`` and ``b/piaug.pt``, would show one of them twice.
+    """
+    models = [load_model(path, device) for path in paths]
+    names = [m.model_name for m in models]
+    if len(set(names)) != len(names):
+        raise UserError(f'model names must differ, got {", ".join(names)} (the name '
+                        'is stored in the file: export one again with piaug export --name)')
+    return models
 
 
 def export_model(module: nn.Module, path: PathLike, *, dt: float, method: str,

@@ -79,16 +79,13 @@ def run(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
     from piaug_nav.core.data.dataset import check_dt, Dataset
-    from piaug_nav.core.dynamics.modelfile import load_model
+    from piaug_nav.core.dynamics.modelfile import load_models
     from piaug_nav.core.evaluation.evaluate import evaluate
     from piaug_nav.core.evaluation.report import write_report
     data = Dataset(args.data)
-    models = [load_model(path) for path in args.models]
+    models = load_models(args.models)
     for model in models:
         check_dt(data, model.dt, f'model {model.path}')
-    names = [m.model_name for m in models]
-    if len(set(names)) != len(names):
-        raise UserError(f'model names must differ, got {", ".join(names)}')
     if cfg.threads:
         torch.set_num_threads(cfg.threads)
     counts = {t: len(data.windows(t, cfg.split, cfg.stride)) for t in cfg.horizons}

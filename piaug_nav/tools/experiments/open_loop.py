@@ -25,6 +25,7 @@ Run: ``python -m piaug_nav.tools.experiments.open_loop --models A.pt B.pt --out 
 import argparse
 import json
 import math
+import sys
 from typing import Dict, List, Sequence
 
 import numpy as np
@@ -35,9 +36,10 @@ from piaug_nav.core.config import load_config
 from piaug_nav.core.control import config as cc, critics
 from piaug_nav.core.data.dataset import relative
 from piaug_nav.core.data.maps import LidarMaps
-from piaug_nav.core.dynamics.modelfile import load_model
+from piaug_nav.core.dynamics.modelfile import load_models
 from piaug_nav.core.dynamics.observations import image_to_tensor
 from piaug_nav.core.dynamics.state import network_to_kbm, odometry_to_state
+from piaug_nav.core.errors import UserError
 from piaug_nav.core.fileio import write_text_atomic
 from piaug_nav.core.mapping.pipeline import MapNodeConfig
 from piaug_nav.core.sim.config import SimConfig, WorldConfig
@@ -246,7 +248,11 @@ def main(argv=None) -> int:
     parser.add_argument('--out', type=argtypes.path, required=True)
     args = parser.parse_args(argv)
     torch.manual_seed(0)
-    models = [load_model(p) for p in args.models]
+    try:
+        models = load_models(args.models)
+    except UserError as exc:  # one line, exit 2
+        print(f'{parser.prog}: {exc}', file=sys.stderr)
+        return 2
     names = [m.model_name for m in models]
     speeds, turns, plans = speed_rows(models), turn_rows(models), plan_rows(models)
     command = ('python -m piaug_nav.tools.experiments.open_loop --models '

@@ -12,13 +12,15 @@ Run: ``python -m piaug_nav.tools.experiments.turning --data D --models A.pt B.pt
 
 import argparse
 import json
+import sys
 from typing import Dict, List, Sequence
 
 import numpy as np
 import torch
 
 from piaug_nav.core.data.dataset import Dataset, relative
-from piaug_nav.core.dynamics.modelfile import load_model
+from piaug_nav.core.dynamics.modelfile import load_models
+from piaug_nav.core.errors import UserError
 from piaug_nav.core.evaluation.metrics import heading_change, turn_ratio
 from piaug_nav.core.fileio import write_text_atomic
 from piaug_nav.tools.commands import argtypes
@@ -78,7 +80,11 @@ def main(argv=None) -> int:
     parser.add_argument('--min-turn', type=argtypes.nonnegative, default=0.2,
                         help='rad over the horizon')
     args = parser.parse_args(argv)
-    models = [load_model(p) for p in args.models]
+    try:
+        models = load_models(args.models)
+    except UserError as exc:  # one line, exit 2
+        print(f'{parser.prog}: {exc}', file=sys.stderr)
+        return 2
     names = [m.model_name for m in models]
     values = changes(models, Dataset(args.data), args.horizon, args.stride)
     rows = table(values, names, args.min_turn)
