@@ -16,3 +16,7 @@ def test_it_reports_each_run_of_the_kbm(tmp_path, capsys):
     for r in rows:  # the KBM arrives (7.5-8 s at 256 and 2048 samples)
         assert r['status'] == 'DONE' and r['closest_m'] < 1.0 and r['sim_s'] < 15.0, r
     assert capsys.readouterr().out.count('models/kbm.pt K=64') == 2
+    assert tool.main(['--model', 'models/kbm.pt', '--samples', '64', '--limit', '3',
+                      '--json', str(out)]) == 0
+    run, = json.loads(out.read_text())  # stopped at 3 s: on its way, not there yet
+    assert run['sim_s'] == 3.0 and run['status'] == 'OK' and run['closest_m'] > 1.0, run

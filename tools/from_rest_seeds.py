@@ -7,6 +7,7 @@ lidar maps), run for each seed and K given; prints one line per run and, with ``
 writes them. Usage (repository root)::
 
     python tools/from_rest_seeds.py --model models/piaug.pt --samples 256 2048 --seeds 0 1 2
+    python tools/from_rest_seeds.py --model models/piaug.pt --seeds 0 --limit 30
 """
 
 import argparse
@@ -27,14 +28,14 @@ from piaug_nav.core.dynamics.modelfile import load_model  # noqa: E402
 GOAL, RADIUS, LIMIT = (-4.0, 3.0), 1.0, 15.0
 
 
-def run(model_path: str, samples: int, seed: int) -> dict:
+def run(model_path: str, samples: int, seed: int, limit: float = LIMIT) -> dict:
     """Return one run's outcome: reached, when, how close, wall seconds."""
     from helpers.sim_plant import drive
     model = load_model(model_path)
     cfg = ControllerConfig(require_costmap=False, require_steering=False,
                            mppi=cc.MPPIConfig(num_samples=samples, seed=seed))
     t0 = time.perf_counter()
-    _, decisions, xy, _ = drive(model, [GOAL], RADIUS, LIMIT, cfg,
+    _, decisions, xy, _ = drive(model, [GOAL], RADIUS, limit, cfg,
                                 observed=model.method != 'kbm')
     d = np.linalg.norm(xy - np.array(GOAL), axis=1)
     return {'model': model_path, 'samples': samples, 'seed': seed,
@@ -49,12 +50,14 @@ def main(argv=None) -> int:
     ap.add_argument('--samples', type=int, nargs='+', default=[2048])
     ap.add_argument('--seeds', type=int, nargs='+', default=[0])
     ap.add_argument('--json', default='')
+    ap.add_argument('--limit', type=float, default=LIMIT,
+                    help=f'simulated seconds per run (default {LIMIT:g}, as the test)')
     args = ap.parse_args(argv)
     rows = []
     for model in args.model:
         for k in args.samples:
             for seed in args.seeds:
-                r = run(model, k, seed)
+                r = run(model, k, seed, args.limit)
                 rows.append(r)
                 print(f'{model} K={k} seed {seed}: {r["status"]} after {r["sim_s"]} s, closest '
                       f'{r["closest_m"]:.2f} m at {r["closest_at_s"]} s ({r["wall_s"]} s wall)',

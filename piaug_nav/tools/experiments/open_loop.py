@@ -251,7 +251,7 @@ def main(argv=None) -> int:
     try:
         models = load_models(args.models)
     except UserError as exc:  # one line, exit 2
-        print(f'{parser.prog}: {exc}', file=sys.stderr)
+        print(f'error: {exc}', file=sys.stderr)
         return 2
     names = [m.model_name for m in models]
     speeds, turns, plans = speed_rows(models), turn_rows(models), plan_rows(models)

@@ -83,7 +83,7 @@ def main(argv=None) -> int:
     try:
         models = load_models(args.models)
     except UserError as exc:  # one line, exit 2
-        print(f'{parser.prog}: {exc}', file=sys.stderr)
+        print(f'error: {exc}', file=sys.stderr)
         return 2
     names = [m.model_name for m in models]
     values = changes(models, Dataset(args.data), args.horizon, args.stride)
