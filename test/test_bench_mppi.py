@@ -59,7 +59,7 @@ def test_quick_benchmark_writes_all_cases_and_targets(tmp_path):
 
 
 @pytest.mark.parametrize('argv, message', [
-    (['--K', '1'], 'argument --K: must be an integer from 6'),
+    (['--K', '1'], 'argument --K: must be an integer from 18'),
     # the search steps by 64: a cap below it measured nothing and said 0 (search cap)
     (['--fit-max-k', '50'], 'argument --fit-max-k: must be an integer from 64'),
 ])

@@ -258,6 +258,32 @@ def _dubins_oracle(ahead, left, r, n=2_000_001):
     return best
 
 
+def _cc_oracle(ahead, left, r, n=400_001):
+    """Shortest turn-then-opposite-turn length through a body-frame goal, by search.
+
+    For a first turn (left or right) by a on a grid of ``n`` angles, the centre of the
+    opposite turn from there; the first a where the goal lies on that circle (a sign change
+    of its distance minus r, refined linearly), then the second arc to the goal.
+    """
+    a = np.linspace(0.0, 2 * np.pi, n)
+    best = np.inf
+    for d1 in (1.0, -1.0):
+        d2 = -d1
+        px, py, th = r * np.sin(a), d1 * r * (1.0 - np.cos(a)), d1 * a
+        cx, cy = px - d2 * r * np.sin(th), py + d2 * r * np.cos(th)
+        f = np.hypot(cx - ahead, cy - left) - r
+        roots = np.nonzero(np.sign(f[:-1]) != np.sign(f[1:]))[0]
+        if not len(roots):
+            continue
+        i = roots[0]
+        t = a[i] + (a[i + 1] - a[i]) * f[i] / (f[i] - f[i + 1])
+        px, py, th = r * np.sin(t), d1 * r * (1.0 - np.cos(t)), d1 * t
+        cx, cy = px - d2 * r * np.sin(th), py + d2 * r * np.cos(th)
+        turn = d2 * (np.arctan2(left - cy, ahead - cx) - np.arctan2(py - cy, px - cx))
+        best = min(best, r * (t + np.remainder(turn, 2 * np.pi)))
+    return best
+
+
 def test_dubins_oracle_on_hand_cases():
     # a quarter turn to a goal on the left circle; dead ahead; the start itself
     assert _dubins_oracle(5.0, 5.0, 5.0) == pytest.approx(5.0 * np.pi / 2, abs=1e-4)
@@ -278,11 +304,13 @@ def test_dubins_to_point_lengths():
     got = critics.dubins_to_point(x, y, c, s, gx, gy, r)
     quarter, half = r * np.pi / 2, r * np.pi
     torch.testing.assert_close(got[:4], torch.tensor([10.0, quarter, half, half]))
-    # behind, and inside the near turning circle (around the other way): the brute-force
-    # arc-then-straight length
-    torch.testing.assert_close(got[4:], torch.tensor([_dubins_oracle(-8.0, 0.0, r),
-                                                      _dubins_oracle(0.0, 2.0, r)],
-                                                     dtype=got.dtype))
+    # behind: the brute-force arc-then-straight length
+    torch.testing.assert_close(got[4], torch.tensor(_dubins_oracle(-8.0, 0.0, r),
+                                                    dtype=got.dtype))
+    # inside the near (left) turning circle: right, then left through it (CC), shorter than
+    # the arc-then-straight way round to the right, which it was until 2026-12-25
+    assert float(got[5]) == pytest.approx(_cc_oracle(0.0, 2.0, r), abs=1e-3)
+    assert float(got[5]) < _dubins_oracle(0.0, 2.0, r) - 2.0  # 30.29 m against 32.44 m
     # rotation and translation invariant; the straight distance is a lower bound
     yaw = 0.7
     rot = critics.dubins_to_point(x + 3.0, y - 1.0, c * np.cos(yaw), s + np.sin(yaw),
@@ -305,6 +333,22 @@ def test_dubins_to_point_lengths():
                 critics.dubins_to_point(zero, zero, zero + 1.0, zero, ahead, zero, radius), ahead)
 
 
+def test_dubins_to_point_is_the_shortest_cs_or_cc_path_everywhere():
+    # goals round the vehicle, inside and outside both turning circles, either side, ahead
+    # and behind: the shorter of the two brute-force families (Bui et al. 1994: CS or CC)
+    r = 4.0
+    rng = np.random.default_rng(3)
+    goals = np.concatenate([rng.uniform(-9.0, 9.0, (40, 2)),
+                            [[0.0, 4.0], [0.0, -6.0], [-0.9, 6.0], [1.0, 3.9], [3.0, 0.5]]])
+    zero = torch.zeros(len(goals), dtype=torch.float64)
+    got = critics.dubins_to_point(zero, zero, zero + 1.0, zero, torch.from_numpy(goals[:, 0]),
+                                  torch.from_numpy(goals[:, 1]), r)
+    want = [min(_dubins_oracle(gx, gy, r), _cc_oracle(gx, gy, r)) for gx, gy in goals]
+    np.testing.assert_allclose(got.numpy(), want, atol=2e-3)
+    # (0, 4) is the left circle's centre: CC with cos(alpha) = 7/8 (|C' - goal| = r)
+    assert float(got[40]) < _dubins_oracle(0.0, 4.0, r)
+
+
 @pytest.mark.parametrize('primitives', [False, True])
 def test_control_cost_exempts_the_coast_sample_and_the_primitives(primitives):
     """Nominal throttle 0.5 over 50 steps, last command 0 (no rate limit on the coast sample).
@@ -321,7 +365,7 @@ def test_control_cost_exempts_the_coast_sample_and_the_primitives(primitives):
     old = 0.1 * 0.3 * torch.mv(flat.t(), (mppi.nominal / mppi.sigma ** 2).reshape(-1))
     assert float(old[1]) == pytest.approx(-1.5, abs=1e-5)  # the bias
     new = mppi.control_cost(flat)
-    fixed = 2 + (4 if primitives else 0)
+    fixed = 2 + (4 + 12 if primitives else 0)  # 4 constant, 2 x 6 two-segment
     assert mppi.fixed_samples == fixed
     assert torch.equal(new[1:fixed], torch.zeros(fixed - 1))  # coast (and primitives): none
     assert torch.allclose(new[0], old[0]) and torch.allclose(new[fixed:], old[fixed:])
@@ -375,7 +419,7 @@ def test_throttle_floor_lifts_the_nominal_throttle_not_the_steer():
     assert torch.equal(mppi.nominal[:, 1], torch.full((20,), -0.5))
 
 
-def test_sample_0_is_the_nominal_and_the_primitives_are_constant():
+def test_sample_0_is_the_nominal_and_the_primitives_are_constant_or_two_segment():
     mppi = make(primitives=True, primitive_throttle=0.4, max_rate=(1.0, 2.0))
     mppi.nominal[:, 0], mppi.nominal[:, 1] = 0.2, 0.1
     mppi.prev_action = torch.tensor([0.2, 0.1])
@@ -385,8 +429,32 @@ def test_sample_0_is_the_nominal_and_the_primitives_are_constant():
     steers = mppi.cfg.primitive_steers
     for i, steer in enumerate(steers):
         assert torch.equal(actions[2 + i], torch.tensor([0.4, steer]).expand(20, 2))
-    first_gaussian = actions[2 + len(steers)]
+    # then (-1 then 0), (-1 then 1), (0 then -1), ... switched after 0.2 x 20 = 4 steps, and
+    # the same after 0.4 x 20 = 8 (the rate limit, 2 per step here, does not bind)
+    pairs = [(a, b) for a in (-1.0, 0.0, 1.0) for b in (-1.0, 0.0, 1.0) if a != b]
+    i = 2 + len(steers)
+    for n in (4, 8):
+        for a, b in pairs:
+            assert torch.equal(actions[i, :, 0], torch.full((20,), 0.4))
+            assert actions[i, :, 1].tolist() == [a] * n + [b] * (20 - n)
+            i += 1
+    assert mppi.fixed_samples == i
+    first_gaussian = actions[i]
     assert not torch.equal(first_gaussian[:, 0], torch.full((20,), 0.4))
+
+
+def test_primitive_table_switches_within_the_horizon_and_is_empty_when_off():
+    table = cc.primitive_table(cc.MPPIConfig(horizon=50))
+    assert len(table) == 4 + 12 and all(len(row) == 50 for row in table)
+    assert table[4] == [-1.0] * 10 + [0.0] * 40 and table[-1] == [1.0] * 20 + [0.0] * 30
+    short = cc.primitive_table(cc.MPPIConfig(horizon=2, num_samples=64))
+    assert short[4] == [-1.0, 0.0]  # round(0.2 x 2) = 0 steps is raised to 1
+    assert cc.primitive_table(cc.MPPIConfig(primitives=False)) == []
+    assert len(cc.primitive_table(cc.MPPIConfig(switch_fractions=()))) == 4
+    with pytest.raises(ValueError, match='switch_fractions'):
+        cc.MPPIConfig(switch_fractions=(1.0,))
+    with pytest.raises(ValueError, match='room for the primitive'):
+        cc.MPPIConfig(num_samples=17)  # the nominal, the coast and 16 primitives are 18
 
 
 def test_kept_samples_are_the_lowest_cost_ones_ascending():

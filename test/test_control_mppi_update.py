@@ -14,7 +14,8 @@ SCENE = critics.Scene(torch.zeros(1, 2), torch.ones(1), None)
 
 def _mppi(**cfg):
     config = cc.MPPIConfig(**{'num_samples': 12, 'horizon': 4, 'primitives': True,
-                              'primitive_steers': (-1.0, 1.0), 'temperature': 0.5,
+                              'primitive_steers': (-1.0, 1.0), 'switch_fractions': (),
+                              'temperature': 0.5,
                               'control_cost': 0.3, 'noise_sigma': (0.5, 0.25), **cfg})
     return MPPI(ToyModel(), config, cc.CostConfig(critics=()))  # no critic: only the term
 

@@ -23,7 +23,7 @@ def _scene_radius(reach_fraction=None):
             costs.waypoints, reach_fraction=reach_fraction))
     controller = Controller(ToyModel(), ControllerConfig(
         require_costmap=False, require_steering=False, costs=costs,
-        mppi=cc.MPPIConfig(num_samples=16, horizon=10)))
+        mppi=cc.MPPIConfig(num_samples=32, horizon=10)))
     mission = Mission(Waypoints(np.array([[12.0, 4.0, 0.0]]), np.zeros(1), np.full(1, 3.0)))
     controller.set_mission(mission)
     seen = []

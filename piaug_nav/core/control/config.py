@@ -5,7 +5,7 @@ Defaults are the lab's PIAug-era 50-step MPPI settings where they exist (TARTAND
 """
 
 import dataclasses
-from typing import Tuple
+from typing import List, Tuple
 
 
 MAX_SAMPLES = 1 << 20  # num_samples' upper bound (K x T x 16 float32 states: 3.4 GB at T = 50)
@@ -51,6 +51,14 @@ class MPPIConfig:
     primitives: bool = True
     primitive_throttle: float = 0.4
     primitive_steers: Tuple[float, ...] = (-1.0, -0.5, 0.5, 1.0)
+    # Two-segment primitives beside them (same throttle): steer a for the first fraction f
+    # of the horizon, then b, for every ordered pair of distinct steers of switch_steers and
+    # every f of switch_fractions (() = none; at horizon 50, 10 and 20 steps). They are the shapes of WaypointCost's turning-radius cost-to-go (a turn
+    # then straight, straight then a turn, one turn then the other): from a circle round a
+    # goal that lies inside the full-lock circle, the way in is a short move out and a turn
+    # back, which neither the constant primitives nor noise round the nominal draw.
+    switch_steers: Tuple[float, ...] = (-1.0, 0.0, 1.0)
+    switch_fractions: Tuple[float, ...] = (0.2, 0.4)
     # A bounded number of fresh re-solves when the chosen plan fails validation.
     retry_limit: int = 1
     seed: int = 0
@@ -71,7 +79,10 @@ class MPPIConfig:
         if self.retry_limit < 0 or not self.control_cost >= 0:
             raise ValueError(f'retry_limit and control_cost must be >= 0, got '
                              f'{self.retry_limit}, {self.control_cost}')
-        if self.primitives and self.num_samples < 2 + len(self.primitive_steers):
+        if any(not 0 < f < 1 for f in self.switch_fractions):
+            raise ValueError(f'switch_fractions must be within (0, 1), got '
+                             f'{list(self.switch_fractions)}')
+        if self.primitives and self.num_samples < 2 + len(primitive_table(self)):
             raise ValueError('num_samples must leave room for the primitive samples')
         if self.temperature <= 0:
             raise ValueError('temperature must be positive')
@@ -84,6 +95,24 @@ class MPPIConfig:
             raise ValueError(f'throttle_limits must be low < high within [0, 1] and '
                              f'steer_limits within [-1, 1], got {list(self.throttle_limits)}, '
                              f'{list(self.steer_limits)}')
+
+
+def primitive_table(cfg: MPPIConfig) -> List[List[float]]:
+    """Return the steer of each primitive sample at each step: P rows of ``horizon`` values.
+
+    The constant ones (``primitive_steers``), then the two-segment ones (``switch_fractions``
+    x the ordered pairs of distinct ``switch_steers``), switching after round(f T) steps
+    (within 1 .. T - 1); none unless ``primitives``.
+    """
+    if not cfg.primitives:
+        return []
+    t = cfg.horizon
+    rows = [[float(a)] * t for a in cfg.primitive_steers]
+    for f in cfg.switch_fractions:
+        n = min(max(int(round(f * t)), 1), t - 1) if t > 1 else 1
+        rows += [[float(a)] * n + [float(b)] * (t - n)
+                 for a in cfg.switch_steers for b in cfg.switch_steers if a != b]
+    return rows
 
 
 @dataclasses.dataclass(frozen=True)

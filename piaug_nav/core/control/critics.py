@@ -131,11 +131,19 @@ def dubins_to_point(x: Tensor, y: Tensor, c: Tensor, s: Tensor, gx: Tensor, gy: 
     """
     Return the length of a shortest forward path of turning radius ``radius`` to a point.
 
-    From poses (x, y, heading (c, s) = (cos, sin)) to points (gx, gy), all (...): a turn
-    towards the point's side (or away from it, when the point lies inside that turning
-    circle) until the point is dead ahead, then straight on (arc + tangent; a Dubins path
-    to a point, free final heading). Away-turns for points inside the near circle are an
-    upper bound of the true shortest (CCC) path.
+    From poses (x, y, heading (c, s) = (cos, sin)) to points (gx, gy), all (...); free final
+    heading (a Dubins path to a point: Bui, Soueres, Boissonnat and Laumond 1994, paths CS
+    or CC). In the body frame mirrored so that the goal is on the left, the shorter of:
+
+    - CS: a turn (left, or right: away from the goal) until the point is dead ahead, then
+      straight on (arc + tangent); a turn has none while the point lies inside its circle;
+    - CC, for a point inside the left circle: right by the least angle that puts the point
+      on the new left circle, then left to it (``_right_then_left``).
+
+    With CS alone (before 2026-12-25) a point inside the left circle cost the right turn
+    round until it is dead ahead, about a full circle: tightening a turn round a goal cost
+    more than widening it, and MPPI orbited a goal it could have turned in to (issue 15's
+    from-rest case with the make-models PIAug).
     """
     dx, dy = gx - x, gy - y
     ahead, side = c * dx + s * dy, (c * dy - s * dx).abs()  # goal in the body frame, mirrored
@@ -152,7 +160,28 @@ def dubins_to_point(x: Tensor, y: Tensor, c: Tensor, s: Tensor, gx: Tensor, gy: 
         arc = torch.remainder(turn, 2 * math.pi) * radius
         length = torch.where(centre >= radius, arc + tangent, torch.full_like(arc, math.inf))
         best = torch.minimum(best, length)
-    return best
+    return torch.minimum(best, _right_then_left(ahead, side, radius))
+
+
+def _right_then_left(ahead: Tensor, side: Tensor, r: float) -> Tensor:
+    """The CC path of ``dubins_to_point``: inf unless the point is inside the left circle.
+
+    After a right turn by alpha the left circle's centre is C' = (2 r sin a, r (2 cos a - 1)),
+    on the circle of radius 2 r round the right centre (0, -r). The least alpha that puts the
+    goal on the new left circle (|C' - goal| = r) comes from the law of cosines in the
+    triangle right centre, C', goal; then the left arc from the vehicle to the goal.
+    """
+    inside = torch.hypot(ahead, side - r) < r
+    ex, ey = ahead, side + r  # goal from the right centre
+    e = torch.hypot(ex, ey).clamp_min(1e-9)
+    cos_h = (3.0 * r * r + e * e) / (4.0 * r * e)
+    alpha = (0.5 * math.pi - torch.atan2(ey, ex) + torch.acos(cos_h.clamp(-1.0, 1.0)))
+    alpha = alpha.clamp_min(0.0)
+    sa, ca = torch.sin(alpha), torch.cos(alpha)
+    cx, cy = 2.0 * r * sa, r * (2.0 * ca - 1.0)
+    start = torch.atan2(-ca, -sa)  # the vehicle, seen from C' (after the right turn)
+    beta = torch.remainder(torch.atan2(side - cy, ahead - cx) - start, 2 * math.pi)
+    return torch.where(inside, r * (alpha + beta), torch.full_like(ahead, math.inf))
 
 
 def costmap_cost(r: Rollout, scene: Scene, cfg: cc.CostmapCost) -> Tensor:

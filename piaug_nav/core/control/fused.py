@@ -100,15 +100,18 @@ class FusedKBMStep:
                  device: torch.device) -> None:
         self.cfg, self.costs, self.kbm = cfg, costs, kbm
         k = cfg.num_samples
-        n_prim = len(cfg.primitive_steers) if cfg.primitives else 0
+        table = cc.primitive_table(cfg)  # (P, T): each primitive's steer per step
+        n_prim = len(table)
         idx = torch.arange(k, device=device)
-        steers = torch.tensor(tuple(cfg.primitive_steers) or (0.0,), device=device)
         prim = (idx >= 2) & (idx < 2 + n_prim)
         # per-sample kinds: noisy (all but the nominal, sample 0), coast (sample 1), primitive,
-        # the primitive's steer, Gaussian (the control cost applies)
+        # the primitive's steer (0 here; per step in step_kinds), Gaussian (control cost)
         self.kinds = torch.stack([(idx != 0).float(), (idx == 1).float(), prim.float(),
-                                  steers[(idx - 2).clamp(0, max(n_prim - 1, 0))],
+                                  torch.zeros(k, device=device),
                                   (~((idx == 1) | prim)).float()])
+        self.step_kinds = self.kinds[None].repeat(cfg.horizon, 1, 1)  # (T, 5, K)
+        if n_prim:
+            self.step_kinds[:, 3, 2:2 + n_prim] = torch.tensor(table, device=device).t()
         self.first = torch.ones((), device=device)
         self.later = torch.zeros((), device=device)
         self.use_costmap = 'costmap' in costs.critics
@@ -206,7 +209,7 @@ class FusedKBMStep:
         acts = []
         for t in range(t_len):
             st = self.body(st, noise[t], nominal[t], self.first if t == 0 else self.later,
-                           self.kinds, trig, wps, radius, count, lookup, grid)
+                           self.step_kinds[t], trig, wps, radius, count, lookup, grid)
             acts.append(st[5:7])
         actions = torch.stack(acts)  # (T, 2, K)
         new, total, finite, parts = self.finish(st, actions, nominal, self.kinds, wps, count,

@@ -112,11 +112,11 @@ class MPPI:
                                  device=self.device)
         self.rate = torch.tensor(cfg.max_rate, device=self.device)
         self.correlation = ar1_filter(cfg.horizon, cfg.noise_alpha).to(self.device)
-        # constant-action samples 2 .. n + 1 (MPPIConfig.primitives)
-        self.primitive_steers = torch.tensor(cfg.primitive_steers if cfg.primitives else (),
-                                             device=self.device)
+        # primitive samples 2 .. P + 1 (MPPIConfig.primitives): their steer (T, P) per step
+        self.primitive_steers = torch.tensor(cc.primitive_table(cfg),
+                                             device=self.device).reshape(-1, cfg.horizon).t()
         # samples 1 .. fixed_samples - 1 are not Gaussian: coast, then the primitives
-        self.fixed_samples = 2 + len(self.primitive_steers)
+        self.fixed_samples = 2 + self.primitive_steers.shape[1]
         self.generator = torch.Generator(device=self.device)
         self.keep_samples = 0  # lowest-cost sampled rollouts to return (visualisation)
         self.reset()
@@ -233,7 +233,7 @@ class MPPI:
         nominal = self.nominal[:, :, None]  # (T, 2, 1)
         raw = noise.add_(nominal)
         raw[:, 0, 1] = 0.0
-        n = len(self.primitive_steers)
+        n = self.primitive_steers.shape[1]
         raw[:, 0, 2:2 + n] = self.cfg.primitive_throttle
         raw[:, 1, 2:2 + n] = self.primitive_steers
         actions = _rate_limit(raw, self.prev_action, self.rate, self.low, self.high)

@@ -36,7 +36,7 @@ import sys
 import tempfile
 from typing import Any, Callable, Dict, List, Tuple
 
-from piaug_nav.core.control.config import MAX_SAMPLES, MPPIConfig
+from piaug_nav.core.control.config import MAX_SAMPLES, MPPIConfig, primitive_table
 from piaug_nav.tools.commands import argtypes
 
 CASES = ('KBM', 'KBM fused', 'pytorch_mppi', 'PIAug NN_OPT', 'PIAug NN_OPT int8', 'PIAug NN',
@@ -45,7 +45,7 @@ CASES = ('KBM', 'KBM fused', 'pytorch_mppi', 'PIAug NN_OPT', 'PIAug NN_OPT int8'
 # otherwise evict the KBM cases' caches before every call (the vehicle runs one model)
 GROUPS = (('KBM', 'KBM fused', 'pytorch_mppi'),
           ('PIAug NN_OPT', 'PIAug NN_OPT int8', 'PIAug rollout', 'PIAug NN'))
-MIN_K = 2 + len(MPPIConfig().primitive_steers)  # the nominal, the coast, the primitives
+MIN_K = 2 + len(primitive_table(MPPIConfig()))  # the nominal, the coast, the primitives
 STAGED = ('KBM', 'PIAug NN_OPT')  # cases whose steps --stages breaks down (record_function)
 TARGETS = (  # name, numerator case, denominator case, limit on numerator / denominator
     ('KBM fused step / pytorch_mppi step', 'KBM fused', 'pytorch_mppi', 0.25),

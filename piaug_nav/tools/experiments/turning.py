@@ -80,13 +80,13 @@ def main(argv=None) -> int:
     parser.add_argument('--min-turn', type=argtypes.nonnegative, default=0.2,
                         help='rad over the horizon')
     args = parser.parse_args(argv)
-    try:
+    try:  # a bad model file or dataset: one line, exit 2
         models = load_models(args.models)
-    except UserError as exc:  # one line, exit 2
+        values = changes(models, Dataset(args.data), args.horizon, args.stride)
+    except UserError as exc:
         print(f'error: {exc}', file=sys.stderr)
         return 2
     names = [m.model_name for m in models]
-    values = changes(models, Dataset(args.data), args.horizon, args.stride)
     rows = table(values, names, args.min_turn)
     command = ('python -m piaug_nav.tools.experiments.turning --data '
                f'{relative(args.data)} --models '
