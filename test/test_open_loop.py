@@ -64,8 +64,9 @@ def test_two_files_of_one_model_name_are_refused_in_one_line(tool, tmp_path, cap
 
 
 def test_turning_on_a_folder_that_is_no_dataset_is_one_line(tmp_path, capsys):
-    code = turning.main(['--data', str(tmp_path), '--models',
-                         str(ol.paths.models_dir() / 'kbm_lab.pt'), '--out', str(tmp_path / 'out')])
+    model = str(ol.paths.models_dir() / 'kbm_lab.pt')
+    code = turning.main(['--data', str(tmp_path), '--models', model,
+                         '--out', str(tmp_path / 'out')])
     assert_one_error_line(code, capsys.readouterr().err,
                           f'error: {tmp_path} is not a dataset (no dataset.json)')
     assert not (tmp_path / 'out').exists()

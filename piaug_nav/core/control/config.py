@@ -53,10 +53,11 @@ class MPPIConfig:
     primitive_steers: Tuple[float, ...] = (-1.0, -0.5, 0.5, 1.0)
     # Two-segment primitives beside them (same throttle): steer a for the first fraction f
     # of the horizon, then b, for every ordered pair of distinct steers of switch_steers and
-    # every f of switch_fractions (() = none; at horizon 50, 10 and 20 steps). They are the shapes of WaypointCost's turning-radius cost-to-go (a turn
-    # then straight, straight then a turn, one turn then the other): from a circle round a
-    # goal that lies inside the full-lock circle, the way in is a short move out and a turn
-    # back, which neither the constant primitives nor noise round the nominal draw.
+    # every f of switch_fractions (() = none; at horizon 50, 10 and 20 steps). They are the
+    # shapes of WaypointCost's turning-radius cost-to-go (a turn then straight, straight then
+    # a turn, one turn then the other): from a circle round a goal that lies inside the
+    # full-lock circle, the way in is a short move out and a turn back, which neither the
+    # constant primitives nor noise round the nominal draw.
     switch_steers: Tuple[float, ...] = (-1.0, 0.0, 1.0)
     switch_fractions: Tuple[float, ...] = (0.2, 0.4)
     # A bounded number of fresh re-solves when the chosen plan fails validation.

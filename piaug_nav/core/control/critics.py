@@ -164,7 +164,7 @@ def dubins_to_point(x: Tensor, y: Tensor, c: Tensor, s: Tensor, gx: Tensor, gy: 
 
 
 def _right_then_left(ahead: Tensor, side: Tensor, r: float) -> Tensor:
-    """The CC path of ``dubins_to_point``: inf unless the point is inside the left circle.
+    """Return the CC path's length of ``dubins_to_point`` (inf outside the left circle).
 
     After a right turn by alpha the left circle's centre is C' = (2 r sin a, r (2 cos a - 1)),
     on the circle of radius 2 r round the right centre (0, -r). The least alpha that puts the
