@@ -27,7 +27,7 @@ from piaug_nav.tools.experiments import figure8 as f8
     (['bench', 'sim', '--duration', '1e308'], '--duration: must be a finite number > 0 and <='),
     (['bench', 'sim', '--seed', '-1'], '--seed: must be an integer from 0'),
     (['bench', 'mapping', '--speed', 'nan'], '--speed: must be a finite number > 0'),
-    (['bench', 'mppi', '--K', '4'], '--K: must be an integer from 6 to'),  # room for primitives
+    (['bench', 'mppi', '--K', '4'], '--K: must be an integer from 18 to'),  # room for primitives
     (['bench', 'mppi', '--fit-ms', 'nan'], '--fit-ms: must be a finite number >= 0'),
     (['bench', 'rollout', '--K', '99999999999999999999'], '--K: must be an integer from 1 to'),
     (['export', 'network', '--out', 'x.pt', '--seed', '1e23'], '--seed: an integer is needed'),
