@@ -131,21 +131,28 @@ def test_stall_floor_is_released_after_hold_and_not_armed_while_stopped():
     assert off.stalls == 0 and off.mppi.throttle_floor == 0.0
 
 
-@pytest.mark.parametrize('name', ['kbm', 'piaug'])
-def test_from_rest_beside_a_goal_behind_it_reaches_it_within_15_s(name):
+CANDIDATE = 'docs/results/eval/defaults_2026-12-25/models/piaug.pt'  # make models, not shipped
+
+
+@pytest.mark.parametrize('path', ['models/kbm.pt', 'models/piaug.pt', CANDIDATE])
+def test_from_rest_beside_a_goal_behind_it_reaches_it_within_15_s(path):
     """The simulator's truth vehicle (CVT dead band, throttle delay) as the plant, from rest.
 
-    The goal lies behind and to the left, 5 m away, radius 1 m. The shipped model files and
-    the default controller (turning-radius cost-to-go, turn primitives, stall watchdog, the
-    paper's 2048 samples); PIAug sees the simulator's camera image and the local maps that
-    map_node's mapping core builds from its lidar, as in the figure-8
-    (``helpers.sim_plant``). Measured 2026-12-24 over MPPI seeds 0-7: PIAug arrives in
-    13.7-14.7 s at 2048 samples in all 8, and in none of seeds 0-4 at 256 samples (closest
-    2.1-5.0 m: it loops slowly, 1-1.9 m/s, because it predicts the fast tight turns wider
-    than the vehicle drives them, README "Dynamics models"); the KBM in 7.5-8.0 s at both.
+    The goal lies behind and to the left, 5 m away, radius 1 m. The shipped model files (and
+    the PIAug of the default-size ``make models`` run, not shipped) with the default
+    controller (turning-radius cost-to-go, constant and two-segment primitives, stall
+    watchdog, the paper's 2048 samples); PIAug sees the simulator's camera image and the
+    local maps that map_node's mapping core builds from its lidar, as in the figure-8
+    (``helpers.sim_plant``). Measured 2026-12-25 over MPPI seeds 0-7
+    (``tools/from_rest_seeds.py``): the shipped PIAug arrives in 11.2-12.0 s, the candidate
+    in 9.4-9.7 s, the KBM in 7.7-7.9 s. Before the two-segment primitives and the CC
+    cost-to-go the candidate circled the goal about 6 m from it in all 8 (never nearer than
+    the 5 m it started at, 30 s; the goal lay inside its full-lock circle) and the shipped
+    PIAug arrived in 13.7-14.7 s.
     """
     from helpers.sim_plant import drive
-    model = load_model(paths.models_dir() / f'{name}.pt')
+    model = load_model(paths.share_dir() / path)
+    name = model.method
     cfg = ControllerConfig(require_costmap=False, require_steering=False)
     assert cfg.mppi.num_samples == 2048  # the default, as on the vehicle
     controller, decisions, xy, speed = drive(model, [(-4.0, 3.0)], 1.0, 15.0, cfg,
