@@ -46,7 +46,10 @@ def declare_config(node: Node, default: C) -> C:
             descriptor = ParameterDescriptor(dynamic_typing=True)
         else:
             descriptor = ParameterDescriptor(type=_parameter_type(types[name]))
-        values[name] = node.declare_parameter(name, value, descriptor).value
+        got = node.declare_parameter(name, value, descriptor).value
+        if got is None and isinstance(value, (list, tuple)):
+            got = ()  # an empty list in a params file (`[]`) reaches rclpy without a value
+        values[name] = got
     _read_only(node, values)
     return cfg.build(type(default), values)
 
