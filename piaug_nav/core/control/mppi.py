@@ -195,7 +195,8 @@ class MPPI:
         ``fixed_samples`` .. K - 1). The samples that are not Gaussian perturbations get no
         term: the coast sample 1 (its eps_throttle = -u_throttle would make the term
         -gamma lambda sum_t u_t^2 / sigma^2, a bonus for coasting: -1.5 at throttle 0.5
-        over 50 steps with the defaults) and the constant primitives 2 .. n + 1.
+        over 50 steps with the defaults) and the primitives 2 .. P + 1 (constant and
+        two-segment, ``config.primitive_table``).
         """
         control = torch.mv(flat.t(), (self.nominal / self.sigma ** 2).reshape(-1))
         control[1:self.fixed_samples] = 0.0
@@ -221,9 +222,10 @@ class MPPI:
         """Return K action sequences (K, T, 2) within bounds and rate limits, and their noise.
 
         Sample 0 is the nominal itself and sample 1 coasts (throttle 0), so a plan that
-        keeps or stops the current course is always among the candidates; then the constant
-        primitives (``MPPIConfig.primitives``), if on. Both results are views of time-major
-        (T, 2, K) memory: each step's two channels are contiguous K-rows.
+        keeps or stops the current course is always among the candidates; then the
+        primitives (``MPPIConfig.primitives``: constant, then two-segment), if on. Both
+        results are views of time-major (T, 2, K) memory: each step's two channels are
+        contiguous K-rows.
         """
         k, t = self.cfg.num_samples, self.cfg.horizon
         white = torch.randn(t, 2 * k, generator=self.generator, device=self.device)
