@@ -345,7 +345,11 @@ def test_dubins_to_point_is_the_shortest_cs_or_cc_path_everywhere():
                                   torch.from_numpy(goals[:, 1]), r)
     want = [min(_dubins_oracle(gx, gy, r), _cc_oracle(gx, gy, r)) for gx, gy in goals]
     np.testing.assert_allclose(got.numpy(), want, atol=2e-3)
-    # (0, 4) is the left circle's centre: CC with cos(alpha) = 7/8 (|C' - goal| = r)
+    # (0, 4) is the left circle's centre: CC with cos(alpha) = 7/8 (|C' - goal| = r: 4 sin^2 a
+    # + 4 (cos a - 1)^2 = 1), C' = r (2 sin a, 2 cos a - 1) = r (0.968, 0.75); the left arc from
+    # the vehicle, at atan2(-0.875, -0.484) = -2.0759 rad from C', to the goal, at
+    # atan2(0.25, -0.968) = 2.8889 rad: 4.9648 rad; r (0.5054 + 4.9648) = 21.881 m
+    assert float(got[40]) == pytest.approx(21.881, abs=2e-3)
     assert float(got[40]) < _dubins_oracle(0.0, 4.0, r)
 
 
