@@ -20,3 +20,12 @@ def test_it_reports_each_run_of_the_kbm(tmp_path, capsys):
                       '--json', str(out)]) == 0
     run, = json.loads(out.read_text())  # stopped at 3 s: on its way, not there yet
     assert run['sim_s'] == 3.0 and run['status'] == 'OK' and run['closest_m'] > 1.0, run
+
+
+def test_it_traces_a_run_every_second(capsys):  # (--switch-fractions empty: parsed)
+    assert tool.main(['--model', 'models/kbm.pt', '--samples', '64', '--limit', '2',
+                      '--switch-fractions', '--trace']) == 0
+    lines = [line for line in capsys.readouterr().out.splitlines() if 't=' in line]
+    assert [line.split('s xy')[0].strip() for line in lines] == ['t=  0.0', 't=  1.0']
+    assert 'plan at +1 s' in lines[0] and 'm apart' in lines[0]
+    assert 'plan at +1 s' not in lines[1]  # no truth 1 s after the last second
