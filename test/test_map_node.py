@@ -112,7 +112,7 @@ def test_a_sweep_is_coloured_by_the_newest_image_before_its_end(launch, ros_clie
 
 def test_local_maps_from_registered_points(launch, ros_client):
     node = launch('map_node', 'map_node', params='params/map_node.yaml',
-                  ros_args=['-p', 'use_registered_points:=true'])
+                  ros_args=['-p', 'use_registered_points:=true', '-p', 'camera.scale:=0.5'])
     got = ros_client.subscribe(LocalMaps, 'local_maps')
     cloud_pub, odom_pub = _publishers(ros_client, [
         (PointCloud2, 'kiss/registered_points', qos_profile_sensor_data),
@@ -130,6 +130,8 @@ def test_local_maps_from_registered_points(launch, ros_client):
     assert ros_client.spin_until(lambda: got, 20.0), node.output()
     _check_maps(got[-1], coloured=False)
     assert msgs.stamp_to_sec(got[-1].header.stamp) == 70.0
+    # a parameter with no effect here is said, once (the maps are those of any scale)
+    assert node.output().count('camera.scale 0.5 ignored') == 1, node.output()
 
 
 def test_a_stream_of_large_images_keeps_its_reader_and_a_pause_gives_it_back(launch,

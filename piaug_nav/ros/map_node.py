@@ -28,6 +28,7 @@ from sensor_msgs.msg import Image, PointCloud2
 from piaug_nav.core.mapping import transforms as tf
 from piaug_nav.core.mapping.odometry import Skipped
 from piaug_nav.core.mapping.pipeline import MapNodeConfig, MapPipeline
+from piaug_nav.core.rig import CameraConfig
 from piaug_nav.core.validation import reason_of, ReasonLog
 from piaug_nav.ros import diagnostics, markers, msgs
 from piaug_nav.ros.common import (contained, LargeMessages, read_cloud, ReasonWarnings, run_node,
@@ -70,6 +71,10 @@ class MapNode(ReasonWarnings, Node):
         else:
             self.memory.subscribe(PointCloud2, 'velodyne_1/velodyne_points', self.on_cloud,
                                   sensor)
+        if self.config.camera.scale != CameraConfig.scale:
+            self.get_logger().warning(
+                f"camera.scale {self.config.camera.scale} ignored: it is the simulator's "
+                'rendering scale; map_node maps every image at its own size')
         c = self.config.local_maps
         self.get_logger().info(f'local maps {c.width}x{c.height}, x [{c.x_min}, {c.x_max}] '
                                f'y [{c.y_min}, {c.y_max}] m')
