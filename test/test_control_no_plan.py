@@ -153,3 +153,38 @@ def test_check_stops_on_each_stale_input_and_waits_on_each_missing_one(name, sta
     wait = controller.check(1.05, Inputs(**{**fresh, **missing}))
     assert wait.status is Status.STALE_INPUT and not wait.publish and wait.throttle == 0.0
     assert wait.reason == f'waiting for {name}'
+
+
+@torch.jit.script
+def _interpreter_error(x: torch.Tensor) -> torch.Tensor:
+    raise RuntimeError('the scripted rollout refuses')
+
+
+def test_a_torchscript_error_at_run_time_is_no_plan_with_its_own_line():
+    """torch.jit.Error is no RuntimeError; its first line only says that one happened."""
+    model = ToyModel()
+    controller, ok = _driving(model)
+    model.rollout = lambda context, state, actions: _interpreter_error(state)
+    d = controller.step(0.5, Inputs(state=state_at(0.0, 0.0, 0.0, 2.0), state_time=0.5))
+    _assert_stopped(d, ok, controller,
+                    'solve failed: TorchScript: builtins.RuntimeError: the scripted rollout '
+                    'refuses')
+    assert '\n' not in d.reason
+
+
+@pytest.mark.parametrize('wrong', ['steps', 'samples', 'width', 'dtype'])
+def test_a_rollout_of_another_shape_at_run_time_is_no_plan(wrong):
+    """Checked at every solve, not only at load (a file of 5 steps drove on towards a wall)."""
+    model = ToyModel()
+    controller, ok = _driving(model)
+    honest = model.rollout
+
+    def cut(context, state, actions):
+        states = honest(context, state, actions)
+        return {'steps': states[:, :5], 'samples': states[:1], 'width': states[..., :15],
+                'dtype': states.double()}[wrong]
+
+    model.rollout = cut
+    d = controller.step(0.5, Inputs(state=state_at(0.0, 0.0, 0.0, 2.0), state_time=0.5))
+    _assert_stopped(d, ok, controller, "solve failed: the model's rollout gave")
+    assert '15, 16) float32' in d.reason and d.plan is None

@@ -166,6 +166,31 @@ def test_a_malformed_parameter_request_does_not_stop_the_vehicle(tmp_path):
         env.check_commands()
 
 
+def test_a_parameter_request_of_200000_names_is_refused_and_the_node_drives_on(tmp_path):
+    """One huge request must not hold the executor (outside audit 2026-12-25: 5-8 s, no stop).
+
+    Refused before rclpy reads the names: an empty answer and one warning; an ordinary request
+    is answered as before.
+    """
+    from rcl_interfaces.srv import GetParameters
+    with MppiEnv(tmp_path) as env:
+        _driving(env)
+        cli = env.client.node.create_client(GetParameters, '/mppi_node/get_parameters')
+        assert cli.wait_for_service(timeout_sec=10)
+        huge = cli.call_async(GetParameters.Request(names=['mppi.num_samples'] * 200000))
+        assert env.client.spin_until(huge.done, 30), env.tail()
+        assert list(huge.result().values) == []
+        assert env.client.spin_until(
+            lambda: 'a request of 200000 names refused (at most 1024)' in env.node.output(),
+            10), env.tail()
+        one = cli.call_async(GetParameters.Request(names=['mppi.num_samples'] * 1024))
+        assert env.client.spin_until(one.done, 30), env.tail()
+        assert [v.integer_value for v in one.result().values] == [
+            128] * 1024  # test/params/mppi_test.yaml
+        assert env.ok() and env.node.alive(), env.tail()
+        env.check_commands()
+
+
 def test_a_second_publisher_on_cmd_is_warned_about(tmp_path):
     """Another controller (or a second mppi_node of the same name) on /cmd: a warning."""
     from geometry_msgs.msg import TwistStamped

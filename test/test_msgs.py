@@ -180,6 +180,35 @@ def test_pointcloud2_malformed_clouds_are_clear_errors():
     assert msgs.pointcloud2_to_arrays(empty)['x'].shape == (0,)
 
 
+def _xyz_cloud():
+    return msgs.arrays_to_pointcloud2({'x': np.ones(4), 'y': np.ones(4), 'z': np.ones(4)},
+                                      layout=msgs.VELODYNE_FIELDS[:3])
+
+
+@pytest.mark.parametrize('damage,match', [
+    # outside audit 2026-12-25: each of these was decoded into the costmap without a word
+    ('duplicate', r"field given twice.*\['x'\]"),
+    ('same_offset', "fields 'x' and 'y' share bytes"),
+    ('int8_x', "field 'x' has datatype int8"),
+    ('float64_x', "fields 'x' and 'y' share bytes"),
+])
+def test_a_cloud_whose_fields_do_not_describe_its_points_is_refused(damage, match):
+    msg = _xyz_cloud()
+    x, y, z = msg.fields
+    if damage == 'duplicate':  # a second x at z's offset
+        msg.fields = [x, y, z, PointField(name='x', offset=z.offset, datatype=z.datatype,
+                                          count=1)]
+    elif damage == 'same_offset':
+        y.offset = z.offset = x.offset
+    elif damage == 'int8_x':
+        x.datatype = PointField.INT8
+    else:
+        x.datatype = PointField.FLOAT64
+    with pytest.raises(ValueError, match=match):
+        msgs.pointcloud2_to_arrays(msg)
+    assert msgs.pointcloud2_to_arrays(_xyz_cloud())['x'].tolist() == [1.0] * 4
+
+
 def test_odometry_round_trip_and_rejects_nan():
     data = msgs.OdometryData(stamp=5.5, position=np.array([1.0, 2.0, 3.0]),
                              quaternion=np.array([0.0, 0.0, np.sin(0.3), np.cos(0.3)]),
@@ -215,6 +244,18 @@ def test_occupancy_grid_round_trip():
         msgs.numpy_to_occupancy_grid(grid._replace(cells=np.array([[101]])))
 
 
+@pytest.mark.parametrize('value', [-128, -2, 101, 127])
+def test_an_occupancy_grid_with_a_cell_outside_its_values_is_refused(value):
+    """-1 and 0..100 only: -2 was read as unknown (free to drive through), 127 as lethal."""
+    cells = np.zeros((4, 5), np.int8)
+    msg = msgs.numpy_to_occupancy_grid(msgs.GridData(
+        cells, 0.5, np.zeros(3), np.array([0, 0, 0, 1.0]), 'odom', 2.0))
+    cells[2, 3] = value
+    msg.data = msgs._buffer(cells, 'b')
+    with pytest.raises(ValueError, match=f'costmap cells out of range.*e.g. {value}'):
+        msgs.occupancy_grid_to_numpy(msg)
+
+
 def test_path_round_trip():
     positions = np.array([[0.0, 0.0], [10.0, 5.0]])
     msg = msgs.numpy_to_path(positions, header=msgs.make_header(0.0, 'odom'))
@@ -222,3 +263,11 @@ def test_path_round_trip():
     np.testing.assert_array_equal(got[:, :2], positions)
     np.testing.assert_array_equal(quats[:, 3], [1.0, 1.0])
     assert msg.poses[1].header.frame_id == 'odom'
+
+
+def test_a_stamp_with_nanoseconds_of_a_second_or_more_is_malformed():
+    """A stamp of sec = now - 4 with nanosec 4.2e9 must not read as a fresh stamp."""
+    from builtin_interfaces.msg import Time
+    assert msgs.stamp_to_sec(Time(sec=100, nanosec=999_999_999)) == 100.999999999
+    with pytest.raises(ValueError, match='stamp malformed: nanosec 4200000000 >= 1e9'):
+        msgs.stamp_to_sec(Time(sec=96, nanosec=4_200_000_000))

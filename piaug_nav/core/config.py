@@ -128,6 +128,31 @@ def _yaml_problem(exc: Exception) -> str:
     return f'{where}: ' + ' '.join(str(problem).split())
 
 
+class _UniqueKeyLoader(yaml.SafeLoader):
+    """yaml's safe loader, except that a key given twice in one mapping is an error.
+
+    PyYAML keeps the last value without a word, so a file that says ``x`` twice would be
+    read as its author did not mean (outside audit 2026-12-25, a waypoint file).
+    """
+
+    def construct_mapping(self, node, deep=False):
+        if isinstance(node, yaml.MappingNode):
+            seen = set()
+            for key_node, _ in node.value:
+                if key_node.tag == 'tag:yaml.org,2002:merge':
+                    continue
+                key = self.construct_object(key_node, deep=True)
+                try:
+                    duplicate = key in seen
+                except TypeError:  # an unhashable key: the base class says so
+                    break
+                if duplicate:
+                    raise yaml.constructor.ConstructorError(
+                        None, None, f'key {key!r} given twice', key_node.start_mark)
+                seen.add(key)
+        return super().construct_mapping(node, deep)
+
+
 def read_yaml(path: typing.Union[str, pathlib.Path], what: str = 'parameter file',
               error: Type[Exception] = ConfigError) -> Any:
     """Return the data of a YAML file; raise ``error`` (one line naming the file) if bad.
@@ -146,7 +171,7 @@ def read_yaml(path: typing.Union[str, pathlib.Path], what: str = 'parameter file
     except UnicodeDecodeError:
         raise error(f'{what} {path} is not a UTF-8 text file') from None
     try:
-        return yaml.safe_load(text)
+        return yaml.load(text, Loader=_UniqueKeyLoader)  # noqa: S506 - a SafeLoader
     except (yaml.YAMLError, ValueError, TypeError, RecursionError) as exc:
         raise error(f'{what} {path} is not valid YAML{_yaml_problem(exc)}') from None
 

@@ -7,6 +7,20 @@ line and the nodes' console scripts turn it into one line and exit 128 + the sig
 import signal
 
 
+def one_line(exc: BaseException) -> str:
+    """Return an exception's message as one line (its type name if it has none).
+
+    The first line, except for a TorchScript interpreter error, whose first line only says
+    that one happened and whose last names it (``builtins.RuntimeError: ...``).
+    """
+    text = [line.strip() for line in str(exc).strip().splitlines() if line.strip()]
+    if not text:
+        return type(exc).__name__
+    if len(text) > 1 and 'TorchScript interpreter' in text[0]:
+        return f'TorchScript: {text[-1]}'
+    return text[0]
+
+
 class UserError(Exception):
     """Bad input from the user (argument, file, configuration); the message says which."""
 

@@ -19,16 +19,27 @@ POINT_DTYPES = {1: np.int8, 2: np.uint8, 3: np.int16, 4: np.uint16, 5: np.int32,
                 7: np.float32, 8: np.float64}
 
 
+# Fields that hold metres or seconds: a cloud that declares them as integers is malformed.
+FLOAT_FIELDS = ('x', 'y', 'z', 'time')
+
+
 def cloud_columns(msg, fields: Sequence[str], optional: Sequence[str] = (),
                   limits: Optional[InputLimits] = None) -> Dict[str, np.ndarray]:
     """Return {field: (N,) view} for ``fields`` (all required) and those of ``optional`` present.
 
     Raises InvalidInput for more than ``limits.max_points`` points (before anything is read;
-    no limit without ``limits``), a missing field, an unknown datatype, a field outside the
-    point, a data buffer shorter than the points need, or rows that overlap. An organised
+    no limit without ``limits``), a field named twice, a missing field, an unknown datatype,
+    x/y/z/time not floats, a field outside the point, fields that share bytes, a data buffer
+    shorter than the points need, or rows that overlap. (A wrong ``is_bigendian`` flag on
+    float data cannot be told from the bytes.) An organised
     cloud with padded rows (row_step > width x point_step) is read row by row.
     """
     by_name = {f.name: f for f in msg.fields}
+    if len(by_name) < len(msg.fields):
+        names = [f.name for f in msg.fields]
+        raise InvalidInput('point cloud field given twice',
+                           f'PointCloud2 fields {sorted({m for m in names if names.count(m) > 1})}'
+                           ' appear more than once')
     width, height = int(msg.width), int(msg.height)
     step, row_step = int(msg.point_step), int(msg.row_step)
     n = width * height
@@ -55,7 +66,15 @@ def cloud_columns(msg, fields: Sequence[str], optional: Sequence[str] = (),
             raise InvalidInput('point cloud field outside the point',
                                f'PointCloud2 field {name!r} at offset {field.offset} does not '
                                f'fit point_step {step}')
+        if name in FLOAT_FIELDS and dtype.kind != 'f':
+            raise InvalidInput('point cloud coordinate not a float',
+                               f'PointCloud2 field {name!r} has datatype {dtype.name}')
         spec[name] = (dtype.newbyteorder('>' if msg.is_bigendian else '<'), int(field.offset))
+    spans = sorted((o, o + d.itemsize, name) for name, (d, o) in spec.items())
+    for (_, end, first), (start, _, second) in zip(spans, spans[1:]):
+        if start < end:
+            raise InvalidInput('point cloud fields overlap',
+                               f'PointCloud2 fields {first!r} and {second!r} share bytes')
     if n == 0:
         return {name: np.zeros(0, dtype) for name, (dtype, _) in spec.items()}
     point = np.dtype({'names': list(spec), 'formats': [d for d, _ in spec.values()],

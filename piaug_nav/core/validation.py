@@ -124,6 +124,18 @@ def costmap(width: int, height: int, length: int, res: float, position, quaterni
     return planar_quaternion('costmap origin', quaternion, limits)
 
 
+def costmap_cells(cells: np.ndarray) -> None:
+    """Raise unless every cell is an OccupancyGrid value: -1 (unknown) or 0..100.
+
+    Below -1 was read as unknown (cost 0) and driven through; above 100 as lethal.
+    """
+    bad = int(np.count_nonzero((cells < -1) | (cells > 100)))
+    if bad:
+        raise InvalidInput('costmap cells out of range',
+                           f'{bad} cell(s) outside -1 (unknown) and 0..100, e.g. '
+                           f'{int(cells[(cells < -1) | (cells > 100)].flat[0])}')
+
+
 def local_maps(width: int, height: int, lengths: Tuple[int, int, int], res: float, position,
                quaternion, limits: InputLimits = DEFAULT_LIMITS) -> np.ndarray:
     """Check LocalMaps sizes (before any resize) and pose; return the origin quaternion."""

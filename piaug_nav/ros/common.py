@@ -199,6 +199,47 @@ def _spin_loop(node: Node, executor, signals: _Signals) -> str:
     return f'{signals.received[0]} received'
 
 
+# The most names (or parameters, or prefixes) one parameter-service request may carry. rclpy
+# answers on the executor that runs the inputs and the watchdog, in Python, about 25 us a
+# name: a request of 200,000 names held mppi_node's executor for 5-8 s (no stop while the
+# odometry went stale; outside audit 2026-12-25). Every node here has under 200 parameters.
+PARAMETER_REQUEST_LIMIT = 1024
+_REQUEST_LISTS = {  # service type: (rclpy's service name under the node, the request's list)
+    'GetParameters': ('get_parameters', 'names'),
+    'DescribeParameters': ('describe_parameters', 'names'),
+    'GetParameterTypes': ('get_parameter_types', 'names'),
+    'SetParameters': ('set_parameters', 'parameters'),
+    'SetParametersAtomically': ('set_parameters_atomically', 'parameters'),
+    'ListParameters': ('list_parameters', 'prefixes')}
+
+
+def bound_parameter_services(node: Node, limit: int = PARAMETER_REQUEST_LIMIT) -> None:
+    """Refuse parameter-service requests of more than ``limit`` entries before rclpy reads them.
+
+    The refusal is an empty answer (no values, no results; SetParametersAtomically: not
+    successful, with the reason) and one throttled warning, so any other participant on the
+    graph cannot hold the node's executor with one request.
+    """
+    for service in node.services:
+        name, field = _REQUEST_LISTS.get(service.srv_type.__name__, ('', ''))
+        if not name or not service.srv_name.endswith(f'{node.get_name()}/{name}'):
+            continue
+
+        def bounded(request, response, _answer=service.callback, _field=field,
+                    _name=service.srv_name):
+            count = len(getattr(request, _field))
+            if count <= limit:
+                return _answer(request, response)
+            node.get_logger().warning(
+                f'{_name}: a request of {count} {_field} refused (at most {limit})',
+                throttle_duration_sec=5.0)
+            if hasattr(response, 'result'):  # SetParametersAtomically
+                response.result.successful = False
+                response.result.reason = f'{count} {_field}: at most {limit} per request'
+            return response
+        service.callback = bounded
+
+
 def _raised_in_parameter_service(exc: BaseException) -> bool:
     """Tell whether rclpy's parameter service raised.
 
@@ -270,6 +311,7 @@ def run_node(make_node: Callable[[], Node], args: Optional[List[str]] = None) ->
         try:
             node = make_node()
             check_arguments(node, _startup_argv)
+            bound_parameter_services(node)
         except (UserError, RCLError, ParameterException, NameValidationException) as exc:
             print(f'[FATAL] {startup_error(exc)}', file=sys.stderr)
             return 2

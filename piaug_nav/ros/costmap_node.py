@@ -136,8 +136,8 @@ class CostmapNode(ReasonWarnings, Node):
 
     @contained('cloud')
     def on_cloud(self, msg: PointCloud2) -> None:
-        stamp = msgs.stamp_to_sec(msg.header.stamp)
         try:
+            stamp = msgs.stamp_to_sec(msg.header.stamp)
             points, times = read_cloud(msg, self.config.limits)
         except ValueError as exc:
             self.warn('cloud ' + reason_of(exc), f'skipped a malformed cloud: {exc}')

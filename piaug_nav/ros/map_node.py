@@ -119,8 +119,8 @@ class MapNode(ReasonWarnings, Node):
 
     @contained('cloud')
     def on_cloud(self, msg: PointCloud2) -> None:
-        stamp = msgs.stamp_to_sec(msg.header.stamp)
         try:
+            stamp = msgs.stamp_to_sec(msg.header.stamp)
             points, times = read_cloud(msg, self.config.limits)
             registered = self.pipeline.odometry.register(points, times, stamp)
         except ValueError as exc:

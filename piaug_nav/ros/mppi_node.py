@@ -49,7 +49,7 @@ from piaug_nav.core.data.conventions import log_line, OnlineDetector
 from piaug_nav.core.dynamics import observations
 from piaug_nav.core.dynamics.modelfile import load_model
 from piaug_nav.core.dynamics.state import odometry_to_state, state_to_pose
-from piaug_nav.core.errors import UserError
+from piaug_nav.core.errors import one_line, UserError
 from piaug_nav.core.validation import ReasonLog
 from piaug_nav.core.waypoints import load_waypoints, Waypoints
 from piaug_nav.ros import diagnostics, markers, msgs
@@ -102,7 +102,8 @@ class MPPINode(ReasonWarnings, Node):
         self.frame_id = 'odom'
         if self.cfg.waypoint_file:
             self._set_mission(load_waypoints(paths.find(self.cfg.waypoint_file, 'waypoint file'),
-                                             self.cfg.default_goal_radius))
+                                             self.cfg.default_goal_radius,
+                                             self.limits.max_position))
         sensor, topics = qos_profile_sensor_data, self.cfg.topics
         self.create_subscription(Odometry, topics.odometry, self.on_odom, sensor)
         self.create_subscription(Float32, topics.steering, self.on_steering, sensor)
@@ -167,7 +168,8 @@ class MPPINode(ReasonWarnings, Node):
         A message stamped older than the input's timeout is stale whatever its arrival and
         is dropped (the input held ages on), as is one stamped beyond
         ``limits.future_tolerance`` in the future, or older than the ``held`` input's while
-        that is fresh (out of order); each raises InvalidInput.
+        that is fresh (out of order), or malformed (``msgs.stamp_to_sec``); each raises
+        InvalidInput.
         """
         now = self.now()
         t = min(validation.stamp(name, msgs.stamp_to_sec(header.stamp), now, self.limits), now)
@@ -356,9 +358,9 @@ class MPPINode(ReasonWarnings, Node):
             try:
                 decision = self.controller.step(now, inputs)
             except Exception as exc:  # noqa: B902 - never die in the control loop; stop instead
-                self.warn('control step failed', f'control step failed: {exc}')
-                decision = Decision(True, 0.0, 0.0, Status.NO_PLAN,
-                                    f'control step failed: {exc}')
+                reason = f'control step failed: {one_line(exc)}'
+                self.warn('control step failed', reason)
+                decision = Decision(True, 0.0, 0.0, Status.NO_PLAN, reason)
             elapsed = self.now() - started
             with self.lock:
                 if decision.publish and decision.status is Status.OK:

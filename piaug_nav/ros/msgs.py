@@ -42,7 +42,13 @@ __all__ = [
 
 # ---------------------------------------------------------------- time and headers
 def stamp_to_sec(stamp: Time) -> float:
-    """Return a builtin_interfaces/Time as float seconds."""
+    """Return a builtin_interfaces/Time as float seconds; InvalidInput if nanosec >= 1e9.
+
+    Read as it stands, nanosec 4.2e9 on a stamp 4 s old made it look fresh (outside audit
+    2026-12-25).
+    """
+    if stamp.nanosec >= 1_000_000_000:
+        raise validation.InvalidInput('stamp malformed', f'nanosec {stamp.nanosec} >= 1e9')
     return stamp.sec + stamp.nanosec * 1e-9
 
 
@@ -254,13 +260,16 @@ def occupancy_grid_to_numpy(msg: OccupancyGrid,
     """Return an (H, W) int8 view of an OccupancyGrid; raise InvalidInput if a field is bad.
 
     Size (non-empty, width x height = data length, under the cell limit), resolution (finite,
-    within the limits) and origin (finite, unit planar quaternion, normalised) are checked.
+    within the limits), origin (finite, unit planar quaternion, normalised) and cell values
+    (-1 or 0..100) are checked.
     """
     h, w = msg.info.height, msg.info.width
     position, quaternion = _pose_arrays(msg.info.origin)
     quaternion = validation.costmap(w, h, len(msg.data), float(msg.info.resolution), position,
                                     quaternion, limits)
-    return GridData(np.frombuffer(msg.data, np.int8).reshape(h, w), float(msg.info.resolution),
+    cells = np.frombuffer(msg.data, np.int8).reshape(h, w)
+    validation.costmap_cells(cells)
+    return GridData(cells, float(msg.info.resolution),
                     position, quaternion, msg.header.frame_id, stamp_to_sec(msg.header.stamp))
 
 

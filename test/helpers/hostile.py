@@ -60,7 +60,7 @@ def hostile_odometry(draw, now: float, timeout: float, xy=(0.0, 0.0)) -> Odometr
               'linear': [1.0, 0.0, 0.0], 'angular': [0.0, 0.0, 0.0]}
     t, frame = now, 'odom'
     kind = draw(st.sampled_from(['nonfinite', 'quaternion', 'position', 'speed', 'angular',
-                                 'stamp', 'jump', 'frame']))
+                                 'stamp', 'jump', 'frame', 'nanosec']))
     if kind == 'nonfinite':
         name = draw(st.sampled_from(sorted(fields)))
         fields[name][draw(st.integers(0, len(fields[name]) - 1))] = draw(NONFINITE)
@@ -79,9 +79,13 @@ def hostile_odometry(draw, now: float, timeout: float, xy=(0.0, 0.0)) -> Odometr
         t = draw(bad_stamp(now, timeout))
     elif kind == 'jump':
         fields['position'][0] += draw(SIGN) * draw(st.floats(2e3, 5e4))  # > 5 m + 40 m/s * 30 s
-    else:
+    elif kind == 'frame':
         frame = draw(st.text(min_size=1, max_size=12).filter(lambda s: s != 'odom'))  # '' = odom
-    return odometry(t, frame=frame, **fields)
+    msg = odometry(t, frame=frame, **fields)
+    if kind == 'nanosec':  # malformed: read as seconds, an old stamp would look fresh
+        msg.header.stamp.sec = int(max(0.0, now - timeout - 4.0))
+        msg.header.stamp.nanosec = draw(st.integers(1_000_000_000, 2 ** 32 - 1))
+    return msg
 
 
 @st.composite
@@ -112,7 +116,7 @@ def costmap(t: float, cells=None, resolution=0.5, origin=(-50.0, -50.0, 0.0),
 def hostile_costmap(draw, now: float, timeout: float) -> OccupancyGrid:
     """Draw a costmap that must be rejected (or be stale) for the mppi_node."""
     kind = draw(st.sampled_from(['resolution', 'origin', 'orientation', 'size', 'empty',
-                                 'frame', 'stamp']))
+                                 'frame', 'stamp', 'cells']))
     args = {}
     t = now
     if kind == 'resolution':
@@ -136,6 +140,11 @@ def hostile_costmap(draw, now: float, timeout: float) -> OccupancyGrid:
         args.update(cells=np.zeros((0, 0), np.int8))
     elif kind == 'frame':
         args['frame'] = draw(st.text(max_size=12).filter(lambda s: s != 'odom'))
+    elif kind == 'cells':  # OccupancyGrid holds -1 (unknown) and 0..100 only
+        cells = np.zeros((200, 200), np.int8)
+        cells[draw(st.integers(0, 199)), draw(st.integers(0, 199))] = draw(
+            st.one_of(st.integers(-128, -2), st.integers(101, 127)))
+        args['cells'] = cells
     else:
         t = draw(bad_stamp(now, timeout))
     return costmap(t, **args)

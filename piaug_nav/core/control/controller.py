@@ -22,7 +22,7 @@ from piaug_nav.core.control.mission import Mission
 from piaug_nav.core.control.mppi import Observation, Plan, Validation
 from piaug_nav.core.data.conventions import ConventionsConfig
 from piaug_nav.core.dynamics.contract import IMAGE_SHAPE, MAPS_SHAPE
-from piaug_nav.core.errors import UserError
+from piaug_nav.core.errors import one_line, UserError
 from piaug_nav.core.validation import InputLimits
 
 
@@ -284,8 +284,8 @@ class Controller:
         obs = Observation(x.state, _or_zeros(x.image, IMAGE_SHAPE), _or_zeros(x.maps, MAPS_SHAPE))
         try:
             plan = self.mppi.command(obs, scene)
-        except RuntimeError as exc:  # a model that fails at run time must not kill the node
-            return self._stop(Status.NO_PLAN, f'solve failed: {str(exc).splitlines()[0]}')
+        except (RuntimeError, torch.jit.Error) as exc:  # a model failing at run time: stop
+            return self._stop(Status.NO_PLAN, f'solve failed: {one_line(exc)}')
         if plan.validation is not Validation.OK:
             return self._stop(Status.NO_PLAN, f'plan failed validation: '
                               f'{plan.validation.name.lower()}', plan)

@@ -485,7 +485,7 @@ class FusedMPPI(MPPI):
         if self.keep_samples > 0:  # the few published rollouts, from the model file itself
             best = torch.argsort(costs)[:self.keep_samples]
             chosen = actions.permute(2, 0, 1).index_select(0, best)
-            samples = self.model.rollout(context[:1], state[:1], chosen)
+            samples = self.rollout(context[:1], state[:1], chosen)
         return costs, breakdown, samples
 
 

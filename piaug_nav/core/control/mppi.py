@@ -138,8 +138,7 @@ class MPPI:
             for attempt in range(self.cfg.retry_limit + 1):
                 costs, breakdown, samples = self._optimize(context, state, scene)
                 with record_function('mppi.plan_and_validate'):
-                    plan_states = self.model.rollout(context[:1], state[:1],
-                                                     self.nominal[None])[0]
+                    plan_states = self.rollout(context[:1], state[:1], self.nominal[None])[0]
                     validation = self.validate(plan_states, self.nominal, scene)
                 if validation is Validation.OK:
                     break
@@ -153,6 +152,23 @@ class MPPI:
                     *(samples if samples is not None else (None, None)))
         self._shift(action)
         return plan
+
+    def rollout(self, context: Tensor, state: Tensor, actions: Tensor) -> Tensor:
+        """Return the model file's rollout of ``actions`` (B, T, 2): (B, T, 16), or raise.
+
+        Checked on every call, not only when the file is loaded: a rollout of fewer steps
+        than asked would shorten the plan and its lethal check without a word (outside audit
+        2026-12-25: a file that passed the load-time probe returned 5 of 20 steps and drove
+        on towards a wall).
+        """
+        states = self.model.rollout(context, state, actions)
+        want = (actions.shape[0], actions.shape[1], 16)
+        if not isinstance(states, Tensor) or tuple(states.shape) != want \
+                or states.dtype != torch.float32:
+            got = (f'{tuple(states.shape)} {states.dtype}' if isinstance(states, Tensor)
+                   else type(states).__name__)
+            raise RuntimeError(f"the model's rollout gave {got}, not {want} float32")
+        return states
 
     def _encode(self, obs: Observation):
         """Return (state (B, 16), context (B, Z)): B = 1 with NN_OPT, else B = K copies."""
@@ -168,7 +184,7 @@ class MPPI:
             with record_function('mppi.sample'):
                 actions, eps = self._sample()
             with record_function('mppi.rollout'):
-                states = self.model.rollout(context, state, actions)  # (K, T, 16)
+                states = self.rollout(context, state, actions)  # (K, T, 16)
             breakdown: Dict[str, Tensor] = {}
             costs = critics.evaluate(critics.Rollout(states, actions, self.prev_action), scene,
                                      self.costs, breakdown)

@@ -16,7 +16,7 @@ from typing import Dict, Iterator, List, NamedTuple, Optional, Tuple
 import numpy as np
 import yaml
 
-from piaug_nav.core.errors import UserError
+from piaug_nav.core.errors import one_line, UserError
 from piaug_nav.core.pointcloud import cloud_columns
 
 _IMAGE_CHANNELS = {'rgb8': (0, 1, 2), 'bgr8': (2, 1, 0), 'rgba8': (0, 1, 2),
@@ -157,12 +157,6 @@ def _tolerant_reader():
             self.broken = sorted(set(self.broken))
 
     return TolerantReader
-
-
-def one_line(exc: BaseException) -> str:
-    """Return the first line of an exception message (its type name if it has none)."""
-    text = str(exc).strip().splitlines()
-    return text[0] if text and text[0] else type(exc).__name__
 
 
 class Selection(NamedTuple):
