@@ -40,7 +40,8 @@ TOPICS = {'odometry': (Odometry, 'odometry/filtered_odom'),
 
 
 def stamp_of(msg) -> float:
-    return msgs.stamp_to_sec(msg.header.stamp)
+    """Return the stamp as written, malformed ones too (nanosec >= 1e9: the nodes refuse it)."""
+    return msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
 
 
 class MppiEnv:
@@ -117,6 +118,13 @@ class MppiEnv:
         since = time.time()  # the bound counts from a valid message of the feed itself
         assert self.client.spin_until(lambda: self.last.get(topic, 0.0) > since, 20.0)
         self.feeding.discard(topic)
+        try:
+            self._starved(topic, messages, drawn)
+        finally:  # a failed check must not leave the feed off for the next example
+            self.feeding.add(topic)
+        self.wait_ok()
+
+    def _starved(self, topic: str, messages: List, drawn: float) -> None:
         bound = self.last[topic] + TIMEOUTS[topic] + PERIOD + ARRIVAL_SLACK.get(topic, 0.0)
         first_cmd, first_status = len(self.cmds), len(self.statuses)
 
@@ -132,8 +140,6 @@ class MppiEnv:
         states = {s.status for s in self.statuses[first_status:] if stamp_of(s) > bound}
         assert MPPIStatus.OK not in states, self.tail()
         self.check_commands(first_cmd)
-        self.feeding.add(topic)
-        self.wait_ok()
 
     def send_until(self, topic: str, messages: List, drawn: float, done: Callable[[], bool],
                    limit: float = 20.0) -> None:

@@ -32,10 +32,15 @@ def stamp(t: float):
 @st.composite
 def bad_stamp(draw, now: float, timeout: float) -> float:
     """Draw a stamp older than ``timeout`` (1970 included) or beyond the future tolerance."""
+    # Every bound below is a constant: a bound that moved with the wall clock made hypothesis
+    # replay a drawn case differently ("FlakyStrategyDefinition") and hid the first failure.
     old = draw(st.booleans())
     if old:
-        return draw(st.sampled_from([0.0, max(0.0, now - timeout - 0.3),
-                                     draw(st.floats(0.0, max(0.0, now - timeout - 0.3)))]))
+        which = draw(st.sampled_from(['1970', 'just stale', 'any age']))
+        age = {'1970': now, 'just stale': timeout + 0.3}.get(which)
+        if age is None:
+            age = draw(st.floats(timeout + 0.3, 2.0e9))
+        return max(0.0, now - age)
     return now + draw(st.floats(LIMITS.future_tolerance + 0.5, 1e9))
 
 
