@@ -250,3 +250,26 @@ def test_stamps_running_backwards_or_shared_are_named():
     same = stamp_disorder(np.array([0, 1, 1, 2]) * ns, np.array([[0.0], [1.0], [1.0], [2.0]]))
     assert same == ''  # a duplicated message is harmless
     assert stamp_disorder(np.arange(5) * ns, np.arange(5.0)[:, None]) == ''
+
+
+def test_a_chunk_that_runs_past_the_end_of_the_file_is_said_to_be_corrupt(tiny, tmp_path):
+    """A bare AssertionError or struct error from rosbags is said to be a corrupt bag."""
+    from piaug_nav.core.data import bagread
+    import struct
+    raw = bytearray((tiny / 'tiny.bag').read_bytes())
+    pos = 13  # after the '#ROSBAG V2.0\n' magic: records of header_len, header, data_len, data
+    while pos < len(raw):
+        (header_len,) = struct.unpack_from('<I', raw, pos)
+        header = bytes(raw[pos + 4:pos + 4 + header_len])
+        (data_len,) = struct.unpack_from('<I', raw, pos + 4 + header_len)
+        if b'op=\x05' in header:  # the first chunk record: its data now runs past the end
+            struct.pack_into('<I', raw, pos + 4 + header_len, data_len + 10_000_000)
+            break
+        pos += 8 + header_len + data_len
+    else:
+        pytest.fail('no chunk in the tiny bag')
+    (tmp_path / 'long_chunk.bag').write_bytes(bytes(raw))
+    with pytest.raises(bagread.BagError) as info:
+        reader = bagread.open_bag(tmp_path / 'long_chunk.bag')
+        list(bagread.messages(reader, list(reader.connections)))
+    assert 'corrupt or truncated' in str(info.value) and 'AssertionError' not in str(info.value)

@@ -36,6 +36,20 @@ def test_points_outside_are_ignored_and_updates_accumulate():
     assert s.count[0, 0] == 2 and s.mean[0, 0] == 2.0 and s.std[0, 0] == 1.0
 
 
+def test_non_finite_and_huge_points_are_outside_on_every_platform():
+    """Cast to int64 a NaN is 0 on ARM (a cell) and 1e30 is INT64_MIN on x86, with a warning."""
+    import warnings
+    grid = _grid()
+    pts = np.array([[np.nan, 0.1, 1.0], [0.1, np.inf, 1.0], [1e30, 0.1, 1.0],
+                    [-1e30, -1e30, 1.0], [0.1, 0.1, 2.0]])
+    with warnings.catch_warnings():
+        warnings.simplefilter('error')  # no "invalid value encountered in cast"
+        _, inside = grid.cell_index(pts[:, :2])
+        assert inside.tolist() == [False, False, False, False, True]
+        assert grid.update(pts) == 1
+    assert grid.stats().count[0, 0] == 1 and grid.stats().count.sum() == 1
+
+
 def test_rolling_keeps_cells_at_their_world_position():
     grid = _grid(size=4.0, resolution=1.0, recentre_distance=0.5)
     grid.update(np.array([[0.5, 0.5, 1.0], [3.5, 2.5, 2.0]]))

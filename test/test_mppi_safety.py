@@ -94,6 +94,30 @@ def test_a_signal_during_a_callback_lets_it_end_then_stops(tmp_path):
         assert 'Traceback' not in out
 
 
+def test_the_watchdog_stops_the_vehicle_while_a_callback_holds_the_executor(tmp_path):
+    """The executor busy in one callback (3 s here) also holds the watchdog's timer.
+
+    Outside audit 2026-12-25: a 45 MB local map held it 0.8-1.0 s with throttle 0.84 in force.
+    The watchdog's thread sees the odometry go stale (none is read meanwhile) and stops the
+    vehicle before the callback ends.
+    """
+    with _in_slow_callback(tmp_path, 3) as env:
+        first = len(env.cmds)
+        assert env.client.spin_until(
+            lambda: any(c.twist.linear.x == 0.0 for c in env.cmds[first:])
+            or 'slow steering callback ended' in env.node.output(), 15), env.tail()
+        assert 'slow steering callback ended' not in env.node.output(), \
+            'no stop while the callback held the executor'
+        env.more_statuses(1)
+        held = [s for s in env.statuses if 'odometry' in s.reason
+                and s.status == MPPIStatus.STALE_INPUT]
+        assert held, [s.reason for s in env.statuses[-5:]]
+        assert env.client.spin_until(
+            lambda: 'slow steering callback ended' in env.node.output(), 15), env.tail()
+        env.wait_ok()
+        env.check_commands()
+
+
 def test_a_second_signal_ends_a_callback_that_does_not_return_and_still_stops(tmp_path):
     """Ctrl-C twice: a callback that hangs (60 s here) does not keep the node from stopping."""
     with _in_slow_callback(tmp_path, 60) as env:

@@ -149,6 +149,13 @@ class MPPINode(ReasonWarnings, Node):
         self.diagnostics = diagnostics.attach(self, [topics.odometry] + (  # /diagnostics, 1 Hz
             [topics.costmap] if self.cfg.require_costmap else []) + (
             [topics.steering] if self.cfg.require_steering else []))
+        # The watchdog's timer runs on the executor, so a callback that holds the executor
+        # (converting a 45 MB local map took 0.8-1.0 s, with throttle 0.84 in force: outside
+        # audit 2026-12-25) holds it too. A thread apart from the executor runs the same check
+        # whenever the timer has not run for two periods of wall time.
+        self.watchdog_ran = time.monotonic()
+        threading.Thread(target=self.watch_the_watchdog, name='mppi_watchdog',
+                         daemon=True).start()
 
     # ------------------------------------------------------------------ inputs
     def now(self) -> float:
@@ -426,8 +433,28 @@ class MPPINode(ReasonWarnings, Node):
             self.warn('other commanders', f'{others} other publisher(s) on '
                       f'{self.cmd_pub.topic_name}: another controller or teleop drives too')
 
-    @contained('watchdog')
     def on_watchdog(self) -> None:
+        """Run the check on the executor's timer, and say that the timer ran."""
+        self.watchdog_ran = time.monotonic()
+        self.check_stop()
+
+    def watch_the_watchdog(self) -> None:
+        """Run the watchdog's check from this thread while the executor holds its timer.
+
+        Under a simulated clock that stands still (lockstep waiting for this node) the check
+        finds nothing stale, so it publishes nothing then.
+        """
+        while not self.closing:
+            time.sleep(self.period)
+            if time.monotonic() - self.watchdog_ran > 2.0 * self.period and not self.closing:
+                try:
+                    self.check_stop()
+                except Exception:  # noqa: B902 - the node is going (destroyed under us)
+                    if not self.closing:
+                        raise
+
+    @contained('watchdog')
+    def check_stop(self) -> None:
         """Stop the vehicle when inputs are stale or a solve runs over budget.
 
         Publishes only when the control loop does not: the last /cmd asked for throttle, or

@@ -11,6 +11,7 @@ skipped (one warning lists them). A message's time is its header stamp when it h
 import functools
 import os
 import pathlib
+import struct
 from typing import Dict, Iterator, List, NamedTuple, Optional, Tuple
 
 import numpy as np
@@ -56,6 +57,9 @@ def open_bag(path: pathlib.Path):
     except UnicodeDecodeError:  # rosbags decoding a header of bytes that are no bag's
         raise BagError(f'cannot read {path}: not a ROS 1 bag or ROS 2 bag directory (its '
                        'header does not decode)') from None
+    except (AssertionError, struct.error):  # a record running past the end of the file
+        raise BagError(f'cannot read {path}: corrupt or truncated (a record does not fit the '
+                       'file)') from None
     except Exception as exc:  # rosbags raises its own errors, struct and OS errors
         raise BagError(f'cannot read {path}: {one_line(exc)}') from None
 

@@ -92,10 +92,16 @@ class HeightGrid:
         return {'min': np.inf, 'max': -np.inf}.get(name, 0.0)
 
     def cell_index(self, xy: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
-        """Return (flat cell index, inside mask) of (N, 2) odom-frame positions."""
-        ix = np.floor(xy[:, 0] / self.resolution).astype(np.int64) - self.corner[0]
-        iy = np.floor(xy[:, 1] / self.resolution).astype(np.int64) - self.corner[1]
-        inside = (ix >= 0) & (iy >= 0) & (ix < self.shape[1]) & (iy < self.shape[0])
+        """Return (flat cell index, inside mask) of (N, 2) odom-frame positions.
+
+        A non-finite or huge position is outside: cast to an integer it would be whatever the
+        platform makes of it (x86: INT64_MIN; a NaN is 0 on ARM, a cell of the grid).
+        """
+        cells = np.floor(np.asarray(xy[:, :2], dtype=np.float64) / self.resolution)
+        usable = (np.abs(cells) < 2.0 ** 52).all(axis=1)  # False for NaN and inf too
+        cells = np.where(usable[:, None], cells, 0.0).astype(np.int64)
+        ix, iy = cells[:, 0] - self.corner[0], cells[:, 1] - self.corner[1]
+        inside = usable & (ix >= 0) & (iy >= 0) & (ix < self.shape[1]) & (iy < self.shape[0])
         return iy * self.shape[1] + ix, inside
 
     def update(self, points: np.ndarray, colours: Optional[np.ndarray] = None,
