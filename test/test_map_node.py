@@ -124,9 +124,16 @@ def test_local_maps_from_registered_points(launch, ros_client):
     position, quaternion = tf.pose_to_arrays(np.eye(4))
     odom_pub.publish(msgs.numpy_to_odometry(msgs.OdometryData(
         70.0, position, quaternion, np.zeros(3), np.zeros(3), 'odom', 'vehicle')))
-    cloud_pub.publish(msgs.arrays_to_pointcloud2(
-        {'x': world[far, 0], 'y': world[far, 1], 'z': world[far, 2]}, header,
-        layout=msgs.VELODYNE_FIELDS[:3]))
+    columns = {'x': world[far, 0], 'y': world[far, 1], 'z': world[far, 2]}
+    # the same points in another frame are not mapped as if they were in odom
+    cloud_pub.publish(msgs.arrays_to_pointcloud2(columns, msgs.make_header(70.0, 'velodyne_1'),
+                                                 layout=msgs.VELODYNE_FIELDS[:3]))
+    assert ros_client.spin_until(
+        lambda: "not odom_frame: 'velodyne_1', odom_frame is 'odom'" in node.output(), 20.0), \
+        node.output()
+    assert not got
+    cloud_pub.publish(msgs.arrays_to_pointcloud2(columns, header,
+                                                 layout=msgs.VELODYNE_FIELDS[:3]))
     assert ros_client.spin_until(lambda: got, 20.0), node.output()
     _check_maps(got[-1], coloured=False)
     assert msgs.stamp_to_sec(got[-1].header.stamp) == 70.0

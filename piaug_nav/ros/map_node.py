@@ -29,7 +29,7 @@ from piaug_nav.core.mapping import transforms as tf
 from piaug_nav.core.mapping.odometry import Skipped
 from piaug_nav.core.mapping.pipeline import MapNodeConfig, MapPipeline
 from piaug_nav.core.rig import CameraConfig
-from piaug_nav.core.validation import reason_of, ReasonLog
+from piaug_nav.core.validation import InvalidInput, reason_of, ReasonLog
 from piaug_nav.ros import diagnostics, markers, msgs
 from piaug_nav.ros.common import (contained, LargeMessages, read_cloud, ReasonWarnings, run_node,
                                   WARN_PERIOD)
@@ -133,6 +133,10 @@ class MapNode(ReasonWarnings, Node):
     @contained('registered cloud')
     def on_registered(self, msg: PointCloud2) -> None:
         try:
+            if msg.header.frame_id != self.config.odom_frame:  # else mapped as if it were
+                raise InvalidInput(
+                    'registered cloud frame not odom_frame',
+                    f'{msg.header.frame_id!r}, odom_frame is {self.config.odom_frame!r}')
             points, _ = read_cloud(msg, self.config.limits)
         except ValueError as exc:
             self.warn('registered cloud ' + reason_of(exc),

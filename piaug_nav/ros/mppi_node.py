@@ -14,8 +14,10 @@ its time is its header stamp (or its arrival, if earlier) on the node clock. Inp
 control timer and the watchdog run on a single-threaded executor; the solve runs on a thread
 of its own (``piaug_nav.ros.worker``, which says why not rclpy's MultiThreadedExecutor): the
 watchdog publishes throttle 0 when inputs are stale or a solve overruns its budget, even
-while the solve is stuck; a late solve result is dropped. On shutdown, SIGINT/SIGTERM or a
-callback exception the node publishes throttle 0 and STOPPED with the reason.
+while the solve is stuck, and a thread of its own runs the watchdog's check whenever a
+callback holds the executor (and so the watchdog's timer); a late solve result is dropped.
+On shutdown, SIGINT/SIGTERM or a callback exception the node publishes throttle 0 and
+STOPPED with the reason.
 """
 
 import copy
