@@ -129,11 +129,11 @@ def costmap_cells(cells: np.ndarray) -> None:
 
     Below -1 was read as unknown (cost 0) and driven through; above 100 as lethal.
     """
-    bad = int(np.count_nonzero((cells < -1) | (cells > 100)))
-    if bad:
+    bad = cells[(cells < -1) | (cells > 100)]
+    if bad.size:
         raise InvalidInput('costmap cells out of range',
-                           f'{bad} cell(s) outside -1 (unknown) and 0..100, e.g. '
-                           f'{int(cells[(cells < -1) | (cells > 100)].flat[0])}')
+                           f'{bad.size} cell(s) outside -1 (unknown) and 0..100, e.g. '
+                           f'{int(bad[0])}')
 
 
 def local_maps(width: int, height: int, lengths: Tuple[int, int, int], res: float, position,

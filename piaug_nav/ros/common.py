@@ -32,7 +32,7 @@ from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import PointCloud2
 
 from piaug_nav.core import config
-from piaug_nav.core.errors import UserError
+from piaug_nav.core.errors import one_line, UserError
 from piaug_nav.core.memory import LargeMessagePolicy, ResidentRise, RSS_JUMP, SAMPLE_PERIOD
 from piaug_nav.core.validation import InputLimits, reason_of, ReasonLog
 from piaug_nav.ros import msgs
@@ -82,8 +82,9 @@ class _Signals:
 
 
 def _one_line(exc: BaseException) -> str:
+    """Return ``errors.one_line``, with rclpy's own shapes: the name after a colon, no path."""
     text = str(exc).strip().splitlines()
-    line = text[0] if text else type(exc).__name__
+    line = one_line(exc)
     if line.endswith(':') and len(text) > 1:  # rclpy's name errors: the name comes next
         line += ' ' + text[1].strip()
     return re.sub(r',? at /\S+', '', line)

@@ -450,10 +450,10 @@ class MPPINode(ReasonWarnings, Node):
             time.sleep(self.period)
             if time.monotonic() - self.watchdog_ran > 2.0 * self.period and not self.closing:
                 try:
-                    self.check_stop()
-                except Exception:  # noqa: B902 - the node is going (destroyed under us)
-                    if not self.closing:
-                        raise
+                    self.check_stop()  # contained: it logs and swallows its own errors
+                except Exception:  # noqa: B902 - e.g. its log call while the node goes
+                    if self.closing:
+                        return  # a raise would end this thread, and the watchdog with it
 
     @contained('watchdog')
     def check_stop(self) -> None:
