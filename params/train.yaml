@@ -15,7 +15,8 @@ train:
     patience: 0                 # early stopping epochs (make models passes MODELS_PATIENCE)
     select: val_position        # validation metric that picks the kept epoch
     grad_clip: 100.0
-    lambda_pi: 1.0              # weight of L_P (PINN, PIAug); Vanilla uses 0
+    lambda_pi: 1.0              # weight of L_P for PINN; Vanilla uses 0
+    lambda_pi_piaug: 0.5        # for PIAug: validation chose it over 1.0 (docs/results/eval/lambda_study_2026-12-25)
     loss_units: raw             # Eq. 2 norms in m, rad, m/s, rad/s (or normalised)
     aug_low: 2.5                # PIAug: s ~ U(2.5, 4) scales X_k's v and w (paper III-D)
     aug_high: 4.0

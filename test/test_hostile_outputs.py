@@ -118,6 +118,8 @@ def test_extract_with_no_good_bag_leaves_no_folder(tiny, tmp_path, capsys):
      '--epochs'),
     (['train', '--method', 'vanilla', '--data', 'd', '--nproc', '0'], '--nproc'),
     (['train', '--method', 'vanilla', '--data', 'd', '--patience', '-1'], '--patience'),
+    (['train', '--method', 'piaug', '--data', 'd', '--lambda-pi', '-1'], '--lambda-pi'),
+    (['train', '--method', 'pinn', '--data', 'd', '--lambda-pi', 'nan'], '--lambda-pi'),
     (['evaluate', '--data', 'd', '--models', 'm.pt', '--out', 'o', '--horizon',
       '99999999999999999999'], '--horizon'),
     (['evaluate', '--data', 'd', '--models', 'm.pt', '--out', 'o', '--stride', '-1'],

@@ -10,7 +10,7 @@ from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import PointCloud2
 
 from piaug_nav.core.replay.bag import BagError, BagSource, NS, ReplayConfig
-from piaug_nav.core.replay.player import play
+from piaug_nav.core.replay.player import play, ReplayStats
 from piaug_nav.core.sim.config import SimConfig
 from piaug_nav.ros import msgs
 
@@ -213,3 +213,29 @@ def test_loop_plays_again_until_stopped(bags):
     assert len(fake.published) == 100 and stats.loops == 2 and not stats.done
     drops = [b for a, b in zip(fake.clock, fake.clock[1:]) if b < a]
     assert drops == [source.start] * 2, 'the clock starts again with the bag'
+
+
+def test_a_read_error_part_way_still_reports_the_time_played(bags):
+    # E4 (hostile audit 2026-12-25): the summary said '... s of bag in 0.0 s' after a read
+    # error part-way, because the wall time was only taken when the bag was played out.
+    cfg = ReplayConfig(bag=str(bags['ros1']), rate=2.0, include=('/cmd',))
+    source = BagSource(cfg)
+    real = source.messages
+
+    def breaks_after_ten(skip):
+        for i, item in enumerate(real(skip)):
+            if i == 10:
+                raise BagError('chunk 3 is corrupt or truncated')
+            yield item
+    source.messages = breaks_after_ten
+    fake, stats = FakeTime(), None
+    try:
+        stats = ReplayStats(str(source.path), cfg.rate)
+        with pytest.raises(BagError, match='corrupt'):
+            play(source, cfg, fake.publish, None, now=fake.now, sleep=fake.sleep, stats=stats)
+    finally:
+        source.close()
+    # 10 messages at 20 Hz played at rate 2: the 10th due 9 * 0.025 s after the first
+    assert stats.published == 10 and not stats.done
+    assert stats.wall_seconds == pytest.approx(9 * 0.05 / 2.0)
+    assert f'in {stats.wall_seconds:.1f} s' in stats.summary()

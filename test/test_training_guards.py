@@ -84,6 +84,21 @@ def test_val_data_that_is_the_training_data_is_refused(tmp_path, data, capsys):
     assert not (tmp_path / 'k.pt').exists() and not (tmp_path / 'w').exists()
 
 
+def test_lambda_pi_flag_sets_the_weight_of_the_method_it_trains(tmp_path, data, capsys):
+    from piaug_nav.tools.commands.train import config_from_args
+    parser = cli.build_parser()
+    for method, want in (('piaug', (1.0, 0.25)), ('pinn', (0.25, 0.5))):
+        args = parser.parse_args(['train', '--method', method, '--data', str(data),
+                                  '--lambda-pi', '0.25'])
+        cfg = config_from_args(args)
+        assert (cfg.lambda_pi, cfg.lambda_pi_piaug, cfg.lambda_used) == (*want, 0.25)
+    code = cli.main(['train', '--method', 'vanilla', '--data', str(data), '--lambda-pi', '1',
+                     '--out', str(tmp_path / 'v.pt')])
+    err = capsys.readouterr().err
+    assert code == 2 and len(err.splitlines()) == 1, err
+    assert 'vanilla has no physics loss' in err and not (tmp_path / 'v.pt').exists()
+
+
 def test_a_fresh_run_does_not_overwrite_another_runs_checkpoint(tmp_path, data):
     a = _config(tmp_path, data, 'a')
     train(a, stop_after=1, show_progress=False)  # stopped after epoch 1: resumable

@@ -184,7 +184,7 @@ def test_batch_loss_labels_b_p_with_the_kbm_of_the_state_the_network_saw(method)
     b = _Batch()
     b.state, b.actions, b.targets = b.state.double(), b.actions.double(), b.targets.double()
     scales = torch.tensor([2.5, 3.0, 3.5, 4.0], dtype=torch.float64)
-    cfg = TrainConfig(method=method, network=SMALL, lambda_pi=0.5)
+    cfg = TrainConfig(method=method, network=SMALL).with_lambda(0.5)
     stats = Statistics({}, torch.ones(16, dtype=torch.float64),
                        torch.ones(5, dtype=torch.float64), 0)
     constants = torch.tensor(config.constants(), dtype=torch.float64)
@@ -201,23 +201,46 @@ def test_batch_loss_labels_b_p_with_the_kbm_of_the_state_the_network_saw(method)
     assert losses.physics_loss(predicted_p, wrong, stats.kbm_scale).item() > 1e-2
 
 
-@pytest.mark.parametrize('lambda_pi', [0.5, 0.25])
-def test_lambda_pi_weighs_a_physics_loss_that_is_not_zero(lambda_pi):
-    """Eq. 2f with L_P clearly above 0 (a network that predicts the raw state's rollout)."""
+def test_each_method_trains_with_its_own_lambda_pi():
+    cfg = TrainConfig(lambda_pi=0.7, lambda_pi_piaug=0.3)
+    assert [dataclasses.replace(cfg, method=m).lambda_used
+            for m in ('vanilla', 'pinn', 'piaug')] == [0.0, 0.7, 0.3]
+    assert TrainConfig().lambda_pi == 1.0 and TrainConfig().lambda_pi_piaug == 0.5
+    assert TrainConfig(method='pinn').with_lambda(0.2).lambda_used == 0.2
+    piaug = TrainConfig(method='piaug').with_lambda(0.2)
+    assert (piaug.lambda_used, piaug.lambda_pi) == (0.2, 1.0), "PINN's weight untouched"
+    with pytest.raises(ValueError, match='vanilla has no physics loss'):
+        TrainConfig(method='vanilla').with_lambda(0.2)
+    for bad in (-0.1, math.nan, math.inf):
+        with pytest.raises(ValueError, match='lambda_pi_piaug'):
+            TrainConfig(lambda_pi_piaug=bad)
+
+
+@pytest.mark.parametrize('method, lambda_pi', [('piaug', 0.5), ('piaug', 0.25),
+                                               ('pinn', 0.25)])
+def test_lambda_pi_weighs_a_physics_loss_that_is_not_zero(method, lambda_pi):
+    """Eq. 2f with L_P clearly above 0.
+
+    For B_P the 'network' predicts the KBM rollout of the other state (the raw one for
+    PIAug's X_AUG, an augmented one for PINN's raw X).
+    """
     config = KBMConfig()
     b = _Batch()
     b.state, b.actions, b.targets = b.state.double(), b.actions.double(), b.targets.double()
     kbm = KBMModelFile(config).double()
+    scales = torch.tensor([2.5, 3.0, 3.5, 4.0], dtype=torch.float64)
 
-    def raw_rollout(state, state_p, image, maps, actions):  # B_P ignored: L_P > 0 for PIAug
+    def other_rollout(state, state_p, image, maps, actions):
         zeros = torch.zeros(len(state), 1, dtype=torch.float64)
-        return kbm.rollout(zeros, state, actions), kbm.rollout(zeros, state, actions)
-    cfg = TrainConfig(method='piaug', network=SMALL, lambda_pi=lambda_pi)
+        other = state if method == 'piaug' else losses.augment(state, scales)
+        return kbm.rollout(zeros, state, actions), kbm.rollout(zeros, other, actions)
+    # the other method's weight is 3: a loss that used it would be far off
+    cfg = TrainConfig(method=method, network=SMALL, lambda_pi=3.0,
+                      lambda_pi_piaug=3.0).with_lambda(lambda_pi)
     stats = Statistics({}, torch.ones(16, dtype=torch.float64),
                        torch.ones(5, dtype=torch.float64), 0)
     constants = torch.tensor(config.constants(), dtype=torch.float64)
-    scales = torch.tensor([2.5, 3.0, 3.5, 4.0], dtype=torch.float64)
-    loss, l_d, l_p = batch_loss(raw_rollout, b, scales, cfg, stats, constants, config)
+    loss, l_d, l_p = batch_loss(other_rollout, b, scales, cfg, stats, constants, config)
     assert l_p.item() > 1e-2
     assert loss.item() == pytest.approx(l_d.item() + lambda_pi * l_p.item(), rel=1e-12)
 

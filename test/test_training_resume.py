@@ -55,7 +55,7 @@ def test_exported_model_follows_the_contract_and_carries_its_training(tmp_path, 
     model = load_model(tmp_path / 'piaug.pt')
     meta = model.metadata
     assert model.method == 'piaug' and model.dt == 0.1
-    assert meta['training']['lambda_pi'] == 1.0 and meta['training']['epochs'] == 2
+    assert meta['training']['lambda_pi'] == 0.5 and meta['training']['epochs'] == 2  # PIAug's
     assert meta['training']['augmentation'] == [2.5, 4.0]
     assert meta['data']['b_d_max_mean_speed'] == 3.0 and meta['data']['split'] == 'train'
     assert set(meta['metrics']) >= {'val_position', 'val_l_d', 'train_l_p', 'samples_per_s'}

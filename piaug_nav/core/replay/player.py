@@ -102,12 +102,24 @@ def play(source: BagSource, cfg: ReplayConfig, publish: Publish,
         if skip is None or plan.out not in skip:
             stats.topics.setdefault(plan.out, TopicStats())
     wall_start = now()
+    try:
+        done = _play(source, cfg, publish, publish_clock, should_stop, now, sleep, skip,
+                     stats, on_progress, warn)
+    except BaseException:  # a read error part-way (BagError) still says how long it played
+        _finish(stats, wall_start, now, False)
+        raise
+    return _finish(stats, wall_start, now, done)
+
+
+def _play(source, cfg, publish, publish_clock, should_stop, now, sleep, skip, stats,
+          on_progress, warn) -> bool:
+    """Run the loop of ``play``; return True when the bag (every loop asked) was played out."""
     clock_step = int(round(cfg.clock_period * NS))
     while True:
         w0, last_clock = now(), None
         for plan, t, data in source.messages(skip):
             if should_stop():
-                return _finish(stats, wall_start, now, False)
+                return False
             due = w0 + (t - source.start) / NS / cfg.rate
             if publish_clock is not None:
                 last_clock = _wait(due, t, last_clock, clock_step, source.start, w0, cfg.rate,
@@ -140,7 +152,7 @@ def play(source: BagSource, cfg: ReplayConfig, publish: Publish,
         if not cfg.loop or should_stop():
             break
         stats.loops += 1
-    return _finish(stats, wall_start, now, True)
+    return True
 
 
 def _finish(stats: ReplayStats, wall_start: float, now, done: bool) -> ReplayStats:

@@ -1,9 +1,11 @@
 """Training and KBM-fit configurations (nodes ``train``, ``fit_kbm`` of params/train.yaml).
 
-``lambda_pi`` weighs the physics loss of PINN and PIAug (Eq. 2f); Vanilla never computes it
-(lambda_PI = 0). B_D is every training sequence whose mean |v| is at most ``max_speed``
-(paper V-A: the low-speed domain); B_P is the same mini-batch raw (PINN) or with X_k's linear
-and angular velocities scaled by s ~ U(aug_low, aug_high) per sequence (PIAug, III-D).
+``lambda_pi`` weighs the physics loss of PINN, ``lambda_pi_piaug`` that of PIAug (Eq. 2f;
+0.5, chosen on the held-out validation worlds: docs/results/eval/lambda_study_2026-12-25/);
+Vanilla never computes it (lambda_PI = 0). B_D is every training sequence whose mean |v| is
+at most ``max_speed`` (paper V-A: the low-speed domain); B_P is the same mini-batch raw
+(PINN) or with X_k's linear and angular velocities scaled by s ~ U(aug_low, aug_high) per
+sequence (PIAug, III-D).
 """
 
 import dataclasses
@@ -47,7 +49,8 @@ class TrainConfig:
     patience: int = 0
     select: str = 'val_position'  # validation metric that picks the epoch (mean over T)
     grad_clip: float = 100.0  # max gradient norm (TartanDrive: 100); 0 = off
-    lambda_pi: float = 1.0  # weight of L_P for pinn and piaug
+    lambda_pi: float = 1.0  # weight of L_P for pinn
+    lambda_pi_piaug: float = 0.5  # weight of L_P for piaug (validation: 0.131 m vs 0.140 at 1)
     # Squared norms of Eq. 2d, 2e in physical units (raw: m, rad, m/s, rad/s, as the paper
     # writes them) or per dimension divided by the spread of the ground truth over the
     # horizon in the training data (normalised).
@@ -69,8 +72,11 @@ class TrainConfig:
         if min(self.horizon, self.batch_size, self.epochs, self.train_stride,
                self.val_stride, self.stat_windows) < 1:
             raise ValueError('horizon, batch_size, epochs, strides and stat_windows must be >= 1')
-        if self.lr <= 0 or self.min_lr < 0 or self.lambda_pi < 0 or self.grad_clip < 0:
-            raise ValueError('lr > 0 and min_lr, lambda_pi, grad_clip >= 0 required')
+        if self.lr <= 0 or self.min_lr < 0 or self.grad_clip < 0 \
+                or not self.lambda_pi >= 0 or not self.lambda_pi_piaug >= 0 \
+                or not math.isfinite(self.lambda_pi + self.lambda_pi_piaug):
+            raise ValueError('lr > 0 and min_lr, lambda_pi, lambda_pi_piaug, grad_clip >= 0 '
+                             'required (lambdas finite)')
         if not 0 < self.aug_low <= self.aug_high:
             raise ValueError('need 0 < aug_low <= aug_high')
         if self.loss_units not in LOSS_UNITS:
@@ -90,7 +96,14 @@ class TrainConfig:
     @property
     def lambda_used(self) -> float:
         """Return lambda_PI of Eq. 2f for this method (0 for Vanilla)."""
-        return 0.0 if self.method == 'vanilla' else self.lambda_pi
+        return {'vanilla': 0.0, 'pinn': self.lambda_pi}.get(self.method, self.lambda_pi_piaug)
+
+    def with_lambda(self, value: float) -> 'TrainConfig':
+        """Return a copy whose method trains with lambda_PI = ``value`` (not Vanilla)."""
+        if self.method == 'vanilla':
+            raise ValueError('vanilla has no physics loss: lambda_PI applies to pinn and piaug')
+        name = 'lambda_pi' if self.method == 'pinn' else 'lambda_pi_piaug'
+        return dataclasses.replace(self, **{name: value})
 
 
 @dataclasses.dataclass(frozen=True)

@@ -45,6 +45,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help='train on the first M minutes of driving of --data only')
     parser.add_argument('--patience', type=argtypes.natural, default=None,
                         help='early stopping after N epochs without improvement (0 = off)')
+    parser.add_argument('--lambda-pi', type=argtypes.nonnegative, default=None,
+                        help="weight of L_P for --method (pinn, piaug; default: the config's "
+                        'lambda_pi, lambda_pi_piaug)')
     parser.add_argument('--epochs', type=epochs_type, default=0, help='override the epochs')
     parser.add_argument('--seed', type=argtypes.seed, default=None, help='override the seed')
     parser.add_argument('--checkpoint', default='', help='checkpoint path (default '
@@ -76,7 +79,8 @@ def config_from_args(args: argparse.Namespace):
     if args.seed is not None:
         changes['seed'] = args.seed
     try:
-        return dataclasses.replace(cfg, **changes)
+        cfg = dataclasses.replace(cfg, **changes)
+        return cfg if args.lambda_pi is None else cfg.with_lambda(args.lambda_pi)
     except ValueError as exc:
         raise UserError(str(exc)) from None
 
