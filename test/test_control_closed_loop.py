@@ -131,7 +131,9 @@ def test_stall_floor_is_released_after_hold_and_not_armed_while_stopped():
     assert off.stalls == 0 and off.mppi.throttle_floor == 0.0
 
 
-CANDIDATE = 'docs/results/eval/defaults_2026-12-25/models/piaug.pt'  # make models, not shipped
+# make models' PIAug at lambda_PI = 1 (not shipped): the model that circled this goal until
+# the two-segment primitives and the CC cost-to-go, so the case that guards them.
+CANDIDATE = 'docs/results/eval/defaults_2026-12-25/models/piaug.pt'
 
 
 @pytest.mark.parametrize('path', ['models/kbm.pt', 'models/piaug.pt', CANDIDATE])
@@ -139,16 +141,15 @@ def test_from_rest_beside_a_goal_behind_it_reaches_it_within_15_s(path):
     """The simulator's truth vehicle (CVT dead band, throttle delay) as the plant, from rest.
 
     The goal lies behind and to the left, 5 m away, radius 1 m. The shipped model files (and
-    the PIAug of the default-size ``make models`` run, not shipped) with the default
-    controller (turning-radius cost-to-go, constant and two-segment primitives, stall
-    watchdog, the paper's 2048 samples); PIAug sees the simulator's camera image and the
-    local maps that map_node's mapping core builds from its lidar, as in the figure-8
-    (``helpers.sim_plant``). Measured 2026-12-25 over MPPI seeds 0-7
-    (``tools/from_rest_seeds.py``): the shipped PIAug arrives in 11.2-12.0 s, the candidate
-    in 9.4-9.7 s, the KBM in 7.7-7.9 s. Before the two-segment primitives and the CC
-    cost-to-go the candidate circled the goal about 6 m from it in all 8 (never nearer than
-    the 5 m it started at, 30 s; the goal lay inside its full-lock circle) and the shipped
-    PIAug arrived in 13.7-14.7 s.
+    the PIAug of ``make models`` at lambda_PI = 1, not shipped) with the default controller
+    (turning-radius cost-to-go, constant and two-segment primitives, stall watchdog, the
+    paper's 2048 samples); PIAug sees the simulator's camera image and the local maps that
+    map_node's mapping core builds from its lidar, as in the figure-8 (``helpers.sim_plant``).
+    Measured 2026-12-25 over MPPI seeds 0-7 (``tools/from_rest_seeds.py``): the shipped PIAug
+    (lambda_PI = 0.5) arrives in 7.9-8.6 s, the lambda_PI = 1 candidate in 9.4-9.7 s, the PIAug
+    shipped before in 11.2-12.0 s, the KBM in 7.7-7.9 s. Before the two-segment primitives and
+    the CC cost-to-go the candidate circled the goal about 6 m from it in all 8 (never nearer
+    than the 5 m it started at, 30 s; the goal lay inside its full-lock circle).
     """
     from helpers.sim_plant import drive
     model = load_model(paths.share_dir() / path)
