@@ -99,6 +99,23 @@ def test_lambda_pi_flag_sets_the_weight_of_the_method_it_trains(tmp_path, data, 
     assert 'vanilla has no physics loss' in err and not (tmp_path / 'v.pt').exists()
 
 
+def test_resume_compares_the_physics_weight_the_method_uses():
+    from piaug_nav.core.config import flatten
+    from piaug_nav.core.training.config import TrainConfig
+    for method in ('vanilla', 'pinn', 'piaug'):
+        cfg = TrainConfig(method=method)
+        made = flatten(cfg)
+        # a checkpoint from before lambda_pi_piaug existed: PIAug trained at lambda_pi
+        del made['lambda_pi_piaug']
+        changed = checkpoint.changed_settings(made, cfg)
+        assert changed == (['lambda_PI: 1.0 -> 0.5'] if method == 'piaug' else []), changed
+        # the other method's weight does not block a resume; its own does
+        other = dataclasses.replace(cfg, lambda_pi=2.0, lambda_pi_piaug=3.0)
+        want = {'vanilla': [], 'pinn': ['lambda_PI: 1.0 -> 2.0'],
+                'piaug': ['lambda_PI: 0.5 -> 3.0']}[method]
+        assert checkpoint.changed_settings(flatten(cfg), other) == want
+
+
 def test_a_fresh_run_does_not_overwrite_another_runs_checkpoint(tmp_path, data):
     a = _config(tmp_path, data, 'a')
     train(a, stop_after=1, show_progress=False)  # stopped after epoch 1: resumable

@@ -33,15 +33,30 @@ def same_path(a: Any, b: Any) -> bool:
 
 
 def _comparable(config: Dict[str, Any]) -> Dict[str, Any]:
-    return {k: v for k, v in config.items() if k not in FREE}
+    """Return the settings that decide what a run computes.
+
+    The physics-loss weight as the run's method uses it (``lambda_PI``), not the weights of
+    every method: a PINN run does not read ``lambda_pi_piaug``, and a checkpoint made before
+    that setting existed trained PIAug at ``lambda_pi``.
+    """
+    out = {k: v for k, v in config.items()
+           if k not in FREE and k not in ('lambda_pi', 'lambda_pi_piaug')}
+    method = config.get('method')
+    if method == 'vanilla':
+        out['lambda_PI'] = 0.0
+    elif method == 'piaug':
+        out['lambda_PI'] = config.get('lambda_pi_piaug', config.get('lambda_pi'))
+    else:
+        out['lambda_PI'] = config.get('lambda_pi')
+    return out
 
 
 def changed_settings(made: Dict[str, Any], cfg: TrainConfig) -> List[str]:
     """Return 'name: was -> now' for every setting (``FREE`` aside) that differs."""
-    now = _comparable(flatten(cfg))
+    now, then = _comparable(flatten(cfg)), _comparable(made)
     out = []
-    for k in sorted(set(now) | set(_comparable(made))):
-        was, new = made.get(k), now.get(k)
+    for k in sorted(set(now) | set(then)):
+        was, new = then.get(k), now.get(k)
         if not (same_path(was, new) if k in PATHS else was == new):
             out.append(f'{k}: {was!r} -> {new!r}')
     return out
