@@ -229,7 +229,7 @@ def test_footprint_filter_equals_max_pool_and_the_cache_follows_the_costmap():
         cc.CostmapCost().lethal_penalty
 
 
-def _dubins_oracle(ahead, left, r, n=2_000_001):
+def _dubins_oracle(ahead, left, r, n=400_001):
     """Shortest turn-then-straight length to a body-frame goal, by search over the turn.
 
     For a left and a right turn of radius ``r`` from the origin (facing +x): the first turn
