@@ -101,14 +101,13 @@ def play(source: BagSource, cfg: ReplayConfig, publish: Publish,
     for plan in source.topics:
         if skip is None or plan.out not in skip:
             stats.topics.setdefault(plan.out, TopicStats())
-    wall_start = now()
+    wall_start, done = now(), False
     try:
         done = _play(source, cfg, publish, publish_clock, should_stop, now, sleep, skip,
                      stats, on_progress, warn)
-    except BaseException:  # a read error part-way (BagError) still says how long it played
-        _finish(stats, wall_start, now, False)
-        raise
-    return _finish(stats, wall_start, now, done)
+    finally:  # a read error part-way (BagError) still says how long it played
+        _finish(stats, wall_start, now, done)
+    return stats
 
 
 def _play(source, cfg, publish, publish_clock, should_stop, now, sleep, skip, stats,

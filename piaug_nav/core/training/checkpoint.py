@@ -11,7 +11,7 @@ from piaug_nav.core.config import flatten
 from piaug_nav.core.dynamics.network import PIAugNet
 from piaug_nav.core.errors import UserError
 from piaug_nav.core.fileio import atomic_path, same_file
-from piaug_nav.core.training.config import TrainConfig
+from piaug_nav.core.training.config import LAMBDA_FIELDS, TrainConfig
 
 
 # Settings that do not change what a run computes: threads, and patience (it only decides
@@ -40,14 +40,9 @@ def _comparable(config: Dict[str, Any]) -> Dict[str, Any]:
     that setting existed trained PIAug at ``lambda_pi``.
     """
     out = {k: v for k, v in config.items()
-           if k not in FREE and k not in ('lambda_pi', 'lambda_pi_piaug')}
-    method = config.get('method')
-    if method == 'vanilla':
-        out['lambda_PI'] = 0.0
-    elif method == 'piaug':
-        out['lambda_PI'] = config.get('lambda_pi_piaug', config.get('lambda_pi'))
-    else:
-        out['lambda_PI'] = config.get('lambda_pi')
+           if k not in FREE and k not in LAMBDA_FIELDS.values()}
+    field = LAMBDA_FIELDS.get(config.get('method'))
+    out['lambda_PI'] = config.get(field, config.get('lambda_pi')) if field else 0.0
     return out
 
 

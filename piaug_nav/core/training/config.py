@@ -16,6 +16,8 @@ from piaug_nav.core.dynamics.kbm import CONSTANT_NAMES, KBMConfig
 from piaug_nav.core.dynamics.network import NetworkConfig
 
 TRAIN_METHODS = ('vanilla', 'pinn', 'piaug')
+# The setting that holds each method's lambda_PI (Eq. 2f); Vanilla has no physics loss.
+LAMBDA_FIELDS = {'pinn': 'lambda_pi', 'piaug': 'lambda_pi_piaug'}
 LOSS_UNITS = ('raw', 'normalised')
 SELECT = ('val_position', 'val_l_d', 'val_final_position')
 # The largest seed: a run's generators are seeded with seed * 100_003 + epoch + an offset
@@ -72,9 +74,8 @@ class TrainConfig:
         if min(self.horizon, self.batch_size, self.epochs, self.train_stride,
                self.val_stride, self.stat_windows) < 1:
             raise ValueError('horizon, batch_size, epochs, strides and stat_windows must be >= 1')
-        if self.lr <= 0 or self.min_lr < 0 or self.grad_clip < 0 \
-                or not self.lambda_pi >= 0 or not self.lambda_pi_piaug >= 0 \
-                or not math.isfinite(self.lambda_pi + self.lambda_pi_piaug):
+        if self.lr <= 0 or self.min_lr < 0 or self.grad_clip < 0 or not all(
+                0 <= getattr(self, f) < math.inf for f in LAMBDA_FIELDS.values()):  # NaN too
             raise ValueError('lr > 0 and min_lr, lambda_pi, lambda_pi_piaug, grad_clip >= 0 '
                              'required (lambdas finite)')
         if not 0 < self.aug_low <= self.aug_high:
@@ -96,14 +97,14 @@ class TrainConfig:
     @property
     def lambda_used(self) -> float:
         """Return lambda_PI of Eq. 2f for this method (0 for Vanilla)."""
-        return {'vanilla': 0.0, 'pinn': self.lambda_pi}.get(self.method, self.lambda_pi_piaug)
+        field = LAMBDA_FIELDS.get(self.method)
+        return getattr(self, field) if field else 0.0
 
     def with_lambda(self, value: float) -> 'TrainConfig':
         """Return a copy whose method trains with lambda_PI = ``value`` (not Vanilla)."""
-        if self.method == 'vanilla':
+        if self.method not in LAMBDA_FIELDS:
             raise ValueError('vanilla has no physics loss: lambda_PI applies to pinn and piaug')
-        name = 'lambda_pi' if self.method == 'pinn' else 'lambda_pi_piaug'
-        return dataclasses.replace(self, **{name: value})
+        return dataclasses.replace(self, **{LAMBDA_FIELDS[self.method]: value})
 
 
 @dataclasses.dataclass(frozen=True)
