@@ -80,6 +80,22 @@ def test_hand_fused_step_gives_the_eager_plan(kbm_file, case):
     _assert_same(eager, plans)
 
 
+def test_the_stall_floor_binds_the_fused_step_as_it_binds_the_eager_one(kbm_file):
+    # Until 2026-12-25 the fused step clamped to MPPIConfig's constant limits: with the stall
+    # watchdog's floor raised, its samples fell below it, every plan failed validation
+    # (OUT_OF_BOUNDS) and the controller sent throttle 0 where it was to get moving.
+    cfg = cc.MPPIConfig(num_samples=K, horizon=T, primitives=True)
+    plans = []
+    for mppi in (MPPI(kbm_file, cfg, COSTS[0]),
+                 fused.FusedMPPI(kbm_file, cfg, COSTS[0], compiled=False)):
+        mppi.set_throttle_floor(0.4)  # no costmap: the floor's plan may not swerve
+        plans.append([mppi.command(_obs(), _scene()._replace(costmap=None)) for _ in range(3)])
+    for plan in plans[1]:
+        assert plan.validation.name == 'OK'
+        assert float(plan.actions[:, 0].min()) >= 0.4 - 1e-6
+    _assert_same(*plans)
+
+
 def test_compiled_step_gives_the_eager_plan_and_is_cached(kbm_file, monkeypatch, tmp_path):
     monkeypatch.setenv('TORCHINDUCTOR_CACHE_DIR', str(tmp_path))
     eager = _plans(MPPI(kbm_file, CONFIGS[0], COSTS[0]))

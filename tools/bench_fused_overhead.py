@@ -68,9 +68,9 @@ def main(argv=None) -> int:
         step = fused.FusedKBMStep(cfg, cc.CostConfig(), KBMConfig(), torch.device('cpu'))
         mppi = fused.FusedMPPI(_KBMStub(), cfg, cc.CostConfig(), compiled=False)
         inputs = mppi._dummy_inputs()
-        white, _, nominal, prev, x0, trig, wps, radius, count, _, lookup, grid = inputs
+        white, _, nominal, prev, x0, trig, wps, radius, count, _, lookup, grid, bounds = inputs
         body_args = (step._initial(x0, prev), torch.randn(2, args.k), nominal[0], step.first,
-                     step.kinds, trig, wps, radius, count, lookup, grid)
+                     step.kinds, trig, wps, radius, count, lookup, grid, bounds)
         body_compiled = torch.compile(step._body, fullgraph=True)
         rows.append(('per-step body', 'eager',
                      _per_call_us(lambda: step._body(*body_args), args.calls // 5)))

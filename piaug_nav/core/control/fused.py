@@ -126,13 +126,14 @@ class FusedKBMStep:
         costmap's). A package in the cache (``cache_dir``) with the same digest is loaded;
         one that cannot be loaded is removed and compiled again.
         """
-        white, _, nominal, prev, x0, trig, wps, radius, count, remaining, lookup, grid = inputs
+        white, _, nominal, prev, x0, trig, wps, radius, count, remaining, lookup, grid, \
+            bounds = inputs
         k, t_len = self.cfg.num_samples, self.cfg.horizon
         st = self._initial(x0, prev)
         body_args = (st, white.new_zeros(2, k), nominal[0], self.first, self.kinds, trig, wps,
-                     radius, count, lookup, grid)
+                     radius, count, lookup, grid, bounds)
         rows, cols = torch.export.Dim('rows', min=3), torch.export.Dim('cols', min=3)
-        body_dynamic = (tuple([None] * 9 + [{0: rows, 1: cols}, None]),)  # forward(*args)
+        body_dynamic = (tuple([None] * 9 + [{0: rows, 1: cols}, None, None]),)  # forward(*args)
         run_body, origin_body = self._package('body', _Part(self._body), body_args,
                                               body_dynamic, log)
         finish_args = (st, white.new_zeros(t_len, 2, k), nominal, self.kinds, wps, count,
@@ -189,7 +190,7 @@ class FusedKBMStep:
 
     def __call__(self, white: Tensor, filt: Tensor, nominal: Tensor, prev: Tensor, x0: Tensor,
                  trig: Tensor, wps: Tensor, radius: Tensor, count: Tensor, remaining: Tensor,
-                 lookup: Tensor, grid: Tensor):
+                 lookup: Tensor, grid: Tensor, bounds: Tensor):
         """
         Return (nominal', costs, finite, actions, breakdown) of one iteration.
 
@@ -198,9 +199,11 @@ class FusedKBMStep:
         of the pitch theta, wps (L, 2) and radius (L,) the next waypoints padded to L =
         lookahead, count () the real number of them, remaining (L,) the path length after
         each, lookup (H + 2, W + 2) the footprint cost grid (``critics.footprint_grid``),
-        grid (3,) origin x, y and 1 / resolution. Outputs: the new nominal (T, 2), costs (K,),
-        whether any cost is finite (), the sampled actions (T, 2, K) and the critics' weighted
-        costs (K,) in ``costs.critics`` order.
+        grid (3,) origin x, y and 1 / resolution, bounds (2, 2) the actions' [low, high] rows
+        of (throttle, steer) (``MPPI.low`` and ``high``: the stall watchdog's throttle floor
+        moves the low throttle at run time, so it is an input, not a constant). Outputs: the
+        new nominal (T, 2), costs (K,), whether any cost is finite (), the sampled actions
+        (T, 2, K) and the critics' weighted costs (K,) in ``costs.critics`` order.
         """
         t_len, k = self.cfg.horizon, self.cfg.num_samples
         # AR(1) noise with the marginal sigma: one (T, T) x (T, 2 K) product (MPPI._sample)
@@ -209,7 +212,7 @@ class FusedKBMStep:
         acts = []
         for t in range(t_len):
             st = self.body(st, noise[t], nominal[t], self.first if t == 0 else self.later,
-                           self.step_kinds[t], trig, wps, radius, count, lookup, grid)
+                           self.step_kinds[t], trig, wps, radius, count, lookup, grid, bounds)
             acts.append(st[5:7])
         actions = torch.stack(acts)  # (T, 2, K)
         new, total, finite, parts = self.finish(st, actions, nominal, self.kinds, wps, count,
@@ -218,11 +221,10 @@ class FusedKBMStep:
 
     def _body(self, st: Tensor, noise: Tensor, nom: Tensor, first: Tensor, kinds: Tensor,
               trig: Tensor, wps: Tensor, radius: Tensor, count: Tensor, lookup: Tensor,
-              grid: Tensor) -> Tensor:
+              grid: Tensor, bounds: Tensor) -> Tensor:
         cfg, kbm, costs = self.cfg, self.kbm, self.costs
         sig, rate = cfg.noise_sigma, cfg.max_rate
-        low = (cfg.throttle_limits[0], cfg.steer_limits[0])
-        high = (cfg.throttle_limits[1], cfg.steer_limits[1])
+        low, high = bounds[0], bounds[1]  # (throttle, steer) each
         x, y, psi, v, delta, p_thr, p_str, pursued, running, speed, du_thr, du_str, control, \
             cells, c, s = st.unbind(0)
         keep, coast, prim, prim_steer = kinds[0] > 0.5, kinds[1] > 0.5, kinds[2] > 0.5, kinds[3]
@@ -436,7 +438,11 @@ class FusedMPPI(MPPI):
                 torch.tensor([0.0, 1.0], device=dev), torch.zeros(lookahead, 2, device=dev),
                 torch.ones(lookahead, device=dev), torch.tensor(1, device=dev),
                 torch.zeros(lookahead, device=dev), lookup,
-                torch.tensor([0.0, 0.0, 1.0], device=dev))
+                torch.tensor([0.0, 0.0, 1.0], device=dev), self._bounds())
+
+    def _bounds(self) -> Tensor:
+        """Return the (2, 2) [low, high] of (throttle, steer) now (the stall floor included)."""
+        return torch.stack([self.low, self.high])
 
     def _scene_inputs(self, state: Tensor, scene: critics.Scene) -> Tuple[Tensor, ...]:
         """Return the step's state and scene inputs (x0 .. grid) from a Scene."""
@@ -470,7 +476,7 @@ class FusedMPPI(MPPI):
         if fn is None:
             return super()._optimize(context, state, scene)
         k, t = self.cfg.num_samples, self.cfg.horizon
-        inputs = self._scene_inputs(state, scene)
+        inputs = self._scene_inputs(state, scene) + (self._bounds(),)
         for _ in range(self.cfg.iterations):
             with record_function('mppi.sample'):
                 white = torch.randn(t, 2 * k, generator=self.generator, device=self.device)
