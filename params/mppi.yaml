@@ -1,6 +1,6 @@
 # mppi_node: the parameters a user changes. Every default (and its meaning) lives once in
 # piaug_nav/core/control/{controller,config}.py (ControllerConfig, MPPIConfig, CostConfig,
-# StallConfig) and piaug_nav/core/data/conventions.py (ConventionsConfig).
+# StallConfig, MissConfig) and piaug_nav/core/data/conventions.py (ConventionsConfig).
 mppi_node:
   ros__parameters:
     model_path: models/kbm.pt        # the dynamics model: models/piaug.pt swaps KBM for PIAug

@@ -1,5 +1,7 @@
 """The controller reaches a sequence of waypoints with the KBM as both model and plant."""
 
+import math
+
 from helpers.toy_model import state_at
 import numpy as np
 import pytest
@@ -129,6 +131,79 @@ def test_stall_floor_is_released_after_hold_and_not_armed_while_stopped():
     for i in range(100):
         off.step(0.1 * i, Inputs(state=state, state_time=0.1 * i))
     assert off.stalls == 0 and off.mppi.throttle_floor == 0.0
+
+
+def miss_controller(**miss):
+    """Return a controller on two goals, (10, 0) and (30, 0) of radius 1, for scripted poses."""
+    from helpers.toy_model import ToyModel
+    cfg = ControllerConfig(require_costmap=False, require_steering=False,
+                           mppi=cc.MPPIConfig(num_samples=32, horizon=5),
+                           miss=cc.MissConfig(**miss))
+    controller = Controller(ToyModel(), cfg)
+    wps = Waypoints(np.array([[10.0, 0.0, 0.0], [30.0, 0.0, 0.0]]), np.zeros(2), np.ones(2))
+    controller.set_mission(Mission(wps))
+    scenes = []
+    command = controller.mppi.command
+    controller.mppi.command = lambda obs, scene: scenes.append(scene) or command(obs, scene)
+    return controller, scenes
+
+
+def drive_past(controller, scenes, xs, y):
+    """Step through poses (x, y) for x in ``xs``; return (x, reason, speed limit) of each."""
+    out = []
+    for x in xs:
+        t = 0.1 * len(scenes)
+        d = controller.step(t, Inputs(state=state_at(float(x), y, 0.0, v=2.0), state_time=t))
+        assert d.status is Status.OK, d.reason
+        out.append((float(x), d.reason, scenes[-1].speed_limit))
+    return out
+
+
+def test_a_missed_goal_is_reported_and_with_a_factor_approached_again_slower():
+    # the default reports the miss and changes nothing else
+    controller, scenes = miss_controller()
+    there = drive_past(controller, scenes, np.arange(0.0, 20.5, 0.5), 2.0)
+    assert [x for x, reason, _ in there if reason] == [12.5]  # where, as below
+    assert there[25][1] == ('missed goal: waypoint 1 of 2 passed 2.00 m from its centre '
+                            '(radius 1.00 m) (miss 1 of it, 1 in all)')
+    assert {limit for _, _, limit in there} == {math.inf}
+    controller, scenes = miss_controller(factor=0.6, min_speed=1.5)
+    # along y = 2 past the goal (10, 0): closest 2 m at x = 10, a miss once the distance
+    # is over 2 + margin 1, i.e. |x - 10| > 2.24: at x = 12.5; nothing more while receding
+    there = drive_past(controller, scenes, np.arange(0.0, 20.5, 0.5), 2.0)
+    missed = [(x, limit) for x, reason, limit in there if reason]
+    assert [x for x, _ in missed] == [12.5]
+    assert there[-1][2] == pytest.approx(3.0)  # speed limit 5 * 0.6 from the miss on
+    assert all(limit == math.inf for x, _, limit in there if x < 12.5)
+    assert there[25][1].startswith('missed goal: waypoint 1 of 2 passed 2.00 m from its '
+                                   'centre (radius 1.00 m); speed limit 3.00 m/s')
+    # back the other way: a second approach, a second miss (x = 7.5), 3 * 0.6 = 1.8; a third
+    # goes down to min_speed 1.5, not 1.08
+    back = drive_past(controller, scenes, np.arange(20.0, -0.5, -0.5), 2.0)
+    assert [x for x, reason, _ in back if reason] == [7.5]
+    assert back[-1][2] == pytest.approx(1.8)
+    third = drive_past(controller, scenes, np.arange(0.0, 20.5, 0.5), 2.0)
+    assert third[-1][2] == pytest.approx(1.5) and controller.miss.misses == 3
+    # the goal reached: the configured speeds again, for the next goal
+    reached = drive_past(controller, scenes, [10.0, 12.0], 0.0)
+    assert controller.mission.index == 1 and reached[-1][2] == math.inf
+    # the default floor, 3 m/s, is reached at the first miss from the default limit 5
+    controller, scenes = miss_controller(factor=0.6)
+    drive_past(controller, scenes, np.arange(0.0, 20.5, 0.5), 2.0)
+    back = drive_past(controller, scenes, np.arange(20.0, -0.5, -0.5), 2.0)
+    assert controller.miss.misses == 2 and back[-1][2] == pytest.approx(3.0)
+
+
+def test_no_miss_without_an_approach_or_beyond_near_or_when_off():
+    controller, scenes = miss_controller()
+    # starting 2 m from the goal and driving away (a goal behind): never approached
+    away = drive_past(controller, scenes, np.arange(10.0, 25.0, 0.5), 2.0)
+    assert not any(reason for _, reason, _ in away) and controller.miss.misses == 0
+    controller, scenes = miss_controller(near=1.9)  # the closest approach, 2 m, is not near
+    assert not any(r for _, r, _ in drive_past(controller, scenes, np.arange(0, 20.5, 0.5), 2.0))
+    controller, scenes = miss_controller(enabled=False)
+    passed = drive_past(controller, scenes, np.arange(0.0, 20.5, 0.5), 2.0)
+    assert controller.miss.misses == 0 and {limit for _, _, limit in passed} == {math.inf}
 
 
 # make models' PIAug at lambda_PI = 1 (not shipped): the model that circled this goal until

@@ -41,6 +41,17 @@ def test_speed_cost_is_the_target_term_plus_the_limit_term_averaged_over_t():
     torch.testing.assert_close(cost, torch.tensor([0.0, 20.04, 41.44], dtype=F64))
 
 
+def test_the_scenes_speed_limit_caps_the_critics_target_and_limit():
+    cfg = cc.SpeedCost(target=5.0, target_weight=0.01, limit=5.0, limit_weight=10.0)
+    r = _rollout(_states([[[0, 0]] * 2] * 2, v=[[3.0, 3.0], [2.0, 2.0]]))
+    capped = critics.speed_cost(r, NO_SCENE._replace(speed_limit=2.0), cfg)
+    # target and limit 2: 3 m/s costs 0.01 * 1 + 10 * 1 = 10.01, 2 m/s nothing
+    torch.testing.assert_close(capped, torch.tensor([10.01, 0.0], dtype=F64))
+    assert critics.speed_targets(cfg, math.inf) == (5.0, 5.0)  # inf: the configured ones
+    assert critics.speed_targets(cfg, 7.0) == (5.0, 5.0)  # a cap above them changes nothing
+    assert critics.speed_targets(cc.SpeedCost(target=1.0, limit=5.0), 3.0) == (1.0, 3.0)
+
+
 def test_smoothness_cost_counts_the_step_from_the_last_command():
     cfg = cc.SmoothnessCost(throttle=2.0, steer=3.0)
     actions = [[[0.2, 0.0], [0.5, -0.4], [0.5, 0.2]]]

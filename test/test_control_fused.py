@@ -80,6 +80,16 @@ def test_hand_fused_step_gives_the_eager_plan(kbm_file, case):
     _assert_same(eager, plans)
 
 
+def test_a_speed_limit_of_the_scene_binds_the_fused_step_as_it_binds_the_eager_one(kbm_file):
+    scene = _scene()._replace(speed_limit=1.0)  # the missed-goal watchdog's cap
+    plans = [[mppi.command(_obs(), scene) for _ in range(3)]
+             for mppi in (MPPI(kbm_file, CONFIGS[0], COSTS[0]),
+                          fused.FusedMPPI(kbm_file, CONFIGS[0], COSTS[0], compiled=False))]
+    free = MPPI(kbm_file, CONFIGS[0], COSTS[0]).command(_obs(), _scene())
+    assert plans[1][0].breakdown['speed'] > 2 * free.breakdown['speed']  # 2 m/s over 1 costs
+    _assert_same(*plans)
+
+
 def test_the_stall_floor_binds_the_fused_step_as_it_binds_the_eager_one(kbm_file):
     # Until 2026-12-25 the fused step clamped to MPPIConfig's constant limits: with the stall
     # watchdog's floor raised, its samples fell below it, every plan failed validation

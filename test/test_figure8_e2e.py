@@ -41,6 +41,7 @@ def test_ran_in_lockstep_through_the_whole_graph(run):
     statuses = f8.status_counts(r.run_dir)
     assert statuses.get('OK', 0) > 20 and statuses.get('DONE', 0) > 0, statuses
     assert statuses['stalls'] == 0 and r.metrics.stand_stills == 0  # monitor's column
+    assert statuses['misses'] == 0  # the monitor's column 'missed': 4 m goals, none passed
     for name in ('sim_node', 'costmap_node', 'map_node', 'mppi_node', 'monitor_node'):
         assert (r.run_dir / 'logs' / f'{name}.log').is_file()
     assert set(r.info['cpu_seconds']) >= {'sim_node', 'costmap_node', 'map_node', 'mppi_node'}

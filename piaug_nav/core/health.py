@@ -65,15 +65,15 @@ def drop_kind(text: str) -> str:
 def controller_level(status: str, reason: str) -> int:
     """Return the diagnostic level of a controller status (piaug_msgs/MPPIStatus names).
 
-    OK and DONE are OK; STOPPED (a human intervention), waiting for a first input and a stall
-    are WARN; an input gone stale after it arrived and NO_PLAN are ERROR (no command moves
-    the vehicle).
+    OK and DONE are OK; STOPPED (a human intervention), waiting for a first input, a stall
+    and a missed goal are WARN; an input gone stale after it arrived and NO_PLAN are ERROR
+    (no command moves the vehicle).
     """
     if status == 'NO_PLAN':
         return ERROR
     if status == 'STALE_INPUT':
         return WARN if reason.startswith('waiting for') else ERROR
-    if status == 'STOPPED' or 'stall' in reason.lower():
+    if status == 'STOPPED' or 'stall' in reason.lower() or 'missed goal' in reason.lower():
         return WARN
     return OK
 

@@ -19,7 +19,8 @@ import numpy as np
 VALUE_FIELDS = {  # type -> names of the columns of k__values
     'geometry_msgs/msg/TwistStamped': ('throttle', 'steer'),
     'piaug_msgs/msg/MPPIStatus': ('status', 'solve_time_ms', 'waypoint_index', 'throttle',
-                                  'steer', 'waypoint_distance', 'encode_time_ms', 'stalled'),
+                                  'steer', 'waypoint_distance', 'encode_time_ms', 'stalled',
+                                  'missed'),
     'nav_msgs/msg/Odometry': ('x', 'y', 'z', 'qx', 'qy', 'qz', 'qw', 'vx', 'vy', 'vz'),
 }
 PATH_TYPE = 'nav_msgs/msg/Path'

@@ -22,7 +22,7 @@ from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 
 from piaug_nav.core import records as rec
-from piaug_nav.core.control import STALL_REASON
+from piaug_nav.core.control import MISS_REASON, STALL_REASON
 from piaug_nav.core.fileio import atomic_path, write_text_atomic
 from piaug_nav.ros import diagnostics
 from piaug_nav.ros.common import message_class, raw_stamp, run_node
@@ -49,7 +49,7 @@ def _values(msgtype: str, msg) -> List[float]:
     if msgtype == 'piaug_msgs/msg/MPPIStatus':
         return [msg.status, msg.solve_time_ms, msg.waypoint_index, msg.throttle, msg.steer,
                 msg.waypoint_distance, msg.encode_time_ms,
-                float(msg.reason.startswith(STALL_REASON))]
+                float(msg.reason.startswith(STALL_REASON)), float(MISS_REASON in msg.reason)]
     p, q, v = msg.pose.pose.position, msg.pose.pose.orientation, msg.twist.twist.linear
     return [p.x, p.y, p.z, q.x, q.y, q.z, q.w, v.x, v.y, v.z]
 

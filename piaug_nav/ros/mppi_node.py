@@ -41,7 +41,7 @@ from std_msgs.msg import Bool, Float32, Header
 import torch
 
 from piaug_nav.core import paths, validation
-from piaug_nav.core.control import STALL_REASON
+from piaug_nav.core.control import MISS_REASON, STALL_REASON
 from piaug_nav.core.control.clock_repeat import ClockRepeats, Repeat
 from piaug_nav.core.control.controller import (Controller, ControllerConfig, Decision, Inputs,
                                                over_limit, pick_device, Status)
@@ -521,8 +521,8 @@ class MPPINode(ReasonWarnings, Node):
         if d.status not in (Status.OK, Status.DONE):
             self.warn(f'status {d.status.name} {d.reason.split(":")[0]}',
                       f'{d.status.name}: {d.reason}')
-        elif d.reason.startswith(STALL_REASON):  # counted as 'stalled', not as 'OK'
-            self.warn(f'status {d.status.name} {STALL_REASON}', d.reason)
+        elif d.reason.startswith((STALL_REASON, MISS_REASON)):  # counted, not as 'OK'
+            self.warn(f'status {d.status.name} {d.reason.split(":")[0]}', d.reason)
         status = self._status(d, stamp, throttle if d.publish else 0.0,
                               steer if d.publish else 0.0)
         self.status_pub.publish(status)

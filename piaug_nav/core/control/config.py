@@ -261,6 +261,37 @@ class StallConfig:
 
 
 @dataclasses.dataclass(frozen=True)
+class MissConfig:
+    """Missed-goal watchdog: a goal passed outside its circle is reported (or slowed for).
+
+    The pursued goal is missed when the vehicle's distance to it had a minimum outside its
+    radius but within ``near`` m and has since grown by more than ``margin`` m: the
+    vehicle went by, or circles it (the failed 1 m figure-8 runs of PIAug orbit a goal at
+    4-5 m/s: the plans entered the circle, the vehicle, turning wider than predicted, did
+    not). Each miss is reported (status OK, reason ``missed goal: ...``). With ``factor`` <
+    1 each miss also multiplies the speed critic's limit (and its target, kept at or below
+    it) by ``factor``, down to ``min_speed`` m/s, until that goal is reached (a slower
+    approach turns tighter). Off by default (``factor`` 1): in its closed-loop trial
+    (factor 0.6, floor 3 m/s, docs/results/figure8.md) the shipped PIAug reached 1 of 3 on
+    the 1 m figure-8's seeds 9-11 with it as without it; slowed, it crept at the CVT's
+    engagement instead (with a 1.5 m/s floor, until the stall watchdog lifted its throttle).
+    """
+
+    enabled: bool = True
+    near: float = 5.0  # m
+    margin: float = 1.0  # m
+    factor: float = 1.0  # 1 = report only
+    min_speed: float = 3.0  # m/s: the top of the low-speed training domain (paper V-A)
+
+    def __post_init__(self) -> None:
+        if not (self.near > 0 and self.margin > 0 and self.min_speed > 0
+                and 0 < self.factor <= 1):
+            raise ValueError('miss near, margin and min_speed must be positive and factor in '
+                             f'(0, 1], got {self.near}, {self.margin}, {self.min_speed}, '
+                             f'{self.factor}')
+
+
+@dataclasses.dataclass(frozen=True)
 class TopicsConfig:
     """Topic names of mppi_node (relative; TartanDrive names by default; ``-r`` remaps too)."""
 

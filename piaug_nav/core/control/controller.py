@@ -3,7 +3,8 @@
 It owns the watchdogs and the mission, asks MPPI for a plan only when every required input is
 fresh, and turns every failure into throttle 0 with a status saying why (DESIGN.md
 reliability rules). ``Status`` values equal piaug_msgs/MPPIStatus's constants. A stall
-(``cc.StallConfig``) is reported as status OK with a reason starting ``STALL_REASON``.
+(``cc.StallConfig``) is reported as status OK with a reason starting ``STALL_REASON``, a
+missed goal (``cc.MissConfig``) as status OK with a reason starting ``MISS_REASON``.
 """
 
 import dataclasses
@@ -15,10 +16,10 @@ from typing import Callable, Optional
 import torch
 from torch import Tensor
 
-from piaug_nav.core.control import config as cc, STALL_REASON
+from piaug_nav.core.control import config as cc, MISS_REASON, STALL_REASON
 from piaug_nav.core.control.critics import CostGrid, Scene
 from piaug_nav.core.control.fused import make_mppi
-from piaug_nav.core.control.mission import Mission
+from piaug_nav.core.control.mission import Mission, MissWatch
 from piaug_nav.core.control.mppi import Observation, Plan, Validation
 from piaug_nav.core.data.conventions import ConventionsConfig
 from piaug_nav.core.dynamics.contract import IMAGE_SHAPE, MAPS_SHAPE
@@ -100,6 +101,7 @@ class ControllerConfig:
     costs: cc.CostConfig = cc.CostConfig()
     validation: cc.ValidationConfig = cc.ValidationConfig()
     stall: cc.StallConfig = cc.StallConfig()
+    miss: cc.MissConfig = cc.MissConfig()
     # What the inputs must satisfy to be used (piaug_nav.core.validation; ROS names limits.*).
     limits: InputLimits = InputLimits()
     # Seconds a solve may take on the node clock (wall time on the vehicle; under
@@ -177,12 +179,26 @@ class Controller:
         self._still_throttle = 0.0  # largest throttle sent while standing still
         self._floor_since: Optional[float] = None  # throttle floor held since (last stall)
         self._floor_index = -1  # pursued waypoint when the floor was raised
+        self.miss = MissWatch(cfg.miss, cfg.costs.speed.limit)  # missed-goal watchdog
 
     def set_mission(self, mission: Mission) -> None:
         """Start (or restart) a mission from its first waypoint."""
         self.mission = mission
         self.mppi.reset()
         self.stalls, self._still_since, self._floor_since = 0, None, None
+        self.miss = MissWatch(self.cfg.miss, self.cfg.costs.speed.limit)
+
+    def _watch_miss(self, xy) -> str:
+        """Update the missed-goal watchdog; return the reason of a new miss."""
+        watch, index = self.miss, self.mission.index
+        if not self.cfg.miss.enabled or not watch.update(index, self.mission.distance(xy)):
+            return ''
+        slower = (f'; speed limit {watch.speed_limit:.2f} m/s until it is reached'
+                  if watch.speed_limit < math.inf else '')
+        return (f'{MISS_REASON}: waypoint {index + 1} of {len(self.mission.positions)} '
+                f'passed {watch.closest:.2f} m from its centre (radius '
+                f'{self.mission.radius[index]:.2f} m){slower} (miss {watch.goal_misses} of '
+                f'it, {watch.misses} in all)')
 
     def _watch_stall(self, now: float, state: Tensor) -> str:
         """Update the stall watchdog before a solve; return the reason of a new stall."""
@@ -273,14 +289,16 @@ class Controller:
         self.mission.update(x.state[:2].numpy())
         if self.mission.done:
             return self._stop(Status.DONE, 'last waypoint reached')
-        return self._solve(x, self._watch_stall(now, x.state))
+        stall = self._watch_stall(now, x.state)
+        missed = self._watch_miss(x.state[:2].numpy())
+        return self._solve(x, ' and '.join(r for r in (stall, missed) if r))
 
-    def _solve(self, x: Inputs, stall: str = '') -> Decision:
+    def _solve(self, x: Inputs, note: str = '') -> Decision:
         waypoints = self.cfg.costs.waypoints
         wps, radius = self.mission.upcoming(waypoints.lookahead)
         scene = Scene(torch.as_tensor(wps, dtype=torch.float32),  # reach_fraction of each radius
                       torch.as_tensor(radius * waypoints.reach_fraction, dtype=torch.float32),
-                      x.costmap)
+                      x.costmap, self.miss.speed_limit)
         obs = Observation(x.state, _or_zeros(x.image, IMAGE_SHAPE), _or_zeros(x.maps, MAPS_SHAPE))
         try:
             plan = self.mppi.command(obs, scene)
@@ -297,8 +315,8 @@ class Controller:
             self._still_throttle = max(self._still_throttle, throttle)
         warming = getattr(self.mppi, 'warming_up', False)  # OK, and says so in the status
         return Decision(True, throttle, steer, Status.OK,
-                        stall or ('warming up: fused step compiling, eager step meanwhile'
-                                  if warming else ''), plan)
+                        note or ('warming up: fused step compiling, eager step meanwhile'
+                                 if warming else ''), plan)
 
 
 def _or_zeros(t: Optional[Tensor], shape) -> Tensor:

@@ -31,11 +31,14 @@ class CostGrid(NamedTuple):
 
 
 class Scene(NamedTuple):
-    """What the critics score against: the next waypoints and the latest costmap."""
+    """What the critics score against: the next waypoints, the latest costmap, a speed cap."""
 
     waypoints: Tensor  # (M, 2) waypoints from the one being pursued on, M >= 1
     radius: Tensor  # (M,) goal radius of each
     costmap: Optional[CostGrid]
+    # m/s: the speed critic's limit and target are at most this (the missed-goal watchdog,
+    # config.MissConfig); inf = the configured ones
+    speed_limit: float = math.inf
 
 
 def component(states: Tensor, i: int) -> Tensor:
@@ -302,11 +305,18 @@ def _cell_index(states: Tensor, grid: CostGrid, cfg: cc.CostmapCost) -> List[Ten
     return out
 
 
+def speed_targets(cfg: cc.SpeedCost, speed_limit: float) -> Tuple[float, float]:
+    """Return (target, limit) of the speed critic: the configured ones, at most ``speed_limit``."""
+    limit = min(cfg.limit, speed_limit)
+    return min(cfg.target, limit), limit
+
+
 def speed_cost(r: Rollout, scene: Scene, cfg: cc.SpeedCost) -> Tensor:
     """Squared distance to the target speed plus a stiff penalty above the limit."""
     v = component(r.states, 9)
-    over = torch.relu(v.abs() - cfg.limit)
-    err = v - cfg.target
+    target, limit = speed_targets(cfg, scene.speed_limit)
+    over = torch.relu(v.abs() - limit)
+    err = v - target
     return (cfg.target_weight * err * err + cfg.limit_weight * over * over).mean(0)
 
 

@@ -199,9 +199,11 @@ class FusedKBMStep:
         of the pitch theta, wps (L, 2) and radius (L,) the next waypoints padded to L =
         lookahead, count () the real number of them, remaining (L,) the path length after
         each, lookup (H + 2, W + 2) the footprint cost grid (``critics.footprint_grid``),
-        grid (3,) origin x, y and 1 / resolution, bounds (2, 2) the actions' [low, high] rows
-        of (throttle, steer) (``MPPI.low`` and ``high``: the stall watchdog's throttle floor
-        moves the low throttle at run time, so it is an input, not a constant). Outputs: the
+        grid (3,) origin x, y and 1 / resolution, bounds (3, 2) the rows low and high of the
+        actions (throttle, steer) (``MPPI.low`` and ``high``: the stall watchdog's throttle
+        floor moves the low throttle at run time) and the speed critic's (target, limit)
+        (``critics.speed_targets``: the missed-goal watchdog lowers them), inputs rather than
+        constants because they change while the controller runs. Outputs: the
         new nominal (T, 2), costs (K,), whether any cost is finite (), the sampled actions
         (T, 2, K) and the critics' weighted costs (K,) in ``costs.critics`` order.
         """
@@ -281,8 +283,8 @@ class FusedKBMStep:
             pursued = pursued + (active & (d < radius[j])).float()
         if 'speed' in names:
             scfg = costs.speed
-            over = torch.relu(v.abs() - scfg.limit)
-            err = v - scfg.target
+            over = torch.relu(v.abs() - bounds[2, 1])
+            err = v - bounds[2, 0]
             speed = speed + (scfg.target_weight * err * err + scfg.limit_weight * over * over)
         if self.use_costmap:  # critics._cell_index + costmap_cost
             w_cells, h_cells = lookup.shape[1] - 2, lookup.shape[0] - 2
@@ -438,11 +440,15 @@ class FusedMPPI(MPPI):
                 torch.tensor([0.0, 1.0], device=dev), torch.zeros(lookahead, 2, device=dev),
                 torch.ones(lookahead, device=dev), torch.tensor(1, device=dev),
                 torch.zeros(lookahead, device=dev), lookup,
-                torch.tensor([0.0, 0.0, 1.0], device=dev), self._bounds())
+                torch.tensor([0.0, 0.0, 1.0], device=dev), self._bounds(math.inf))
 
-    def _bounds(self) -> Tensor:
-        """Return the (2, 2) [low, high] of (throttle, steer) now (the stall floor included)."""
-        return torch.stack([self.low, self.high])
+    def _bounds(self, speed_limit: float) -> Tensor:
+        """Return the step's (3, 2) bounds: action low, high, speed (target, limit) now.
+
+        The low throttle includes the stall floor; the speeds are capped by ``speed_limit``.
+        """
+        speeds = critics.speed_targets(self.costs.speed, speed_limit)
+        return torch.stack([self.low, self.high, torch.tensor(speeds, device=self.device)])
 
     def _scene_inputs(self, state: Tensor, scene: critics.Scene) -> Tuple[Tensor, ...]:
         """Return the step's state and scene inputs (x0 .. grid) from a Scene."""
@@ -476,7 +482,7 @@ class FusedMPPI(MPPI):
         if fn is None:
             return super()._optimize(context, state, scene)
         k, t = self.cfg.num_samples, self.cfg.horizon
-        inputs = self._scene_inputs(state, scene) + (self._bounds(),)
+        inputs = self._scene_inputs(state, scene) + (self._bounds(scene.speed_limit),)
         for _ in range(self.cfg.iterations):
             with record_function('mppi.sample'):
                 white = torch.randn(t, 2 * k, generator=self.generator, device=self.device)

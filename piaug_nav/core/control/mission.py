@@ -1,5 +1,7 @@
 """Mission progress: which waypoint is pursued, switched inside its goal radius."""
 
+import math
+
 import numpy as np
 
 from piaug_nav.core.waypoints import Waypoints
@@ -44,3 +46,49 @@ class Mission:
         end = min(len(self.positions), self.index + count)
         start = min(self.index, len(self.positions) - 1)
         return self.positions[start:max(end, start + 1)], self.radius[start:max(end, start + 1)]
+
+
+class MissWatch:
+    """The missed-goal watchdog (``config.MissConfig``) over (pursued goal, distance) steps.
+
+    Pure bookkeeping, so that a recorded run's statuses (waypoint index and distance per
+    tick) can be replayed through it (``tools/figure8_miss_replay.py``).
+    """
+
+    def __init__(self, cfg, limit: float) -> None:
+        """``cfg``: a MissConfig; ``limit``: the speed critic's configured limit (m/s)."""
+        self.cfg, self.limit = cfg, limit
+        self.misses = 0  # in all, since the watch started
+        self.reset(-1)
+
+    def reset(self, index: int) -> None:
+        """Watch goal ``index`` afresh: no approach yet, the configured speeds."""
+        self.index, self.closest, self.last = index, math.inf, math.inf
+        self.approaching = False  # a closest approach is tracked from the first step closer
+        self.goal_misses, self.speed_limit = 0, math.inf
+
+    def update(self, index: int, distance: float) -> bool:
+        """Take one step's pursued goal and distance to it; return True for a new miss.
+
+        With ``factor`` < 1 a miss lowers ``speed_limit`` (inf = the configured speeds) until
+        the goal changes.
+        """
+        cfg = self.cfg
+        if index != self.index:  # a goal reached (or a new mission): speeds restored
+            self.reset(index)
+        last, self.last = self.last, distance
+        if not self.approaching:  # driving away (a goal behind, or after a miss) is no miss
+            self.approaching, self.closest = distance < last < math.inf, distance
+            return False
+        if distance < self.closest:
+            self.closest = distance
+            return False
+        if not (self.closest < cfg.near and distance > self.closest + cfg.margin):
+            return False
+        self.goal_misses += 1
+        self.misses += 1
+        if cfg.factor < 1:  # slow down (MissConfig: off by default)
+            self.speed_limit = max(cfg.min_speed,
+                                   min(self.limit, self.speed_limit) * cfg.factor)
+        self.approaching = False  # the next miss needs the next approach
+        return True

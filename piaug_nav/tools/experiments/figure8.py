@@ -235,6 +235,8 @@ def status_counts(run_dir: pathlib.Path) -> dict:
     out = {names[c]: int((codes == c).sum()) for c in np.unique(codes) if c < len(names)}
     if rec.values.shape[1] > VALUE_FIELDS[rec.msgtype].index('stalled'):  # older: no column
         out['stalls'] = int((rec.column('stalled') > 0).sum())
+    if rec.values.shape[1] > VALUE_FIELDS[rec.msgtype].index('missed'):
+        out['misses'] = int((rec.column('missed') > 0).sum())
     return out
 
 
@@ -369,6 +371,7 @@ def summarise(results: Sequence[RunResult]) -> List[dict]:
             'max_speed': _mean([r.metrics.max_speed for r in group]),
             'max_deviation': float(max(r.metrics.max_deviation for r in group)),
             'stalls': sum(status_counts(r.run_dir).get('stalls', 0) for r in group),
+            'misses': sum(status_counts(r.run_dir).get('misses', 0) for r in group),
             'stand_stills': sum(r.metrics.stand_stills for r in group),
             'ended_still': sum(bool(r.metrics.ends_still) for r in group),
             'wall_per_run': _mean([r.wall_seconds for r in group])})

@@ -23,8 +23,9 @@ def table(rows: Sequence[dict]) -> str:
     """Return the Table III-like Markdown table of ``summarise`` rows."""
     lines = ['| model | goal radius (m) | successes | mean speed (m/s) | lap time G1 to last '
              'goal (s) | max speed (m/s) | max deviation (m) | stalls (controller) | '
-             'stand-stills (truth) | ended standing still | wall per run (s) |',
-             '|---|---|---|---|---|---|---|---|---|---|---|']
+             'missed goals (controller) | stand-stills (truth) | ended standing still | '
+             'wall per run (s) |',
+             '|---|---|---|---|---|---|---|---|---|---|---|---|']
     for r in rows:
         speed = _f(r['mean_speed'])
         if math.isfinite(r['mean_speed_std']) and r['successes'] > 1:
@@ -32,6 +33,7 @@ def table(rows: Sequence[dict]) -> str:
         lines.append(f'| {r["model"]} | {r["goal_radius"]:g} | {r["successes"]}/{r["runs"]} '
                      f'| {speed} | {_f(r["lap_time"], 1)} | {_f(r["max_speed"])} | '
                      f'{_f(r["max_deviation"], 1)} | {r.get("stalls", 0)} | '
+                     f'{r.get("misses", 0)} | '
                      f'{r.get("stand_stills", 0)} | {r.get("ended_still", 0)} | '
                      f'{_f(r["wall_per_run"], 0)} |')
     return '\n'.join(lines)
@@ -73,7 +75,9 @@ def write_report(out_dir: pathlib.Path, results: Sequence[RunResult], cfg: Figur
         'Goal 1 to entering the last goal (acceleration and deceleration phases excluded), '
         'over the successful runs. Max deviation: from the course line until Finish. '
         'Stalls (controller): the stall watchdog fired (status reason "stalled", '
-        '`control.config.StallConfig`); stand-stills (truth): true speed below 0.2 m/s for '
+        '`control.config.StallConfig`); missed goals (controller): a goal passed outside '
+        'its circle, approached again slower (status reason "missed goal", '
+        '`control.config.MissConfig`); stand-stills (truth): true speed below 0.2 m/s for '
         'more than 3 s with goals left; ended standing still: runs that ended in one.',
         table(rows), '## Runs', runs_table(results),
         '## Plots\n\n' + '\n'.join(f'- `{p.name}`' for p in plots)]
