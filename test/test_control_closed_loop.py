@@ -164,7 +164,7 @@ def test_a_missed_goal_is_reported_and_with_a_factor_approached_again_slower():
     controller, scenes = miss_controller()
     there = drive_past(controller, scenes, np.arange(0.0, 20.5, 0.5), 2.0)
     assert [x for x, reason, _ in there if reason] == [12.5]  # where, as below
-    assert there[25][1] == ('missed goal: waypoint 1 of 2 passed 2.00 m from its centre '
+    assert there[25][1] == ('missed goal: waypoint_index 0 (of 2) passed 2.00 m from its centre '
                             '(radius 1.00 m) (miss 1 of it, 1 in all)')
     assert {limit for _, _, limit in there} == {math.inf}
     controller, scenes = miss_controller(factor=0.6, min_speed=1.5)
@@ -175,7 +175,7 @@ def test_a_missed_goal_is_reported_and_with_a_factor_approached_again_slower():
     assert [x for x, _ in missed] == [12.5]
     assert there[-1][2] == pytest.approx(3.0)  # speed limit 5 * 0.6 from the miss on
     assert all(limit == math.inf for x, _, limit in there if x < 12.5)
-    assert there[25][1].startswith('missed goal: waypoint 1 of 2 passed 2.00 m from its '
+    assert there[25][1].startswith('missed goal: waypoint_index 0 (of 2) passed 2.00 m from its '
                                    'centre (radius 1.00 m); speed limit 3.00 m/s')
     # back the other way: a second approach, a second miss (x = 7.5), 3 * 0.6 = 1.8; a third
     # goes down to min_speed 1.5, not 1.08

@@ -37,11 +37,11 @@ def test_a_pass_outside_the_circle_is_found_where_the_controller_would_find_it(t
     distances = [4.0, 3.0, 2.0, 2.5, 3.2, 4.0, 5.0]
     report = _report(tmp_path, distances, index=np.ones(7))
     out = mr.replay(report.parent / 'piaug_r1/run1/records.npz')
-    assert out['fired'] == [(0.4, 2, 2.0)] and out['steps'] == 7
+    assert out['fired'] == [(0.4, 1, 2.0)] and out['steps'] == 7
     assert out['max_rise'] == 0.5  # 2.5 - 2.0 before the miss
     rows = tmp_path / 'rows.json'
     assert mr.main([str(report), '--json', str(rows)]) == 0
-    assert json.loads(rows.read_text())[0]['fired'] == [[0.4, 2, 2.0]]
+    assert json.loads(rows.read_text())[0]['fired'] == [[0.4, 1, 2.0]]
 
 
 def test_stale_steps_are_skipped_and_a_new_goal_starts_afresh(tmp_path):

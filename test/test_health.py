@@ -76,7 +76,7 @@ def test_drops_and_warnings_are_counted_by_kind():
     ('NO_PLAN', 'plan failed validation: collision', health.ERROR),
     ('STOPPED', 'human intervention: output paused', health.WARN),
     ('OK', 'stalled: no progress for 5 s', health.WARN),
-    ('OK', 'missed goal: waypoint 3 of 13 passed 2.10 m from its centre', health.WARN)])
+    ('OK', 'missed goal: waypoint_index 2 (of 13) passed 2.10 m from its centre', health.WARN)])
 def test_controller_levels(status, reason, level):
     assert health.controller_level(status, reason) == level
 

@@ -27,7 +27,7 @@ SOLVED = (0, 2)  # OK, NO_PLAN: the statuses of steps that went through the watc
 
 
 def replay(records: pathlib.Path, cfg: MissConfig = MissConfig()) -> dict:
-    """Return {fired: [(t, waypoint, closest)], max_rise, steps} of one run's statuses."""
+    """Return {fired: [(t, waypoint_index, closest)], max_rise, steps} of one run's statuses."""
     rec = load_records(records).get('/mppi/status')
     if rec is None or not len(rec):
         return {'fired': [], 'max_rise': math.nan, 'steps': 0}
@@ -40,7 +40,7 @@ def replay(records: pathlib.Path, cfg: MissConfig = MissConfig()) -> dict:
             continue
         steps += 1
         if watch.update(int(index[k]), float(distance[k])):
-            fired.append((round(float(rec.stamp[k] - rec.stamp[0]), 2), int(index[k]) + 1,
+            fired.append((round(float(rec.stamp[k] - rec.stamp[0]), 2), int(index[k]),
                           round(watch.closest, 2)))
         elif watch.approaching and watch.closest < cfg.near:
             max_rise = max(max_rise, float(distance[k]) - watch.closest)

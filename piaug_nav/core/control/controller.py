@@ -195,7 +195,7 @@ class Controller:
             return ''
         slower = (f'; speed limit {watch.speed_limit:.2f} m/s until it is reached'
                   if watch.speed_limit < math.inf else '')
-        return (f'{MISS_REASON}: waypoint {index + 1} of {len(self.mission.positions)} '
+        return (f'{MISS_REASON}: waypoint_index {index} (of {len(self.mission.positions)}) '
                 f'passed {watch.closest:.2f} m from its centre (radius '
                 f'{self.mission.radius[index]:.2f} m){slower} (miss {watch.goal_misses} of '
                 f'it, {watch.misses} in all)')
