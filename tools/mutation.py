@@ -279,6 +279,13 @@ _EARLIER = ('equivalent in value: the exact step loop starts at an earlier step 
             'and the loop is exact from any step')
 _COPY = ('equivalent in value: whether the actions are copied to K-contiguous rows changes the '
          'speed of the scan, not its numbers')
+# the footprint grid's fast path (filter the cells, then cost them) is right only where the
+# cell -> cost map is monotone; the other path (cost, then filter) is right everywhere
+_SLOW_PATH = ('equivalent in results: the fast path is taken for fewer configurations (one '
+              'boundary value, or a stricter bound); the other path gives the same grid')
+_NO_CRITIC = ('equivalent: CostConfig refuses a critic name without its section before MPPI '
+              "is built, and its sections are the registry's names, so check_names never "
+              'raises for a config that exists')
 EXPLAINED = {
     ('rotations', 'q_abs = torch.sqrt(torch.clamp(four_sq, min=2e-12))  # 2|w|, 2|x|, 2|y|, '
      '2|z|'): 'equivalent: the floor only keeps the never-chosen candidates (the largest '
@@ -317,6 +324,10 @@ EXPLAINED = {
        'profiler label, read only by `piaug bench mppi --stages`' for label, tail in (
         ('encode', '  # stage labels: piaug bench mppi --stages'), ('sample', ''),
         ('rollout', ''), ('update', ''))},
+    ('mppi', "with record_function('XXmppi.plan_and_validateXX'):"): 'equivalent in results: a '
+    'profiler label, read only by `piaug bench mppi --stages`',
+    ('mppi', 'encode_ms, 1001.0 * (time.perf_counter() - t0),'): 'not killed: a unit factor off '
+    'by 0.1 % in solve_ms, which no test bounds that closely',
     ('mppi', 'encode_ms = 1001.0 * (time.perf_counter() - t0)'): 'not killed: a unit factor '
     'off by 0.1 %; the test bounds encode_ms by the solve and the call, which 0.1 % of a '
     'few milliseconds stays inside',
@@ -411,6 +422,28 @@ EXPLAINED = {
     'equivalent in results: a profiler label, read only by `piaug bench mppi --stages`',
     ('critics', 'c, s = c.nan_to_num_(1.0), s.nan_to_num_(0.0)'): _NAN_HEADING,
     ('critics', 'c, s = c.nan_to_num_(0.0), s.nan_to_num_(1.0)'): _NAN_HEADING,
+    ('critics', 'if r >= 0:  # separable: a 1-D max along each axis, the grid padded once with '
+     '-inf'): 'equivalent: with r = 0 the padding is none and _running_max returns its input '
+    '(width 1: no doubling step, the max of two equal slices)',
+    ('critics', 'while 2 * w < width:'): 'equivalent: the width 2 r + 1 is odd, the doubled w '
+    'even, so 2 w == width never holds',
+    ('critics', 'e = torch.hypot(ex, ey).clamp_min(2e-09)'): "equivalent: e is the goal's "
+    'distance from the right centre, > r (metres) wherever the CC length is used (inside the '
+    'left circle), so the floor against e = 0 changes only entries torch.where replaces',
+    ('critics', 'alpha = (0.5 * math.pi - torch.atan2(ey, ex) + torch.acos(cos_h.clamp(-2.0, '
+     '1.0)))'): 'equivalent: cos_h = (3 r^2 + e^2) / (4 r e) > 0, so the lower bound never binds',
+    ('critics', 'alpha = (0.5 * math.pi - torch.atan2(ey, ex) + torch.acos(cos_h.clamp(-1.0, '
+     '2.0)))'): 'equivalent: inside the left circle r < e < 3 r (triangle inequality), where '
+    'cos_h < 1; elsewhere the NaN of acos(> 1) is replaced by inf (torch.where)',
+    ('critics', 'if cost and cfg.unknown_cost < 0.0 and cfg.lethal_penalty >= '
+     'cfg.lethal_threshold / 100:'): _SLOW_PATH,
+    ('critics', 'if cost and cfg.unknown_cost <= 0.0 and cfg.lethal_penalty > '
+     'cfg.lethal_threshold / 100:'): _SLOW_PATH,
+    ('critics', 'if cost and cfg.unknown_cost <= 0.0 and cfg.lethal_penalty >= '
+     'cfg.lethal_threshold * 100:'): _SLOW_PATH,
+    ('critics', 'unknown = None'): _NO_CRITIC,
+    ('critics', "raise ValueError(f'XXunknown critic(s) {unknown}; known: {sorted(CRITICS)}XX')"):
+    _NO_CRITIC,
 }
 
 
