@@ -20,10 +20,11 @@ import pathlib
 import sys
 
 from piaug_nav.core.control.config import CostConfig, MissConfig
+from piaug_nav.core.control.controller import Status
 from piaug_nav.core.control.mission import MissWatch
 from piaug_nav.core.records import load_records
 
-SOLVED = (0, 2)  # OK, NO_PLAN: the statuses of steps that went through the watchdogs
+SOLVED = (Status.OK, Status.NO_PLAN)  # the statuses of steps that went through the watchdogs
 
 
 def replay(records: pathlib.Path, cfg: MissConfig = MissConfig()) -> dict:
@@ -53,7 +54,7 @@ def main(argv=None) -> int:
     parser.add_argument('--json', type=pathlib.Path, help='write the rows here')
     args = parser.parse_args(argv)
     rows = []
-    print('| report | model | radius | run | success | fires (t s, waypoint, closest m) | '
+    print('| report | model | radius | run | success | fires (t s, waypoint_index, closest m) | '
           'largest rise without firing (m) |\n|---|---|---|---|---|---|---|')
     for report in args.reports:
         data = json.loads(report.read_text())

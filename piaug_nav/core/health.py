@@ -17,6 +17,8 @@ import re
 import threading
 from typing import Dict, Iterable, List, NamedTuple, Tuple
 
+from piaug_nav.core.control import MISS_REASON
+
 OK, WARN, ERROR, STALE = 0, 1, 2, 3  # diagnostic_msgs/DiagnosticStatus levels
 
 
@@ -73,7 +75,7 @@ def controller_level(status: str, reason: str) -> int:
         return ERROR
     if status == 'STALE_INPUT':
         return WARN if reason.startswith('waiting for') else ERROR
-    if status == 'STOPPED' or 'stall' in reason.lower() or 'missed goal' in reason.lower():
+    if status == 'STOPPED' or 'stall' in reason.lower() or MISS_REASON in reason:
         return WARN
     return OK
 

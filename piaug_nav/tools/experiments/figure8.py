@@ -233,10 +233,9 @@ def status_counts(run_dir: pathlib.Path) -> dict:
     names = ('OK', 'STALE_INPUT', 'NO_PLAN', 'STOPPED', 'DONE')
     codes = rec.column('status').astype(int)
     out = {names[c]: int((codes == c).sum()) for c in np.unique(codes) if c < len(names)}
-    if rec.values.shape[1] > VALUE_FIELDS[rec.msgtype].index('stalled'):  # older: no column
-        out['stalls'] = int((rec.column('stalled') > 0).sum())
-    if rec.values.shape[1] > VALUE_FIELDS[rec.msgtype].index('missed'):
-        out['misses'] = int((rec.column('missed') > 0).sum())
+    for column, key in (('stalled', 'stalls'), ('missed', 'misses')):
+        if rec.values.shape[1] > VALUE_FIELDS[rec.msgtype].index(column):  # older: no column
+            out[key] = int((rec.column(column) > 0).sum())
     return out
 
 

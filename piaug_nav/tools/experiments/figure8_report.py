@@ -76,7 +76,7 @@ def write_report(out_dir: pathlib.Path, results: Sequence[RunResult], cfg: Figur
         'over the successful runs. Max deviation: from the course line until Finish. '
         'Stalls (controller): the stall watchdog fired (status reason "stalled", '
         '`control.config.StallConfig`); missed goals (controller): a goal passed outside '
-        'its circle, approached again slower (status reason "missed goal", '
+        'its circle (status reason "missed goal", '
         '`control.config.MissConfig`); stand-stills (truth): true speed below 0.2 m/s for '
         'more than 3 s with goals left; ended standing still: runs that ended in one.',
         table(rows), '## Runs', runs_table(results),
